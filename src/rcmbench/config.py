@@ -1,0 +1,462 @@
+"""Validated scene and scenario files (TOML in, pydantic models out).
+
+Everything a user writes is in the paper's units: lengths in mm, angles in degrees, times in
+seconds, joint velocities in deg/s. The models keep those units; the scene and simulator
+convert to SI once, when they are built.
+
+Bad input raises :class:`ConfigError` before anything runs. Its message names every offending
+field (dotted path) and says what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+Vec3 = tuple[float, float, float]
+PositiveFloat = Annotated[float, Field(gt=0.0)]
+NonNegFloat = Annotated[float, Field(ge=0.0)]
+
+
+class ConfigError(ValueError):
+    """A scene or scenario file that cannot be run. ``problems`` lists ``(field, message)``."""
+
+    def __init__(self, source: str, problems: list[tuple[str, str]]):
+        self.source = source
+        self.problems = problems
+        lines = [f"{source}: invalid configuration"]
+        lines += [f"  {field}: {msg}" for field, msg in problems]
+        super().__init__("\n".join(lines))
+
+
+class _Strict(BaseModel):
+    """Base of every config table: unknown keys are errors, values are not coerced from strings."""
+
+    model_config = ConfigDict(extra="forbid", strict=False, frozen=True)
+
+
+# --------------------------------------------------------------------------------------------
+# Scene
+# --------------------------------------------------------------------------------------------
+class Pose(_Strict):
+    """A rigid transform: translation ``xyz`` [mm], roll-pitch-yaw ``rpy`` [deg] (URDF order)."""
+
+    xyz: Vec3 = (0.0, 0.0, 0.0)  # [mm]
+    rpy: Vec3 = (0.0, 0.0, 0.0)  # [deg]
+
+
+class RobotConfig(_Strict):
+    """The arm holding the laparoscope."""
+
+    model: Literal["ur5"] = "ur5"
+    base: Pose = Pose()  # pose of the robot base in {s}
+    q0: tuple[float, ...] = Field(min_length=6, max_length=6)  # initial joint angles [deg]
+    joint_velocity_limit: PositiveFloat = 180.0  # [deg/s], the same for every joint
+    joint_lower: tuple[float, ...] | None = None  # [deg]; None: the URDF's limits
+    joint_upper: tuple[float, ...] | None = None  # [deg]; None: the URDF's limits
+
+    @model_validator(mode="after")
+    def _limits(self):
+        for name in ("joint_lower", "joint_upper"):
+            v = getattr(self, name)
+            if v is not None and len(v) != 6:
+                raise ValueError(f"{name} needs 6 values [deg], got {len(v)}")
+        if self.joint_lower is not None and self.joint_upper is not None:
+            if any(lo >= hi for lo, hi in zip(self.joint_lower, self.joint_upper)):
+                raise ValueError("joint_lower must be below joint_upper for every joint")
+        return self
+
+
+class ScopeConfig(_Strict):
+    """The laparoscope: a straight rigid shaft from {b} to {e}; the camera {c} sits at {e}."""
+
+    kind: Literal["rigid"] = "rigid"
+    L_rod: PositiveFloat  # shaft length |b->e| [mm]
+    mount: Pose = Pose()  # pose of {b} relative to the flange frame tool0
+
+
+class TrocarConfig(_Strict):
+    """The incision point p_tro: either given in {s} [mm], or placed on the shaft at q0.
+
+    ``lambda0`` = L_out / L_rod at the initial configuration, in (0, 1).
+    """
+
+    position: Vec3 | None = None  # [mm] in {s}
+    lambda0: float | None = Field(default=None, gt=0.0, lt=1.0)
+
+    @model_validator(mode="after")
+    def _one_of(self):
+        if (self.position is None) == (self.lambda0 is None):
+            raise ValueError("give exactly one of 'position' [mm] or 'lambda0' in (0, 1)")
+        return self
+
+
+class CameraConfig(_Strict):
+    """Pinhole camera at the scope tip: fx = fy = (max(width, height)/2) / tan(view_angle/2)."""
+
+    width: int = Field(default=256, gt=0)  # [px]
+    height: int = Field(default=256, gt=0)  # [px]
+    view_angle: float = Field(gt=0.0, lt=180.0)  # [deg], CoppeliaSim's perspective angle
+
+
+class TargetConfig(_Strict):
+    """The planar green rectangle, lying in a horizontal plane, facing +z of {s}."""
+
+    width: PositiveFloat  # long side [mm]
+    height: PositiveFloat  # short side [mm]
+    yaw: float = 0.0  # angle of the long side about z of {s} [deg]
+
+
+class SceneConfig(_Strict):
+    """Everything fixed about the world: robot, scope, trocar, camera, target geometry."""
+
+    name: str = "scene"
+    robot: RobotConfig
+    scope: ScopeConfig
+    trocar: TrocarConfig
+    camera: CameraConfig
+    target: TargetConfig
+
+
+# --------------------------------------------------------------------------------------------
+# Target trajectories
+# --------------------------------------------------------------------------------------------
+class StaticTrajectory(_Strict):
+    """p_tar(t) = position [mm]."""
+
+    kind: Literal["static"]
+    position: Vec3
+
+
+class LineTrajectory(_Strict):
+    """p_tar(t) = start + (end - start) * min(t, T)/T [mm] (the paper's Eq. for Cases 1-4)."""
+
+    kind: Literal["line"]
+    start: Vec3
+    end: Vec3
+
+
+class HelixTrajectory(_Strict):
+    """p_tar(t) = center + [r cos(2 pi n t/T + phase), r sin(2 pi n t/T + phase), rise t/T] [mm]."""
+
+    kind: Literal["helix"]
+    center: Vec3
+    radius: PositiveFloat  # [mm]
+    rise: float  # total z travel over T [mm]
+    turns: PositiveFloat = 1.0
+    phase: float = 0.0  # [deg]
+
+
+class WaypointTrajectory(_Strict):
+    """User waypoints at given times [s], positions [mm], interpolated linearly or by a C1 spline."""
+
+    kind: Literal["waypoints"]
+    times: tuple[float, ...] = Field(min_length=2)
+    positions: tuple[Vec3, ...] = Field(min_length=2)
+    interpolation: Literal["linear", "pchip", "cubic"] = "linear"
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        if len(self.times) != len(self.positions):
+            raise ValueError(
+                f"times ({len(self.times)}) and positions ({len(self.positions)}) must have the same length"
+            )
+        if any(b <= a for a, b in zip(self.times, self.times[1:])):
+            raise ValueError("times must be strictly increasing [s]")
+        return self
+
+
+Trajectory = Annotated[
+    Union[StaticTrajectory, LineTrajectory, HelixTrajectory, WaypointTrajectory],
+    Field(discriminator="kind"),
+]
+
+
+# --------------------------------------------------------------------------------------------
+# Task, RCM model, controller
+# --------------------------------------------------------------------------------------------
+FEATURE_DEFAULTS = {"4dof": (128.0, 128.0, 100.0, 70.0), "2dof": (128.0, 128.0)}
+
+
+class FeatureConfig(_Strict):
+    """The visual task. ``desired`` in (px, px, mm, deg); ``depth`` selects the depths used in J_t.
+
+    depth = "true": each vertex's true depth; "s3": every vertex at depth s3 (an estimate from
+    the image); "desired": every vertex at Z* (a constant guess).
+    """
+
+    set: Literal["4dof", "2dof"] = "4dof"
+    desired: tuple[float, ...] | None = None
+    z_star: PositiveFloat = 100.0  # desired depth Z* [mm]
+    depth: Literal["true", "s3", "desired"] = "true"
+
+    @model_validator(mode="after")
+    def _desired(self):
+        n = len(FEATURE_DEFAULTS[self.set])
+        if self.desired is not None and len(self.desired) != n:
+            raise ValueError(f"desired needs {n} values for feature set '{self.set}', got {len(self.desired)}")
+        return self
+
+    @property
+    def n_features(self) -> int:
+        return len(FEATURE_DEFAULTS[self.set])
+
+    def desired_values(self) -> tuple[float, ...]:
+        return self.desired if self.desired is not None else FEATURE_DEFAULTS[self.set]
+
+
+class RcmConfig(_Strict):
+    """Which RCM formulation (SPEC section 5) and its options."""
+
+    model: str
+    plane: Literal["s", "rcm"] | None = None  # RCM 1 only: tangent-plane normal
+    n_rcm: Literal[2, 3] = 2
+    closed_loop: bool = False
+    const_lambda: bool = False  # RCM 3 only: hold lambda_3 at its initial value
+
+    @field_validator("model")
+    @classmethod
+    def _known(cls, v: str) -> str:
+        from rcmbench.registry import RCM_MODELS
+
+        if v not in RCM_MODELS:
+            raise ValueError(f"unknown RCM model '{v}'; allowed: {', '.join(sorted(RCM_MODELS))}")
+        return v
+
+    @model_validator(mode="after")
+    def _options(self):
+        from rcmbench.registry import RCM_MODELS
+
+        RCM_MODELS[self.model].check_options(self)
+        return self
+
+
+Weight = Union[PositiveFloat, tuple[PositiveFloat, ...]]
+
+
+class Gains(_Strict):
+    """K_s: feature gain [1/s] (scalar or one per feature); K_rcm: RCM error gain [1/s]."""
+
+    K_s: Union[NonNegFloat, tuple[NonNegFloat, ...]] = 1.0
+    K_rcm: NonNegFloat = 5.0
+
+
+class Weights(_Strict):
+    """Positive diagonal weights (scalar, or one value per row/variable).
+
+    W_u on the decision vector, W_s on the feature residual [1/(px, px, mm, deg)^2],
+    W_rcm on the RCM residual [1/(m/s)^2].
+    """
+
+    W_u: Weight = 1e-3
+    W_s: Weight = 1.0
+    W_rcm: Weight = 1e4
+
+
+class ControllerConfig(_Strict):
+    """The velocity-level controller (SPEC section 6) with its gains and weights."""
+
+    name: str
+    gains: Gains = Gains()
+    weights: Weights = Weights()
+
+    @field_validator("name")
+    @classmethod
+    def _known(cls, v: str) -> str:
+        from rcmbench.registry import CONTROLLERS
+
+        if v not in CONTROLLERS:
+            raise ValueError(f"unknown controller '{v}'; allowed: {', '.join(sorted(CONTROLLERS))}")
+        return v
+
+
+class LimitsConfig(_Strict):
+    """Bounds the QP controllers honour (PI and IK ignore them, as in the paper)."""
+
+    joint_velocity: PositiveFloat | None = None  # [deg/s]; None: the scene's limit
+    joint_position: bool = True  # honour the joint position limits through dt
+    lambda_margin: float = Field(default=1e-3, gt=0.0, lt=0.5)  # lambda_3 in [m, 1 - m]
+
+
+class TerminationConfig(_Strict):
+    """When a run stops early."""
+
+    max_lost_steps: int = Field(default=10, ge=1)  # consecutive steps with the target out of view
+
+
+class ScenarioConfig(_Strict):
+    """One run: a scene, a target motion, a task, an RCM model and a controller."""
+
+    name: str
+    case: str = "custom"
+    scene: SceneConfig  # in a file: a bundled scene name, a path relative to the file, or a table
+    T: PositiveFloat  # total time [s]
+    dt: PositiveFloat = 0.1  # control period [s]
+    seed: int = Field(default=0, ge=0)
+    trajectory: Trajectory
+    features: FeatureConfig = FeatureConfig()
+    rcm: RcmConfig
+    controller: ControllerConfig
+    limits: LimitsConfig = LimitsConfig()
+    termination: TerminationConfig = TerminationConfig()
+
+    @model_validator(mode="after")
+    def _cross(self):
+        if self.dt > self.T:
+            raise ValueError(f"dt ({self.dt} s) must not exceed T ({self.T} s)")
+        if not math.isclose(round(self.T / self.dt) * self.dt, self.T, rel_tol=0, abs_tol=1e-9):
+            raise ValueError(f"T ({self.T} s) must be a whole number of steps dt ({self.dt} s)")
+        from rcmbench.registry import CONTROLLERS, RCM_MODELS
+
+        n_f = self.features.n_features
+        n_rcm = RCM_MODELS[self.rcm.model].rows(self.rcm)
+        n_u = 6 + RCM_MODELS[self.rcm.model].extra_variables
+        g, w = self.controller.gains, self.controller.weights
+        _check_len("controller.gains.K_s", g.K_s, n_f)
+        _check_len("controller.weights.W_u", w.W_u, n_u)
+        _check_len("controller.weights.W_s", w.W_s, n_f)
+        _check_len("controller.weights.W_rcm", w.W_rcm, n_rcm)
+        CONTROLLERS[self.controller.name].check_scenario(self)
+        return self
+
+
+def _check_len(field: str, value, n: int) -> None:
+    if isinstance(value, tuple) and len(value) != n:
+        raise ValueError(f"{field} needs a scalar or {n} values, got {len(value)}")
+
+
+# --------------------------------------------------------------------------------------------
+# Loading
+# --------------------------------------------------------------------------------------------
+def bundled_dir(kind: Literal["scenes", "scenarios"]) -> Path:
+    """Folder of the bundled scene or scenario files."""
+    return Path(str(resources.files("rcmbench") / "data" / kind))
+
+
+def bundled_names(kind: Literal["scenes", "scenarios"]) -> list[str]:
+    return sorted(p.stem for p in bundled_dir(kind).glob("*.toml"))
+
+
+def _format_errors(err: ValidationError, model: type[BaseModel]) -> list[tuple[str, str]]:
+    problems = []
+    for e in err.errors():
+        loc = ".".join(str(p) for p in e["loc"] if not (isinstance(p, str) and p in _DISCRIMINATED))
+        msg = e["msg"]
+        if e["type"] == "extra_forbidden":
+            allowed = _allowed_keys(model, e["loc"][:-1])
+            msg = "unknown key" + (f"; allowed: {', '.join(allowed)}" if allowed else "")
+        elif msg.startswith("Value error, "):
+            msg = msg[len("Value error, ") :]
+        if e["type"] not in ("extra_forbidden", "missing") and "input" in e and not isinstance(e["input"], dict):
+            msg += f" (got {e['input']!r})"
+        problems.append((loc or "(top level)", msg))
+    return problems
+
+
+_DISCRIMINATED = {"static", "line", "helix", "waypoints"}
+
+
+def _allowed_keys(model: type[BaseModel], loc: tuple) -> list[str]:
+    """Walk the model along ``loc`` to list the keys the offending table accepts."""
+    current: Any = model
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        if isinstance(part, str) and part in _DISCRIMINATED:
+            current = {
+                "static": StaticTrajectory,
+                "line": LineTrajectory,
+                "helix": HelixTrajectory,
+                "waypoints": WaypointTrajectory,
+            }[part]
+            continue
+        fields = getattr(current, "model_fields", None)
+        if not fields or part not in fields:
+            return []
+        current = _model_of(fields[part].annotation)
+        if current is None:
+            return []
+    fields = getattr(current, "model_fields", None)
+    return sorted(fields) if fields else []
+
+
+def _model_of(annotation) -> type[BaseModel] | None:
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in getattr(annotation, "__args__", ()) or ():
+        m = _model_of(arg)
+        if m is not None:
+            return m
+    return None
+
+
+def _read_toml(path: Path) -> dict:
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise ConfigError(str(path), [("(file)", "no such file")]) from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(str(path), [("(syntax)", str(e))]) from None
+
+
+def resolve_scene_path(ref: str, base_dir: Path | None) -> Path:
+    """A scene reference is a bundled name (``default``) or a ``.toml`` path (relative to base_dir)."""
+    if ref.endswith(".toml"):
+        p = Path(ref)
+        if not p.is_absolute() and base_dir is not None:
+            p = base_dir / p
+        return p
+    p = bundled_dir("scenes") / f"{ref}.toml"
+    if not p.exists():
+        raise ConfigError(
+            "scenario", [("scene", f"unknown bundled scene '{ref}'; allowed: {', '.join(bundled_names('scenes'))} or a path to a .toml file")]
+        )
+    return p
+
+
+def load_scene(path: str | Path) -> SceneConfig:
+    path = Path(path)
+    return validate_scene(_read_toml(path), source=str(path))
+
+
+def validate_scene(data: dict, source: str = "scene") -> SceneConfig:
+    try:
+        return SceneConfig.model_validate(data)
+    except ValidationError as e:
+        raise ConfigError(source, _format_errors(e, SceneConfig)) from None
+
+
+def validate_scenario(data: dict, source: str = "scenario", base_dir: Path | None = None) -> ScenarioConfig:
+    """Validate a scenario mapping; a scene given by name or path is loaded and inlined."""
+    data = dict(data)
+    scene = data.get("scene")
+    if isinstance(scene, str):
+        scene_path = resolve_scene_path(scene, base_dir)
+        try:
+            data["scene"] = _read_toml(scene_path)
+        except ConfigError as e:
+            raise ConfigError(source, [("scene", f"{scene_path}: {m}") for _, m in e.problems]) from None
+        try:
+            SceneConfig.model_validate(data["scene"])
+        except ValidationError as e:
+            raise ConfigError(str(scene_path), _format_errors(e, SceneConfig)) from None
+    try:
+        return ScenarioConfig.model_validate(data)
+    except ValidationError as e:
+        raise ConfigError(source, _format_errors(e, ScenarioConfig)) from None
+
+
+def load_scenario(path: str | Path) -> ScenarioConfig:
+    """Read and validate a scenario TOML file (or a bundled scenario name)."""
+    p = Path(path)
+    if not p.suffix and not p.exists():
+        candidate = bundled_dir("scenarios") / f"{path}.toml"
+        if candidate.exists():
+            p = candidate
+    return validate_scenario(_read_toml(p), source=str(p), base_dir=p.parent)

@@ -1,0 +1,68 @@
+"""The problem every controller solves, and what it returns (SPEC section 6).
+
+Each step the simulator builds one :class:`ControlProblem` from the features and the RCM
+model; a controller turns it into ``u_dot``. Bounds are a box on ``u_dot`` that already merges
+the joint position limits (through dt), the velocity limits and lambda_3 in (0, 1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+
+class SolveStatus(str, Enum):
+    OK = "ok"  # the controller's own law was applied
+    FALLBACK = "fallback"  # its problem was infeasible or failed; a documented fallback was applied
+    FAILED = "failed"  # even the fallback failed; u_dot = 0 (the simulator stops the run)
+
+
+@dataclass
+class ControlProblem:
+    """One step's data. Rows of ``J_t`` in (px, px, mm, deg)/s, of ``J_rcm`` in m/s."""
+
+    J_t: np.ndarray  # (N_f, N_u)
+    sdot_des: np.ndarray  # (N_f,)
+    J_rcm: np.ndarray  # (N_rcm, N_u)
+    v_rcm_des: np.ndarray  # (N_rcm,)
+    lb: np.ndarray  # (N_u,) lower bound on u_dot
+    ub: np.ndarray  # (N_u,) upper bound on u_dot
+    W_u: np.ndarray  # (N_u,) diagonal
+    W_s: np.ndarray  # (N_f,) diagonal
+    W_rcm: np.ndarray  # (N_rcm,) diagonal
+    # What the IK law needs besides (rigid scope, RCM 2 geometry):
+    J_s: np.ndarray | None = None  # (N_f, 6) feature Jacobian w.r.t. the camera twist [omega; v]
+    bJ_b: np.ndarray | None = None  # (6, N) body Jacobian of {b}, [omega; v]
+    L_rod: float = 0.0  # [m]
+    lam: float = 0.0  # current lambda = L_out / L_rod
+
+    @property
+    def n_u(self) -> int:
+        return self.J_t.shape[1]
+
+
+@dataclass
+class ControlResult:
+    u_dot: np.ndarray
+    status: SolveStatus = SolveStatus.OK
+    note: str = ""
+    extra: dict = field(default_factory=dict)
+
+
+class Controller:
+    """Base class: ``solve(problem) -> ControlResult``. ``bounded`` controllers honour lb/ub."""
+
+    label = ""
+    bounded = False
+
+    def __init__(self, **options):
+        self.options = options
+
+    @classmethod
+    def check_scenario(cls, scenario) -> None:
+        """Raise ValueError naming the field when this controller cannot run ``scenario``."""
+
+    def solve(self, problem: ControlProblem) -> ControlResult:  # pragma: no cover - interface
+        raise NotImplementedError

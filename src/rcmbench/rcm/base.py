@@ -1,0 +1,73 @@
+"""The one interface every RCM formulation answers (SPEC section 5, paper Eq. (unified)).
+
+``J_rcm u_dot = v_rcm,des`` with N_rcm rows over the decision vector u (Theta, plus lambda_3 for
+RCM 3). Each model also says where it thinks the RCM point is (``p_rcm``) and its lambda.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rcmbench.config import RcmConfig
+from rcmbench.scene.robot import KinematicState
+
+
+@dataclass
+class RcmTerms:
+    J: np.ndarray  # (N_rcm, N_u)
+    v_des: np.ndarray  # (N_rcm,) [m/s]
+    p_rcm: np.ndarray  # (3,) the model's RCM point in {s} [m]
+    lam: float  # the model's lambda = L_out / L_rod
+
+
+class RcmModel:
+    """Base class. Subclasses set ``label`` and implement :meth:`evaluate`."""
+
+    label = ""
+    extra_variables = 0  # decision variables beyond the joints (lambda_3 for RCM 3)
+
+    def __init__(self, cfg: RcmConfig, gain: float, p_tro: np.ndarray):
+        self.cfg = cfg
+        self.gain = gain  # K_rcm [1/s]
+        self.p_tro = np.asarray(p_tro, dtype=float)
+
+    # ---- validation hooks (called by the config layer, before anything runs) -------------
+    @classmethod
+    def check_options(cls, cfg: RcmConfig) -> None:
+        """Raise ValueError naming the option when ``cfg`` is not a valid variant of this model."""
+
+    @classmethod
+    def rows(cls, cfg: RcmConfig) -> int:
+        """N_rcm, the number of constraint rows."""
+        return cfg.n_rcm
+
+    # ---- per step ---------------------------------------------------------------------------
+    def initial_extra(self, kin: KinematicState) -> np.ndarray:
+        """Initial value of the extra decision variables."""
+        return np.zeros(self.extra_variables)
+
+    def extra_bounds(self, margin: float) -> tuple[np.ndarray, np.ndarray]:
+        return np.zeros(self.extra_variables), np.zeros(self.extra_variables)
+
+    def evaluate(self, kin: KinematicState, extra: np.ndarray) -> RcmTerms:  # pragma: no cover
+        raise NotImplementedError
+
+    def projection_lambda(self, kin: KinematicState) -> float:
+        """lambda of the trocar's projection onto the shaft: z_b^T (p_tro - p_b) / L_rod."""
+        return float(kin.z_b @ (self.p_tro - kin.p_b)) / kin.L_rod
+
+    def desired_velocity(self, error: np.ndarray) -> np.ndarray:
+        """K_rcm e in closed loop, 0 in open loop."""
+        return self.gain * error if self.cfg.closed_loop else np.zeros_like(error)
+
+
+def pivot_distance(kin: KinematicState, p_tro: np.ndarray) -> float:
+    """Distance [m] from p_tro to the shaft line through b and e: |(p_tro - p_b) x z_b|."""
+    return float(np.linalg.norm(np.cross(p_tro - kin.p_b, kin.z_b)))
+
+
+def _refuse(condition: bool, message: str) -> None:
+    if condition:
+        raise ValueError(message)

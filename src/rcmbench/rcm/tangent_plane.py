@@ -1,0 +1,38 @@
+"""RCM 1, tangent plane (Azimian 2010).
+
+``lambda_1 = n_z^T (p_b - p_tro) / n_z^T (p_b - p_e)``, ``p_rcm = lambda_1 p_e + (1 - lambda_1) p_b``,
+``J_rcm,1 = [n_x^T; n_y^T] (lambda_1 J_e + (1 - lambda_1) J_b)``, ``v_rcm,des = 0`` (open loop).
+Plane "s": normal z of {s} (the original's implicit choice). Plane "rcm": normal z of {rcm},
+the shaft axis (then equivalent to RCM 2 open loop with N_rcm = 2).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rcmbench.rcm.base import RcmModel, RcmTerms, _refuse
+
+_S_AXES = np.eye(3)
+
+
+class TangentPlaneRcm(RcmModel):
+    label = "RCM 1"
+
+    @classmethod
+    def check_options(cls, cfg):
+        _refuse(cfg.plane is None, "rcm.plane is required for rcm1; allowed: 's' (normal z of {s}) or 'rcm' (shaft axis)")
+        _refuse(cfg.closed_loop, "rcm.closed_loop: rcm1 is open loop only (v_rcm,des = 0); allowed: false")
+        _refuse(cfg.const_lambda, "rcm.const_lambda applies to rcm3 only; allowed for rcm1: false")
+        _refuse(cfg.n_rcm != 2, "rcm.n_rcm: rcm1 constrains the 2 in-plane directions; allowed: 2")
+
+    def plane_axes(self, kin) -> np.ndarray:
+        """Columns n_x, n_y, n_z of the tangent plane frame in {s}."""
+        return _S_AXES if self.cfg.plane == "s" else kin.R
+
+    def evaluate(self, kin, extra):
+        n = self.plane_axes(kin)
+        nz = n[:, 2]
+        lam = float(nz @ (kin.p_b - self.p_tro) / (nz @ (kin.p_b - kin.p_e)))
+        p_rcm = lam * kin.p_e + (1.0 - lam) * kin.p_b
+        J = n[:, :2].T @ (lam * kin.J_e + (1.0 - lam) * kin.J_b)
+        return RcmTerms(J=J, v_des=np.zeros(2), p_rcm=p_rcm, lam=lam)

@@ -1,0 +1,141 @@
+"""The UR5 holding a rigid laparoscope, through pinocchio.
+
+Frames (SPEC section 1): {b} the connector at the proximal end of the shaft, fixed to the
+flange ``tool0`` by the scope mount; {e} the distal end, L_rod along z of {b}; the camera {c}
+coincides with {e} for a rigid scope. All of {b}, {e}, {c}, {rcm} share one orientation.
+
+The robot base pose in {s} is folded into the model once (the first joint's placement), so
+pinocchio's world frame *is* {s}.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib.metadata import distribution
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from rcmbench.config import SceneConfig
+from rcmbench.spatial import pin_to_paper_twist_rows, pose_matrix, skew
+from rcmbench.units import deg_to_rad, mm_to_m
+
+URDF_RELPATH = "robots/ur_description/urdf/ur5_robot.urdf"
+
+
+@lru_cache(maxsize=1)
+def example_robot_data_share() -> Path:
+    """The ``share/example-robot-data`` folder installed by the example-robot-data wheel."""
+    dist = distribution("example-robot-data")
+    for f in dist.files or ():
+        s = str(f).replace("\\", "/")
+        if s.endswith(URDF_RELPATH):
+            root = Path(str(dist.locate_file(f)))
+            for _ in URDF_RELPATH.split("/"):
+                root = root.parent
+            return root
+    raise FileNotFoundError(f"{URDF_RELPATH} not found in the example-robot-data wheel")
+
+
+def ur5_urdf_path() -> Path:
+    return example_robot_data_share() / URDF_RELPATH
+
+
+@lru_cache(maxsize=1)
+def _ur5_model() -> pin.Model:
+    return pin.buildModelFromUrdf(str(ur5_urdf_path()))
+
+
+@dataclass
+class KinematicState:
+    """Everything the features, RCM models and controllers need at one configuration (SI).
+
+    Jacobians are for the arm's N joints; twists in the paper's order [omega; v].
+    """
+
+    q: np.ndarray  # [rad] (N,)
+    p_b: np.ndarray  # connector position in {s} [m]
+    p_e: np.ndarray  # distal end / camera position in {s} [m]
+    R: np.ndarray  # sR_b = sR_e = sR_c (3x3)
+    J_b: np.ndarray  # linear velocity of b in {s}, 3xN [m/s per rad/s]
+    J_e: np.ndarray  # linear velocity of e in {s}, 3xN
+    bJ_b: np.ndarray  # body Jacobian of {b}, 6xN, [omega; v] in {b}
+    cJ_c: np.ndarray  # body Jacobian of {c}, 6xN, [omega; v] in {c}
+    L_rod: float  # [m]
+
+    @property
+    def z_b(self) -> np.ndarray:
+        """Shaft axis in {s} (unit)."""
+        return self.R[:, 2]
+
+    @property
+    def p_c(self) -> np.ndarray:
+        return self.p_e
+
+
+class LaparoscopeRobot:
+    """A UR5 with a straight laparoscope; one forward-kinematics pass per :meth:`kinematics`."""
+
+    def __init__(self, scene: SceneConfig):
+        model = _ur5_model().copy()
+        base = pin.SE3(pose_matrix(mm_to_m(scene.robot.base.xyz), deg_to_rad(scene.robot.base.rpy)))
+        model.jointPlacements[1] = base * model.jointPlacements[1]
+
+        tool0 = model.frames[model.getFrameId("tool0")]
+        mount = pin.SE3(pose_matrix(mm_to_m(scene.scope.mount.xyz), deg_to_rad(scene.scope.mount.rpy)))
+        self.L_rod = float(mm_to_m(scene.scope.L_rod))
+        b_placement = tool0.placement * mount
+        e_placement = b_placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, self.L_rod]))
+        self.fid_b = model.addFrame(pin.Frame("scope_b", tool0.parentJoint, b_placement, pin.FrameType.OP_FRAME))
+        self.fid_e = model.addFrame(pin.Frame("scope_e", tool0.parentJoint, e_placement, pin.FrameType.OP_FRAME))
+        self.base_position = base.translation.copy()
+        self.model = model
+        self.data = model.createData()
+        self.nq = model.nq
+
+        lo = np.array(model.lowerPositionLimit, dtype=float)
+        hi = np.array(model.upperPositionLimit, dtype=float)
+        if scene.robot.joint_lower is not None:
+            lo = deg_to_rad(scene.robot.joint_lower)
+        if scene.robot.joint_upper is not None:
+            hi = deg_to_rad(scene.robot.joint_upper)
+        self.q_lower, self.q_upper = lo, hi
+        self.dq_max = np.full(self.nq, float(deg_to_rad(scene.robot.joint_velocity_limit)))
+        self.q0 = deg_to_rad(scene.robot.q0)
+        # Camera body Jacobian from the connector's: same orientation, offset L_rod along z.
+        # [omega_c; v_c] = [[I, 0], [-[p]x, I]] [omega_b; v_b] with p = [0, 0, L_rod].
+        self._Ad_cb = np.eye(6)
+        self._Ad_cb[3:, :3] = -skew(np.array([0.0, 0.0, self.L_rod]))
+
+    def kinematics(self, q: np.ndarray) -> KinematicState:
+        """Forward kinematics and Jacobians at ``q`` [rad]."""
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacement(model, data, self.fid_b)
+        oMb = data.oMf[self.fid_b]
+        R = oMb.rotation.copy()
+        p_b = oMb.translation.copy()
+        bJ_b = pin_to_paper_twist_rows(pin.getFrameJacobian(model, data, self.fid_b, pin.ReferenceFrame.LOCAL))
+        cJ_c = self._Ad_cb @ bJ_b
+        p_e = p_b + self.L_rod * R[:, 2]
+        return KinematicState(
+            q=np.array(q, dtype=float),
+            p_b=p_b,
+            p_e=p_e,
+            R=R,
+            J_b=R @ bJ_b[3:],
+            J_e=R @ cJ_c[3:],
+            bJ_b=bJ_b,
+            cJ_c=cJ_c,
+            L_rod=self.L_rod,
+        )
+
+    def joint_positions(self, q: np.ndarray) -> np.ndarray:
+        """Positions [m] in {s} of the base, every joint origin and the flange: a polyline of the arm."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        pts = [self.data.oMi[i].translation.copy() for i in range(1, self.model.njoints)]
+        base = self.base_position
+        flange = self.data.oMf[self.model.getFrameId("tool0")].translation.copy()
+        return np.vstack([base] + pts + [flange])

@@ -1,0 +1,165 @@
+"""The simulation loop (SPEC section 2): kinematics -> features -> RCM -> control -> integrate.
+
+``u_{k+1} = u_k + u_dot_k dt`` with ``t = (k - 1) dt``, k = 1..K, K = T/dt + 1. A run stops
+early, with its reason and time, on a non-finite command, a target behind the camera, the
+target out of view for ``max_lost_steps`` consecutive steps, or a solver breakdown (even the
+fallback failed). It never raises out of the loop for those.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from rcmbench.config import ScenarioConfig
+from rcmbench.control.base import ControlProblem, SolveStatus
+from rcmbench.rcm.base import pivot_distance
+from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS
+from rcmbench.scene.robot import LaparoscopeRobot
+from rcmbench.scene.target import Target, make_trajectory
+from rcmbench.sim.trace import TraceBuffer
+from rcmbench.units import deg_to_rad, mm_to_m
+from rcmbench.vision.camera import PinholeCamera
+
+M_TO_MM = 1e3
+
+
+@dataclass
+class Termination:
+    reason: str  # completed | non_finite | target_behind_camera | target_lost | solver_breakdown
+    t: float  # [s] time of the last logged step
+    detail: str = ""
+
+
+def _diag(value, n: int) -> np.ndarray:
+    return np.full(n, float(value)) if np.isscalar(value) else np.asarray(value, dtype=float)
+
+
+class Simulation:
+    """Everything built once from a validated scenario; :meth:`run` executes the loop."""
+
+    def __init__(self, scenario: ScenarioConfig):
+        self.scenario = sc = scenario
+        self.robot = LaparoscopeRobot(sc.scene)
+        self.camera = PinholeCamera(sc.scene.camera)
+        self.target = Target(sc.scene.target, make_trajectory(sc.trajectory, sc.T))
+        fcfg = sc.features
+        self.features = FEATURE_SETS[fcfg.set](
+            self.camera,
+            target_area=self.target.width * self.target.height,
+            z_star=float(mm_to_m(fcfg.z_star)),
+            depth=fcfg.depth,
+        )
+        self.s_star = np.asarray(fcfg.desired_values(), dtype=float)
+        kin0 = self.robot.kinematics(self.robot.q0)
+        if sc.scene.trocar.position is not None:
+            self.p_tro = mm_to_m(sc.scene.trocar.position)
+        else:
+            self.p_tro = kin0.p_b + sc.scene.trocar.lambda0 * kin0.L_rod * kin0.z_b
+        gains, weights = sc.controller.gains, sc.controller.weights
+        self.rcm = RCM_MODELS[sc.rcm.model](sc.rcm, gains.K_rcm, self.p_tro)
+        self.controller = CONTROLLERS[sc.controller.name]()
+        nq, nx, nf = self.robot.nq, self.rcm.extra_variables, self.features.n
+        self.n_u = nq + nx
+        n_rcm = RCM_MODELS[sc.rcm.model].rows(sc.rcm)
+        self.K_s = _diag(gains.K_s, nf)
+        self.W_u, self.W_s, self.W_rcm = _diag(weights.W_u, self.n_u), _diag(weights.W_s, nf), _diag(weights.W_rcm, n_rcm)
+        # bounds: velocity box, position limits through dt, lambda_3 in [m, 1 - m]
+        dq = self.robot.dq_max if sc.limits.joint_velocity is None else np.full(nq, float(deg_to_rad(sc.limits.joint_velocity)))
+        x_lo, x_hi = self.rcm.extra_bounds(sc.limits.lambda_margin)
+        self.u_min = np.concatenate((self.robot.q_lower if sc.limits.joint_position else np.full(nq, -np.inf), x_lo))
+        self.u_max = np.concatenate((self.robot.q_upper if sc.limits.joint_position else np.full(nq, np.inf), x_hi))
+        self.udot_max = np.concatenate((dq, np.full(nx, np.inf)))
+        self.u0 = np.concatenate((self.robot.q0, self.rcm.initial_extra(kin0)))
+        self.n_steps = int(round(sc.T / sc.dt)) + 1
+
+    def velocity_box(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``max(-udot_max, (u_min - u)/dt) <= u_dot <= min(udot_max, (u_max - u)/dt)``."""
+        dt = self.scenario.dt
+        lb = np.maximum(-self.udot_max, (self.u_min - u) / dt)
+        ub = np.minimum(self.udot_max, (self.u_max - u) / dt)
+        return np.minimum(lb, ub), ub
+
+    def run(self, progress=None) -> "tuple[TraceBuffer, Termination, int]":
+        """Run the loop; ``progress(k, K)`` is called after each step when given."""
+        sc, robot, cam, feats, rcm, ctrl = self.scenario, self.robot, self.camera, self.features, self.rcm, self.controller
+        nq, nf, dt = robot.nq, feats.n, sc.dt
+        buf = TraceBuffer(self.n_steps, nq, nf)
+        D, ix = buf.data, buf.index
+        sl = {name: buf.slot(name, w) for name, w in (
+            ("q1", nq), ("dq1", nq), ("s1", nf), ("sd1", nf), ("pb_x", 3), ("pe_x", 3), ("pc_x", 3),
+            ("Rc_11", 9), ("ptro_x", 3), ("prcm_x", 3), ("ercm_x", 3), ("ercm_rx", 3), ("ptar_x", 3),
+            ("v1_x", 12), ("img1_u", 8))}
+        pad = np.zeros((nf, self.n_u - nq))
+        u = self.u0.copy()
+        s_prev = None
+        lost = 0
+        fallbacks = 0
+        term = Termination("completed", (self.n_steps - 1) * dt)
+        for i in range(self.n_steps):
+            t = i * dt
+            row = D[i]
+            kin = robot.kinematics(u[:nq])
+            verts = self.target.vertices(t)
+            Xc = cam.to_camera(verts, kin.p_c, kin.R)
+            terms = rcm.evaluate(kin, u[nq:])
+            e_s = self.p_tro - terms.p_rcm
+            row[ix["k"]], row[ix["t"]] = i + 1, t
+            row[sl["q1"]] = u[:nq]
+            row[ix["lam"]] = terms.lam
+            row[sl["sd1"]] = self.s_star
+            row[sl["pb_x"]], row[sl["pe_x"]], row[sl["pc_x"]] = kin.p_b * M_TO_MM, kin.p_e * M_TO_MM, kin.p_c * M_TO_MM
+            row[sl["Rc_11"]] = kin.R.ravel()
+            row[sl["ptro_x"]], row[sl["prcm_x"]] = self.p_tro * M_TO_MM, terms.p_rcm * M_TO_MM
+            row[sl["ercm_x"]], row[sl["ercm_rx"]] = e_s * M_TO_MM, (kin.R.T @ e_s) * M_TO_MM
+            row[ix["d_pivot"]] = pivot_distance(kin, self.p_tro) * M_TO_MM
+            row[sl["ptar_x"]] = self.target.position(t) * M_TO_MM
+            row[sl["v1_x"]] = verts.ravel() * M_TO_MM
+            buf.rows = i + 1
+            if np.any(Xc[:, 2] <= 0.0):
+                row[ix["visible"]] = 0.0
+                term = Termination("target_behind_camera", t, "a target vertex is behind the camera")
+                break
+            uv = cam.project(Xc)
+            visible = cam.visible(Xc, uv)
+            s, J_s = feats.evaluate(Xc, uv, s_prev)
+            s_prev = s
+            J_t = np.hstack((J_s @ kin.cJ_c, pad))
+            lb, ub = self.velocity_box(u)
+            problem = ControlProblem(
+                J_t=J_t, sdot_des=-self.K_s * (s - self.s_star), J_rcm=terms.J, v_rcm_des=terms.v_des,
+                lb=lb, ub=ub, W_u=self.W_u, W_s=self.W_s, W_rcm=self.W_rcm,
+                J_s=J_s, bJ_b=kin.bJ_b, L_rod=kin.L_rod, lam=terms.lam,
+            )
+            t0 = time.perf_counter()
+            res = ctrl.solve(problem)
+            solve_us = (time.perf_counter() - t0) * 1e6
+            udot = res.u_dot
+            row[sl["dq1"]] = udot[:nq]
+            if self.n_u > nq:
+                row[ix["dlam"]] = udot[nq]
+            row[sl["s1"]] = s
+            row[sl["img1_u"]] = uv.ravel()
+            row[ix["visible"]] = float(visible)
+            row[ix["solver_ok"]] = float(res.status is SolveStatus.OK)
+            row[ix["solve_us"]] = solve_us
+            row[ix["sigma_min"]] = np.linalg.svd(np.vstack((J_t, terms.J)), compute_uv=False)[-1]
+            if progress is not None:
+                progress(i + 1, self.n_steps)
+            if res.status is SolveStatus.FALLBACK:
+                fallbacks += 1
+            if not np.all(np.isfinite(udot)) or not np.all(np.isfinite(s)):
+                term = Termination("non_finite", t, "non-finite control or features")
+                break
+            if res.status is SolveStatus.FAILED:
+                term = Termination("solver_breakdown", t, res.note)
+                break
+            lost = 0 if visible else lost + 1
+            if lost >= sc.termination.max_lost_steps:
+                term = Termination("target_lost", t, f"target out of view for {lost} steps")
+                break
+            if i + 1 < self.n_steps:
+                u = u + udot * dt
+        return buf, term, fallbacks
