@@ -10,6 +10,7 @@ from pathlib import Path
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
@@ -66,7 +67,8 @@ SUMMARY_COLUMNS = [
 def summary_table(results, title: str = "Summary (RCM errors in {rcm}: x, y lateral, z axial)") -> Table:
     table = Table(title=title, show_lines=False)
     for name, _ in SUMMARY_COLUMNS:
-        table.add_column(name, justify="left" if name in ("run", "termination", "final feature error") else "right")
+        wide = name == "final feature error"
+        table.add_column(escape(name), justify="left" if name in ("run", "termination") or wide else "right", no_wrap=not wide)
     for r in results:
         m = r.metrics
         feat = ", ".join(

@@ -111,6 +111,15 @@ class TargetConfig(_Strict):
     height: PositiveFloat  # short side [mm]
     yaw: float = 0.0  # angle of the long side about z of {s} [deg]
 
+    @model_validator(mode="after")
+    def _long_side(self):
+        if self.width <= self.height:
+            raise ValueError(
+                f"width ({self.width} mm) must exceed height ({self.height} mm): the orientation feature "
+                "alpha (long axis) is undefined for a square"
+            )
+        return self
+
 
 class SceneConfig(_Strict):
     """Everything fixed about the world: robot, scope, trocar, camera, target geometry."""

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from rcmbench.control.base import ControlProblem, ControlResult, Controller, SolveStatus
+from rcmbench.control.linalg import pinv
 from rcmbench.control.qp_solver import least_squares_terms, solve_box_qp
 
 PROXIMAL = 1e-9  # relative weight of ||u_t||^2 in level 2
@@ -29,7 +30,7 @@ def rcm_first(p: ControlProblem) -> tuple[np.ndarray | None, str]:
         u_rcm, flag = solve_box_qp(H1 + W_u, f1, p.lb, p.ub)
         if u_rcm is None:
             return None, f"level 1 failed (daqp exitflag {flag})"
-        N = np.eye(n) - np.linalg.pinv(p.J_rcm) @ p.J_rcm
+        N = np.eye(n) - pinv(p.J_rcm) @ p.J_rcm
     else:
         u_rcm, N = np.zeros(n), np.eye(n)
     # cost in u_dot = u_rcm + N u_t, written in u_t

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from rcmbench.control.base import ControlProblem, ControlResult, Controller
+from rcmbench.control.linalg import pinv
 from rcmbench.spatial import skew
 
 
@@ -52,6 +53,6 @@ class RcmInverseKinematics(Controller):
     def solve(self, p: ControlProblem) -> ControlResult:
         L_in = (1.0 - p.lam) * p.L_rod
         M = constrained_twist_basis(L_in)
-        xi = np.linalg.pinv(p.J_s @ M) @ p.sdot_des
+        xi = pinv(p.J_s @ M) @ p.sdot_des
         V_b = camera_to_connector(p.L_rod) @ (M @ xi)
-        return ControlResult(np.linalg.pinv(p.bJ_b) @ V_b)
+        return ControlResult(pinv(p.bJ_b) @ V_b)
