@@ -342,7 +342,7 @@ def _check_len(field: str, value, n: int) -> None:
 # --------------------------------------------------------------------------------------------
 # Loading
 # --------------------------------------------------------------------------------------------
-def bundled_dir(kind: Literal["scenes", "scenarios"]) -> Path:
+def bundled_dir(kind: Literal["scenes", "scenarios", "cases"]) -> Path:
     """Folder of the bundled scene or scenario files."""
     return Path(str(resources.files("rcmbench") / "data" / kind))
 

@@ -1,0 +1,101 @@
+"""Case files: one TOML per case study of the paper, each a set of runs sharing defaults.
+
+A case file holds ``case`` (its id), ``title``, a ``[defaults]`` table (any scenario keys) and
+``[[runs]]`` (``name``, ``label``, optional ``style`` and any scenario keys that differ). The
+bundled ``common.toml`` gives the gains, weights and limits every case shares; merging is
+deep: common < defaults < run. Every merged run is validated as a scenario.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from rcmbench.config import ConfigError, ScenarioConfig, _format_errors, _read_toml, bundled_dir, validate_scenario
+
+COMMON = "common.toml"
+
+
+class RunStyle(BaseModel):
+    """How a run is drawn: the paper's legend colours and line styles where it gives them."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    color: str = "C0"
+    linestyle: str = "-"
+
+
+class CaseRun(BaseModel):
+    model_config = ConfigDict(extra="allow", frozen=True)
+    name: str
+    label: str
+    style: RunStyle = RunStyle()
+
+
+class Snapshot(BaseModel):
+    """A scene snapshot the report draws: which run, at which times [s]."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    run: str
+    times: tuple[float, ...] = Field(min_length=1)
+
+
+class CaseFile(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    case: str
+    title: str
+    description: str = ""
+    defaults: dict[str, Any] = {}
+    runs: list[CaseRun] = Field(min_length=1)
+    snapshots: list[Snapshot] = []
+
+
+class Case:
+    """A loaded case: its file and one validated scenario per run (in file order)."""
+
+    def __init__(self, spec: CaseFile, scenarios: dict[str, ScenarioConfig], source: Path):
+        self.spec, self.scenarios, self.source = spec, scenarios, source
+
+    @property
+    def id(self) -> str:
+        return self.spec.case
+
+    def run_spec(self, name: str) -> CaseRun:
+        return next(r for r in self.spec.runs if r.name == name)
+
+
+def deep_merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def load_case(path: str | Path) -> Case:
+    path = Path(path)
+    data = _read_toml(path)
+    try:
+        spec = CaseFile.model_validate(data)
+    except ValidationError as e:
+        raise ConfigError(str(path), _format_errors(e, CaseFile)) from None
+    common_path = path.parent / COMMON
+    common = _read_toml(common_path) if common_path.exists() else {}
+    scenarios = {}
+    for run in spec.runs:
+        extra = {k: v for k, v in run.model_dump().items() if k not in ("name", "label", "style")}
+        merged = deep_merge(deep_merge(common, spec.defaults), extra)
+        merged.update(name=run.name, case=spec.case)
+        scenarios[run.name] = validate_scenario(merged, source=f"{path} [run {run.name}]", base_dir=path.parent)
+    names = [r.name for r in spec.runs]
+    if len(set(names)) != len(names):
+        raise ConfigError(str(path), [("runs", "run names must be unique")])
+    for snap in spec.snapshots:
+        if snap.run not in scenarios:
+            raise ConfigError(str(path), [("snapshots.run", f"unknown run '{snap.run}'; allowed: {', '.join(names)}")])
+    return Case(spec, scenarios, path)
+
+
+def bundled_cases() -> list[Case]:
+    """Every bundled case, in file-name order (case1 ... case5)."""
+    return [load_case(p) for p in sorted(bundled_dir("cases").glob("case*.toml"))]
