@@ -1,6 +1,5 @@
 import json
 
-import pandas as pd
 from typer.testing import CliRunner
 
 from rcmbench.cli import app
@@ -48,11 +47,8 @@ def test_list_shows_the_registries_and_bundled_scenarios():
         assert n in res.output
 
 
-def test_reproduce_runs_every_bundled_scenario(tmp_path):
-    res = runner.invoke(app, ["reproduce", "--out", str(tmp_path)])
-    assert res.exit_code == 0, res.output
-    index = pd.read_csv(tmp_path / "index.csv")
-    assert list(index.columns) == ["case", "run", "path", "rcm", "controller", "status"]
-    assert sorted(index["run"]) == bundled_names("scenarios")
-    for p in index["path"]:
-        assert (tmp_path / p / "trace.parquet").exists() and (tmp_path / p / "run.json").exists()
+def test_every_bundled_example_scenario_runs_to_completion(tmp_path):
+    for n in bundled_names("scenarios"):
+        res = runner.invoke(app, ["run", n, "--out", str(tmp_path / n)])
+        assert res.exit_code == 0, res.output
+        assert json.loads((tmp_path / n / "run.json").read_text())["termination"]["reason"] == "completed"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import platform
 from dataclasses import dataclass, field
@@ -74,9 +75,20 @@ class Result:
         self.trace.to_parquet(tmp, index=False)
         os.replace(tmp, out / "trace.parquet")
         tmp = out / "run.json.tmp"
-        tmp.write_text(json.dumps(self.run_record(), indent=2, allow_nan=True) + "\n")
+        tmp.write_text(json.dumps(json_safe(self.run_record()), indent=2, allow_nan=False) + "\n")
         os.replace(tmp, out / "run.json")
         return out
+
+
+def json_safe(obj):
+    """NaN and infinities become null, so run.json is strict JSON for any reader."""
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
 
 
 def versions() -> dict:
@@ -102,9 +114,16 @@ def run(scenario, progress=None) -> Result:
     """Run one scenario (model, mapping, name or path) and return its :class:`Result`."""
     sc = as_scenario(scenario)
     sim = Simulation(sc)
-    buf, term, fallbacks = sim.run(progress)
+    buf, term, stats = sim.run(progress)
     trace = buf.frame()
-    metrics = compute_metrics(trace, sc.features.set, term.reason, fallbacks)
+    metrics = compute_metrics(
+        trace,
+        sc.features.set,
+        termination=(term.reason, term.t),
+        fallback_steps=stats.fallback_steps,
+        sigma_max=stats.sigma_max,
+        static_target=sc.trajectory.kind == "static",
+    )
     return Result(
         scenario=sc,
         trace=trace,

@@ -19,7 +19,7 @@ from rcmbench.config import ConfigError, bundled_dir, bundled_names, load_scenar
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Benchmark for RCM-constrained visual servoing.")
 console = Console()
 if not console.is_terminal:  # logs and CI: wide enough for the summary table
-    console = Console(width=180)
+    console = Console(width=220)
 err_console = Console(stderr=True, width=None if Console(stderr=True).is_terminal else 180)
 
 
@@ -51,6 +51,7 @@ def _run_with_progress(scenario, progress: Progress, label: str):
 
 
 SUMMARY_COLUMNS = [
+    ("case", None),
     ("run", None),
     ("peak |e_x| [mm]", "peak_abs_ercm_rx_mm"),
     ("peak |e_y| [mm]", "peak_abs_ercm_ry_mm"),
@@ -68,14 +69,14 @@ def summary_table(results, title: str = "Summary (RCM errors in {rcm}: x, y late
     table = Table(title=title, show_lines=False)
     for name, _ in SUMMARY_COLUMNS:
         wide = name == "final feature error"
-        table.add_column(escape(name), justify="left" if name in ("run", "termination") or wide else "right", no_wrap=not wide)
+        table.add_column(escape(name), justify="left" if name in ("case", "run", "termination") or wide else "right", no_wrap=not wide)
     for r in results:
         m = r.metrics
         feat = ", ".join(
             f"{v:.3g} {k.rsplit('_', 1)[1]}" for k, v in m.items() if k.startswith("final_abs_feature_error_")
         )
-        cells = [r.scenario.name]
-        cells += [f"{m[key]:.4f}" for _, key in SUMMARY_COLUMNS[1:8]]
+        cells = [r.scenario.case, r.scenario.name]
+        cells += [f"{m[key]:.4f}" for _, key in SUMMARY_COLUMNS[2:9]]
         cells += [feat, f"{r.termination.reason} at {r.termination.t:.1f} s"]
         table.add_row(*cells)
     return table
@@ -145,38 +146,81 @@ def list_cmd() -> None:
 
 @app.command("reproduce")
 def reproduce_cmd(
-    out: Path = typer.Option(Path("results"), "--out", help="Folder for the run folders and index.csv."),
+    out: Path = typer.Option(Path("results"), "--out", help="Folder for the runs, figures, claims and report."),
 ) -> None:
-    """Run every bundled example scenario end to end and print a summary."""
-    import pandas as pd
+    """Re-run every case study of the paper; write runs, figures, claims.json and the report."""
+    from rcmbench.cases import bundled_cases
+    from rcmbench.reproduce import reproduce
 
     start = time.perf_counter()
-    results, rows = [], []
-    paths = sorted(bundled_dir("scenarios").glob("*.toml"))
+    try:
+        cases = bundled_cases()
+    except ConfigError as e:
+        _fail_config(e)
+    total = sum(len(c.scenarios) for c in cases)
     with _progress() as progress:
-        for p in paths:
-            try:
-                sc = load_scenario(p)
-            except ConfigError as e:
-                _fail_config(e)
-            r = _run_with_progress(sc, progress, sc.name)
-            run_dir = out / sc.case / sc.name
-            r.write(run_dir)
-            results.append(r)
-            rows.append(
-                {
-                    "case": sc.case,
-                    "run": sc.name,
-                    "path": str(run_dir.relative_to(out)),
-                    "rcm": sc.rcm.model,
-                    "controller": sc.controller.name,
-                    "status": r.termination.reason,
-                }
-            )
-    out.mkdir(parents=True, exist_ok=True)
-    pd.DataFrame(rows).to_csv(out / "index.csv", index=False)
-    console.print(summary_table(results))
-    console.print(f"wrote {len(results)} runs and {out / 'index.csv'} in {time.perf_counter() - start:.1f} s")
+        task = progress.add_task("runs", total=total)
+        seen: set[str] = set()
+
+        def tick(name: str, k: int, K: int) -> None:
+            if k == K and name not in seen:
+                seen.add(name)
+                progress.update(task, completed=len(seen), description=f"runs ({name})")
+
+        rep = reproduce(out, progress=tick, cases=cases)
+    console.print(summary_table(list(rep.results.values()), title="Runs (RCM errors in {rcm}: x, y lateral, z axial)"))
+    claims = Table(title="Claims against the paper")
+    for col in ("id", "criterion", "measured", "pass"):
+        claims.add_column(col, overflow="fold")
+    for c in rep.claims:
+        claims.add_row(c.id, escape(c.criterion), escape(c.measured), "[green]PASS[/]" if c.passed else "[red]FAIL[/]")
+    console.print(claims)
+    for key, err in rep.errors.items():
+        console.print(f"[red]run {key[0]}/{key[1]} failed: {escape(err)}[/]")
+    n_pass = sum(c.passed for c in rep.claims)
+    console.print(
+        f"{n_pass}/{len(rep.claims)} claims reproduced; wrote {len(rep.results)} runs, {len(rep.figures)} figures, "
+        f"{out / 'index.csv'}, {out / 'claims.json'}, {out / 'report.md'}, {out / 'report.html'}"
+    )
+    console.print(f"wall time {time.perf_counter() - start:.1f} s")
+
+
+@app.command("calibrate")
+def calibrate_cmd(
+    design: Path = typer.Argument(None, help="Design scene TOML (default: the bundled paper_design)."),
+    out: Path = typer.Option(None, "--out", help="Write the calibrated scene here (default: print only)."),
+) -> None:
+    """Fit q0, view angle and target yaw so the paper's stated initial conditions hold."""
+    from rcmbench.calibrate import calibrate, initial_conditions, plausible, residual_lines, scene_toml
+    from rcmbench.config import load_scene, resolve_scene_path
+
+    try:
+        design_cfg = load_scene(design if design is not None else resolve_scene_path("paper_design", None))
+    except ConfigError as e:
+        _fail_config(e)
+    start = time.perf_counter()
+    scene, info = calibrate(design_cfg)
+    ic = initial_conditions(scene)
+    lines = residual_lines(ic)
+    lines += [
+        f"joint angles inside the limits: {ic['within_joint_limits']}; lowest joint {ic['lowest_joint_z_mm']:.1f} mm, "
+        f"lowest scope point {ic['lowest_scope_z_mm']:.1f} mm above the table",
+        f"L_rod {ic['L_rod_mm']:.1f} mm, insertion L_in0 {ic['L_in0_mm']:.1f} mm, optical axis "
+        f"{ic['optical_axis_tilt_deg']:.3f} deg from vertical, camera at "
+        + ", ".join(f"{x:.2f}" for x in ic["camera_position_mm"]) + " mm",
+        f"optimiser: cost {info['cost']:.3g}, {info['nfev']} evaluations",
+    ]
+    for ln in lines:
+        console.print(ln, highlight=False)
+    console.print(f"calibrated in {time.perf_counter() - start:.1f} s")
+    ok = all(c.ok for c in ic["checks"]) and plausible(ic)
+    if out is not None:
+        header = "Calibrated by `rcmbench calibrate` from paper_design.toml; do not edit by hand.\n" + "\n".join(lines)
+        out.write_text(scene_toml(scene, header))
+        console.print(f"wrote {out}")
+    if not ok:
+        console.print("[red]calibration does not meet the stated initial conditions or is implausible[/]")
+        raise typer.Exit(code=1)
 
 
 def main() -> None:  # pragma: no cover - console entry point

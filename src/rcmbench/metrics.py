@@ -1,7 +1,13 @@
 """Numbers from a trace: what the summary table, run.json and the claims report read.
 
-Keys carry their unit: ``*_mm`` millimetres, ``*_px`` pixels, ``*_deg`` degrees, ``*_s`` seconds.
-RCM errors: ``ercm_{x,y,z}`` in {s}, ``ercm_r{x,y,z}`` in {rcm} (x, y lateral, z axial).
+Keys carry their unit: ``*_mm`` millimetres, ``*_px`` pixels, ``*_deg`` degrees, ``*_s`` seconds,
+``*_rad2`` rad^2. RCM errors: ``ercm_{x,y,z}`` in {s}, ``ercm_r{x,y,z}`` in {rcm} (x, y
+lateral, z axial).
+
+"Converged" follows SPEC section 8: on a moving target, at T every feature error is at most half
+its initial value or within the band (2 px, 2 px, 1 mm, 3 deg); on a static target every error
+is within (1 px, 1 px, 1 mm, 0.5 deg). The convergence time is the first time after which every
+error stays within the band until the end.
 """
 
 from __future__ import annotations
@@ -10,19 +16,39 @@ import numpy as np
 import pandas as pd
 
 FEATURE_UNITS = {"4dof": (("u", "px"), ("v", "px"), ("s3", "mm"), ("alpha", "deg")), "2dof": (("u", "px"), ("v", "px"))}
+MOVING_BAND = (2.0, 2.0, 1.0, 3.0)  # (px, px, mm, deg)
+STATIC_BAND = (1.0, 1.0, 1.0, 0.5)
 
 
-def _last_valid(col: pd.Series) -> float:
-    v = col.dropna()
-    return float(v.iloc[-1]) if len(v) else float("nan")
+def feature_errors(trace: pd.DataFrame, n: int) -> np.ndarray:
+    """(K, n) absolute feature errors |s - s*| in (px, px, mm, deg)."""
+    return np.abs(trace[[f"s{i}" for i in range(1, n + 1)]].to_numpy() - trace[[f"sd{i}" for i in range(1, n + 1)]].to_numpy())
 
 
-def compute_metrics(trace: pd.DataFrame, feature_set: str, termination_reason: str, fallback_steps: int) -> dict:
+def convergence_time(t: np.ndarray, err: np.ndarray, band) -> float:
+    """First t [s] after which every error stays within ``band``; NaN if the last step is outside."""
+    inside = np.all(err <= np.asarray(band)[: err.shape[1]], axis=1)
+    if not len(inside) or not inside[-1]:
+        return float("nan")
+    outside = np.flatnonzero(~inside)
+    return float(t[0] if not len(outside) else t[outside[-1] + 1])
+
+
+def compute_metrics(
+    trace: pd.DataFrame,
+    feature_set: str,
+    termination: tuple[str, float],
+    fallback_steps: int,
+    sigma_max: np.ndarray | None = None,
+    static_target: bool = False,
+) -> dict:
+    reason, t_end = termination
     m: dict[str, float | int | str | bool] = {}
     for axis in ("x", "y", "z", "rx", "ry", "rz"):
         e = trace[f"ercm_{axis}"]
         m[f"peak_abs_ercm_{axis}_mm"] = float(e.abs().max())
         m[f"final_abs_ercm_{axis}_mm"] = float(abs(e.iloc[-1]))
+        m[f"rms_ercm_{axis}_mm"] = float(np.sqrt(np.mean(e.to_numpy() ** 2)))
     norm = np.sqrt(trace["ercm_x"] ** 2 + trace["ercm_y"] ** 2 + trace["ercm_z"] ** 2)
     lateral = np.sqrt(trace["ercm_rx"] ** 2 + trace["ercm_ry"] ** 2)
     m["peak_norm_ercm_mm"] = float(norm.max())
@@ -31,19 +57,43 @@ def compute_metrics(trace: pd.DataFrame, feature_set: str, termination_reason: s
     m["peak_lateral_ercm_mm"] = float(lateral.max())
     m["peak_d_pivot_mm"] = float(trace["d_pivot"].max())
     m["final_d_pivot_mm"] = float(trace["d_pivot"].iloc[-1])
-    for i, (name, unit) in enumerate(FEATURE_UNITS[feature_set], start=1):
-        err = trace[f"s{i}"] - trace[f"sd{i}"]
-        m[f"initial_abs_feature_error_{name}_{unit}"] = float(abs(err.iloc[0]))
-        m[f"final_abs_feature_error_{name}_{unit}"] = abs(_last_valid(err))
+
+    names = FEATURE_UNITS[feature_set]
+    valid = trace.dropna(subset=[f"s{i}" for i in range(1, len(names) + 1)])
+    err = feature_errors(valid, len(names))
+    for i, (name, unit) in enumerate(names):
+        m[f"initial_abs_feature_error_{name}_{unit}"] = float(err[0, i]) if len(err) else float("nan")
+        m[f"final_abs_feature_error_{name}_{unit}"] = float(err[-1, i]) if len(err) else float("nan")
+    band = STATIC_BAND if static_target else MOVING_BAND
+    if len(err):
+        within = err[-1] <= np.asarray(band)[: len(names)]
+        if not static_target:
+            within |= err[-1] <= 0.5 * err[0]
+        m["features_converged"] = bool(np.all(within)) and reason == "completed"
+    else:
+        m["features_converged"] = False
+    m["convergence_time_s"] = convergence_time(valid["t"].to_numpy(), err, band) if len(err) else float("nan")
+
     q = trace[[c for c in trace.columns if c.startswith("q") and c[1:].isdigit()]].to_numpy()
     dq = q[-1] - q[0]
     m["joint_motion_cost_rad2"] = float(dq @ dq)  # Delta Theta^T Delta Theta
     m["lambda_initial"] = float(trace["lam"].iloc[0])
     m["lambda_final"] = float(trace["lam"].iloc[-1])
+    m["lambda_min"] = float(trace["lam"].min())
+    m["lambda_max"] = float(trace["lam"].max())
     m["lambda_range"] = float(trace["lam"].max() - trace["lam"].min())
     m["min_sigma_min"] = float(trace["sigma_min"].min())
+    m["t_min_sigma_min_s"] = float(trace["t"].iloc[int(np.nanargmin(trace["sigma_min"].to_numpy()))]) if trace["sigma_min"].notna().any() else float("nan")
+    if sigma_max is not None and len(sigma_max):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cond = sigma_max / trace["sigma_min"].to_numpy()[: len(sigma_max)]
+        m["max_condition_number"] = float(np.nanmax(cond)) if np.isfinite(cond).any() else float("nan")
     m["steps"] = int(len(trace))
     m["fallback_steps"] = int(fallback_steps)
     m["steps_not_visible"] = int((~trace["visible"]).sum())
-    m["completed"] = termination_reason == "completed"
+    m["always_visible"] = bool(trace["visible"].all())
+    m["termination_reason"] = reason
+    m["termination_t_s"] = float(t_end)
+    m["failure_t_s"] = float("nan") if reason == "completed" else float(t_end)
+    m["completed"] = reason == "completed"
     return m

@@ -27,6 +27,14 @@ M_TO_MM = 1e3
 
 
 @dataclass
+class RunStats:
+    """Per-run numbers that are not trace columns."""
+
+    fallback_steps: int
+    sigma_max: np.ndarray  # largest singular value of [J_t; J_rcm] per logged step
+
+
+@dataclass
 class Termination:
     reason: str  # completed | non_finite | target_behind_camera | target_lost | solver_breakdown
     t: float  # [s] time of the last logged step
@@ -82,7 +90,7 @@ class Simulation:
         ub = np.minimum(self.udot_max, (self.u_max - u) / dt)
         return np.minimum(lb, ub), ub
 
-    def run(self, progress=None) -> "tuple[TraceBuffer, Termination, int]":
+    def run(self, progress=None) -> "tuple[TraceBuffer, Termination, RunStats]":
         """Run the loop; ``progress(k, K)`` is called after each step when given."""
         sc, robot, cam, feats, rcm, ctrl = self.scenario, self.robot, self.camera, self.features, self.rcm, self.controller
         nq, nf, dt = robot.nq, feats.n, sc.dt
@@ -97,6 +105,7 @@ class Simulation:
         s_prev = None
         lost = 0
         fallbacks = 0
+        sigma_max = np.full(self.n_steps, np.nan)
         term = Termination("completed", (self.n_steps - 1) * dt)
         for i in range(self.n_steps):
             t = i * dt
@@ -145,7 +154,8 @@ class Simulation:
             row[ix["visible"]] = float(visible)
             row[ix["solver_ok"]] = float(res.status is SolveStatus.OK)
             row[ix["solve_us"]] = solve_us
-            row[ix["sigma_min"]] = np.linalg.svd(np.vstack((J_t, terms.J)), compute_uv=False)[-1]
+            sv = np.linalg.svd(np.vstack((J_t, terms.J)), compute_uv=False)
+            row[ix["sigma_min"]], sigma_max[i] = sv[-1], sv[0]
             if progress is not None:
                 progress(i + 1, self.n_steps)
             if res.status is SolveStatus.FALLBACK:
@@ -162,4 +172,4 @@ class Simulation:
                 break
             if i + 1 < self.n_steps:
                 u = u + udot * dt
-        return buf, term, fallbacks
+        return buf, term, RunStats(fallbacks, sigma_max[: buf.rows])

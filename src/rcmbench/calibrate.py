@@ -1,0 +1,170 @@
+"""Calibrate the paper's unstated scene to its stated initial conditions.
+
+The paper states the initial features of Case 1, ``[178.09, 177.69, 139.25, 64.98]`` (target at
+``[-50, 525, 5]`` mm), Case 5's initial image position ``[95.83, 95.35]`` px (target at
+``[-150, 625, 5]`` mm) and lambda_0 = 0.66, with one initial configuration for every case.
+Design choices (robot base pose, scope mount, L_rod, lambda_0, target size) come from a design
+scene; the optimiser (``scipy.optimize.least_squares``) then finds the initial joint angles q0,
+the camera view angle and the target yaw that reproduce the stated values, within the UR5's
+joint limits. :func:`initial_conditions` evaluates any scene against the stated values; the
+report prints its residuals for the scene actually used.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from rcmbench.config import SceneConfig, StaticTrajectory
+from rcmbench.scene.robot import LaparoscopeRobot
+from rcmbench.scene.target import Target, make_trajectory
+from rcmbench.units import rad_to_deg
+from rcmbench.vision.camera import PinholeCamera
+from rcmbench.vision.features import Features2Dof, Features4Dof
+
+CASE1_TARGET = (-50.0, 525.0, 5.0)  # [mm]
+CASE1_FEATURES = (178.09, 177.69, 139.25, 64.98)  # [px, px, mm, deg]
+CASE1_TOL = (1.0, 1.0, 1.0, 0.5)
+CASE5_TARGET = (-150.0, 625.0, 5.0)  # [mm]
+CASE5_IMAGE = (95.83, 95.35)  # [px]
+CASE5_TOL = (1.5, 1.5)
+LAMBDA0 = 0.66
+LAMBDA0_TOL = 0.01
+Z_STAR = 0.1  # [m]
+
+
+@dataclass
+class Check:
+    name: str
+    stated: float
+    measured: float
+    tolerance: float
+    unit: str
+
+    @property
+    def residual(self) -> float:
+        return self.measured - self.stated
+
+    @property
+    def ok(self) -> bool:
+        return abs(self.residual) <= self.tolerance
+
+
+def _features(scene: SceneConfig, robot: LaparoscopeRobot, target_mm, cls):
+    camera = PinholeCamera(scene.camera)
+    target = Target(scene.target, make_trajectory(StaticTrajectory(kind="static", position=target_mm), 1.0))
+    k = robot.kinematics(robot.q0)
+    Xc = camera.to_camera(target.vertices(0.0), k.p_c, k.R)
+    f = cls(camera, target.width * target.height, Z_STAR)
+    return f.evaluate(Xc, camera.project(Xc))[0]
+
+
+def initial_conditions(scene: SceneConfig) -> dict:
+    """The stated initial conditions beside this scene's values, and the plausibility checks."""
+    robot = LaparoscopeRobot(scene)
+    s1 = _features(scene, robot, CASE1_TARGET, Features4Dof)
+    s5 = _features(scene, robot, CASE5_TARGET, Features2Dof)
+    k = robot.kinematics(robot.q0)
+    if scene.trocar.lambda0 is not None:
+        lam0 = scene.trocar.lambda0
+    else:
+        p_tro = np.asarray(scene.trocar.position) * 1e-3
+        lam0 = float(k.z_b @ (p_tro - k.p_b)) / k.L_rod
+    names = ("u_c", "v_c", "s3", "alpha")
+    units = ("px", "px", "mm", "deg")
+    checks = [Check(f"Case 1 {n}", st, float(v), tol, u) for n, st, v, tol, u in zip(names, CASE1_FEATURES, s1, CASE1_TOL, units)]
+    checks += [Check(f"Case 5 {n}", st, float(v), tol, "px") for n, st, v, tol in zip(names[:2], CASE5_IMAGE, s5, CASE5_TOL)]
+    checks.append(Check("lambda0", LAMBDA0, float(lam0), LAMBDA0_TOL, ""))
+    joints = robot.joint_positions(robot.q0)
+    q0 = robot.q0
+    return {
+        "checks": checks,
+        "within_joint_limits": bool(np.all(q0 >= robot.q_lower) and np.all(q0 <= robot.q_upper)),
+        "lowest_joint_z_mm": float(joints[1:, 2].min() * 1e3),
+        "lowest_scope_z_mm": float(min(k.p_b[2], k.p_e[2]) * 1e3),
+        "L_rod_mm": float(k.L_rod * 1e3),
+        "L_in0_mm": float((1.0 - lam0) * k.L_rod * 1e3),
+        "camera_position_mm": [float(x) for x in k.p_c * 1e3],
+        "optical_axis_tilt_deg": float(np.degrees(np.arccos(np.clip(-k.R[2, 2], -1.0, 1.0)))),
+    }
+
+
+def plausible(ic: dict) -> bool:
+    """Joint angles inside the limits and nothing below the table plane z = 0."""
+    return ic["within_joint_limits"] and ic["lowest_joint_z_mm"] > 0.0 and ic["lowest_scope_z_mm"] > 0.0
+
+
+def _with(scene: SceneConfig, q0_deg, view_angle, yaw) -> SceneConfig:
+    d = scene.model_dump()
+    d["robot"]["q0"] = tuple(float(x) for x in q0_deg)
+    d["camera"]["view_angle"] = float(view_angle)
+    d["target"]["yaw"] = float(yaw)
+    return SceneConfig.model_validate(d)
+
+
+def calibrate(design: SceneConfig) -> tuple[SceneConfig, dict]:
+    """Solve for q0, view angle and target yaw from the design's values as the initial guess."""
+    robot = LaparoscopeRobot(design)
+    tol = np.array(CASE1_TOL + CASE5_TOL)
+    stated = np.array(CASE1_FEATURES + CASE5_IMAGE)
+
+    def unpack(x):
+        return rad_to_deg(x[:6]), x[6], x[7]
+
+    def res(x):
+        q0, va, yaw = unpack(x)
+        sc = _with(design, q0, va, yaw)
+        r = LaparoscopeRobot(sc)
+        s1 = _features(sc, r, CASE1_TARGET, Features4Dof)
+        s5 = _features(sc, r, CASE5_TARGET, Features2Dof)
+        return (np.concatenate((s1, s5)) - stated) / tol
+
+    x0 = np.concatenate((robot.q0, [design.camera.view_angle, design.target.yaw]))
+    lo = np.concatenate((robot.q_lower, [30.0, -180.0]))
+    hi = np.concatenate((robot.q_upper, [150.0, 180.0]))
+    sol = least_squares(res, np.clip(x0, lo + 1e-9, hi - 1e-9), bounds=(lo, hi), x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12)
+    q0, va, yaw = unpack(sol.x)
+    scene = _with(design, np.round(q0, 6), round(float(va), 6), round(float(yaw), 6))
+    return scene, {"cost": float(sol.cost), "nfev": int(sol.nfev), "success": bool(sol.success)}
+
+
+def _fmt(v) -> str:
+    if isinstance(v, str):
+        return f'"{v}"'
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (tuple, list)):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    return repr(float(v)) if isinstance(v, float) else str(v)
+
+
+def scene_toml(scene: SceneConfig, header: str) -> str:
+    """The scene as a TOML document (units as the config: mm, deg), with a comment header."""
+    d = scene.model_dump(mode="json")
+    lines = [f"# {ln}" if ln else "#" for ln in header.strip().splitlines()]
+    lines += ["", f"name = {_fmt(d.pop('name'))}"]
+    for table, values in d.items():
+        lines += ["", f"[{table}]"]
+        for k, v in values.items():
+            if v is None:
+                continue
+            if isinstance(v, dict):
+                lines.append(f"{k} = {{ " + ", ".join(f"{a} = {_fmt(b)}" for a, b in v.items()) + " }")
+            else:
+                lines.append(f"{k} = {_fmt(v)}")
+    return "\n".join(lines) + "\n"
+
+
+def residual_lines(ic: dict) -> list[str]:
+    out = []
+    for c in ic["checks"]:
+        unit = f" {c.unit}" if c.unit else ""
+        out.append(
+            f"{c.name}: stated {c.stated:g}{unit}, measured {c.measured:.4f}{unit}, "
+            f"residual {c.residual:+.4f} (tolerance {c.tolerance:g}) {'ok' if c.ok else 'OUT OF TOLERANCE'}"
+        )
+    return out
+
+

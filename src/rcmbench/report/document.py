@@ -1,0 +1,111 @@
+"""A report as a list of blocks, written both as Markdown and as one self-contained HTML file.
+
+Blocks: headings, paragraphs, tables, figures (the HTML embeds each PNG as base64, so the file
+has no outside reference).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+from dataclasses import dataclass, field
+from pathlib import Path
+
+
+@dataclass
+class Heading:
+    text: str
+    level: int = 2
+
+
+@dataclass
+class Paragraph:
+    text: str
+
+
+@dataclass
+class Table:
+    header: list[str]
+    rows: list[list[str]]
+    row_class: list[str] = field(default_factory=list)  # optional CSS class per row (e.g. pass/fail)
+
+
+@dataclass
+class Figure:
+    path: Path  # the PNG, relative paths resolved against the report's folder
+    caption: str
+
+
+@dataclass
+class Document:
+    title: str
+    blocks: list = field(default_factory=list)
+
+    def add(self, *blocks) -> "Document":
+        self.blocks.extend(blocks)
+        return self
+
+    # ------------------------------------------------------------------------------------------
+    def markdown(self, root: Path) -> str:
+        out = [f"# {self.title}", ""]
+        for b in self.blocks:
+            if isinstance(b, Heading):
+                out += ["#" * b.level + " " + b.text, ""]
+            elif isinstance(b, Paragraph):
+                out += [b.text, ""]
+            elif isinstance(b, Table):
+                out.append("| " + " | ".join(_md_cell(h) for h in b.header) + " |")
+                out.append("|" + "|".join(" --- " for _ in b.header) + "|")
+                out += ["| " + " | ".join(_md_cell(c) for c in row) + " |" for row in b.rows]
+                out.append("")
+            elif isinstance(b, Figure):
+                rel = Path(b.path).relative_to(root) if Path(b.path).is_absolute() else Path(b.path)
+                out += [f"![{b.caption}]({rel.as_posix()})", "", f"*{b.caption}*", ""]
+        return "\n".join(out)
+
+    def html(self, root: Path) -> str:
+        parts = [
+            "<!DOCTYPE html><html><head><meta charset='utf-8'>",
+            f"<title>{html.escape(self.title)}</title>",
+            "<style>body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
+            "table{border-collapse:collapse;margin:1em 0;font-size:0.9em}td,th{border:1px solid #ccc;padding:4px 8px;"
+            "vertical-align:top}th{background:#f3f3f3}tr.pass td:last-child{background:#dff5df}"
+            "tr.fail td:last-child{background:#f9d6d6}figure{margin:1.5em 0}img{max-width:100%}"
+            "figcaption{font-size:0.9em;color:#555}code{background:#f3f3f3;padding:0 3px}</style></head><body>",
+            f"<h1>{html.escape(self.title)}</h1>",
+        ]
+        for b in self.blocks:
+            if isinstance(b, Heading):
+                parts.append(f"<h{b.level}>{html.escape(b.text)}</h{b.level}>")
+            elif isinstance(b, Paragraph):
+                parts.append(f"<p>{_inline(b.text)}</p>")
+            elif isinstance(b, Table):
+                parts.append("<table><tr>" + "".join(f"<th>{_inline(h)}</th>" for h in b.header) + "</tr>")
+                for i, row in enumerate(b.rows):
+                    cls = f" class='{b.row_class[i]}'" if i < len(b.row_class) and b.row_class[i] else ""
+                    parts.append(f"<tr{cls}>" + "".join(f"<td>{_inline(c)}</td>" for c in row) + "</tr>")
+                parts.append("</table>")
+            elif isinstance(b, Figure):
+                p = Path(b.path) if Path(b.path).is_absolute() else root / b.path
+                data = base64.b64encode(p.read_bytes()).decode("ascii")
+                parts.append(
+                    f"<figure><img alt='{html.escape(b.caption)}' src='data:image/png;base64,{data}'>"
+                    f"<figcaption>{html.escape(b.caption)}</figcaption></figure>"
+                )
+        parts.append("</body></html>")
+        return "\n".join(parts)
+
+    def write(self, md_path: Path, html_path: Path) -> None:
+        root = md_path.parent
+        md_path.write_text(self.markdown(root))
+        html_path.write_text(self.html(root))
+
+
+def _md_cell(text: str) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _inline(text: str) -> str:
+    """Escape, then render `code` spans."""
+    parts = html.escape(str(text)).split("`")
+    return "".join(f"<code>{p}</code>" if i % 2 else p for i, p in enumerate(parts))

@@ -1,0 +1,338 @@
+"""The benchmark's main job: re-run every case study of the paper and report against it.
+
+``reproduce(out)`` runs every bundled case (``data/cases``), writes one folder per run
+(``trace.parquet``, ``run.json``), ``index.csv``, the figures, ``claims.json``, ``report.md``
+and a self-contained ``report.html``. A run that raises is recorded in the index with its error
+and the reproduction goes on; claims that need it then fail, saying so.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from rcmbench.api import Result, run
+from rcmbench.calibrate import initial_conditions, plausible
+from rcmbench.cases import Case, bundled_cases
+from rcmbench.report import figures as F
+from rcmbench.report.claims import Claim, RunView, evaluate_claims
+from rcmbench.report.document import Document, Figure, Heading, Paragraph, Table
+from rcmbench.sim.trace import trace_columns
+
+
+@dataclass
+class Reproduction:
+    out: Path
+    results: dict[tuple[str, str], Result]
+    errors: dict[tuple[str, str], str]
+    claims: list[Claim]
+    figures: list[Path] = field(default_factory=list)
+    sensitivity: list = field(default_factory=list)
+    wall_time_s: float = 0.0
+
+
+def run_cases(cases: list[Case], out: Path, progress=None):
+    results, errors, rows = {}, {}, []
+    for case in cases:
+        for name, sc in case.scenarios.items():
+            run_dir = out / case.id / name
+            status = ""
+            try:
+                r = run(sc, progress=(lambda k, K, _n=f"{case.id}/{name}": progress(_n, k, K)) if progress else None)
+                r.write(run_dir)
+                results[(case.id, name)] = r
+                status = r.termination.reason
+            except Exception as e:  # a broken run is recorded, never fatal
+                errors[(case.id, name)] = "".join(traceback.format_exception_only(type(e), e)).strip()
+                status = f"error: {errors[(case.id, name)]}"
+            rows.append({"case": case.id, "run": name, "path": f"{case.id}/{name}", "rcm": sc.rcm.model,
+                         "controller": sc.controller.name, "status": status})
+    out.mkdir(parents=True, exist_ok=True)
+    pd.DataFrame(rows, columns=["case", "run", "path", "rcm", "controller", "status"]).to_csv(out / "index.csv", index=False)
+    return results, errors
+
+
+def _views(results, errors, cases) -> dict:
+    views = {k: RunView(r.metrics, r.trace) for k, r in results.items()}
+    return _MissingAware(views, errors)
+
+
+class _MissingAware(dict):
+    """A claim that reads a run that failed to produce results raises KeyError with the reason."""
+
+    def __init__(self, views, errors):
+        super().__init__(views)
+        self.errors = errors
+
+    def __missing__(self, key):
+        raise KeyError(f"run {key} has no results: {self.errors.get(key, 'not run')}")
+
+
+def safe_claims(views) -> list[Claim]:
+    from rcmbench.report.claims import CLAIM_IDS, CLAIMS
+
+    out = []
+    for cid, f in zip(CLAIM_IDS, CLAIMS):
+        try:
+            out.append(f(views))
+        except KeyError as e:
+            out.append(Claim(cid, "(see SPEC section 8)", "", str(e), "run missing", False))
+    return out
+
+
+def make_figures(cases: list[Case], results, fig_dir: Path) -> dict[str, list[tuple[Path, str]]]:
+    """All figures; returns, per case, (png path, caption) pairs for the report."""
+    out: dict[str, list[tuple[Path, str]]] = {}
+    for case in cases:
+        traces = {n: results[(case.id, n)].trace for n in case.scenarios if (case.id, n) in results}
+        if not traces:
+            continue
+        figs = []
+        fs = next(iter(case.scenarios.values())).features.set
+        if case.id == "case4b":
+            zoom_runs = tuple(n for n in traces if results[(case.id, n)].metrics["completed"])
+            p = F.rcm_error_figure(case, traces, fig_dir / f"{case.id}_rcm_error", zoom=(40.0, 60.0), zoom_runs=zoom_runs)
+            figs.append((p[0], f"{case.spec.title}: RCM error in {{rcm}} [mm] vs time, with zoom-in on 40-60 s for the runs that complete."))
+            ref = "qp1" if "qp1" in traces else next(iter(traces))
+            L_rod = case.scenarios[ref].scene.scope.L_rod * 1e-3
+            p = F.singularity_figure(case, traces, fig_dir / f"{case.id}_singularity", L_rod, ref)
+            figs.append((p[0], "Smallest singular value of [J_t; J_rcm], the factors of det(bJ_b) (elbow, wrist, shoulder) and the insertion L_in along QP 1."))
+        else:
+            p = F.rcm_error_figure(case, traces, fig_dir / f"{case.id}_rcm_error")
+            figs.append((p[0], f"{case.spec.title}: RCM error in {{rcm}} [mm] vs time."))
+        p = F.features_figure(case, traces, fig_dir / f"{case.id}_features", fs)
+        figs.append((p[0], f"{case.spec.title}: features vs time (desired dotted)."))
+        if case.id == "case5":
+            p = F.lambda_figure(case, traces, fig_dir / "case5_lambda")
+            figs.append((p[0], "Case 5: lambda vs time."))
+            runs = tuple(n for n in ("rcm2_n2", "rcm2_n3") if n in traces)
+            p = F.joint_change_figure(case, traces, fig_dir / "case5_joints", runs)
+            figs.append((p[0], "Case 5: joint-angle changes for RCM 2 with N_rcm = 2 and 3."))
+        for snap in case.spec.snapshots:
+            if snap.run not in traces:
+                continue
+            for t in snap.times:
+                p = F.snapshot_figure(case, snap.run, traces[snap.run], t, fig_dir / f"{case.id}_{snap.run}_snapshot_{t:g}s".replace(".", "p"))
+                figs.append((p[0], f"{case.spec.title}: {case.run_spec(snap.run).label} at t = {t:g} s (3-D view and camera image)."))
+        out[case.id] = figs
+    return out
+
+
+def _num(x, d=3) -> str:
+    try:
+        return f"{float(x):.{d}f}"
+    except (TypeError, ValueError):
+        return str(x)
+
+
+def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> Document:
+    doc = Document("rcmbench: reproduction of the paper's case studies")
+    passed = sum(c.passed for c in rep.claims)
+    doc.add(Paragraph(
+        f"{passed} of {len(rep.claims)} claims reproduced. Every number below comes from the simulations run by "
+        "`rcmbench reproduce` in this folder; claims that do not reproduce are shown failing with the measurements. "
+        f"Wall time of the whole reproduction, figures included: {rep.wall_time_s:.1f} s."))
+    doc.add(Heading("Claims"))
+    doc.add(Table(["id", "claim", "paper", "measured", "criterion", "pass"],
+                  [[c.id, c.claim, c.paper, c.measured, c.criterion, "PASS" if c.passed else "FAIL"] for c in rep.claims],
+                  ["pass" if c.passed else "fail" for c in rep.claims]))
+    why = explanations(rep.sensitivity)
+    for c in rep.claims:
+        if not c.passed:
+            doc.add(Paragraph(f"**{c.id} does not reproduce.** {why.get(c.id, 'See the measurements above.')}"))
+    if rep.sensitivity:
+        doc.add(Heading("Sensitivity to the unstated parameters", 3))
+        doc.add(Paragraph("Re-runs of single case runs with one unstated parameter changed, by this same command."))
+        doc.add(Table(["question", "run", "variant", "measured"],
+                      [[r.question, r.run, r.variant, r.measured] for r in rep.sensitivity]))
+
+    doc.add(Heading("Calibrated scene"))
+    first = next(iter(cases[0].scenarios.values()))
+    sc = first.scene
+    doc.add(Paragraph(
+        f"Scene `{sc.name}`: UR5 base at {list(sc.robot.base.xyz)} mm (rpy {list(sc.robot.base.rpy)} deg), rigid scope "
+        f"L_rod = {sc.scope.L_rod:g} mm on tool0 (mount {list(sc.scope.mount.xyz)} mm), trocar at lambda0 = "
+        f"{sc.trocar.lambda0}, view angle {sc.camera.view_angle:.4f} deg, target {sc.target.width:g} x {sc.target.height:g} mm "
+        f"at yaw {sc.target.yaw:.4f} deg, q0 = {[round(q, 3) for q in sc.robot.q0]} deg. Fitted by `rcmbench calibrate` "
+        "(scipy least squares) from `paper_design.toml`; the design choices are explained in docs/scene.md."))
+    doc.add(Table(["stated initial condition", "paper", "this scene", "residual", "tolerance", "ok"],
+                  [[c.name, f"{c.stated:g} {c.unit}", f"{c.measured:.4f} {c.unit}", f"{c.residual:+.4f}", f"{c.tolerance:g}",
+                    "yes" if c.ok else "NO"] for c in ic["checks"]]))
+    doc.add(Paragraph(
+        f"Plausibility: joint angles inside the UR5 limits: {ic['within_joint_limits']}; lowest joint origin "
+        f"{ic['lowest_joint_z_mm']:.1f} mm and lowest scope point {ic['lowest_scope_z_mm']:.1f} mm above the table; "
+        f"insertion L_in0 = {ic['L_in0_mm']:.1f} mm; optical axis {ic['optical_axis_tilt_deg']:.3f} deg from vertical; "
+        f"overall {'plausible' if plausible(ic) else 'NOT plausible'}."))
+    g, w, lim = first.controller.gains, first.controller.weights, first.limits
+    doc.add(Paragraph(
+        f"One set of gains, weights and limits for every controller and case (`data/cases/common.toml`): K_s = {g.K_s} 1/s, "
+        f"K_rcm = {g.K_rcm} 1/s, W_u = {w.W_u}, W_s = {w.W_s}, W_rcm = {w.W_rcm}, joint velocity limit "
+        f"{lim.joint_velocity} deg/s and the URDF joint position limits (QP 1-3 only), dt = {first.dt} s."))
+
+    doc.add(Heading("Runs"))
+    rows = []
+    for (cid, name), r in rep.results.items():
+        m = r.metrics
+        rows.append([cid, name, r.termination.reason, _num(m["peak_abs_ercm_rx_mm"]), _num(m["peak_abs_ercm_ry_mm"]),
+                     _num(m["peak_abs_ercm_rz_mm"]), _num(m["final_norm_ercm_mm"], 4), _num(m["peak_d_pivot_mm"]),
+                     _num(m["lambda_initial"]) + " -> " + _num(m["lambda_final"]), _num(m["joint_motion_cost_rad2"], 4),
+                     str(m["fallback_steps"]), f"{m['min_sigma_min']:.2e}"])
+    for (cid, name), err in rep.errors.items():
+        rows.append([cid, name, f"error: {err}"] + [""] * 9)
+    doc.add(Table(["case", "run", "termination", "peak abs e_x [mm]", "peak abs e_y [mm]", "peak abs e_z [mm]",
+                   "final abs e [mm]", "peak d_pivot [mm]", "lambda", "DeltaTheta'DeltaTheta [rad^2]", "fallback steps",
+                   "min sigma_min"], rows))
+
+    for case in cases:
+        doc.add(Heading(case.spec.title))
+        if case.spec.description:
+            doc.add(Paragraph(case.spec.description))
+        if case.id == "case4b":
+            doc.add(Paragraph(SINGULARITY_TEXT(rep)))
+        for path, caption in figs.get(case.id, []):
+            doc.add(Figure(path, caption))
+    return doc
+
+
+def SINGULARITY_TEXT(rep: Reproduction) -> str:
+    r = rep.results.get(("case4b", "qp1"))
+    if r is None:
+        return "QP 1 on the helix has no results."
+    tr = r.trace
+    f = F.singularity_factors(tr, r.scenario.scene.scope.L_rod * 1e-3)
+    i = int(tr["sigma_min"].idxmin())
+    fac = f.iloc[i]
+    pi = rep.results.get(("case4b", "pi1"))
+    ik = rep.results.get(("case4b", "ik"))
+    fail = lambda x: "no results" if x is None else f"{x.termination.reason} at {x.termination.t:.1f} s"  # noqa: E731
+    return (
+        f"Along QP 1 the smallest singular value of [J_t; J_rcm] reaches {tr['sigma_min'].iloc[i]:.2e} at "
+        f"t = {tr['t'].iloc[i]:.1f} s. There the elbow factor |sin q3| is {fac['elbow']:.2f} and the wrist factor "
+        f"|sin q5| is {fac['wrist']:.2f} (both far from 0), while the shoulder term |a2 c2 + a3 c23 + d5 s234| is "
+        f"{fac['shoulder_mm']:.1f} mm: the arm passes near its shoulder singularity (the wrist centre crossing the "
+        f"surface over the base axis), with L_in = {fac['L_in_mm']:.0f} mm, far from 0. PI 1 ({fail(pi)}) and IK "
+        f"({fail(ik)}) invert the near-singular Jacobian without bounds: their joint steps grow without limit "
+        "(q1 swings), the shaft leaves the trocar and the target leaves the view. QP 1 is bounded by the 30 deg/s "
+        f"joint velocity box; where its equalities become infeasible it falls back to the RCM-first hierarchy "
+        f"({r.metrics['fallback_steps']} steps), which keeps the pivot (peak d_pivot "
+        f"{r.metrics['peak_d_pivot_mm']:.2f} mm) while the visual error fluctuates, then recovers."
+    )
+
+
+SENSITIVITY_GAINS = (0.5, 1.0, 1.5, 2.0)  # K_s [1/s]
+
+
+@dataclass
+class SensitivityRow:
+    question: str
+    variant: str
+    run: str
+    measured: str
+    values: dict
+
+
+def sensitivity(cases: list[Case]) -> list[SensitivityRow]:
+    """Measurements behind the claims that depend on unstated parameters (run here, not pasted).
+
+    1. Open-loop drift vs the feature gain K_s (Case 1 rcm-plane, Case 4 s1 IK), and what the
+       same gains do to QP 1's tracking of the helix (Case 4 s2).
+    2. The direction of the axial slide in Case 5 vs the robot base pose (the calibrated scene vs
+       the default scene, base at the origin of {s}).
+    """
+    from rcmbench.config import load_scene, resolve_scene_path
+    from rcmbench.report.claims import lateral_peak
+
+    by_id = {c.id: c for c in cases}
+    rows: list[SensitivityRow] = []
+    for cid, name in (("case1", "rcm1_rcm_plane"), ("case4a", "ik"), ("case4b", "qp1")):
+        if cid not in by_id:
+            continue
+        base = by_id[cid].scenarios[name]
+        for ks in SENSITIVITY_GAINS:
+            d = base.model_dump()
+            d["controller"]["gains"]["K_s"] = ks
+            m = run(d).metrics
+            feats = ", ".join(f"{k.rsplit('_', 2)[1]} {v:.3g}" for k, v in m.items() if k.startswith("final_abs_feature_error_"))
+            rows.append(SensitivityRow(
+                "open-loop drift vs K_s", f"K_s = {ks:g} 1/s", f"{cid}/{name}",
+                f"peak lateral {lateral_peak(m):.3f} mm, peak d_pivot {m['peak_d_pivot_mm']:.3f} mm, final feature errors "
+                f"{feats}, converged: {m['features_converged']}",
+                {"K_s": ks, "peak_lateral_mm": lateral_peak(m), "converged": m["features_converged"]}))
+    if "case5" in by_id:
+        default = load_scene(resolve_scene_path("default", None)).model_dump()
+        for name in ("rcm2_n2", "rcm3_free"):
+            base = by_id["case5"].scenarios[name]
+            for label, scene in (("calibrated scene", base.scene.model_dump()), ("default scene (base at origin)", default)):
+                d = base.model_dump()
+                d["scene"] = scene
+                m = run(d).metrics
+                rise = m["lambda_final"] - m["lambda_initial"]
+                rows.append(SensitivityRow(
+                    "axial slide vs base pose", label, f"case5/{name}",
+                    f"lambda {m['lambda_initial']:.3f} -> {m['lambda_final']:.3f} ({rise:+.3f})",
+                    {"scene": label, "rise": rise}))
+    return rows
+
+
+def explanations(sens: list[SensitivityRow]) -> dict[str, str]:
+    """Why a claim does not reproduce, in the measured numbers of :func:`sensitivity`."""
+    drift = {(r.run, r.values["K_s"]): r.values for r in sens if r.question.startswith("open-loop")}
+    slide = {(r.run, r.values["scene"]): r.values["rise"] for r in sens if r.question.startswith("axial")}
+
+    def drift_text(run_name: str) -> str:
+        vals = [(ks, drift[(run_name, ks)]) for ks in SENSITIVITY_GAINS if (run_name, ks) in drift]
+        return ", ".join(f"{v['peak_lateral_mm']:.2f} mm at K_s = {ks:g} (converged: {v['converged']})" for ks, v in vals)
+
+    def tradeoff_text() -> str:
+        small = [ks for ks in SENSITIVITY_GAINS if ("case4a/ik", ks) in drift and drift[("case4a/ik", ks)]["peak_lateral_mm"] <= 1.0]
+        helix = {ks: drift[("case4b/qp1", ks)]["converged"] for ks in SENSITIVITY_GAINS if ("case4b/qp1", ks) in drift}
+        both = [ks for ks in small if helix.get(ks)]
+        if both:
+            return f"K_s = {', '.join(f'{k:g}' for k in both)} would keep IK under 1 mm and QP 1 converged on the helix."
+        return ("Of the gains tried, those that keep IK under 1 mm (" + (", ".join(f"{k:g}" for k in small) or "none")
+                + ") leave QP 1's tracking of the helix unconverged (" + ", ".join(f"K_s = {k:g}: {v}" for k, v in helix.items())
+                + "); the shared gain K_s = 2 is the one that reproduces C4.4.")
+
+    def slide_text(run_name: str) -> str:
+        return ", ".join(f"{scene}: {rise:+.3f}" for (r, scene), rise in slide.items() if r == run_name)
+
+    return {
+        "C1.3": "Open-loop RCM laws zero only the first-order velocity of the shaft point; the explicit Euler step "
+                "adds a second-order drift that grows with the commanded speed, i.e. with the unstated gain K_s. "
+                f"Measured peak lateral error of the rcm-plane: {drift_text('case1/rcm1_rcm_plane')}.",
+        "C4.1": "IK runs open loop, so the second-order drift of the initial transient is never corrected; its size "
+                "grows with the unstated gain K_s. Measured IK peak lateral error: "
+                f"{drift_text('case4a/ik')}. " + tradeoff_text(),
+        "C5.2": "With the axial row free, the shaft slides in or out along the minimum-norm joint motion of this arm "
+                "at this configuration, which the unstated base pose decides. Measured lambda change for RCM 2 "
+                f"(N_rcm = 2): {slide_text('case5/rcm2_n2')}. The paper's retraction appears with the arm "
+                "base at the origin; the calibrated base, chosen for the helix, slides the scope inward.",
+        "C5.4": "Same mechanism as C5.2 for the free virtual joint. Measured lambda change for RCM 3: "
+                f"{slide_text('case5/rcm3_free')}.",
+    }
+
+
+def reproduce(out: Path, progress=None, cases: list[Case] | None = None) -> Reproduction:
+    start = time.perf_counter()
+    out = Path(out)
+    cases = cases if cases is not None else bundled_cases()
+    results, errors = run_cases(cases, out, progress)
+    claims = safe_claims(_views(results, errors, cases))
+    rep = Reproduction(out, results, errors, claims)
+    (out / "claims.json").write_text(json.dumps([c.as_json() for c in claims], indent=2) + "\n")
+    rep.sensitivity = sensitivity(cases)
+    figs = make_figures(cases, results, out / "figures")
+    rep.figures = [p for v in figs.values() for p, _ in v]
+    ic = initial_conditions(next(iter(cases[0].scenarios.values())).scene)
+    rep.wall_time_s = time.perf_counter() - start
+    build_report(rep, cases, figs, ic).write(out / "report.md", out / "report.html")
+    rep.wall_time_s = time.perf_counter() - start
+    return rep
+
+
+__all__ = ["Reproduction", "reproduce", "trace_columns"]

@@ -1,0 +1,39 @@
+"""The committed paper scene meets the paper's stated initial conditions, and the command reproduces it."""
+
+import numpy as np
+
+from rcmbench.calibrate import calibrate, initial_conditions, plausible
+from rcmbench.config import load_scene, resolve_scene_path
+
+
+def test_committed_scene_meets_every_stated_initial_condition():
+    ic = initial_conditions(load_scene(resolve_scene_path("paper", None)))
+    names = [c.name for c in ic["checks"]]
+    assert names == ["Case 1 u_c", "Case 1 v_c", "Case 1 s3", "Case 1 alpha", "Case 5 u_c", "Case 5 v_c", "lambda0"]
+    for c in ic["checks"]:
+        assert c.ok, (c.name, c.measured, c.stated)
+    assert plausible(ic)
+    assert 0.0 < ic["L_in0_mm"] < ic["L_rod_mm"]
+
+
+def test_calibrate_reproduces_the_committed_scene():
+    design = load_scene(resolve_scene_path("paper_design", None))
+    committed = load_scene(resolve_scene_path("paper", None))
+    scene, info = calibrate(design)
+    assert info["success"]
+    np.testing.assert_allclose(scene.robot.q0, committed.robot.q0, atol=1e-4)
+    assert abs(scene.camera.view_angle - committed.camera.view_angle) < 1e-4
+    assert abs(scene.target.yaw - committed.target.yaw) < 1e-4
+    for field in ("base", "model"):
+        assert getattr(scene.robot, field) == getattr(committed.robot, field)
+    assert scene.scope == committed.scope and scene.trocar == committed.trocar
+
+
+def test_calibration_fixes_a_perturbed_guess():
+    design = load_scene(resolve_scene_path("paper_design", None)).model_dump()
+    design["robot"]["q0"] = [q + 1.0 for q in design["robot"]["q0"]]
+    design["camera"]["view_angle"] = 90.0
+    from rcmbench.config import SceneConfig
+
+    scene, _ = calibrate(SceneConfig.model_validate(design))
+    assert all(c.ok for c in initial_conditions(scene)["checks"])

@@ -1,0 +1,113 @@
+"""`rcmbench reproduce` end to end: every file it promises, and one test per claim of the paper."""
+
+import json
+
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from rcmbench.cases import bundled_cases
+from rcmbench.cli import app
+from rcmbench.report.claims import CLAIM_IDS
+
+# Claims this reproduction measures as not holding, each with the measured reason (see the report).
+# xfail(strict=True): if one starts to hold, the suite says so and this list must be updated.
+KNOWN_FAILING = {
+    "C4.1": "IK's open-loop drift at the shared gain K_s = 2 is 1.6 mm (> 1 mm); smaller gains lose C4.4",
+    "C5.2": "the calibrated base pose slides the scope inward (lambda 0.66 -> 0.61); base at the origin retracts",
+    "C5.4": "same mechanism as C5.2 for RCM 3",
+}
+
+RUN_METRICS = [
+    "peak_abs_ercm_rx_mm", "peak_abs_ercm_ry_mm", "peak_abs_ercm_rz_mm", "final_abs_ercm_rx_mm", "final_abs_ercm_ry_mm",
+    "final_abs_ercm_rz_mm", "rms_norm_ercm_mm", "peak_d_pivot_mm", "final_d_pivot_mm", "final_abs_feature_error_u_px",
+    "convergence_time_s", "joint_motion_cost_rad2", "lambda_range", "min_sigma_min", "max_condition_number",
+    "failure_t_s", "termination_reason", "fallback_steps",
+]
+
+
+@pytest.fixture(scope="session")
+def reproduction(tmp_path_factory):
+    out = tmp_path_factory.mktemp("results")
+    res = CliRunner().invoke(app, ["reproduce", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    return out, res.output
+
+
+@pytest.fixture(scope="session")
+def claims(reproduction):
+    return {c["id"]: c for c in json.loads((reproduction[0] / "claims.json").read_text())}
+
+
+def test_index_lists_every_run_with_its_files(reproduction):
+    out, _ = reproduction
+    index = pd.read_csv(out / "index.csv")
+    assert list(index.columns) == ["case", "run", "path", "rcm", "controller", "status"]
+    expected = [(c.id, n) for c in bundled_cases() for n in c.scenarios]
+    assert list(zip(index["case"], index["run"])) == expected
+    for path in index["path"]:
+        assert (out / path / "trace.parquet").exists()
+        info = json.loads((out / path / "run.json").read_text())
+        for key in RUN_METRICS:
+            assert key in info["metrics"], key
+    assert not index["status"].str.startswith("error").any()
+
+
+def test_run_json_is_strict_json(reproduction):
+    out, _ = reproduction
+    for p in out.glob("*/*/run.json"):
+        json.loads(p.read_text(), parse_constant=lambda c: pytest.fail(f"{p}: non-JSON constant {c}"))
+
+
+def test_claims_json_has_every_claim_with_its_fields(claims):
+    assert list(claims) == CLAIM_IDS
+    for c in claims.values():
+        assert set(c) == {"id", "claim", "paper", "measured", "criterion", "pass"}
+        assert isinstance(c["pass"], bool) and c["measured"] and c["criterion"]
+
+
+EXPECTED_FIGURES = [
+    "case1_rcm_error", "case1_features", "case1_rcm1_s_plane_snapshot_0s", "case1_rcm1_s_plane_snapshot_10s",
+    "case2_rcm_error", "case2_features", "case2_rcm3_n2_snapshot_5s",
+    "case3_rcm_error", "case3_features", "case4a_rcm_error", "case4a_features",
+    "case4b_rcm_error", "case4b_features", "case4b_singularity",
+    "case4b_pi1_snapshot_0s", "case4b_pi1_snapshot_44p2s", "case4b_pi1_snapshot_48s",
+    "case5_rcm_error", "case5_features", "case5_lambda", "case5_joints",
+    "case5_rcm2_n2_snapshot_0s", "case5_rcm2_n2_snapshot_5s", "case5_rcm2_n3_snapshot_5s",
+]
+
+
+@pytest.mark.parametrize("name", EXPECTED_FIGURES)
+def test_every_figure_is_written_as_png_and_pdf(reproduction, name):
+    out, _ = reproduction
+    png, pdf = out / "figures" / f"{name}.png", out / "figures" / f"{name}.pdf"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
+    assert pdf.read_bytes()[:5] == b"%PDF-"
+
+
+def test_report_is_complete_and_the_html_self_contained(reproduction, claims):
+    out, output = reproduction
+    md = (out / "report.md").read_text()
+    html = (out / "report.html").read_text()
+    for cid in claims:
+        assert f"| {cid} |" in md and f"<td>{cid}</td>" in html
+    assert "Case 1 u_c" in md and "residual" in md  # calibration residuals
+    assert "Sensitivity to the unstated parameters" in md
+    assert html.count("data:image/png;base64,") == len(EXPECTED_FIGURES)
+    assert "http://" not in html and "https://" not in html and "src='figures" not in html
+    assert "wall time" in output and "claims reproduced" in output
+
+
+@pytest.mark.parametrize(
+    "cid",
+    [pytest.param(c, marks=pytest.mark.xfail(strict=True, reason=KNOWN_FAILING[c])) if c in KNOWN_FAILING else c for c in CLAIM_IDS],
+)
+def test_claim(claims, cid):
+    assert claims[cid]["pass"], claims[cid]["measured"]
+
+
+def test_failing_claims_are_explained_in_the_report(reproduction, claims):
+    md = (reproduction[0] / "report.md").read_text()
+    for cid, c in claims.items():
+        if not c["pass"]:
+            assert f"**{cid} does not reproduce.**" in md
