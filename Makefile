@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: reproduce test venv clean
+.PHONY: reproduce test venv calibrate clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -16,6 +16,9 @@ venv: $(STAMP)
 
 reproduce: $(STAMP)
 	$(BIN)/rcmbench reproduce --out results
+
+calibrate: $(STAMP)
+	$(BIN)/rcmbench calibrate --out src/rcmbench/data/scenes/paper.toml
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -168,3 +168,70 @@ def residual_lines(ic: dict) -> list[str]:
     return out
 
 
+
+
+# --------------------------------------------------------------------------------------------
+# Design search: which base pose and scope length reproduce the paper's findings
+# --------------------------------------------------------------------------------------------
+STRAIGHT_DOWN = np.diag([1.0, -1.0, -1.0])  # sR_c: optical axis -z of {s}, u along +x, v along -y
+
+
+def straight_down_branches(design: SceneConfig, camera_mm=(-110.9, 585.4, 144.25), seeds: int = 24, seed: int = 0) -> list[np.ndarray]:
+    """Every distinct inverse-kinematics branch [rad] putting the camera straight down at camera_mm,
+    with every joint origin above the table (z > 0)."""
+    robot = LaparoscopeRobot(design)
+    target = np.asarray(camera_mm) * 1e-3
+
+    def res(q):
+        k = robot.kinematics(q)
+        return np.concatenate(((k.p_e - target) * 1e3, (k.R - STRAIGHT_DOWN).ravel() * 100))
+
+    rng = np.random.default_rng(seed)
+    guesses = [robot.q0] + [rng.uniform(-np.pi, np.pi, 6) for _ in range(seeds)]
+    found: list[np.ndarray] = []
+    for g in guesses:
+        sol = least_squares(res, g)
+        if np.abs(res(sol.x)).max() > 1e-6:
+            continue
+        q = (sol.x + np.pi) % (2 * np.pi) - np.pi
+        if robot.joint_positions(q)[1:, 2].min() <= 0.0 or any(np.allclose(q, f, atol=1e-3) for f in found):
+            continue
+        found.append(q)
+    return found
+
+
+def score_scene(scene: SceneConfig) -> list:
+    """Run every bundled case on ``scene`` and return the evaluated claims."""
+    from rcmbench.api import run
+    from rcmbench.cases import bundled_cases
+    from rcmbench.report.claims import RunView, evaluate_claims
+
+    views = {}
+    for case in bundled_cases():
+        for name, sc in case.scenarios.items():
+            d = sc.model_dump()
+            d["scene"] = scene.model_dump()
+            r = run(d)
+            views[(case.id, name)] = RunView(r.metrics, r.trace)
+    return evaluate_claims(views)
+
+
+def design_search(design: SceneConfig, xs, ys, L_rods, progress=None) -> list[dict]:
+    """Grid over base (x, y) [mm] and L_rod [mm], every straight-down IK branch, scored by claims."""
+    rows = []
+    for L in L_rods:
+        for x in xs:
+            for y in ys:
+                d = design.model_dump()
+                d["robot"]["base"] = {"xyz": (float(x), float(y), 0.0), "rpy": (0.0, 0.0, 0.0)}
+                d["scope"]["L_rod"] = float(L)
+                base_scene = SceneConfig.model_validate(d)
+                for q in straight_down_branches(base_scene):
+                    d["robot"]["q0"] = tuple(float(v) for v in rad_to_deg(q))
+                    claims = score_scene(SceneConfig.model_validate(d))
+                    rows.append({"L_rod_mm": float(L), "base_x_mm": float(x), "base_y_mm": float(y),
+                                 "q0_deg": [round(float(v), 2) for v in rad_to_deg(q)],
+                                 "passed": sum(c.passed for c in claims), "failed": [c.id for c in claims if not c.passed]})
+                    if progress:
+                        progress(rows[-1])
+    return sorted(rows, key=lambda r: -r["passed"])

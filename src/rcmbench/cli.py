@@ -223,6 +223,51 @@ def calibrate_cmd(
         raise typer.Exit(code=1)
 
 
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise typer.BadParameter(f"expected comma-separated numbers, got '{text}'") from None
+
+
+@app.command("design-search")
+def design_search_cmd(
+    base_x: str = typer.Option("-300,-200,-100,0,100,200,300", help="Base x positions [mm], comma-separated."),
+    base_y: str = typer.Option("0,150,300,450,600,750,900", help="Base y positions [mm], comma-separated."),
+    l_rod: str = typer.Option("450,550,600", help="Scope lengths L_rod [mm], comma-separated."),
+    out: Path = typer.Option(None, "--out", help="Write every candidate as JSON lines here."),
+    top: int = typer.Option(15, help="How many of the best candidates to print."),
+) -> None:
+    """Score candidate base poses and scope lengths by how many paper claims they reproduce (slow).
+
+    Each candidate runs every case (about 1.5 s); the default grid is about 450 candidates.
+    """
+    import json
+
+    from rcmbench.calibrate import design_search
+    from rcmbench.config import load_scene, resolve_scene_path
+
+    design = load_scene(resolve_scene_path("paper_design", None))
+    fh = open(out, "w") if out else None
+
+    def report(row):
+        console.print(f"L_rod {row['L_rod_mm']:g} mm, base ({row['base_x_mm']:g}, {row['base_y_mm']:g}) mm, q0 {row['q0_deg']}: "
+                      f"{row['passed']} claims, failing {', '.join(row['failed']) or 'none'}", highlight=False)
+        if fh:
+            fh.write(json.dumps(row) + "\n")
+            fh.flush()
+
+    rows = design_search(design, _floats(base_x), _floats(base_y), _floats(l_rod), progress=report)
+    if fh:
+        fh.close()
+    t = Table(title="Best candidates")
+    for col in ("L_rod [mm]", "base x [mm]", "base y [mm]", "q0 [deg]", "claims", "failing"):
+        t.add_column(escape(col))
+    for r in rows[:top]:
+        t.add_row(f"{r['L_rod_mm']:g}", f"{r['base_x_mm']:g}", f"{r['base_y_mm']:g}", str(r["q0_deg"]), str(r["passed"]), ", ".join(r["failed"]))
+    console.print(t)
+
+
 def main() -> None:  # pragma: no cover - console entry point
     app()
 
