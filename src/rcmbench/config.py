@@ -219,6 +219,19 @@ class FeatureConfig(_Strict):
         return self.desired if self.desired is not None else FEATURE_DEFAULTS[self.set]
 
 
+def _registered(registry: str, what: str, name: str) -> str:
+    """``name`` if it is a key of ``rcmbench.registry.<registry>``, else a ValueError listing the keys.
+
+    The registry is imported here, not at module level: it imports the models, which import this module.
+    """
+    from rcmbench import registry as reg
+
+    keys = getattr(reg, registry)
+    if name not in keys:
+        raise ValueError(f"unknown {what} '{name}'; allowed: {', '.join(sorted(keys))}")
+    return name
+
+
 class RcmConfig(_Strict):
     """Which RCM formulation (SPEC section 5) and its options."""
 
@@ -231,11 +244,7 @@ class RcmConfig(_Strict):
     @field_validator("model")
     @classmethod
     def _known(cls, v: str) -> str:
-        from rcmbench.registry import RCM_MODELS
-
-        if v not in RCM_MODELS:
-            raise ValueError(f"unknown RCM model '{v}'; allowed: {', '.join(sorted(RCM_MODELS))}")
-        return v
+        return _registered("RCM_MODELS", "RCM model", v)
 
     @model_validator(mode="after")
     def _options(self):
@@ -277,11 +286,7 @@ class ControllerConfig(_Strict):
     @field_validator("name")
     @classmethod
     def _known(cls, v: str) -> str:
-        from rcmbench.registry import CONTROLLERS
-
-        if v not in CONTROLLERS:
-            raise ValueError(f"unknown controller '{v}'; allowed: {', '.join(sorted(CONTROLLERS))}")
-        return v
+        return _registered("CONTROLLERS", "controller", v)
 
 
 class LimitsConfig(_Strict):
