@@ -1,6 +1,8 @@
 """`rcmbench reproduce` end to end: every file it promises, and one test per claim of the paper."""
 
 import json
+import os
+import re
 
 import pandas as pd
 import pytest
@@ -28,10 +30,16 @@ RUN_METRICS = [
 
 @pytest.fixture(scope="session")
 def reproduction(tmp_path_factory):
-    out = tmp_path_factory.mktemp("results")
-    res = CliRunner().invoke(app, ["reproduce", "--out", str(out)])
+    """One reproduction for the whole module, into a relative --out as `make reproduce` does."""
+    work = tmp_path_factory.mktemp("work")
+    cwd = os.getcwd()
+    os.chdir(work)
+    try:
+        res = CliRunner().invoke(app, ["reproduce", "--out", "results"])
+    finally:
+        os.chdir(cwd)
     assert res.exit_code == 0, res.output
-    return out, res.output
+    return work / "results", res.output
 
 
 @pytest.fixture(scope="session")
@@ -96,6 +104,10 @@ def test_report_is_complete_and_the_html_self_contained(reproduction, claims):
     assert html.count("data:image/png;base64,") == len(EXPECTED_FIGURES)
     assert "http://" not in html and "https://" not in html and "src='figures" not in html
     assert "wall time" in output and "claims reproduced" in output
+    links = re.findall(r"\]\(([^)]+\.png)\)", md)
+    assert len(links) == len(EXPECTED_FIGURES)
+    for link in links:
+        assert (out / link).exists(), link  # relative to the report's folder
 
 
 @pytest.mark.parametrize(

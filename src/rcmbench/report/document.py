@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import base64
 import html
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,7 +33,7 @@ class Table:
 
 @dataclass
 class Figure:
-    path: Path  # the PNG, relative paths resolved against the report's folder
+    path: Path  # the PNG (absolute, or relative to the working directory)
     caption: str
 
 
@@ -59,7 +60,7 @@ class Document:
                 out += ["| " + " | ".join(_md_cell(c) for c in row) + " |" for row in b.rows]
                 out.append("")
             elif isinstance(b, Figure):
-                rel = Path(b.path).relative_to(root) if Path(b.path).is_absolute() else Path(b.path)
+                rel = Path(os.path.relpath(Path(b.path).resolve(), root.resolve()))
                 out += [f"![{b.caption}]({rel.as_posix()})", "", f"*{b.caption}*", ""]
         return "\n".join(out)
 
@@ -86,7 +87,7 @@ class Document:
                     parts.append(f"<tr{cls}>" + "".join(f"<td>{_inline(c)}</td>" for c in row) + "</tr>")
                 parts.append("</table>")
             elif isinstance(b, Figure):
-                p = Path(b.path) if Path(b.path).is_absolute() else root / b.path
+                p = Path(b.path).resolve()
                 data = base64.b64encode(p.read_bytes()).decode("ascii")
                 parts.append(
                     f"<figure><img alt='{html.escape(b.caption)}' src='data:image/png;base64,{data}'>"
