@@ -1,0 +1,41 @@
+"""Write tests/data/reference_traces.parquet: traces of the paper's cases before the performance work.
+
+Run once, at the commit before the control step was optimised (see docs/performance.md):
+    .venv/bin/python tests/data/make_reference.py
+The test tests/sim/test_reference.py then checks every later version against it to 1e-9.
+"""
+
+from pathlib import Path
+
+import pandas as pd
+
+import rcmbench
+from rcmbench.cases import bundled_cases
+
+# every controller and every RCM model appears at least once
+RUNS = [
+    ("case1", "rcm1_s_plane"), ("case2", "rcm3_n2"), ("case3", "rcm3_open"), ("case4a", "ik"), ("case4a", "pi1"),
+    ("case4a", "pi2"), ("case4a", "qp2"), ("case4a", "qp3"), ("case5", "rcm2_n3"), ("case5", "rcm3_const"),
+]
+COLUMNS = (
+    [f"q{i}" for i in range(1, 7)] + [f"dq{i}" for i in range(1, 7)] + ["lam", "dlam"]
+    + [f"s{i}" for i in range(1, 5)] + ["ercm_x", "ercm_y", "ercm_z", "ercm_rx", "ercm_ry", "ercm_rz", "d_pivot", "sigma_min"]
+)
+
+
+def reference_frame() -> pd.DataFrame:
+    cases = {c.id: c for c in bundled_cases()}
+    frames = []
+    for cid, name in RUNS:
+        tr = rcmbench.run(cases[cid].scenarios[name]).trace
+        cols = [c for c in COLUMNS if c in tr.columns]
+        f = tr[["k", "t"] + cols].copy()
+        f.insert(0, "run", f"{cid}/{name}")
+        frames.append(f)
+    return pd.concat(frames, ignore_index=True)
+
+
+if __name__ == "__main__":
+    out = Path(__file__).with_name("reference_traces.parquet")
+    reference_frame().to_parquet(out, index=False, compression="zstd")
+    print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB)")
