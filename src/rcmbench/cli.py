@@ -268,6 +268,40 @@ def design_search_cmd(
     console.print(t)
 
 
+@app.command("bench")
+def bench_cmd(
+    steps: int = typer.Option(2000, min=10, help="Timed control steps per pair, after the warm-up."),
+    warmup: int = typer.Option(200, min=0, help="Untimed steps first."),
+    json_out: Path = typer.Option(Path("bench.json"), "--json", help="Write the full results here."),
+) -> None:
+    """Time one control step for every controller x RCM variant, beside pink.solve_ik."""
+    import json
+
+    from rcmbench.api import json_safe
+    from rcmbench.bench import run_bench
+
+    with _progress() as progress:
+        task = progress.add_task("pairs", total=None)
+        r = run_bench(steps, warmup, progress=lambda k, K: progress.update(task, completed=k, total=K))
+    t = Table(title=f"One control step, {steps} steps per pair (microseconds, median unless marked)")
+    for col in ("RCM variant", "controller", "median", "p99", "kinematics", "rcm", "features", "solve", "ratio to pink"):
+        t.add_column(col, justify="left" if col in ("RCM variant", "controller") else "right")
+    for p in r["pairs"]:
+        ratio = "" if p["ratio_to_pink"] is None else f"{p['ratio_to_pink']:.2f}"
+        t.add_row(p["rcm"], p["controller"], *(f"{p[k]:.1f}" for k in ("median_us", "p99_us", "kinematics_us", "rcm_us", "features_us", "solve_us")), ratio)
+    console.print(t)
+    if r["pink"]:
+        console.print(f"pink.solve_ik (one frame task, daqp): median {r['pink']['median_us']:.1f} us, p99 {r['pink']['p99_us']:.1f} us")
+    else:
+        console.print("pink is not installed (pip install 'rcmbench[bench]'): no reference timing")
+    console.print(f"Case 1 run (101 steps, tracing on): {r['case1_run_ms']:.2f} ms; "
+                  f"throughput {r['throughput_steps_per_s_per_core']:.0f} control steps/s on one core")
+    for tg in r["targets"]:
+        console.print(f"{'[green]met[/]' if tg['met'] else '[red]not met[/]'}  {escape(tg['target'])}: {tg['measured']:.2f}")
+    json_out.write_text(json.dumps(json_safe(r), indent=2) + "\n")
+    console.print(f"wrote {json_out}")
+
+
 def main() -> None:  # pragma: no cover - console entry point
     app()
 

@@ -27,6 +27,23 @@ M_TO_MM = 1e3
 
 
 @dataclass
+class Step:
+    """What one control step computed (features and command absent when the target is behind)."""
+
+    kin: object
+    terms: object
+    verts: np.ndarray
+    Xc: np.ndarray
+    behind: bool = False
+    uv: np.ndarray | None = None
+    s: np.ndarray | None = None
+    J_t: np.ndarray | None = None
+    problem: ControlProblem | None = None
+    result: object = None
+    visible: bool = False
+
+
+@dataclass
 class RunStats:
     """Per-run numbers that are not trace columns."""
 
@@ -82,6 +99,7 @@ class Simulation:
         self.udot_max = np.concatenate((dq, np.full(nx, np.inf)))
         self.u0 = np.concatenate((self.robot.q0, self.rcm.initial_extra(kin0)))
         self.n_steps = int(round(sc.T / sc.dt)) + 1
+        self._pad = np.zeros((nf, self.n_u - nq))
 
     def velocity_box(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``max(-udot_max, (u_min - u)/dt) <= u_dot <= min(udot_max, (u_max - u)/dt)``."""
@@ -90,30 +108,68 @@ class Simulation:
         ub = np.minimum(self.udot_max, (self.u_max - u) / dt)
         return np.minimum(lb, ub), ub
 
+    def control_step(self, u: np.ndarray, t: float, s_prev: np.ndarray | None, clock: list | None = None) -> "Step":
+        """One control step at state u, time t: kinematics, RCM terms, features and J_t, solve.
+
+        ``clock``, when given, receives ``perf_counter_ns`` stamps after each phase (kinematics,
+        rcm, features, solve): the breakdown ``rcmbench bench`` reports.
+        """
+        nq = self.robot.nq
+        stamp = clock.append if clock is not None else None
+        if stamp:
+            stamp(time.perf_counter_ns())
+        kin = self.robot.kinematics(u[:nq])
+        if stamp:
+            stamp(time.perf_counter_ns())
+        terms = self.rcm.evaluate(kin, u[nq:])
+        if stamp:
+            stamp(time.perf_counter_ns())
+        verts = self.target.vertices(t)
+        Xc = self.camera.to_camera(verts, kin.p_c, kin.R)
+        step = Step(kin=kin, terms=terms, verts=verts, Xc=Xc)
+        if np.any(Xc[:, 2] <= 0.0):
+            step.behind = True
+            return step
+        uv = self.camera.project(Xc)
+        s, J_s = self.features.evaluate(Xc, uv, s_prev)
+        J_t = np.hstack((J_s @ kin.cJ_c, self._pad))
+        lb, ub = self.velocity_box(u)
+        problem = ControlProblem(
+            J_t=J_t, sdot_des=-self.K_s * (s - self.s_star), J_rcm=terms.J, v_rcm_des=terms.v_des,
+            lb=lb, ub=ub, W_u=self.W_u, W_s=self.W_s, W_rcm=self.W_rcm,
+            J_s=J_s, bJ_b=kin.bJ_b, L_rod=kin.L_rod, lam=terms.lam,
+        )
+        if stamp:
+            stamp(time.perf_counter_ns())
+        step.result = self.controller.solve(problem)
+        if stamp:
+            stamp(time.perf_counter_ns())
+        step.uv, step.s, step.J_t, step.problem = uv, s, J_t, problem
+        step.visible = self.camera.visible(Xc, uv)
+        return step
+
     def run(self, progress=None) -> "tuple[TraceBuffer, Termination, RunStats]":
         """Run the loop; ``progress(k, K)`` is called after each step when given."""
-        sc, robot, cam, feats, rcm, ctrl = self.scenario, self.robot, self.camera, self.features, self.rcm, self.controller
-        nq, nf, dt = robot.nq, feats.n, sc.dt
+        sc, nq, nf, dt = self.scenario, self.robot.nq, self.features.n, self.scenario.dt
         buf = TraceBuffer(self.n_steps, nq, nf)
         D, ix = buf.data, buf.index
         sl = {name: buf.slot(name, w) for name, w in (
             ("q1", nq), ("dq1", nq), ("s1", nf), ("sd1", nf), ("pb_x", 3), ("pe_x", 3), ("pc_x", 3),
             ("Rc_11", 9), ("ptro_x", 3), ("prcm_x", 3), ("ercm_x", 3), ("ercm_rx", 3), ("ptar_x", 3),
             ("v1_x", 12), ("img1_u", 8))}
-        pad = np.zeros((nf, self.n_u - nq))
         u = self.u0.copy()
         s_prev = None
         lost = 0
         fallbacks = 0
         sigma_max = np.full(self.n_steps, np.nan)
         term = Termination("completed", (self.n_steps - 1) * dt)
+        clock: list[int] = []
         for i in range(self.n_steps):
             t = i * dt
             row = D[i]
-            kin = robot.kinematics(u[:nq])
-            verts = self.target.vertices(t)
-            Xc = cam.to_camera(verts, kin.p_c, kin.R)
-            terms = rcm.evaluate(kin, u[nq:])
+            clock.clear()
+            st = self.control_step(u, t, s_prev, clock)
+            kin, terms = st.kin, st.terms
             e_s = self.p_tro - terms.p_rcm
             row[ix["k"]], row[ix["t"]] = i + 1, t
             row[sl["q1"]] = u[:nq]
@@ -125,36 +181,24 @@ class Simulation:
             row[sl["ercm_x"]], row[sl["ercm_rx"]] = e_s * M_TO_MM, (kin.R.T @ e_s) * M_TO_MM
             row[ix["d_pivot"]] = pivot_distance(kin, self.p_tro) * M_TO_MM
             row[sl["ptar_x"]] = self.target.position(t) * M_TO_MM
-            row[sl["v1_x"]] = verts.ravel() * M_TO_MM
+            row[sl["v1_x"]] = st.verts.ravel() * M_TO_MM
             buf.rows = i + 1
-            if np.any(Xc[:, 2] <= 0.0):
+            if st.behind:
                 row[ix["visible"]] = 0.0
                 term = Termination("target_behind_camera", t, "a target vertex is behind the camera")
                 break
-            uv = cam.project(Xc)
-            visible = cam.visible(Xc, uv)
-            s, J_s = feats.evaluate(Xc, uv, s_prev)
+            res, s = st.result, st.s
             s_prev = s
-            J_t = np.hstack((J_s @ kin.cJ_c, pad))
-            lb, ub = self.velocity_box(u)
-            problem = ControlProblem(
-                J_t=J_t, sdot_des=-self.K_s * (s - self.s_star), J_rcm=terms.J, v_rcm_des=terms.v_des,
-                lb=lb, ub=ub, W_u=self.W_u, W_s=self.W_s, W_rcm=self.W_rcm,
-                J_s=J_s, bJ_b=kin.bJ_b, L_rod=kin.L_rod, lam=terms.lam,
-            )
-            t0 = time.perf_counter()
-            res = ctrl.solve(problem)
-            solve_us = (time.perf_counter() - t0) * 1e6
             udot = res.u_dot
             row[sl["dq1"]] = udot[:nq]
             if self.n_u > nq:
                 row[ix["dlam"]] = udot[nq]
             row[sl["s1"]] = s
-            row[sl["img1_u"]] = uv.ravel()
-            row[ix["visible"]] = float(visible)
+            row[sl["img1_u"]] = st.uv.ravel()
+            row[ix["visible"]] = float(st.visible)
             row[ix["solver_ok"]] = float(res.status is SolveStatus.OK)
-            row[ix["solve_us"]] = solve_us
-            sv = np.linalg.svd(np.vstack((J_t, terms.J)), compute_uv=False)
+            row[ix["solve_us"]] = (clock[-1] - clock[-2]) * 1e-3
+            sv = np.linalg.svd(np.vstack((st.J_t, terms.J)), compute_uv=False)
             row[ix["sigma_min"]], sigma_max[i] = sv[-1], sv[0]
             if progress is not None:
                 progress(i + 1, self.n_steps)
@@ -166,7 +210,7 @@ class Simulation:
             if res.status is SolveStatus.FAILED:
                 term = Termination("solver_breakdown", t, res.note)
                 break
-            lost = 0 if visible else lost + 1
+            lost = 0 if st.visible else lost + 1
             if lost >= sc.termination.max_lost_steps:
                 term = Termination("target_lost", t, f"target out of view for {lost} steps")
                 break

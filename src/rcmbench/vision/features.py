@@ -11,11 +11,43 @@ desired values, the gains K_s and the weight W_s are defined on it.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from rcmbench.vision.camera import PinholeCamera
 
 _ALPHA_SCALE = 90.0 / np.pi  # alpha [deg] = (90/pi) atan2(2 mu11, mu20 - mu02)
+
+
+def polygon_moments(uv: np.ndarray) -> dict:
+    """Centroid, signed area and second moments of the projected polygon, with their gradients.
+
+    Plain Python floats: for four vertices this is several times faster than small-array numpy.
+    Gradients are w.r.t. ``[u_1, v_1, ..., u_n, v_n]``:
+
+    - ``S = 1/2 sum(u_n v_{n+1} - u_{n+1} v_n)`` (shoelace, px^2), ``dS/du_n = (v_{n+1} - v_{n-1})/2``,
+      ``dS/dv_n = (u_{n-1} - u_{n+1})/2``;
+    - ``A = 2 mu11``, ``B = mu20 - mu02`` with ``dA/du_n = 2 dv_n``, ``dA/dv_n = 2 du_n``,
+      ``dB/du_n = 2 du_n``, ``dB/dv_n = -2 dv_n`` (``du_n = u_n - u_c``, ``dv_n = v_n - v_c``).
+    """
+    us = uv[:, 0].tolist()
+    vs = uv[:, 1].tolist()
+    n = len(us)
+    uc = sum(us) / n
+    vc = sum(vs) / n
+    du = [x - uc for x in us]
+    dv = [y - vc for y in vs]
+    S = 0.0
+    dS = [0.0] * (2 * n)
+    for i in range(n):
+        j, h = (i + 1) % n, i - 1
+        S += us[i] * vs[j] - us[j] * vs[i]
+        dS[2 * i] = 0.5 * (vs[j] - vs[h])
+        dS[2 * i + 1] = 0.5 * (us[h] - us[j])
+    A = 2.0 * sum(a * b for a, b in zip(du, dv))
+    B = sum(a * a for a in du) - sum(b * b for b in dv)
+    return {"n": n, "uc": uc, "vc": vc, "du": du, "dv": dv, "S": 0.5 * S, "dS": dS, "A": A, "B": B}
 
 
 def centroid_and_jacobian(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -28,29 +60,27 @@ def centroid_and_jacobian(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def signed_area_and_gradient(uv: np.ndarray) -> tuple[float, np.ndarray]:
-    """Shoelace area ``S = 1/2 sum(u_n v_{n+1} - u_{n+1} v_n)`` [px^2] and dS/d[u_1, v_1, ...]."""
-    u, v = uv[:, 0], uv[:, 1]
-    un, vn = np.roll(u, -1), np.roll(v, -1)
-    up, vp = np.roll(u, 1), np.roll(v, 1)
-    S = 0.5 * float(np.sum(u * vn - un * v))
-    g = np.empty(2 * uv.shape[0])
-    g[0::2] = 0.5 * (vn - vp)
-    g[1::2] = 0.5 * (up - un)
-    return S, g
+    """Shoelace area ``S`` [px^2] and dS/d[u_1, v_1, ...]."""
+    m = polygon_moments(uv)
+    return m["S"], np.array(m["dS"])
+
+
+def _alpha_row(m: dict) -> tuple[float, list[float]]:
+    """alpha [deg] in (-90, 90] and its gradient row, from :func:`polygon_moments`."""
+    A, B, du, dv = m["A"], m["B"], m["du"], m["dv"]
+    r2 = A * A + B * B
+    row = [0.0] * (2 * m["n"])
+    for i in range(m["n"]):
+        # scale (B dA - A dB) / r2, with dA = (2 dv, 2 du) and dB = (2 du, -2 dv)
+        row[2 * i] = _ALPHA_SCALE * (B * (2.0 * dv[i]) - A * (2.0 * du[i])) / r2
+        row[2 * i + 1] = _ALPHA_SCALE * (B * (2.0 * du[i]) - A * (-2.0 * dv[i])) / r2
+    return _ALPHA_SCALE * float(np.arctan2(A, B)), row
 
 
 def orientation_and_gradient(uv: np.ndarray) -> tuple[float, np.ndarray]:
     """``alpha = (90/pi) atan2(2 mu11, mu20 - mu02)`` [deg] in (-90, 90] and d alpha/d[u_1, v_1, ...]."""
-    du = uv[:, 0] - uv[:, 0].mean()
-    dv = uv[:, 1] - uv[:, 1].mean()
-    A = 2.0 * float(np.sum(du * dv))
-    B = float(np.sum(du * du) - np.sum(dv * dv))
-    dA = np.empty(2 * uv.shape[0])
-    dB = np.empty(2 * uv.shape[0])
-    dA[0::2], dA[1::2] = 2.0 * dv, 2.0 * du
-    dB[0::2], dB[1::2] = 2.0 * du, -2.0 * dv
-    r2 = A * A + B * B
-    return _ALPHA_SCALE * float(np.arctan2(A, B)), _ALPHA_SCALE * (B * dA - A * dB) / r2
+    alpha, row = _alpha_row(polygon_moments(uv))
+    return alpha, np.array(row)
 
 
 def unwrap_half_turn(alpha_deg: float, previous_deg: float | None) -> float:
@@ -93,8 +123,7 @@ class FeatureSet:
             return Xc[:, 2]
         if self.depth == "desired":
             return np.full(Xc.shape[0], self.z_star)
-        S, _ = signed_area_and_gradient(uv)
-        return np.full(Xc.shape[0], self.z_star * np.sqrt(self.a_star / abs(S)))
+        return np.full(Xc.shape[0], self.z_star * math.sqrt(self.a_star / abs(polygon_moments(uv)["S"])))
 
 
 class Features4Dof(FeatureSet):
@@ -104,15 +133,22 @@ class Features4Dof(FeatureSet):
     units = ("px", "px", "mm", "deg")
 
     def image_gradient(self, uv, previous):
-        c, Dc = centroid_and_jacobian(uv)
-        S, dS = signed_area_and_gradient(uv)
+        m = polygon_moments(uv)
+        n = m["n"]
+        S = m["S"]
         a = abs(S)
-        s3 = 1e3 * self.z_star * np.sqrt(self.a_star / a)  # [mm]
-        ds3 = -0.5 * s3 / a * np.sign(S) * dS
-        alpha, dalpha = orientation_and_gradient(uv)
+        s3 = 1e3 * self.z_star * math.sqrt(self.a_star / a)  # [mm]
+        k3 = -0.5 * s3 / a * (1.0 if S > 0 else -1.0 if S < 0 else 0.0)
+        alpha, dalpha = _alpha_row(m)
         alpha = unwrap_half_turn(alpha, None if previous is None else float(previous[3]))
-        s = np.array([c[0], c[1], s3, alpha])
-        return s, np.vstack((Dc, ds3, dalpha))
+        inv = 1.0 / n
+        G = np.zeros((4, 2 * n))
+        G[0, 0::2] = inv
+        G[1, 1::2] = inv
+        G[2] = m["dS"]
+        G[2] *= k3
+        G[3] = dalpha
+        return np.array([m["uc"], m["vc"], s3, alpha]), G
 
 
 class Features2Dof(FeatureSet):
