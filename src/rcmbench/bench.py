@@ -167,7 +167,7 @@ def throughput(seconds: float = 2.0, workers: int = 1) -> float:
     return sum(s for s, _ in results) / max(e for _, e in results) / workers
 
 
-def run_bench(steps: int = 2000, warmup: int = 200, progress=None) -> dict:
+def run_bench(steps: int = 2000, warmup: int = 200, progress=None, throughput_seconds: float = 2.0) -> dict:
     pairs = pair_scenarios()
     timings: list[StepTiming] = []
     q_states: list[np.ndarray] = []
@@ -191,7 +191,7 @@ def run_bench(steps: int = 2000, warmup: int = 200, progress=None) -> dict:
         "pairs": [asdict(t) for t in timings],
         "pink": pink,
         "case1_run_ms": case1_run_ms(),
-        "throughput_steps_per_s_per_core": throughput(),
+        "throughput_steps_per_s_per_core": throughput(throughput_seconds),
     }
     result["targets"] = check_targets(result)
     return result

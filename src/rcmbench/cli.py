@@ -273,6 +273,7 @@ def bench_cmd(
     steps: int = typer.Option(2000, min=10, help="Timed control steps per pair, after the warm-up."),
     warmup: int = typer.Option(200, min=0, help="Untimed steps first."),
     json_out: Path = typer.Option(Path("bench.json"), "--json", help="Write the full results here."),
+    throughput_seconds: float = typer.Option(2.0, min=0.1, help="How long to measure whole-run throughput [s]."),
 ) -> None:
     """Time one control step for every controller x RCM variant, beside pink.solve_ik."""
     import json
@@ -282,7 +283,8 @@ def bench_cmd(
 
     with _progress() as progress:
         task = progress.add_task("pairs", total=None)
-        r = run_bench(steps, warmup, progress=lambda k, K: progress.update(task, completed=k, total=K))
+        r = run_bench(steps, warmup, progress=lambda k, K: progress.update(task, completed=k, total=K),
+                      throughput_seconds=throughput_seconds)
     t = Table(title=f"One control step, {steps} steps per pair (microseconds, median unless marked)")
     for col in ("RCM variant", "controller", "median", "p99", "kinematics", "rcm", "features", "solve", "ratio to pink"):
         t.add_column(col, justify="left" if col in ("RCM variant", "controller") else "right")

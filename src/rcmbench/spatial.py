@@ -1,7 +1,7 @@
 """Small spatial-algebra helpers shared by the scene, the RCM models and the controllers.
 
 Twists in rcmbench follow the paper's order ``[omega; v]``; pinocchio orders ``[v; omega]``.
-The conversion lives here, in :func:`pin_to_paper_twist_rows`, and nowhere else.
+The conversion lives here, in ``PAPER_ROWS`` / :func:`pin_to_paper_twist_rows`, and nowhere else.
 """
 
 from __future__ import annotations
@@ -27,6 +27,9 @@ def pose_matrix(xyz_m, rpy_rad) -> np.ndarray:
     return T
 
 
+PAPER_ROWS = np.array([3, 4, 5, 0, 1, 2])  # rows of a pinocchio [v; omega] twist, in [omega; v] order
+
+
 def pin_to_paper_twist_rows(J_pin: np.ndarray) -> np.ndarray:
     """Reorder a 6xN pinocchio Jacobian ``[v; omega]`` into the paper's ``[omega; v]``."""
-    return np.vstack((J_pin[3:], J_pin[:3]))
+    return J_pin[PAPER_ROWS]

@@ -7,6 +7,8 @@ factor 2 is applied here so weights mean what the paper says.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import daqp
 import numpy as np
 
@@ -29,30 +31,39 @@ def solve_box_qp(
     Returns ``(x, exitflag)``; ``x`` is None unless daqp reports an optimal solution (flag 1).
     """
     n = H.shape[0]
-    rows, upper, lower, sense = [], [ub], [lb], [np.zeros(n, dtype=np.intc)]
-    if A_eq is not None and A_eq.shape[0]:
-        rows.append(A_eq)
-        upper.append(b_eq)
-        lower.append(b_eq)
-        sense.append(np.full(A_eq.shape[0], EQUALITY, dtype=np.intc))
-    if A_in is not None and A_in.shape[0]:
-        rows.append(A_in)
-        upper.append(u_in)
-        lower.append(l_in)
-        sense.append(np.zeros(A_in.shape[0], dtype=np.intc))
-    A = np.ascontiguousarray(np.vstack(rows)) if rows else np.zeros((0, n))
+    m_eq = 0 if A_eq is None else A_eq.shape[0]
+    m_in = 0 if A_in is None else A_in.shape[0]
+    blocks = [b for b, m in ((A_eq, m_eq), (A_in, m_in)) if m]
+    A = (blocks[0] if len(blocks) == 1 else np.vstack(blocks)) if blocks else _EMPTY[n]
+    upper = np.concatenate([ub] + ([b_eq] if m_eq else []) + ([u_in] if m_in else []))
+    lower = np.concatenate([lb] + ([b_eq] if m_eq else []) + ([l_in] if m_in else []))
     x, _, flag, _ = daqp.solve(
-        np.ascontiguousarray(2.0 * H),
+        2.0 * H,
         np.ascontiguousarray(f, dtype=float),
-        A,
-        np.ascontiguousarray(np.concatenate(upper), dtype=float),
-        np.ascontiguousarray(np.concatenate(lower), dtype=float),
-        np.concatenate(sense).astype(np.intc),
+        np.ascontiguousarray(A),
+        upper,
+        lower,
+        _sense(n, m_eq, m_in),
     )
     x = np.asarray(x, dtype=float)
-    if flag != 1 or not np.all(np.isfinite(x)):
+    if flag != 1 or not np.isfinite(x).all():
         return None, int(flag)
     return x, int(flag)
+
+
+class _Empty(dict):
+    def __missing__(self, n):
+        self[n] = np.zeros((0, n))
+        return self[n]
+
+
+_EMPTY = _Empty()
+
+
+@lru_cache(maxsize=64)
+def _sense(n: int, m_eq: int, m_in: int) -> np.ndarray:
+    """daqp constraint types: n simple bounds, m_eq equalities, m_in inequalities."""
+    return np.concatenate((np.zeros(n, dtype=np.intc), np.full(m_eq, EQUALITY, dtype=np.intc), np.zeros(m_in, dtype=np.intc)))
 
 
 def least_squares_terms(J: np.ndarray, b: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

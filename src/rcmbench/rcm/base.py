@@ -65,7 +65,9 @@ class RcmModel:
 
 def pivot_distance(kin: KinematicState, p_tro: np.ndarray) -> float:
     """Distance [m] from p_tro to the shaft line through b and e: |(p_tro - p_b) x z_b|."""
-    return float(np.linalg.norm(np.cross(p_tro - kin.p_b, kin.z_b)))
+    a1, a2, a3 = (p_tro - kin.p_b).tolist()
+    b1, b2, b3 = kin.R[:, 2].tolist()
+    return float(np.linalg.norm(np.array((a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1))))
 
 
 def _refuse(condition: bool, message: str) -> None:

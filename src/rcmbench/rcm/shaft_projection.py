@@ -11,7 +11,6 @@ from __future__ import annotations
 import numpy as np
 
 from rcmbench.rcm.base import RcmModel, RcmTerms, _refuse
-from rcmbench.spatial import skew
 
 
 class ShaftProjectionRcm(RcmModel):
@@ -22,11 +21,17 @@ class ShaftProjectionRcm(RcmModel):
         _refuse(cfg.plane is not None, "rcm.plane applies to rcm1 only; leave it out for rcm2")
         _refuse(cfg.const_lambda, "rcm.const_lambda applies to rcm3 only; use n_rcm = 3 to hold lambda with rcm2")
 
+    def __init__(self, *args, **kw):
+        super().__init__(*args, **kw)
+        self._A = np.hstack((np.zeros((3, 3)), np.eye(3)))  # [[rcm_p_b]x, I_3], skew part set per step
+
     def evaluate(self, kin, extra):
         lam = self.projection_lambda(kin)
         L_out = lam * kin.L_rod
         p_rcm = kin.p_b + L_out * kin.z_b
-        A = np.hstack((skew(np.array([0.0, 0.0, -L_out])), np.eye(3)))
+        A = self._A  # [rcm_p_b]x with rcm_p_b = [0, 0, -L_out]: only two non-zero entries
+        A[0, 1] = L_out
+        A[1, 0] = -L_out
         n = self.cfg.n_rcm
         J = (A @ kin.bJ_b)[:n]
         v = self.desired_velocity(kin.R.T @ (self.p_tro - p_rcm))[:n]

@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from rcmbench.config import SceneConfig
-from rcmbench.spatial import pin_to_paper_twist_rows, pose_matrix, skew
+from rcmbench.spatial import PAPER_ROWS, pose_matrix, skew
 from rcmbench.units import deg_to_rad, mm_to_m
 
 URDF_RELPATH = "robots/ur_description/urdf/ur5_robot.urdf"
@@ -48,7 +48,7 @@ def _ur5_model() -> pin.Model:
     return pin.buildModelFromUrdf(str(ur5_urdf_path()))
 
 
-@dataclass
+@dataclass(slots=True)
 class KinematicState:
     """Everything the features, RCM models and controllers need at one configuration (SI).
 
@@ -113,15 +113,14 @@ class LaparoscopeRobot:
         """Forward kinematics and Jacobians at ``q`` [rad]."""
         model, data = self.model, self.data
         pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacement(model, data, self.fid_b)
-        oMb = data.oMf[self.fid_b]
-        R = oMb.rotation.copy()
-        p_b = oMb.translation.copy()
-        bJ_b = pin_to_paper_twist_rows(pin.getFrameJacobian(model, data, self.fid_b, pin.ReferenceFrame.LOCAL))
+        H = pin.updateFramePlacement(model, data, self.fid_b).homogeneous
+        R = H[:3, :3]
+        p_b = H[:3, 3]
+        bJ_b = pin.getFrameJacobian(model, data, self.fid_b, pin.ReferenceFrame.LOCAL)[PAPER_ROWS]
         cJ_c = self._Ad_cb @ bJ_b
         p_e = p_b + self.L_rod * R[:, 2]
         return KinematicState(
-            q=np.array(q, dtype=float),
+            q=q,
             p_b=p_b,
             p_e=p_e,
             R=R,

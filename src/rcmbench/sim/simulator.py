@@ -127,12 +127,14 @@ class Simulation:
         verts = self.target.vertices(t)
         Xc = self.camera.to_camera(verts, kin.p_c, kin.R)
         step = Step(kin=kin, terms=terms, verts=verts, Xc=Xc)
-        if np.any(Xc[:, 2] <= 0.0):
+        if min(Xc[:, 2].tolist()) <= 0.0:
             step.behind = True
             return step
         uv = self.camera.project(Xc)
         s, J_s = self.features.evaluate(Xc, uv, s_prev)
-        J_t = np.hstack((J_s @ kin.cJ_c, self._pad))
+        J_t = J_s @ kin.cJ_c
+        if self._pad.shape[1]:
+            J_t = np.hstack((J_t, self._pad))
         lb, ub = self.velocity_box(u)
         problem = ControlProblem(
             J_t=J_t, sdot_des=-self.K_s * (s - self.s_star), J_rcm=terms.J, v_rcm_des=terms.v_des,

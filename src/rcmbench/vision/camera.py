@@ -31,13 +31,16 @@ class PinholeCamera:
     def project(self, Xc: np.ndarray) -> np.ndarray:
         """Camera-frame points (n, 3) -> pixels (n, 2) [px]."""
         Z = Xc[:, 2]
-        return np.column_stack((self.fx * Xc[:, 0] / Z + self.cx, self.fy * Xc[:, 1] / Z + self.cy))
+        uv = np.empty((Xc.shape[0], 2))
+        uv[:, 0] = self.fx * Xc[:, 0] / Z + self.cx
+        uv[:, 1] = self.fy * Xc[:, 1] / Z + self.cy
+        return uv
 
     def visible(self, Xc: np.ndarray, uv: np.ndarray) -> bool:
         """In front of the camera and inside the image, for every point."""
-        return bool(
-            np.all(Xc[:, 2] > 0.0)
-            and np.all((uv[:, 0] >= 0.0) & (uv[:, 0] <= self.width) & (uv[:, 1] >= 0.0) & (uv[:, 1] <= self.height))
+        W, H = self.width, self.height
+        return all(z > 0.0 for z in Xc[:, 2].tolist()) and all(
+            0.0 <= u <= W and 0.0 <= v <= H for u, v in uv.tolist()
         )
 
     def pixel_interaction(self, uv: np.ndarray, Z: np.ndarray) -> np.ndarray:
@@ -48,10 +51,12 @@ class PinholeCamera:
         ``L_u = fx [xy, -(1 + x^2), y, -1/Z, 0, x/Z]``,
         ``L_v = fy [1 + y^2, -xy, -x, 0, -1/Z, y/Z]``.
         """
-        x = (uv[:, 0] - self.cx) / self.fx
-        y = (uv[:, 1] - self.cy) / self.fy
-        iz = 1.0 / Z
-        L = np.empty((uv.shape[0], 2, 6))
-        L[:, 0] = self.fx * np.column_stack((x * y, -(1.0 + x * x), y, -iz, np.zeros_like(x), x * iz))
-        L[:, 1] = self.fy * np.column_stack((1.0 + y * y, -x * y, -x, np.zeros_like(x), -iz, y * iz))
-        return L
+        fx, fy, cx, cy = self.fx, self.fy, self.cx, self.cy
+        rows = []
+        for (u, v), z in zip(uv.tolist(), Z.tolist()):  # plain floats: faster than numpy for 4 points
+            x = (u - cx) / fx
+            y = (v - cy) / fy
+            iz = 1.0 / z
+            rows.append((fx * (x * y), fx * -(1.0 + x * x), fx * y, fx * -iz, 0.0, fx * (x * iz)))
+            rows.append((fy * (1.0 + y * y), fy * (-x * y), fy * -x, 0.0, fy * -iz, fy * (y * iz)))
+        return np.array(rows).reshape(-1, 2, 6)

@@ -142,13 +142,13 @@ class Features4Dof(FeatureSet):
         alpha, dalpha = _alpha_row(m)
         alpha = unwrap_half_turn(alpha, None if previous is None else float(previous[3]))
         inv = 1.0 / n
-        G = np.zeros((4, 2 * n))
-        G[0, 0::2] = inv
-        G[1, 1::2] = inv
-        G[2] = m["dS"]
-        G[2] *= k3
-        G[3] = dalpha
-        return np.array([m["uc"], m["vc"], s3, alpha]), G
+        G = np.array((
+            [inv, 0.0] * n,
+            [0.0, inv] * n,
+            [g * k3 for g in m["dS"]],
+            dalpha,
+        ))
+        return np.array((m["uc"], m["vc"], s3, alpha)), G
 
 
 class Features2Dof(FeatureSet):

@@ -1,0 +1,35 @@
+"""`rcmbench bench` runs and writes its JSON (timings are printed, never asserted)."""
+
+import json
+
+from typer.testing import CliRunner
+
+from rcmbench.bench import PHASES, pair_scenarios
+from rcmbench.cli import app
+from rcmbench.registry import CONTROLLERS
+
+
+def test_bench_runs_every_pair_and_writes_json(tmp_path):
+    out = tmp_path / "bench.json"
+    res = CliRunner().invoke(app, ["bench", "--steps", "20", "--warmup", "5", "--throughput-seconds", "0.2", "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    r = json.loads(out.read_text())
+    pairs = pair_scenarios()
+    assert len(r["pairs"]) == len(pairs) and {p["controller"] for p in r["pairs"]} == set(CONTROLLERS)
+    for p in r["pairs"]:
+        assert p["steps"] == 20
+        assert all(p[f"{ph}_us"] > 0 for ph in PHASES)
+        assert sum(p[f"{ph}_us"] for ph in PHASES) <= p["p99_us"] * 1.5
+        assert p["ratio_to_pink"] > 0
+    assert r["pink"]["median_us"] > 0
+    assert r["case1_run_ms"] > 0 and r["throughput_steps_per_s_per_core"] > 0
+    assert {t["target"] for t in r["targets"]} >= {"QP 1 + closed-loop RCM 2 median <= 50 us", "every controller median <= 100 us"}
+    assert "pink.solve_ik (one frame task, daqp): median" in res.output
+    for t in r["targets"]:
+        assert t["target"] in res.output and isinstance(t["met"], bool)
+
+
+def test_pairs_cover_every_valid_model_controller_combination():
+    pairs = {(lbl, name) for lbl, name, _ in pair_scenarios()}
+    assert ("RCM 2 (0)", "ik") in pairs and ("RCM 2", "ik") not in pairs
+    assert len(pairs) == 9 * 5 + 1  # every variant with the five general laws, IK with RCM 2 (0)
