@@ -33,3 +33,11 @@ def test_pairs_cover_every_valid_model_controller_combination():
     pairs = {(lbl, name) for lbl, name, _ in pair_scenarios()}
     assert ("RCM 2 (0)", "ik") in pairs and ("RCM 2", "ik") not in pairs
     assert len(pairs) == 9 * 5 + 1  # every variant with the five general laws, IK with RCM 2 (0)
+
+
+def test_profile_option_prints_a_profile():
+    res = CliRunner().invoke(app, ["bench", "--profile", "RCM 2/qp1", "--steps", "50"])
+    assert res.exit_code == 0, res.output
+    assert "control_step" in res.output and "tottime" in res.output
+    bad = CliRunner().invoke(app, ["bench", "--profile", "RCM 9/qp1"])
+    assert bad.exit_code == 2

@@ -215,3 +215,23 @@ def check_targets(r: dict) -> list[dict]:
     out.append({"target": ">= 15000 control steps/s per core", "measured": r["throughput_steps_per_s_per_core"],
                 "met": r["throughput_steps_per_s_per_core"] >= THROUGHPUT_TARGET})
     return out
+
+
+def profile_pair(rcm_label: str, controller: str, steps: int = 3000, top: int = 20) -> str:
+    """cProfile of ``steps`` control steps of one pair; the report sorted by own time."""
+    import cProfile
+    import io
+    import pstats
+
+    match = [sc for lbl, name, sc in pair_scenarios() if lbl == rcm_label and name == controller]
+    if not match:
+        raise ValueError(f"no valid pair '{rcm_label}' / '{controller}'")
+    sim = Simulation(validate_scenario(match[0]))
+    states = visited_states(sim)
+    prof = cProfile.Profile()
+    prof.enable()
+    time_steps(sim, states, steps, 0)
+    prof.disable()
+    buf = io.StringIO()
+    pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(top)
+    return buf.getvalue()

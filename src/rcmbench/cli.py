@@ -274,12 +274,22 @@ def bench_cmd(
     warmup: int = typer.Option(200, min=0, help="Untimed steps first."),
     json_out: Path = typer.Option(Path("bench.json"), "--json", help="Write the full results here."),
     throughput_seconds: float = typer.Option(2.0, min=0.1, help="How long to measure whole-run throughput [s]."),
+    profile: str = typer.Option(None, help="Profile one pair instead, e.g. 'RCM 2/qp1' (cProfile, by own time)."),
 ) -> None:
     """Time one control step for every controller x RCM variant, beside pink.solve_ik."""
     import json
 
     from rcmbench.api import json_safe
-    from rcmbench.bench import run_bench
+    from rcmbench.bench import profile_pair, run_bench
+
+    if profile:
+        rcm_label, _, ctrl = profile.rpartition("/")
+        try:
+            console.print(profile_pair(rcm_label.strip(), ctrl.strip(), steps), markup=False, highlight=False)
+        except ValueError as e:
+            err_console.print(f"[red]error:[/] --profile: {e}")
+            raise typer.Exit(code=2)
+        return
 
     with _progress() as progress:
         task = progress.add_task("pairs", total=None)

@@ -259,7 +259,7 @@ def sensitivity(cases: list[Case]) -> list[SensitivityRow]:
             m = run(d).metrics
             feats = ", ".join(f"{k.rsplit('_', 2)[1]} {v:.3g}" for k, v in m.items() if k.startswith("final_abs_feature_error_"))
             rows.append(SensitivityRow(
-                "open-loop drift vs K_s", f"K_s = {ks:g} 1/s", f"{cid}/{name}",
+                "gain K_s: open-loop drift, helix tracking", f"K_s = {ks:g} 1/s", f"{cid}/{name}",
                 f"peak lateral {lateral_peak(m):.3f} mm, peak d_pivot {m['peak_d_pivot_mm']:.3f} mm, final feature errors "
                 f"{feats}, converged: {m['features_converged']}",
                 {"K_s": ks, "peak_lateral_mm": lateral_peak(m), "converged": m["features_converged"]}))
@@ -281,7 +281,7 @@ def sensitivity(cases: list[Case]) -> list[SensitivityRow]:
 
 def explanations(sens: list[SensitivityRow]) -> dict[str, str]:
     """Why a claim does not reproduce, in the measured numbers of :func:`sensitivity`."""
-    drift = {(r.run, r.values["K_s"]): r.values for r in sens if r.question.startswith("open-loop")}
+    drift = {(r.run, r.values["K_s"]): r.values for r in sens if r.question.startswith("gain K_s")}
     slide = {(r.run, r.values["scene"]): r.values["rise"] for r in sens if r.question.startswith("axial")}
 
     def drift_text(run_name: str) -> str:
@@ -294,9 +294,10 @@ def explanations(sens: list[SensitivityRow]) -> dict[str, str]:
         both = [ks for ks in small if helix.get(ks)]
         if both:
             return f"K_s = {', '.join(f'{k:g}' for k in both)} would keep IK under 1 mm and QP 1 converged on the helix."
+        conv = [k for k, v in helix.items() if v]
         return ("Of the gains tried, those that keep IK under 1 mm (" + (", ".join(f"{k:g}" for k in small) or "none")
-                + ") leave QP 1's tracking of the helix unconverged (" + ", ".join(f"K_s = {k:g}: {v}" for k, v in helix.items())
-                + "); the shared gain K_s = 2 is the one that reproduces C4.4.")
+                + ") leave QP 1's tracking of the helix unconverged, and those that converge on the helix ("
+                + (", ".join(f"{k:g}" for k in conv) or "none") + ") give IK drifts above 1 mm.")
 
     def slide_text(run_name: str) -> str:
         return ", ".join(f"{scene}: {rise:+.3f}" for (r, scene), rise in slide.items() if r == run_name)
