@@ -123,6 +123,7 @@ def run(scenario, progress=None) -> Result:
         fallback_steps=stats.fallback_steps,
         sigma_max=stats.sigma_max,
         static_target=sc.trajectory.kind == "static",
+        step_us=stats.step_us,
     )
     return Result(
         scenario=sc,

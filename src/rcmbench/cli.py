@@ -314,6 +314,102 @@ def bench_cmd(
     console.print(f"wrote {json_out}")
 
 
+def _sweep_progress():
+    from rich.progress import TimeRemainingColumn
+
+    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("runs"),
+                    TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=console)
+
+
+def _run_sweep_with_progress(total_specs, fn):
+    with _sweep_progress() as progress:
+        task = progress.add_task("sweep", total=total_specs)
+        failures = []
+
+        def tick(rec):
+            progress.advance(task)
+            if rec["status"] == "error":
+                failures.append(rec)
+
+        try:
+            res = fn(tick)
+        except KeyboardInterrupt:
+            console.print("[yellow]interrupted: finished runs are saved; run the same command to resume[/]")
+            raise typer.Exit(code=130)
+    for rec in failures:
+        console.print(f"[red]run {rec['run_id']} raised: {escape(rec['error'])}[/]")
+    return res
+
+
+@app.command("sweep")
+def sweep_cmd(
+    sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
+    out: Path = typer.Option(Path("sweep"), "--out", help="Output folder (re-running resumes)."),
+    workers: int = typer.Option(None, min=1, help="Local worker processes (default: all cores)."),
+    scheduler: str = typer.Option(None, help="Dask scheduler address, e.g. tcp://HOST:8786."),
+    rerun_id: str = typer.Option(None, "--rerun", help="Re-run one saved run alone and write it to OUT/rerun/RUN_ID."),
+) -> None:
+    """Monte Carlo over perturbations: pairs x motions x grid x repetitions."""
+    from rcmbench.sweep.pipeline import rerun, run_sweep
+    from rcmbench.sweep.spec import expand, load_sweep
+
+    try:
+        cfg = load_sweep(sweep_file)
+        specs = expand(cfg, source=str(sweep_file))
+    except ConfigError as e:
+        _fail_config(e)
+    if rerun_id:
+        r = rerun(out, rerun_id)
+        r.write(out / "rerun" / rerun_id)
+        console.print(summary_table([r]))
+        return
+    console.print(f"{cfg.name}: {len(specs)} runs ({len(cfg.motions)} motions x {len(cfg.pairs)} pairs x "
+                  f"{max(1, len(specs) // max(1, len(cfg.motions) * len(cfg.pairs) * cfg.repetitions))} grid points x "
+                  f"{cfg.repetitions} repetitions)")
+    res = _run_sweep_with_progress(len(specs), lambda tick: run_sweep(cfg, out, workers, scheduler, progress=tick))
+    c = res["counts"]
+    console.print(f"{c['finished']} runs done now, {c['skipped']} already done; wrote {out / 'metrics.parquet'}, "
+                  f"{out / 'summary.parquet'} (+ .csv, .md){', plots in ' + str(out / 'plots') if cfg.grid else ''}")
+
+
+@app.command("matrix")
+def matrix_cmd(
+    out: Path = typer.Option(Path("matrix"), "--out", help="Output folder (re-running resumes)."),
+    motions: str = typer.Option(",".join(("line", "helix", "static_2dof", "figure8", "step")), help="Motions, comma-separated."),
+    workers: int = typer.Option(None, min=1, help="Local worker processes (default: all cores)."),
+    scheduler: str = typer.Option(None, help="Dask scheduler address, e.g. tcp://HOST:8786."),
+) -> None:
+    """Every valid RCM variant x controller pair on each motion: a tidy table and heatmaps."""
+    from rcmbench.sweep.pipeline import matrix_config, run_matrix
+    from rcmbench.sweep.spec import expand
+
+    names = [m.strip() for m in motions.split(",") if m.strip()]
+    try:
+        n = len(expand(matrix_config(names)))
+    except ConfigError as e:
+        _fail_config(e)
+    res = _run_sweep_with_progress(n, lambda tick: run_matrix(out, names, workers, scheduler, progress=tick))
+    df = res["metrics"]
+    console.print(f"{len(df)} runs, {int((df['status'] != 'completed').sum())} did not complete; wrote "
+                  f"{out / 'metrics.parquet'} (+ .csv, .md) and {len(res['heatmaps']) // 2} heatmaps in {out / 'heatmaps'}")
+
+
+@app.command("throughput")
+def throughput_cmd(
+    runs: int = typer.Option(46, min=1, help="How many runs (Case 4 s1 line, every pair) per measurement."),
+) -> None:
+    """Runs/s and control steps/s on one worker and on all cores."""
+    from rcmbench.sweep.throughput import measure
+
+    t = Table(title="Throughput (whole runs of the line, every RCM variant x controller, tracing on)")
+    for col in ("workers", "runs", "wall [s]", "runs/s", "control steps/s", "steps/s per worker"):
+        t.add_column(col, justify="right")
+    for row in measure(runs):
+        t.add_row(str(row["workers"]), str(row["runs"]), f"{row['wall_s']:.2f}", f"{row['runs_per_s']:.1f}",
+                  f"{row['steps_per_s']:.0f}", f"{row['steps_per_s'] / row['workers']:.0f}")
+    console.print(t)
+
+
 def main() -> None:  # pragma: no cover - console entry point
     app()
 

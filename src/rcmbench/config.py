@@ -180,8 +180,19 @@ class WaypointTrajectory(_Strict):
         return self
 
 
+class FigureEightTrajectory(_Strict):
+    """A figure eight in the horizontal target plane [mm]:
+    p_tar(t) = center + [a sin(w t), b sin(2 w t) / 2, 0], w = 2 pi n / T."""
+
+    kind: Literal["figure8"]
+    center: Vec3
+    a: PositiveFloat = 40.0  # half width along x [mm]
+    b: PositiveFloat = 40.0  # height of each lobe along y [mm]
+    turns: PositiveFloat = 1.0
+
+
 Trajectory = Annotated[
-    Union[StaticTrajectory, LineTrajectory, HelixTrajectory, WaypointTrajectory],
+    Union[StaticTrajectory, LineTrajectory, HelixTrajectory, WaypointTrajectory, FigureEightTrajectory],
     Field(discriminator="kind"),
 ]
 
@@ -190,6 +201,13 @@ Trajectory = Annotated[
 # Task, RCM model, controller
 # --------------------------------------------------------------------------------------------
 FEATURE_DEFAULTS = {"4dof": (128.0, 128.0, 100.0, 70.0), "2dof": (128.0, 128.0)}
+
+
+class FeatureStep(_Strict):
+    """A step change of the desired features at ``time`` [s] to ``desired`` (same units)."""
+
+    time: NonNegFloat
+    desired: tuple[float, ...]
 
 
 class FeatureConfig(_Strict):
@@ -203,12 +221,15 @@ class FeatureConfig(_Strict):
     desired: tuple[float, ...] | None = None
     z_star: PositiveFloat = 100.0  # desired depth Z* [mm]
     depth: Literal["true", "s3", "desired"] = "true"
+    step: FeatureStep | None = None  # optional step change of the desired features
 
     @model_validator(mode="after")
     def _desired(self):
         n = len(FEATURE_DEFAULTS[self.set])
         if self.desired is not None and len(self.desired) != n:
             raise ValueError(f"desired needs {n} values for feature set '{self.set}', got {len(self.desired)}")
+        if self.step is not None and len(self.step.desired) != n:
+            raise ValueError(f"step.desired needs {n} values for feature set '{self.set}', got {len(self.step.desired)}")
         return self
 
     @property
@@ -297,6 +318,36 @@ class LimitsConfig(_Strict):
     lambda_margin: float = Field(default=1e-3, gt=0.0, lt=0.5)  # lambda_3 in [m, 1 - m]
 
 
+class PerturbationConfig(_Strict):
+    """What the controller gets wrong about the world (robustness dimensions; defaults: none).
+
+    - ``image_noise_px``: zero-mean Gaussian noise, this standard deviation [px], added to every
+      vertex pixel the controller measures (the true projection decides visibility).
+    - ``depth_bias``: the depths used in J_t are multiplied by this factor.
+    - ``trocar_error_mm``: the controller believes the trocar at p_tro + delta, |delta| this [mm],
+      in a direction drawn uniformly on the sphere from the run's seed (or ``trocar_offset_mm``,
+      an explicit delta); the patient's pivot stays at p_tro and d_pivot is measured against it.
+    - ``focal_error_pct``: the controller's fx, fy are (1 + e/100) times the true ones (in the
+      interaction matrices and in the desired area a*).
+    - ``latency_steps``: the controller acts on the features measured this many steps earlier.
+    - ``velocity_limit_scale``: the joint velocity limits of the QP controllers are scaled.
+    """
+
+    image_noise_px: NonNegFloat = 0.0
+    depth_bias: PositiveFloat = 1.0
+    trocar_error_mm: NonNegFloat = 0.0
+    trocar_offset_mm: Vec3 | None = None
+    focal_error_pct: float = Field(default=0.0, gt=-90.0, lt=900.0)
+    latency_steps: int = Field(default=0, ge=0)
+    velocity_limit_scale: PositiveFloat = 1.0
+
+    @model_validator(mode="after")
+    def _one_trocar_error(self):
+        if self.trocar_offset_mm is not None and self.trocar_error_mm:
+            raise ValueError("give trocar_error_mm (random direction) or trocar_offset_mm (explicit), not both")
+        return self
+
+
 class TerminationConfig(_Strict):
     """When a run stops early."""
 
@@ -317,6 +368,7 @@ class ScenarioConfig(_Strict):
     rcm: RcmConfig
     controller: ControllerConfig
     limits: LimitsConfig = LimitsConfig()
+    perturbation: PerturbationConfig = PerturbationConfig()
     termination: TerminationConfig = TerminationConfig()
 
     @model_validator(mode="after")
@@ -347,12 +399,12 @@ def _check_len(field: str, value, n: int) -> None:
 # --------------------------------------------------------------------------------------------
 # Loading
 # --------------------------------------------------------------------------------------------
-def bundled_dir(kind: Literal["scenes", "scenarios", "cases"]) -> Path:
+def bundled_dir(kind: Literal["scenes", "scenarios", "cases", "sweeps"]) -> Path:
     """Folder of the bundled scene or scenario files."""
     return Path(str(resources.files("rcmbench") / "data" / kind))
 
 
-def bundled_names(kind: Literal["scenes", "scenarios"]) -> list[str]:
+def bundled_names(kind: Literal["scenes", "scenarios", "cases", "sweeps"]) -> list[str]:
     return sorted(p.stem for p in bundled_dir(kind).glob("*.toml"))
 
 
@@ -372,7 +424,7 @@ def _format_errors(err: ValidationError, model: type[BaseModel]) -> list[tuple[s
     return problems
 
 
-_DISCRIMINATED = {"static", "line", "helix", "waypoints"}
+_DISCRIMINATED = {"static", "line", "helix", "waypoints", "figure8"}
 
 
 def _allowed_keys(model: type[BaseModel], loc: tuple) -> list[str]:
@@ -387,6 +439,7 @@ def _allowed_keys(model: type[BaseModel], loc: tuple) -> list[str]:
                 "line": LineTrajectory,
                 "helix": HelixTrajectory,
                 "waypoints": WaypointTrajectory,
+                "figure8": FigureEightTrajectory,
             }[part]
             continue
         fields = getattr(current, "model_fields", None)

@@ -41,6 +41,7 @@ def compute_metrics(
     fallback_steps: int,
     sigma_max: np.ndarray | None = None,
     static_target: bool = False,
+    step_us: np.ndarray | None = None,
 ) -> dict:
     reason, t_end = termination
     m: dict[str, float | int | str | bool] = {}
@@ -88,6 +89,8 @@ def compute_metrics(
         with np.errstate(divide="ignore", invalid="ignore"):
             cond = sigma_max / trace["sigma_min"].to_numpy()[: len(sigma_max)]
         m["max_condition_number"] = float(np.nanmax(cond)) if np.isfinite(cond).any() else float("nan")
+    if step_us is not None and np.isfinite(step_us).any():
+        m["median_step_us"] = float(np.nanmedian(step_us))  # wall clock: not reproducible bit for bit
     m["steps"] = int(len(trace))
     m["fallback_steps"] = int(fallback_steps)
     m["steps_not_visible"] = int((~trace["visible"]).sum())

@@ -10,6 +10,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from rcmbench.config import (
+    FigureEightTrajectory,
     HelixTrajectory,
     LineTrajectory,
     StaticTrajectory,
@@ -79,6 +80,18 @@ class WaypointPath(Trajectory):
         return np.asarray(self._f(t), dtype=float)
 
 
+class FigureEightPath(Trajectory):
+    """p(t) = c + [a sin(w t), (b/2) sin(2 w t), 0], w = 2 pi n / T (a lemniscate of Gerono)."""
+
+    def __init__(self, cfg: FigureEightTrajectory, T: float):
+        self.c = mm_to_m(cfg.center)
+        self.a, self.b = float(mm_to_m(cfg.a)), float(mm_to_m(cfg.b))
+        self.w = 2.0 * np.pi * cfg.turns / T
+
+    def position(self, t: float) -> np.ndarray:
+        return self.c + np.array([self.a * np.sin(self.w * t), 0.5 * self.b * np.sin(2.0 * self.w * t), 0.0])
+
+
 def make_trajectory(cfg, T: float) -> Trajectory:
     if isinstance(cfg, StaticTrajectory):
         return StaticPath(cfg)
@@ -88,6 +101,8 @@ def make_trajectory(cfg, T: float) -> Trajectory:
         return HelixPath(cfg, T)
     if isinstance(cfg, WaypointTrajectory):
         return WaypointPath(cfg)
+    if isinstance(cfg, FigureEightTrajectory):
+        return FigureEightPath(cfg, T)
     raise TypeError(f"unknown trajectory {cfg!r}")
 
 

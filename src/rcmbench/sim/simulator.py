@@ -9,6 +9,7 @@ fallback failed). It never raises out of the loop for those.
 from __future__ import annotations
 
 import time
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,6 +50,7 @@ class RunStats:
 
     fallback_steps: int
     sigma_max: np.ndarray  # largest singular value of [J_t; J_rcm] per logged step
+    step_us: np.ndarray  # wall time of each control step [us]
 
 
 @dataclass
@@ -56,6 +58,16 @@ class Termination:
     reason: str  # completed | non_finite | target_behind_camera | target_lost | solver_breakdown
     t: float  # [s] time of the last logged step
     detail: str = ""
+
+
+def trocar_error(pert, rng: np.random.Generator) -> np.ndarray:
+    """The controller's trocar registration error [m]: explicit, or |delta| in a uniform direction."""
+    if pert.trocar_offset_mm is not None:
+        return mm_to_m(pert.trocar_offset_mm)
+    if not pert.trocar_error_mm:
+        return np.zeros(3)
+    d = rng.normal(size=3)
+    return float(mm_to_m(pert.trocar_error_mm)) * d / np.linalg.norm(d)
 
 
 def _diag(value, n: int) -> np.ndarray:
@@ -70,21 +82,32 @@ class Simulation:
         self.robot = LaparoscopeRobot(sc.scene)
         self.camera = PinholeCamera(sc.scene.camera)
         self.target = Target(sc.scene.target, make_trajectory(sc.trajectory, sc.T))
-        fcfg = sc.features
+        fcfg, pert = sc.features, sc.perturbation
+        self.perturbation = pert
+        trocar_rng, self._noise_seed = np.random.SeedSequence(sc.seed).spawn(2)
+        # the controller's camera model: the true one, or one with a focal-length error
+        self.belief_camera = PinholeCamera(sc.scene.camera)
+        if pert.focal_error_pct:
+            self.belief_camera.fx *= 1.0 + pert.focal_error_pct / 100.0
+            self.belief_camera.fy *= 1.0 + pert.focal_error_pct / 100.0
         self.features = FEATURE_SETS[fcfg.set](
-            self.camera,
+            self.belief_camera,
             target_area=self.target.width * self.target.height,
             z_star=float(mm_to_m(fcfg.z_star)),
             depth=fcfg.depth,
+            depth_scale=pert.depth_bias,
         )
         self.s_star = np.asarray(fcfg.desired_values(), dtype=float)
+        self.s_step = None if fcfg.step is None else (fcfg.step.time, np.asarray(fcfg.step.desired, dtype=float))
         kin0 = self.robot.kinematics(self.robot.q0)
         if sc.scene.trocar.position is not None:
             self.p_tro = mm_to_m(sc.scene.trocar.position)
         else:
             self.p_tro = kin0.p_b + sc.scene.trocar.lambda0 * kin0.L_rod * kin0.z_b
+        self.trocar_error = trocar_error(pert, np.random.default_rng(trocar_rng))  # [m]
+        self.p_tro_belief = self.p_tro + self.trocar_error
         gains, weights = sc.controller.gains, sc.controller.weights
-        self.rcm = RCM_MODELS[sc.rcm.model](sc.rcm, gains.K_rcm, self.p_tro)
+        self.rcm = RCM_MODELS[sc.rcm.model](sc.rcm, gains.K_rcm, self.p_tro_belief)
         self.controller = CONTROLLERS[sc.controller.name]()
         nq, nx, nf = self.robot.nq, self.rcm.extra_variables, self.features.n
         self.n_u = nq + nx
@@ -93,13 +116,27 @@ class Simulation:
         self.W_u, self.W_s, self.W_rcm = _diag(weights.W_u, self.n_u), _diag(weights.W_s, nf), _diag(weights.W_rcm, n_rcm)
         # bounds: velocity box, position limits through dt, lambda_3 in [m, 1 - m]
         dq = self.robot.dq_max if sc.limits.joint_velocity is None else np.full(nq, float(deg_to_rad(sc.limits.joint_velocity)))
+        if pert.velocity_limit_scale != 1.0:
+            dq = dq * pert.velocity_limit_scale
         x_lo, x_hi = self.rcm.extra_bounds(sc.limits.lambda_margin)
         self.u_min = np.concatenate((self.robot.q_lower if sc.limits.joint_position else np.full(nq, -np.inf), x_lo))
         self.u_max = np.concatenate((self.robot.q_upper if sc.limits.joint_position else np.full(nq, np.inf), x_hi))
         self.udot_max = np.concatenate((dq, np.full(nx, np.inf)))
         self.u0 = np.concatenate((self.robot.q0, self.rcm.initial_extra(kin0)))
+        self.reset()
         self.n_steps = int(round(sc.T / sc.dt)) + 1
         self._pad = np.zeros((nf, self.n_u - nq))
+
+    def reset(self) -> None:
+        """Start a run afresh: the pixel-noise stream and the latency buffer."""
+        self.rng = np.random.default_rng(self._noise_seed)
+        self._delayed = deque(maxlen=self.perturbation.latency_steps + 1)
+
+    def desired(self, t: float) -> np.ndarray:
+        """s*(t): the desired features, after the optional step change."""
+        if self.s_step is not None and t >= self.s_step[0]:
+            return self.s_step[1]
+        return self.s_star
 
     def velocity_box(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``max(-udot_max, (u_min - u)/dt) <= u_dot <= min(udot_max, (u_max - u)/dt)``."""
@@ -131,13 +168,19 @@ class Simulation:
             step.behind = True
             return step
         uv = self.camera.project(Xc)
-        s, J_s = self.features.evaluate(Xc, uv, s_prev)
+        sigma = self.perturbation.image_noise_px
+        uv_meas = uv + self.rng.normal(0.0, sigma, uv.shape) if sigma > 0.0 else uv
+        s, J_s = self.features.evaluate(Xc, uv_meas, s_prev)
+        s_ctrl = s
+        if self.perturbation.latency_steps:
+            self._delayed.append((s, J_s))
+            s_ctrl, J_s = self._delayed[0]
         J_t = J_s @ kin.cJ_c
         if self._pad.shape[1]:
             J_t = np.hstack((J_t, self._pad))
         lb, ub = self.velocity_box(u)
         problem = ControlProblem(
-            J_t=J_t, sdot_des=-self.K_s * (s - self.s_star), J_rcm=terms.J, v_rcm_des=terms.v_des,
+            J_t=J_t, sdot_des=-self.K_s * (s_ctrl - self.desired(t)), J_rcm=terms.J, v_rcm_des=terms.v_des,
             lb=lb, ub=ub, W_u=self.W_u, W_s=self.W_s, W_rcm=self.W_rcm,
             J_s=J_s, bJ_b=kin.bJ_b, L_rod=kin.L_rod, lam=terms.lam,
         )
@@ -146,7 +189,7 @@ class Simulation:
         step.result = self.controller.solve(problem)
         if stamp:
             stamp(time.perf_counter_ns())
-        step.uv, step.s, step.J_t, step.problem = uv, s, J_t, problem
+        step.uv, step.s, step.J_t, step.problem = uv_meas, s, J_t, problem
         step.visible = self.camera.visible(Xc, uv)
         return step
 
@@ -159,11 +202,13 @@ class Simulation:
             ("q1", nq), ("dq1", nq), ("s1", nf), ("sd1", nf), ("pb_x", 3), ("pe_x", 3), ("pc_x", 3),
             ("Rc_11", 9), ("ptro_x", 3), ("prcm_x", 3), ("ercm_x", 3), ("ercm_rx", 3), ("ptar_x", 3),
             ("v1_x", 12), ("img1_u", 8))}
+        self.reset()
         u = self.u0.copy()
         s_prev = None
         lost = 0
         fallbacks = 0
         sigma_max = np.full(self.n_steps, np.nan)
+        step_us = np.full(self.n_steps, np.nan)
         term = Termination("completed", (self.n_steps - 1) * dt)
         clock: list[int] = []
         for i in range(self.n_steps):
@@ -176,7 +221,7 @@ class Simulation:
             row[ix["k"]], row[ix["t"]] = i + 1, t
             row[sl["q1"]] = u[:nq]
             row[ix["lam"]] = terms.lam
-            row[sl["sd1"]] = self.s_star
+            row[sl["sd1"]] = self.desired(t)
             row[sl["pb_x"]], row[sl["pe_x"]], row[sl["pc_x"]] = kin.p_b * M_TO_MM, kin.p_e * M_TO_MM, kin.p_c * M_TO_MM
             row[sl["Rc_11"]] = kin.R.ravel()
             row[sl["ptro_x"]], row[sl["prcm_x"]] = self.p_tro * M_TO_MM, terms.p_rcm * M_TO_MM
@@ -200,6 +245,7 @@ class Simulation:
             row[ix["visible"]] = float(st.visible)
             row[ix["solver_ok"]] = float(res.status is SolveStatus.OK)
             row[ix["solve_us"]] = (clock[-1] - clock[-2]) * 1e-3
+            step_us[i] = (clock[-1] - clock[0]) * 1e-3
             sv = np.linalg.svd(np.vstack((st.J_t, terms.J)), compute_uv=False)
             row[ix["sigma_min"]], sigma_max[i] = sv[-1], sv[0]
             if progress is not None:
@@ -218,4 +264,4 @@ class Simulation:
                 break
             if i + 1 < self.n_steps:
                 u = u + udot * dt
-        return buf, term, RunStats(fallbacks, sigma_max[: buf.rows])
+        return buf, term, RunStats(fallbacks, sigma_max[: buf.rows], step_us[: buf.rows])

@@ -96,12 +96,15 @@ class FeatureSet:
     names: tuple[str, ...] = ()
     units: tuple[str, ...] = ()
 
-    def __init__(self, camera: PinholeCamera, target_area: float, z_star: float, depth: str = "true"):
-        """target_area [m^2]; z_star [m]; depth: "true" | "s3" | "desired" (depths used in J_s)."""
+    def __init__(self, camera: PinholeCamera, target_area: float, z_star: float, depth: str = "true",
+                 depth_scale: float = 1.0):
+        """target_area [m^2]; z_star [m]; depth: "true" | "s3" | "desired" (depths used in J_s);
+        depth_scale multiplies those depths (a depth-estimation bias)."""
         self.camera = camera
         self.z_star = z_star
         self.a_star = camera.fx * camera.fy * target_area / z_star**2  # [px^2] parallel at Z*
         self.depth = depth
+        self.depth_scale = depth_scale
 
     @property
     def n(self) -> int:
@@ -114,7 +117,10 @@ class FeatureSet:
     def evaluate(self, Xc: np.ndarray, uv: np.ndarray, previous: np.ndarray | None = None):
         """Value ``s`` (n,) and ``J_s`` (n, 6) for vertices at camera coordinates Xc [m], pixels uv."""
         s, G = self.image_gradient(uv, previous)
-        L = self.camera.pixel_interaction(uv, self.vertex_depths(Xc, uv))  # (m, 2, 6)
+        Z = self.vertex_depths(Xc, uv)
+        if self.depth_scale != 1.0:
+            Z = Z * self.depth_scale
+        L = self.camera.pixel_interaction(uv, Z)  # (m, 2, 6)
         return s, G @ L.reshape(-1, 6)
 
     def vertex_depths(self, Xc: np.ndarray, uv: np.ndarray) -> np.ndarray:

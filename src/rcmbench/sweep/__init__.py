@@ -1,0 +1,1 @@
+"""Benchmark matrix and robustness sweeps (spec, execution, summaries)."""

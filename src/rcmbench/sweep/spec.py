@@ -1,0 +1,176 @@
+"""Sweep files: pairs x motions x a perturbation grid x repetitions, each run with its own seed.
+
+```toml
+name = "image_noise"
+seed = 7
+repetitions = 10
+motions = ["line", "static_2dof"]
+traces = false                       # also keep every run's trace.parquet
+
+[[pairs]]
+rcm = "RCM 2"                        # a label of rcmbench.variants.RCM_VARIANTS, or an [rcm] table
+controller = "qp1"
+
+[grid]                               # Cartesian product of these values
+image_noise_px = [0.0, 0.5, 1.0, 2.0]
+
+[overrides]                          # optional scenario keys applied to every run (e.g. T = 2.0)
+```
+
+Grid keys are the perturbation fields of the scenario (``image_noise_px``, ``depth_bias``,
+``trocar_error_mm``, ``focal_error_pct``, ``latency_steps``, ``velocity_limit_scale``) and ``dt``.
+Every run's seed is derived from the sweep seed and the run's id alone (not its position), so a
+run can be re-run on its own and gives the same trace.
+"""
+
+from __future__ import annotations
+
+import itertools
+import re
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Union
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from rcmbench.config import ConfigError, PerturbationConfig, _format_errors, _read_toml
+from rcmbench.motions import MOTIONS, motion_scenario
+from rcmbench.variants import RCM_VARIANTS
+
+GRID_KEYS = tuple(PerturbationConfig.model_fields) + ("dt",)
+GRID_KEYS = tuple(k for k in GRID_KEYS if k != "trocar_offset_mm")
+
+
+class PairSpec(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    rcm: Union[str, dict[str, Any]]
+    controller: str
+    label: str | None = None
+
+    @field_validator("rcm")
+    @classmethod
+    def _known_label(cls, v):
+        if isinstance(v, str) and v not in RCM_VARIANTS:
+            raise ValueError(f"unknown RCM variant '{v}'; allowed: {', '.join(RCM_VARIANTS)} or an [rcm] table")
+        return v
+
+    def rcm_table(self) -> dict:
+        return dict(RCM_VARIANTS[self.rcm]) if isinstance(self.rcm, str) else dict(self.rcm)
+
+    def name(self) -> str:
+        if self.label:
+            return self.label
+        rcm = self.rcm if isinstance(self.rcm, str) else ",".join(f"{k}={v}" for k, v in sorted(self.rcm.items()))
+        return f"{rcm} / {self.controller}"
+
+
+class SweepConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    name: str
+    seed: int = Field(default=0, ge=0)
+    repetitions: int = Field(default=1, ge=1)
+    motions: list[str] = Field(min_length=1)
+    pairs: list[PairSpec] = Field(min_length=1)
+    grid: dict[str, list[float]] = {}
+    overrides: dict[str, Any] = {}
+    traces: bool = False
+
+    @field_validator("motions")
+    @classmethod
+    def _known_motions(cls, v):
+        bad = [m for m in v if m not in MOTIONS]
+        if bad:
+            raise ValueError(f"unknown motion(s) {bad}; allowed: {', '.join(MOTIONS)}")
+        return v
+
+    @field_validator("grid")
+    @classmethod
+    def _known_grid(cls, v):
+        bad = [k for k in v if k not in GRID_KEYS]
+        if bad:
+            raise ValueError(f"unknown grid key(s) {bad}; allowed: {', '.join(GRID_KEYS)}")
+        empty = [k for k, vals in v.items() if not vals]
+        if empty:
+            raise ValueError(f"grid key(s) {empty} need at least one value")
+        return v
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a sweep: what it is, its seed, and its full scenario (a plain mapping)."""
+
+    run_id: str
+    motion: str
+    pair: str
+    point: dict  # grid point: key -> value
+    repetition: int
+    seed: int
+    scenario: dict
+    traces: bool = False
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9.=-]+", "_", text).strip("_")
+
+
+def run_seed(sweep_seed: int, run_id: str) -> int:
+    """A 32-bit seed from the sweep seed and the run id only (stable under reordering)."""
+    return int(np.random.SeedSequence([sweep_seed, zlib.crc32(run_id.encode())]).generate_state(1)[0])
+
+
+def grid_points(grid: dict[str, list[float]]) -> list[dict]:
+    keys = list(grid)
+    return [dict(zip(keys, vals)) for vals in itertools.product(*(grid[k] for k in keys))] or [{}]
+
+
+def expand(sweep: SweepConfig, source: str = "sweep") -> list[RunSpec]:
+    """Every run, validated as a scenario before anything runs."""
+    specs: list[RunSpec] = []
+    problems: list[tuple[str, str]] = []
+    for motion in sweep.motions:
+        for pi, pair in enumerate(sweep.pairs):
+            for point in grid_points(sweep.grid):
+                for rep in range(sweep.repetitions):
+                    point_slug = ",".join(f"{k}={v:g}" for k, v in point.items()) or "nominal"
+                    run_id = _slug(f"{motion}__{pair.name()}__{point_slug}__r{rep}")
+                    seed = run_seed(sweep.seed, run_id)
+                    pert = {k: (int(v) if k == "latency_steps" else v) for k, v in point.items() if k != "dt"}
+                    over = {"seed": seed, "perturbation": pert, **sweep.overrides}
+                    if "dt" in point:
+                        over["dt"] = point["dt"]
+                    try:
+                        sc = motion_scenario(motion, pair.rcm_table(), pair.controller, name=run_id, case=sweep.name,
+                                             overrides=over)
+                    except ConfigError as e:
+                        problems += [(f"pairs[{pi}] on {motion} at {point_slug}: {f}", m) for f, m in e.problems]
+                        continue
+                    specs.append(RunSpec(run_id, motion, pair.name(), point, rep, seed, sc, sweep.traces))
+    if problems:
+        # one message per distinct problem is enough
+        seen, uniq = set(), []
+        for p in problems:
+            key = (p[0].split(" at ")[0], p[1])
+            if key not in seen:
+                seen.add(key)
+                uniq.append(p)
+        raise ConfigError(source, uniq)
+    ids = [s.run_id for s in specs]
+    if len(set(ids)) != len(ids):
+        raise ConfigError(source, [("pairs", "two pairs have the same name; give them distinct labels")])
+    return specs
+
+
+def load_sweep(path: str | Path) -> SweepConfig:
+    """A sweep TOML file, or the name of a bundled one (``image_noise``, ``trocar_error``, ...)."""
+    from rcmbench.config import bundled_dir
+
+    path = Path(path)
+    if not path.suffix and not path.exists() and (bundled_dir("sweeps") / f"{path}.toml").exists():
+        path = bundled_dir("sweeps") / f"{path}.toml"
+    data = _read_toml(path)
+    try:
+        return SweepConfig.model_validate(data)
+    except ValidationError as e:
+        raise ConfigError(str(path), _format_errors(e, SweepConfig)) from None

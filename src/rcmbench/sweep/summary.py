@@ -1,0 +1,168 @@
+"""Summaries of a sweep: statistics per grid point, plots against perturbation size, matrix heatmaps."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from rcmbench.report.figures import save  # noqa: E402
+
+# metric -> (label with unit, lower is better)
+KEY_METRICS = {
+    "peak_d_pivot_mm": "peak d_pivot [mm]",
+    "final_d_pivot_mm": "final d_pivot [mm]",
+    "peak_norm_ercm_mm": "peak |e| [mm]",
+    "final_abs_feature_error_u_px": "final |e_u| [px]",
+    "final_abs_feature_error_v_px": "final |e_v| [px]",
+    "median_step_us": "median control step [us]",
+}
+
+
+def failed(df: pd.DataFrame) -> pd.Series:
+    return df["status"] != "completed"
+
+
+def summarize(df: pd.DataFrame) -> pd.DataFrame:
+    """Per (motion, pair, grid point): median, IQR, worst of each key metric, and the failure rate."""
+    grid_cols = [c for c in df.columns if c.startswith("grid_")]
+    keys = ["motion", "pair"] + grid_cols
+    rows = []
+    for key, g in df.groupby(keys, dropna=False, sort=True):
+        row = dict(zip(keys, key if isinstance(key, tuple) else (key,)))
+        row["runs"] = len(g)
+        row["failure_rate"] = float(failed(g).mean())
+        for m in KEY_METRICS:
+            if m not in g:
+                continue
+            v = pd.to_numeric(g[m], errors="coerce").dropna()
+            if v.empty:
+                continue
+            q1, q3 = np.percentile(v, [25, 75])
+            row[f"{m}_median"] = float(v.median())
+            row[f"{m}_q1"], row[f"{m}_q3"] = float(q1), float(q3)
+            row[f"{m}_iqr"] = float(q3 - q1)
+            row[f"{m}_worst"] = float(v.max())
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def write_tables(df: pd.DataFrame, out: Path, stem: str) -> list[Path]:
+    """Parquet + CSV + Markdown of one table."""
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / f"{stem}.parquet", out / f"{stem}.csv", out / f"{stem}.md"]
+    df.to_parquet(paths[0], index=False)
+    df.to_csv(paths[1], index=False)
+    paths[2].write_text(_markdown(df))
+    return paths
+
+
+def _markdown(df: pd.DataFrame) -> str:
+    cols = list(df.columns)
+    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join(" --- " for _ in cols) + "|"]
+    for _, r in df.iterrows():
+        lines.append("| " + " | ".join(_cell(r[c]) for c in cols) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _cell(v) -> str:
+    if isinstance(v, float):
+        return "" if np.isnan(v) else f"{v:.4g}"
+    return str(v).replace("|", "\\|")
+
+
+def sweep_plots(summary: pd.DataFrame, out: Path) -> list[Path]:
+    """Each key metric against each grid key: median with an IQR band, one line per pair, per motion."""
+    grid_cols = [c for c in summary.columns if c.startswith("grid_")]
+    paths = []
+    for gcol in grid_cols:
+        for m, label in KEY_METRICS.items():
+            if f"{m}_median" not in summary:
+                continue
+            motions = sorted(summary["motion"].unique())
+            fig, axes = plt.subplots(1, len(motions), figsize=(4.6 * len(motions), 3.4), squeeze=False)
+            for ax, motion in zip(axes[0], motions):
+                sub = summary[summary["motion"] == motion]
+                for pair, g in sub.groupby("pair"):
+                    others = [c for c in grid_cols if c != gcol]
+                    if others:  # other grid keys at their first value
+                        for c in others:
+                            g = g[g[c] == g[c].min()]
+                    g = g.sort_values(gcol)
+                    x = g[gcol].to_numpy()
+                    ax.plot(x, g[f"{m}_median"].to_numpy(), marker="o", label=pair)
+                    ax.fill_between(x, g[f"{m}_q1"].to_numpy(), g[f"{m}_q3"].to_numpy(), alpha=0.2)
+                ax.set_xlabel(gcol[len("grid_"):])
+                ax.set_ylabel(label)
+                ax.set_title(motion, fontsize=9)
+                ax.grid(alpha=0.3)
+            axes[0, -1].legend(fontsize=7)
+            fig.suptitle(f"{label} vs {gcol[len('grid_'):]} (median, band = IQR)", fontsize=10)
+            fig.tight_layout()
+            paths += save(fig, out / f"{m}__{gcol[len('grid_'):]}")
+    return paths
+
+
+HEATMAPS = {
+    "peak_d_pivot_mm": ("peak d_pivot [mm]", "viridis"),
+    "final_feature_error": ("final feature error [x band]", "magma"),
+    "failed": ("failed (1) or completed (0)", "Reds"),
+    "median_step_us": ("median control step [us]", "cividis"),
+}
+
+
+def feature_error_score(df: pd.DataFrame) -> pd.Series:
+    """Largest final feature error in units of the moving-target band (2 px, 2 px, 1 mm, 3 deg)."""
+    parts = []
+    for col, band in (("final_abs_feature_error_u_px", 2.0), ("final_abs_feature_error_v_px", 2.0),
+                      ("final_abs_feature_error_s3_mm", 1.0), ("final_abs_feature_error_alpha_deg", 3.0)):
+        if col in df:
+            parts.append(pd.to_numeric(df[col], errors="coerce") / band)
+    return pd.concat(parts, axis=1).max(axis=1)
+
+
+def _short(v: float) -> str:
+    return f"{v:.0f}" if abs(v) >= 10 else f"{v:.2g}"
+
+
+def matrix_heatmaps(df: pd.DataFrame, out: Path, motions: list[str] | None = None) -> list[Path]:
+    """Rows = RCM variants, columns = controllers, one panel per motion, one figure per metric."""
+    df = df.copy()
+    df["rcm_variant"] = df["pair"].str.rsplit(" / ", n=1).str[0]
+    df["controller"] = df["pair"].str.rsplit(" / ", n=1).str[1]
+    df["failed"] = failed(df).astype(float)
+    df["final_feature_error"] = feature_error_score(df)
+    rows = list(dict.fromkeys(df["rcm_variant"]))
+    cols = list(dict.fromkeys(df["controller"]))
+    motions = [m for m in (motions or dict.fromkeys(df["motion"])) if m in set(df["motion"])]
+    paths = []
+    for metric, (label, cmap) in HEATMAPS.items():
+        if metric not in df:
+            continue
+        fig, axes = plt.subplots(1, len(motions), figsize=(3.2 * len(motions) + 1.5, 0.38 * len(rows) + 1.8), squeeze=False)
+        for ax, motion in zip(axes[0], motions):
+            sub = df[df["motion"] == motion]
+            M = np.full((len(rows), len(cols)), np.nan)
+            for _, r in sub.iterrows():
+                M[rows.index(r["rcm_variant"]), cols.index(r["controller"])] = r[metric]
+            shown = np.log10(np.maximum(M, 1e-3)) if metric == "peak_d_pivot_mm" else M
+            im = ax.imshow(shown, cmap=cmap, aspect="auto")
+            for i in range(len(rows)):
+                for j in range(len(cols)):
+                    if np.isfinite(M[i, j]):
+                        ax.text(j, i, _short(M[i, j]), ha="center", va="center", fontsize=6,
+                                color="white" if metric != "failed" or M[i, j] < 0.5 else "black")
+            ax.set_xticks(range(len(cols)), [c.upper() for c in cols], fontsize=7)
+            ax.set_yticks(range(len(rows)), rows if ax is axes[0, 0] else [""] * len(rows), fontsize=7)
+            ax.set_title(motion, fontsize=9)
+            fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02,
+                         label=("log10 " if metric == "peak_d_pivot_mm" else "") + label)
+        fig.suptitle(f"Which model with which controller: {label}", fontsize=10)
+        fig.tight_layout()
+        paths += save(fig, out / f"heatmap_{metric}")
+    return paths

@@ -1,0 +1,198 @@
+"""Sweeps: resumable, deterministic, the same on Dask as locally, errors recorded, bad files refused."""
+
+import functools
+import json
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from rcmbench.config import ConfigError
+from rcmbench.sweep.execute import load_records, metrics_table, run_one
+from rcmbench.sweep.pipeline import matrix_config, rerun, run_matrix, run_sweep
+from rcmbench.sweep.spec import SweepConfig, expand, load_sweep, run_seed
+
+WALL_CLOCK = ["median_step_us"]
+
+SWEEP = {
+    "name": "t",
+    "seed": 3,
+    "repetitions": 2,
+    "motions": ["line", "static_2dof"],
+    "pairs": [{"rcm": "RCM 2", "controller": "qp1"}, {"rcm": "RCM 3", "controller": "pi2"}],
+    "grid": {"image_noise_px": [0.0, 1.5], "trocar_error_mm": [0.0, 2.0]},
+    "overrides": {"T": 1.0},
+}
+
+
+def cfg(**over) -> SweepConfig:
+    d = json.loads(json.dumps(SWEEP))
+    d.update(over)
+    return SweepConfig.model_validate(d)
+
+
+def table(out) -> pd.DataFrame:
+    return metrics_table(load_records(out)).drop(columns=WALL_CLOCK).sort_values("run_id").reset_index(drop=True)
+
+
+def test_expansion_and_seeds():
+    specs = expand(cfg())
+    assert len(specs) == 2 * 2 * 4 * 2
+    assert len({s.run_id for s in specs}) == len(specs)
+    assert len({s.seed for s in specs}) == len(specs)
+    s = specs[5]
+    assert s.seed == run_seed(3, s.run_id) == s.scenario["seed"]
+    # a seed depends on the run alone, not on what else is in the sweep
+    fewer = expand(cfg(motions=["static_2dof"]))
+    same = {x.run_id: x.seed for x in specs}
+    assert all(same[x.run_id] == x.seed for x in fewer)
+
+
+def test_resume_after_interruption_gives_the_uninterrupted_table(tmp_path):
+    full, parts = tmp_path / "full", tmp_path / "parts"
+    run_sweep(cfg(), full, workers=1, plots=False)
+    first = run_sweep(cfg(), parts, workers=1, max_runs=5, plots=False)
+    assert first["counts"]["finished"] == 5 and not first["complete"]
+    shutil.rmtree(parts / "runs" / sorted(p.name for p in (parts / "runs").iterdir())[0])  # a run lost in flight
+    (parts / "runs" / "stale.tmp123").write_text("partial")  # a half-written file left behind
+    second = run_sweep(cfg(), parts, workers=2, plots=False)
+    assert second["complete"] and second["counts"]["skipped"] == 4
+    a, b = table(full), table(parts)
+    assert list(a["run_id"]) == list(b["run_id"]) and b["run_id"].is_unique
+    pd.testing.assert_frame_equal(a, b)
+
+
+def test_same_sweep_twice_gives_identical_metrics(tmp_path):
+    run_sweep(cfg(), tmp_path / "a", workers=2, plots=False)
+    run_sweep(cfg(), tmp_path / "b", workers=1, plots=False)
+    pd.testing.assert_frame_equal(table(tmp_path / "a"), table(tmp_path / "b"))
+
+
+def test_dask_path_gives_the_local_metrics(tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    c = cfg(motions=["static_2dof"], repetitions=1)
+    run_sweep(c, tmp_path / "local", workers=1, plots=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            run_sweep(c, tmp_path / "dask", scheduler=client, plots=False)
+    pd.testing.assert_frame_equal(table(tmp_path / "local"), table(tmp_path / "dask"))
+
+
+def _runner_that_raises_for_one_point(scenario):
+    import rcmbench
+
+    if scenario["perturbation"].get("trocar_error_mm") == 2.0 and scenario["name"].endswith("r1") and "line" in scenario["name"]:
+        raise RuntimeError("boom")
+    return rcmbench.run(scenario)
+
+
+def test_a_run_that_raises_is_recorded_and_the_sweep_goes_on(tmp_path):
+    run_fn = functools.partial(run_one, runner=_runner_that_raises_for_one_point)
+    res = run_sweep(cfg(), tmp_path, workers=1, run_fn=run_fn, plots=False)
+    df = res["metrics"]
+    assert res["complete"] and len(df) == 32
+    bad = df[df["status"] == "error"]
+    assert len(bad) == 4 and (bad["error"] == "RuntimeError: boom").all()
+    assert (df["status"] != "error").sum() == 28
+
+
+def test_run_one_records_an_exception_instead_of_raising():
+    spec = expand(cfg())[0]
+    broken = type(spec)(**{**spec.__dict__, "scenario": {**spec.scenario, "T": -1.0}})
+    rec = run_one(broken)
+    assert rec["status"] == "error" and "T" in rec["error"]
+
+
+def test_any_single_run_can_be_rerun_alone(tmp_path):
+    c = cfg(motions=["static_2dof"], repetitions=1, traces=True)
+    run_sweep(c, tmp_path, workers=2, plots=False)
+    rid = [s.run_id for s in expand(c) if s.point == {"image_noise_px": 1.5, "trocar_error_mm": 2.0}][0]
+    again = rerun(tmp_path, rid).trace
+    saved = pd.read_parquet(tmp_path / "runs" / rid / "trace.parquet")
+    pd.testing.assert_frame_equal(saved.drop(columns="solve_us"), again.drop(columns="solve_us"))
+
+
+def test_summary_and_plots_are_written(tmp_path):
+    res = run_sweep(cfg(repetitions=3), tmp_path, workers=2)
+    s = pd.read_parquet(tmp_path / "summary.parquet")
+    assert len(s) == 2 * 2 * 4
+    for col in ("failure_rate", "peak_d_pivot_mm_median", "peak_d_pivot_mm_iqr", "peak_d_pivot_mm_worst"):
+        assert col in s
+    assert (tmp_path / "summary.csv").exists() and (tmp_path / "summary.md").read_text().startswith("| motion")
+    assert {p.name for p in res["plots"]} >= {"peak_d_pivot_mm__image_noise_px.png", "peak_d_pivot_mm__trocar_error_mm.png"}
+    # trocar error raises the pivot distance the patient feels
+    g = s[(s["motion"] == "static_2dof") & (s["grid_image_noise_px"] == 0.0) & (s["pair"] == "RCM 2 / qp1")]
+    assert g.loc[g["grid_trocar_error_mm"] == 2.0, "final_d_pivot_mm_median"].item() > 0.5
+    assert g.loc[g["grid_trocar_error_mm"] == 0.0, "final_d_pivot_mm_median"].item() < 0.5
+    index = pd.read_csv(tmp_path / "index.csv")
+    assert list(index.columns) == ["case", "run", "path", "rcm", "controller", "status"] and len(index) == 48
+
+
+@pytest.mark.parametrize(
+    "change, field",
+    [
+        ({"motions": ["spiral"]}, "motions"),
+        ({"pairs": [{"rcm": "RCM 9", "controller": "qp1"}]}, "pairs.0.rcm"),
+        ({"grid": {"image_noise": [1.0]}}, "grid"),
+        ({"grid": {"image_noise_px": []}}, "grid"),
+        ({"repetitions": 0}, "repetitions"),
+        ({"colour": "red"}, "colour"),
+    ],
+)
+def test_bad_sweep_files_name_the_field(tmp_path, change, field):
+    import tomllib  # noqa: F401  (the file format)
+
+    d = {**SWEEP, **change}
+    path = tmp_path / "s.toml"
+    path.write_text(_toml(d))
+    with pytest.raises(ConfigError) as e:
+        load_sweep(path)
+    assert field in dict(e.value.problems), e.value.problems
+
+
+def test_values_out_of_range_and_invalid_pairs_are_refused_before_running():
+    with pytest.raises(ConfigError, match="image_noise_px"):
+        expand(cfg(grid={"image_noise_px": [-1.0]}))
+    with pytest.raises(ConfigError, match="ik"):
+        expand(cfg(pairs=[{"rcm": "RCM 3", "controller": "ik"}]))
+
+
+def _toml(d: dict) -> str:
+    lines, tables = [], []
+    for k, v in d.items():
+        if isinstance(v, dict):
+            tables.append((k, v))
+        elif k == "pairs":
+            continue
+        else:
+            lines.append(f"{k} = {json.dumps(v)}")
+    for p in d.get("pairs", []):
+        lines.append("[[pairs]]")
+        lines += [f"{k} = {json.dumps(v)}" for k, v in p.items()]
+    for name, t in tables:
+        lines.append(f"[{name}]")
+        lines += [f"{k} = {json.dumps(v)}" for k, v in t.items()]
+    return "\n".join(lines) + "\n"
+
+
+def test_matrix_covers_every_valid_pair_and_draws_heatmaps(tmp_path):
+    c = matrix_config(("line",))
+    assert len(c.pairs) == 46
+    res = run_matrix(tmp_path, ("static_2dof",), workers=2, overrides={"T": 0.5})
+    df = res["metrics"]
+    assert len(df) == 46 and set(df["motion"]) == {"static_2dof"}
+    for stem in ("metrics.parquet", "metrics.csv", "metrics.md"):
+        assert (tmp_path / stem).exists()
+    names = {p.name for p in res["heatmaps"]}
+    assert names >= {f"heatmap_{m}.png" for m in ("peak_d_pivot_mm", "final_feature_error", "failed", "median_step_us")}
+    assert np.isfinite(df["peak_d_pivot_mm"]).all()
+
+
+def test_bundled_sweeps_expand():
+    from rcmbench.config import bundled_names
+
+    names = bundled_names("sweeps")
+    assert {"image_noise", "trocar_error", "latency_dt"} <= set(names)
+    for n in names:
+        assert expand(load_sweep(n))
