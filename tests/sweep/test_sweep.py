@@ -196,3 +196,27 @@ def test_bundled_sweeps_expand():
     assert {"image_noise", "trocar_error", "latency_dt"} <= set(names)
     for n in names:
         assert expand(load_sweep(n))
+
+
+def _killer(spec):
+    """Kills its worker process on one run (as an OOM killer or a crash would), once."""
+    import os
+
+    marker = os.environ["RCMBENCH_TEST_KILL_MARKER"]
+    if spec.point == {"image_noise_px": 1.5, "trocar_error_mm": 2.0} and spec.repetition == 1 and spec.motion == "line":
+        if not os.path.exists(marker):
+            open(marker, "w").close()
+            os._exit(1)
+    return run_one(spec)
+
+
+def test_a_killed_worker_loses_only_runs_in_flight_and_the_sweep_resumes(tmp_path, monkeypatch):
+    monkeypatch.setenv("RCMBENCH_TEST_KILL_MARKER", str(tmp_path / "killed"))
+    with pytest.raises(RuntimeError, match="resume"):
+        run_sweep(cfg(), tmp_path / "out", workers=2, run_fn=_killer, plots=False)
+    saved = len(list((tmp_path / "out" / "runs").glob("*/run.json")))
+    assert saved < 32
+    res = run_sweep(cfg(), tmp_path / "out", workers=2, plots=False)
+    assert res["complete"] and res["counts"]["skipped"] == saved
+    run_sweep(cfg(), tmp_path / "ref", workers=1, plots=False)
+    pd.testing.assert_frame_equal(table(tmp_path / "out"), table(tmp_path / "ref"))
