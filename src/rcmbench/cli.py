@@ -14,7 +14,7 @@ from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from rcmbench.config import ConfigError, bundled_dir, bundled_names, load_scenario
+from rcmbench.config import ConfigError, bundled_names, load_scenario
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Benchmark for RCM-constrained visual servoing.")
 console = Console()

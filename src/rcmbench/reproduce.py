@@ -20,9 +20,8 @@ from rcmbench.api import Result, run
 from rcmbench.calibrate import initial_conditions, plausible
 from rcmbench.cases import Case, bundled_cases
 from rcmbench.report import figures as F
-from rcmbench.report.claims import Claim, RunView, evaluate_claims
+from rcmbench.report.claims import Claim, RunView
 from rcmbench.report.document import Document, Figure, Heading, Paragraph, Table
-from rcmbench.sim.trace import trace_columns
 
 
 @dataclass
@@ -57,7 +56,7 @@ def run_cases(cases: list[Case], out: Path, progress=None):
     return results, errors
 
 
-def _views(results, errors, cases) -> dict:
+def _views(results, errors) -> dict:
     views = {k: RunView(r.metrics, r.trace) for k, r in results.items()}
     return _MissingAware(views, errors)
 
@@ -323,7 +322,7 @@ def reproduce(out: Path, progress=None, cases: list[Case] | None = None) -> Repr
     out = Path(out)
     cases = cases if cases is not None else bundled_cases()
     results, errors = run_cases(cases, out, progress)
-    claims = safe_claims(_views(results, errors, cases))
+    claims = safe_claims(_views(results, errors))
     rep = Reproduction(out, results, errors, claims)
     (out / "claims.json").write_text(json.dumps([c.as_json() for c in claims], indent=2) + "\n")
     rep.sensitivity = sensitivity(cases)
@@ -336,4 +335,4 @@ def reproduce(out: Path, progress=None, cases: list[Case] | None = None) -> Repr
     return rep
 
 
-__all__ = ["Reproduction", "reproduce", "trace_columns"]
+__all__ = ["Reproduction", "reproduce"]

@@ -12,8 +12,6 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from rcmbench.metrics import MOVING_BAND
-
 MOVING = "features converged at T (each error <= half its initial value or within 2 px, 2 px, 1 mm, 3 deg)"
 
 
@@ -220,4 +218,4 @@ def evaluate_claims(runs: Runs) -> list[Claim]:
     return [f(runs) for f in CLAIMS]
 
 
-__all__ = ["CLAIMS", "CLAIM_IDS", "Claim", "RunView", "evaluate_claims", "lateral_peak", "MOVING_BAND"]
+__all__ = ["CLAIMS", "CLAIM_IDS", "Claim", "RunView", "evaluate_claims", "lateral_peak"]

@@ -15,7 +15,6 @@ import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import asdict
 from pathlib import Path
 from typing import Callable, Iterable
 
@@ -157,4 +156,4 @@ def metrics_table(records: Iterable[dict]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-__all__ = ["execute", "run_one", "persist", "load_records", "metrics_table", "pending", "asdict"]
+__all__ = ["execute", "run_one", "persist", "load_records", "metrics_table", "pending"]
