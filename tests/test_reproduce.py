@@ -53,8 +53,11 @@ def test_index_lists_every_run_with_its_files(reproduction):
     assert list(index.columns) == ["case", "run", "path", "rcm", "controller", "status"]
     expected = [(c.id, n) for c in bundled_cases() for n in c.scenarios]
     assert list(zip(index["case"], index["run"])) == expected
+    md = (out / "report.md").read_text()
     for path in index["path"]:
         assert (out / path / "trace.parquet").exists()
+        assert (out / path / "replay.html").stat().st_size > 10_000  # each run's replay, linked from the report
+        assert f"({path}/replay.html)" in md
         info = json.loads((out / path / "run.json").read_text())
         for key in RUN_METRICS:
             assert key in info["metrics"], key

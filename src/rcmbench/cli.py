@@ -147,6 +147,7 @@ def list_cmd() -> None:
 @app.command("reproduce")
 def reproduce_cmd(
     out: Path = typer.Option(Path("results"), "--out", help="Folder for the runs, figures, claims and report."),
+    replays: bool = typer.Option(True, "--replays/--no-replays", help="Write each run's replay.html (linked from the report)."),
 ) -> None:
     """Re-run every case study of the paper; write runs, figures, claims.json and the report."""
     from rcmbench.cases import bundled_cases
@@ -167,7 +168,7 @@ def reproduce_cmd(
                 seen.add(name)
                 progress.update(task, completed=len(seen), description=f"runs ({name})")
 
-        rep = reproduce(out, progress=tick, cases=cases)
+        rep = reproduce(out, progress=tick, cases=cases, replays=replays)
     console.print(summary_table(list(rep.results.values()), title="Runs (RCM errors in {rcm}: x, y lateral, z axial)"))
     claims = Table(title="Claims against the paper")
     for col in ("id", "criterion", "measured", "pass"):
@@ -408,6 +409,60 @@ def throughput_cmd(
         t.add_row(str(row["workers"]), str(row["runs"]), f"{row['wall_s']:.2f}", f"{row['runs_per_s']:.1f}",
                   f"{row['steps_per_s']:.0f}", f"{row['steps_per_s'] / row['workers']:.0f}")
     console.print(t)
+
+
+@app.command("export")
+def export_cmd(
+    run_dirs: list[Path] = typer.Argument(..., help="Run folder(s) with trace.parquet and run.json (several: overlaid)."),
+    html: Path = typer.Option(None, "--html", help="Write a self-contained HTML replay (plays offline)."),
+    gif: Path = typer.Option(None, "--gif", help="Write a GIF of the 3-D view beside the camera image (first run)."),
+    mp4: Path = typer.Option(None, "--mp4", help="Write an MP4 of the same (first run)."),
+    fps: float = typer.Option(10.0, min=0.1, help="Animation frames per second."),
+    stride: int = typer.Option(1, min=1, help="Use every n-th step."),
+) -> None:
+    """Export a run as an HTML replay and/or a GIF / MP4 animation."""
+    from rcmbench.viewer.animate import write_animation
+    from rcmbench.viewer.replay import export_html
+
+    for d in run_dirs:
+        if not (d / "trace.parquet").exists() or not (d / "run.json").exists():
+            err_console.print(f"[red]error:[/] {d}: not a run folder (needs trace.parquet and run.json)")
+            raise typer.Exit(code=2)
+    if not (html or gif or mp4):
+        err_console.print("[red]error:[/] give at least one of --html, --gif, --mp4")
+        raise typer.Exit(code=2)
+    if html:
+        p = export_html(run_dirs, html, stride=stride)
+        console.print(f"wrote {p} ({p.stat().st_size / 1e6:.2f} MB)")
+    for out in (gif, mp4):
+        if out:
+            n = write_animation(run_dirs[0], out, fps=fps, stride=stride)
+            console.print(f"wrote {out} ({n} frames at {fps:g} fps)")
+
+
+@app.command("view")
+def view_cmd(
+    run_dirs: list[Path] = typer.Argument(..., help="Run folder(s); several are overlaid and switchable."),
+    port: int = typer.Option(8765, help="Port on 127.0.0.1 (0: any free port)."),
+    browser: bool = typer.Option(True, "--browser/--no-browser", help="Open the default browser."),
+) -> None:
+    """Serve the replay live on localhost (reload the page to see re-run folders)."""
+    import webbrowser
+
+    from rcmbench.viewer.server import ReplayServer
+
+    for d in run_dirs:
+        if not (d / "trace.parquet").exists():
+            err_console.print(f"[red]error:[/] {d}: not a run folder (needs trace.parquet and run.json)")
+            raise typer.Exit(code=2)
+    server = ReplayServer(run_dirs, port=port).start()
+    console.print(f"serving {len(run_dirs)} run(s) at {server.url}  (Ctrl-C to stop)")
+    if browser:
+        webbrowser.open(server.url)
+    try:
+        server.thread.join()
+    except KeyboardInterrupt:
+        server.stop()
 
 
 def main() -> None:  # pragma: no cover - console entry point

@@ -32,6 +32,7 @@ class Reproduction:
     claims: list[Claim]
     figures: list[Path] = field(default_factory=list)
     sensitivity: list = field(default_factory=list)
+    replays: dict = field(default_factory=dict)
     wall_time_s: float = 0.0
 
 
@@ -177,7 +178,9 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
     rows = []
     for (cid, name), r in rep.results.items():
         m = r.metrics
-        rows.append([cid, name, r.termination.reason, _num(m["peak_abs_ercm_rx_mm"]), _num(m["peak_abs_ercm_ry_mm"]),
+        replay = rep.replays.get((cid, name))
+        link = f"[{name}]({cid}/{name}/replay.html)" if replay else name
+        rows.append([cid, link, r.termination.reason, _num(m["peak_abs_ercm_rx_mm"]), _num(m["peak_abs_ercm_ry_mm"]),
                      _num(m["peak_abs_ercm_rz_mm"]), _num(m["final_norm_ercm_mm"], 4), _num(m["peak_d_pivot_mm"]),
                      _num(m["lambda_initial"]) + " -> " + _num(m["lambda_final"]), _num(m["joint_motion_cost_rad2"], 4),
                      str(m["fallback_steps"]), f"{m['min_sigma_min']:.2e}"])
@@ -317,7 +320,14 @@ def explanations(sens: list[SensitivityRow]) -> dict[str, str]:
     }
 
 
-def reproduce(out: Path, progress=None, cases: list[Case] | None = None) -> Reproduction:
+def write_replays(results, out: Path) -> dict[tuple[str, str], Path]:
+    """Each run's self-contained replay.html, beside its trace."""
+    from rcmbench.viewer.replay import export_html
+
+    return {(cid, name): export_html([out / cid / name], out / cid / name / "replay.html") for cid, name in results}
+
+
+def reproduce(out: Path, progress=None, cases: list[Case] | None = None, replays: bool = True) -> Reproduction:
     start = time.perf_counter()
     out = Path(out)
     cases = cases if cases is not None else bundled_cases()
@@ -326,6 +336,7 @@ def reproduce(out: Path, progress=None, cases: list[Case] | None = None) -> Repr
     rep = Reproduction(out, results, errors, claims)
     (out / "claims.json").write_text(json.dumps([c.as_json() for c in claims], indent=2) + "\n")
     rep.sensitivity = sensitivity(cases)
+    rep.replays = write_replays(results, out) if replays else {}
     figs = make_figures(cases, results, out / "figures")
     rep.figures = [p for v in figs.values() for p, _ in v]
     ic = initial_conditions(next(iter(cases[0].scenarios.values())).scene)

@@ -90,6 +90,7 @@ class LaparoscopeRobot:
         e_placement = b_placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, self.L_rod]))
         self.fid_b = model.addFrame(pin.Frame("scope_b", tool0.parentJoint, b_placement, pin.FrameType.OP_FRAME))
         self.fid_e = model.addFrame(pin.Frame("scope_e", tool0.parentJoint, e_placement, pin.FrameType.OP_FRAME))
+        self.base = base  # pose of the robot base in {s}
         self.base_position = base.translation.copy()
         self.model = model
         self.data = model.createData()
