@@ -107,9 +107,18 @@ def test_ik_needs_open_loop_rcm2():
 
 def test_ik_with_a_flexible_scope_is_refused():
     d = scenario_dict(controller="ik", rcm={"model": "rcm2"})
-    d["scene"]["scope"]["kind"] = "flexible"
+    d["scene"]["scope"].update(kind="flexible", L_bend=50.0)
     p = problems(d)
-    assert "scene.scope.kind" in p and "'rigid'" in p["scene.scope.kind"]
+    assert "controller 'ik' assumes a rigid scope" in p["(top level)"]
+    assert "scene.scope.kind must be 'rigid'" in p["(top level)"]
+
+
+def test_flexible_scope_needs_its_bending_length():
+    d = scenario_dict()
+    d["scene"]["scope"]["kind"] = "flexible"
+    assert "L_bend" in problems(d)["scene.scope"]
+    d["scene"]["scope"].update(kind="rigid", L_bend=30.0)
+    assert "apply to kind = 'flexible' only" in problems(d)["scene.scope"]
 
 
 def test_unknown_bundled_scene():

@@ -55,8 +55,8 @@ class Check:
 def _features(scene: SceneConfig, robot: LaparoscopeRobot, target_mm, cls):
     camera = PinholeCamera(scene.camera)
     target = Target(scene.target, make_trajectory(StaticTrajectory(kind="static", position=target_mm), 1.0))
-    k = robot.kinematics(robot.q0)
-    Xc = camera.to_camera(target.vertices(0.0), k.p_c, k.R)
+    k = robot.kinematics(robot.q0, np.zeros(robot.n_bend) if robot.n_bend else None)
+    Xc = camera.to_camera(target.vertices(0.0), k.p_c, k.R_c)
     f = cls(camera, target.width * target.height, Z_STAR)
     return f.evaluate(Xc, camera.project(Xc))[0]
 
@@ -66,7 +66,7 @@ def initial_conditions(scene: SceneConfig) -> dict:
     robot = LaparoscopeRobot(scene)
     s1 = _features(scene, robot, CASE1_TARGET, Features4Dof)
     s5 = _features(scene, robot, CASE5_TARGET, Features2Dof)
-    k = robot.kinematics(robot.q0)
+    k = robot.kinematics(robot.q0, np.zeros(robot.n_bend) if robot.n_bend else None)
     if scene.trocar.lambda0 is not None:
         lam0 = scene.trocar.lambda0
     else:
@@ -182,9 +182,11 @@ def straight_down_branches(design: SceneConfig, camera_mm=(-110.9, 585.4, 144.25
     robot = LaparoscopeRobot(design)
     target = np.asarray(camera_mm) * 1e-3
 
+    straight = np.zeros(robot.n_bend) if robot.n_bend else None
+
     def res(q):
-        k = robot.kinematics(q)
-        return np.concatenate(((k.p_e - target) * 1e3, (k.R - STRAIGHT_DOWN).ravel() * 100))
+        k = robot.kinematics(q, straight)
+        return np.concatenate(((k.p_c - target) * 1e3, (k.R_c - STRAIGHT_DOWN).ravel() * 100))
 
     rng = np.random.default_rng(seed)
     guesses = [robot.q0] + [rng.uniform(-np.pi, np.pi, 6) for _ in range(seeds)]

@@ -73,11 +73,33 @@ class RobotConfig(_Strict):
 
 
 class ScopeConfig(_Strict):
-    """The laparoscope: a straight rigid shaft from {b} to {e}; the camera {c} sits at {e}."""
+    """The laparoscope: a straight rigid shaft from {b} to {e}, then the camera {c}.
 
-    kind: Literal["rigid"] = "rigid"
+    rigid: {c} = {e}. flexible: a constant-curvature bending section of length ``L_bend`` [mm]
+    with two actuated bending angles (about x and y of {e}) between {e} and {c}, limited to
+    +-``bend_limit`` [deg] and +-``bend_velocity_limit`` [deg/s]; ``bending_locked`` holds them
+    at zero (a rigid scope of length L_rod + L_bend, solved with the flexible decision vector).
+    """
+
+    kind: Literal["rigid", "flexible"] = "rigid"
     L_rod: PositiveFloat  # shaft length |b->e| [mm]
     mount: Pose = Pose()  # pose of {b} relative to the flange frame tool0
+    L_bend: PositiveFloat | None = None  # [mm], flexible only
+    bend_limit: float = Field(default=90.0, gt=0.0, le=180.0)  # [deg]
+    bend_velocity_limit: PositiveFloat = 90.0  # [deg/s]
+    bending_locked: bool = False
+
+    @model_validator(mode="after")
+    def _kind(self):
+        if self.kind == "flexible" and self.L_bend is None:
+            raise ValueError("a flexible scope needs L_bend [mm], the length of its bending section")
+        if self.kind == "rigid" and (self.L_bend is not None or self.bending_locked):
+            raise ValueError("L_bend and bending_locked apply to kind = 'flexible' only")
+        return self
+
+    @property
+    def n_bend(self) -> int:
+        return 2 if self.kind == "flexible" else 0
 
 
 class TrocarConfig(_Strict):
@@ -381,7 +403,7 @@ class ScenarioConfig(_Strict):
 
         n_f = self.features.n_features
         n_rcm = RCM_MODELS[self.rcm.model].rows(self.rcm)
-        n_u = 6 + RCM_MODELS[self.rcm.model].extra_variables
+        n_u = 6 + self.scene.scope.n_bend + RCM_MODELS[self.rcm.model].extra_variables
         g, w = self.controller.gains, self.controller.weights
         _check_len("controller.gains.K_s", g.K_s, n_f)
         _check_len("controller.weights.W_u", w.W_u, n_u)

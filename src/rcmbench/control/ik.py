@@ -48,7 +48,10 @@ class RcmInverseKinematics(Controller):
                 f"(got model '{rcm.model}', closed_loop {rcm.closed_loop}, n_rcm {rcm.n_rcm})"
             )
         if scenario.scene.scope.kind != "rigid":
-            raise ValueError("controller 'ik' assumes a rigid scope; scene.scope.kind must be 'rigid'")
+            raise ValueError(
+                "controller 'ik' assumes a rigid scope (camera = shaft end): scene.scope.kind must be 'rigid' "
+                f"(got '{scenario.scene.scope.kind}'); use pi1, pi2, qp1, qp2 or qp3 with a flexible scope"
+            )
 
     def solve(self, p: ControlProblem) -> ControlResult:
         L_in = (1.0 - p.lam) * p.L_rod

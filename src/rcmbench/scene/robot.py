@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from rcmbench.config import SceneConfig
+from rcmbench.scene.scope import BendingSection
 from rcmbench.spatial import PAPER_ROWS, pose_matrix, skew
 from rcmbench.units import deg_to_rad, mm_to_m
 
@@ -62,17 +63,15 @@ class KinematicState:
     J_b: np.ndarray  # linear velocity of b in {s}, 3xN [m/s per rad/s]
     J_e: np.ndarray  # linear velocity of e in {s}, 3xN
     bJ_b: np.ndarray  # body Jacobian of {b}, 6xN, [omega; v] in {b}
-    cJ_c: np.ndarray  # body Jacobian of {c}, 6xN, [omega; v] in {c}
+    cJ_c: np.ndarray  # body Jacobian of {c}, 6x(N + n_bend), [omega; v] in {c}
     L_rod: float  # [m]
+    p_c: np.ndarray  # camera position in {s} [m] (= p_e for a rigid scope)
+    R_c: np.ndarray  # sR_c (= R for a rigid scope)
 
     @property
     def z_b(self) -> np.ndarray:
         """Shaft axis in {s} (unit)."""
         return self.R[:, 2]
-
-    @property
-    def p_c(self) -> np.ndarray:
-        return self.p_e
 
 
 class LaparoscopeRobot:
@@ -91,6 +90,12 @@ class LaparoscopeRobot:
         self.fid_b = model.addFrame(pin.Frame("scope_b", tool0.parentJoint, b_placement, pin.FrameType.OP_FRAME))
         self.fid_e = model.addFrame(pin.Frame("scope_e", tool0.parentJoint, e_placement, pin.FrameType.OP_FRAME))
         self.base = base  # pose of the robot base in {s}
+        scope = scene.scope
+        self.n_bend = scope.n_bend
+        self.bending = BendingSection(float(mm_to_m(scope.L_bend))) if scope.kind == "flexible" else None
+        self.bend_limit = float(deg_to_rad(scope.bend_limit))
+        self.bend_velocity_limit = float(deg_to_rad(scope.bend_velocity_limit))
+        self.bending_locked = scope.bending_locked
         self.base_position = base.translation.copy()
         self.model = model
         self.data = model.createData()
@@ -110,26 +115,41 @@ class LaparoscopeRobot:
         self._Ad_cb = np.eye(6)
         self._Ad_cb[3:, :3] = -skew(np.array([0.0, 0.0, self.L_rod]))
 
-    def kinematics(self, q: np.ndarray) -> KinematicState:
-        """Forward kinematics and Jacobians at ``q`` [rad]."""
+    def kinematics(self, q: np.ndarray, bend: np.ndarray | None = None) -> KinematicState:
+        """Forward kinematics and Jacobians at joint angles ``q`` (and bending angles) [rad]."""
         model, data = self.model, self.data
         pin.computeJointJacobians(model, data, q)
         H = pin.updateFramePlacement(model, data, self.fid_b).homogeneous
         R = H[:3, :3]
         p_b = H[:3, 3]
         bJ_b = pin.getFrameJacobian(model, data, self.fid_b, pin.ReferenceFrame.LOCAL)[PAPER_ROWS]
-        cJ_c = self._Ad_cb @ bJ_b
+        eJ_e = self._Ad_cb @ bJ_b
         p_e = p_b + self.L_rod * R[:, 2]
+        if self.bending is None:
+            p_c, R_c, cJ_c = p_e, R, eJ_e
+        else:
+            # {c} = {e} * T_ec(bend): camera twist = Ad(T_ec^-1) eV_e + J_bend bend_dot
+            R_ec, p_ec, J_bend = self.bending.jacobian(bend)
+            Rt = R_ec.T
+            Ad = np.zeros((6, 6))
+            Ad[:3, :3] = Rt
+            Ad[3:, 3:] = Rt
+            Ad[3:, :3] = -Rt @ skew(p_ec)
+            cJ_c = np.hstack((Ad @ eJ_e, J_bend))
+            R_c = R @ R_ec
+            p_c = p_e + R @ p_ec
         return KinematicState(
             q=q,
             p_b=p_b,
             p_e=p_e,
             R=R,
             J_b=R @ bJ_b[3:],
-            J_e=R @ cJ_c[3:],
+            J_e=R @ eJ_e[3:],
             bJ_b=bJ_b,
             cJ_c=cJ_c,
             L_rod=self.L_rod,
+            p_c=p_c,
+            R_c=R_c,
         )
 
     def joint_positions(self, q: np.ndarray) -> np.ndarray:

@@ -99,7 +99,7 @@ class Simulation:
         )
         self.s_star = np.asarray(fcfg.desired_values(), dtype=float)
         self.s_step = None if fcfg.step is None else (fcfg.step.time, np.asarray(fcfg.step.desired, dtype=float))
-        kin0 = self.robot.kinematics(self.robot.q0)
+        kin0 = self.robot.kinematics(self.robot.q0, np.zeros(self.robot.n_bend) if self.robot.n_bend else None)
         if sc.scene.trocar.position is not None:
             self.p_tro = mm_to_m(sc.scene.trocar.position)
         else:
@@ -109,20 +109,27 @@ class Simulation:
         gains, weights = sc.controller.gains, sc.controller.weights
         self.rcm = RCM_MODELS[sc.rcm.model](sc.rcm, gains.K_rcm, self.p_tro_belief)
         self.controller = CONTROLLERS[sc.controller.name]()
-        nq, nx, nf = self.robot.nq, self.rcm.extra_variables, self.features.n
-        self.n_u = nq + nx
+        nq, nb, nx, nf = self.robot.nq, self.robot.n_bend, self.rcm.extra_variables, self.features.n
+        self.nb = nb
+        self.n_u = nq + nb + nx
         n_rcm = RCM_MODELS[sc.rcm.model].rows(sc.rcm)
         self.K_s = _diag(gains.K_s, nf)
         self.W_u, self.W_s, self.W_rcm = _diag(weights.W_u, self.n_u), _diag(weights.W_s, nf), _diag(weights.W_rcm, n_rcm)
-        # bounds: velocity box, position limits through dt, lambda_3 in [m, 1 - m]
+        # bounds: velocity box, position limits through dt, bending limits, lambda_3 in [m, 1 - m]
         dq = self.robot.dq_max if sc.limits.joint_velocity is None else np.full(nq, float(deg_to_rad(sc.limits.joint_velocity)))
         if pert.velocity_limit_scale != 1.0:
             dq = dq * pert.velocity_limit_scale
+        bend_pos = 0.0 if self.robot.bending_locked else self.robot.bend_limit
+        bend_vel = 0.0 if self.robot.bending_locked else self.robot.bend_velocity_limit
         x_lo, x_hi = self.rcm.extra_bounds(sc.limits.lambda_margin)
-        self.u_min = np.concatenate((self.robot.q_lower if sc.limits.joint_position else np.full(nq, -np.inf), x_lo))
-        self.u_max = np.concatenate((self.robot.q_upper if sc.limits.joint_position else np.full(nq, np.inf), x_hi))
-        self.udot_max = np.concatenate((dq, np.full(nx, np.inf)))
-        self.u0 = np.concatenate((self.robot.q0, self.rcm.initial_extra(kin0)))
+        q_lo = self.robot.q_lower if sc.limits.joint_position else np.full(nq, -np.inf)
+        q_hi = self.robot.q_upper if sc.limits.joint_position else np.full(nq, np.inf)
+        self.u_min = np.concatenate((q_lo, np.full(nb, -bend_pos), x_lo))
+        self.u_max = np.concatenate((q_hi, np.full(nb, bend_pos), x_hi))
+        self.udot_max = np.concatenate((dq, np.full(nb, bend_vel), np.full(nx, np.inf)))
+        self.u0 = np.concatenate((self.robot.q0, np.zeros(nb), self.rcm.initial_extra(kin0)))
+        self.n_steps = int(round(sc.T / sc.dt)) + 1
+        self._pad = np.zeros((nf, nx))
         self.reset()
         self.n_steps = int(round(sc.T / sc.dt)) + 1
         self._pad = np.zeros((nf, self.n_u - nq))
@@ -151,18 +158,20 @@ class Simulation:
         ``clock``, when given, receives ``perf_counter_ns`` stamps after each phase (kinematics,
         rcm, features, solve): the breakdown ``rcmbench bench`` reports.
         """
-        nq = self.robot.nq
+        nq, nb = self.robot.nq, self.nb
         stamp = clock.append if clock is not None else None
         if stamp:
             stamp(time.perf_counter_ns())
-        kin = self.robot.kinematics(u[:nq])
+        kin = self.robot.kinematics(u[:nq], u[nq : nq + nb] if nb else None)
         if stamp:
             stamp(time.perf_counter_ns())
-        terms = self.rcm.evaluate(kin, u[nq:])
+        terms = self.rcm.evaluate(kin, u[nq + nb :])
+        if nb:  # the RCM acts on the shaft: no bending columns
+            terms.J = np.hstack((terms.J[:, :nq], np.zeros((terms.J.shape[0], nb)), terms.J[:, nq:]))
         if stamp:
             stamp(time.perf_counter_ns())
         verts = self.target.vertices(t)
-        Xc = self.camera.to_camera(verts, kin.p_c, kin.R)
+        Xc = self.camera.to_camera(verts, kin.p_c, kin.R_c)
         step = Step(kin=kin, terms=terms, verts=verts, Xc=Xc)
         if min(Xc[:, 2].tolist()) <= 0.0:
             step.behind = True
@@ -176,6 +185,8 @@ class Simulation:
             self._delayed.append((s, J_s))
             s_ctrl, J_s = self._delayed[0]
         J_t = J_s @ kin.cJ_c
+        if nb and self.robot.bending_locked:
+            J_t[:, nq:] = 0.0
         if self._pad.shape[1]:
             J_t = np.hstack((J_t, self._pad))
         lb, ub = self.velocity_box(u)
@@ -195,7 +206,8 @@ class Simulation:
 
     def run(self, progress=None) -> "tuple[TraceBuffer, Termination, RunStats]":
         """Run the loop; ``progress(k, K)`` is called after each step when given."""
-        sc, nq, nf, dt = self.scenario, self.robot.nq, self.features.n, self.scenario.dt
+        sc, nf, dt = self.scenario, self.features.n, self.scenario.dt
+        nq = self.robot.nq + self.nb  # the trace's q columns: arm joints, then bending angles
         buf = TraceBuffer(self.n_steps, nq, nf)
         D, ix = buf.data, buf.index
         sl = {name: buf.slot(name, w) for name, w in (
@@ -223,7 +235,7 @@ class Simulation:
             row[ix["lam"]] = terms.lam
             row[sl["sd1"]] = self.desired(t)
             row[sl["pb_x"]], row[sl["pe_x"]], row[sl["pc_x"]] = kin.p_b * M_TO_MM, kin.p_e * M_TO_MM, kin.p_c * M_TO_MM
-            row[sl["Rc_11"]] = kin.R.ravel()
+            row[sl["Rc_11"]] = kin.R_c.ravel()
             row[sl["ptro_x"]], row[sl["prcm_x"]] = self.p_tro * M_TO_MM, terms.p_rcm * M_TO_MM
             row[sl["ercm_x"]], row[sl["ercm_rx"]] = e_s * M_TO_MM, (kin.R.T @ e_s) * M_TO_MM
             row[ix["d_pivot"]] = pivot_distance(kin, self.p_tro) * M_TO_MM
