@@ -237,3 +237,26 @@ def design_search(design: SceneConfig, xs, ys, L_rods, progress=None) -> list[di
                     if progress:
                         progress(rows[-1])
     return sorted(rows, key=lambda r: -r["passed"])
+
+
+# --------------------------------------------------------------------------------------------
+# The flexible variant of a calibrated scene
+# --------------------------------------------------------------------------------------------
+FLEXIBLE_L_BEND = 50.0  # [mm]
+
+
+def flexible_variant(scene: SceneConfig, L_bend: float = FLEXIBLE_L_BEND) -> SceneConfig:
+    """The same robot pose with a flexible scope whose straight pose puts the camera where the rigid
+    one was: the rigid shaft shortened by L_bend [mm], the bending section straight at q0, and the
+    trocar kept at the same point in {s} (so lambda0 changes with the shorter shaft)."""
+    if scene.scope.kind != "rigid":
+        raise ValueError("flexible_variant takes a rigid scene")
+    robot = LaparoscopeRobot(scene)
+    k = robot.kinematics(robot.q0)
+    lam0 = scene.trocar.lambda0
+    p_tro = (k.p_b + lam0 * k.L_rod * k.z_b) * 1e3 if lam0 is not None else np.asarray(scene.trocar.position)
+    d = scene.model_dump()
+    d["name"] = f"{scene.name}_flexible"
+    d["scope"].update(kind="flexible", L_rod=scene.scope.L_rod - L_bend, L_bend=L_bend)
+    d["trocar"] = {"position": tuple(float(x) for x in p_tro), "lambda0": None}
+    return SceneConfig.model_validate(d)

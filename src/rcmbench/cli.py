@@ -219,6 +219,14 @@ def calibrate_cmd(
         header = "Calibrated by `rcmbench calibrate` from paper_design.toml; do not edit by hand.\n" + "\n".join(lines)
         out.write_text(scene_toml(scene, header))
         console.print(f"wrote {out}")
+        from rcmbench.calibrate import FLEXIBLE_L_BEND, flexible_variant
+
+        flex = out.with_name(out.stem + "_flexible.toml")
+        flex.write_text(scene_toml(flexible_variant(scene), (
+            f"The flexible variant of {out.name}, written by `rcmbench calibrate`: the same robot pose, the rigid\n"
+            f"shaft shortened by L_bend = {FLEXIBLE_L_BEND:g} mm and a straight bending section, so the camera and the trocar\n"
+            "are where the rigid scene has them at t = 0.")))
+        console.print(f"wrote {flex}")
     if not ok:
         console.print("[red]calibration does not meet the stated initial conditions or is implausible[/]")
         raise typer.Exit(code=1)

@@ -4,7 +4,8 @@ Level 1: ``min ||J_rcm u_dot - v_rcm,des||^2_{W_rcm} + u_dot' W_u u_dot``  s.t. 
 Level 2: ``min ||J_t u_dot - s_dot_des||^2_{W_s} + u_dot' W_u u_dot`` over
 ``u_dot = u_rcm + N u_t``, ``N = I - J_rcm^+ J_rcm``, s.t. bounds (rows ``lb - u_rcm <= N u_t <=
 ub - u_rcm``). Level 2 is always feasible (u_t = 0), so the RCM residual is never worse than
-level 1's. A tiny proximal term ``eps ||u_t||^2`` makes u_t unique (N is rank-deficient).
+level 1's. A tiny proximal term ``eps ||u_t||^2`` makes u_t unique (N is rank-deficient); eps is
+1e-9 times the mean of the non-zero diagonal of level 2's Hessian.
 
 The same two levels are the fallback of QP 1 and QP 2 when their equalities cannot all hold
 within the bounds: the RCM before the task before effort.
@@ -38,7 +39,9 @@ def rcm_first(p: ControlProblem) -> tuple[np.ndarray | None, str]:
     H = Hs + W_u
     r = p.J_t @ u_rcm - p.sdot_des
     H2 = N.T @ H @ N
-    H2 += PROXIMAL * max(float(np.trace(H2)) / n, 1e-12) * np.eye(n)
+    d = np.diag(H2)
+    active = d > 0.0  # variables the task can move (a locked bending angle has an all-zero column)
+    H2 += PROXIMAL * max(float(d[active].mean()) if active.any() else 0.0, 1e-12) * np.eye(n)
     f2 = 2.0 * N.T @ ((p.J_t.T * p.W_s) @ r + W_u @ u_rcm)
     free = np.full(n, np.inf)
     u_t, flag = solve_box_qp(H2, f2, -free, free, A_in=N, l_in=p.lb - u_rcm, u_in=p.ub - u_rcm)

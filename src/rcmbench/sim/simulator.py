@@ -130,9 +130,11 @@ class Simulation:
         self.u0 = np.concatenate((self.robot.q0, np.zeros(nb), self.rcm.initial_extra(kin0)))
         self.n_steps = int(round(sc.T / sc.dt)) + 1
         self._pad = np.zeros((nf, nx))
+        # locked bending angles are not decision variables: the controller never sees them
+        self.active = np.ones(self.n_u, dtype=bool)
+        if nb and self.robot.bending_locked:
+            self.active[nq : nq + nb] = False
         self.reset()
-        self.n_steps = int(round(sc.T / sc.dt)) + 1
-        self._pad = np.zeros((nf, self.n_u - nq))
 
     def reset(self) -> None:
         """Start a run afresh: the pixel-noise stream and the latency buffer."""
@@ -185,19 +187,24 @@ class Simulation:
             self._delayed.append((s, J_s))
             s_ctrl, J_s = self._delayed[0]
         J_t = J_s @ kin.cJ_c
-        if nb and self.robot.bending_locked:
-            J_t[:, nq:] = 0.0
         if self._pad.shape[1]:
             J_t = np.hstack((J_t, self._pad))
         lb, ub = self.velocity_box(u)
+        a = self.active
+        locked = not a.all()
         problem = ControlProblem(
-            J_t=J_t, sdot_des=-self.K_s * (s_ctrl - self.desired(t)), J_rcm=terms.J, v_rcm_des=terms.v_des,
-            lb=lb, ub=ub, W_u=self.W_u, W_s=self.W_s, W_rcm=self.W_rcm,
-            J_s=J_s, bJ_b=kin.bJ_b, L_rod=kin.L_rod, lam=terms.lam,
+            J_t=J_t[:, a] if locked else J_t, sdot_des=-self.K_s * (s_ctrl - self.desired(t)),
+            J_rcm=terms.J[:, a] if locked else terms.J, v_rcm_des=terms.v_des,
+            lb=lb[a] if locked else lb, ub=ub[a] if locked else ub, W_u=self.W_u[a] if locked else self.W_u,
+            W_s=self.W_s, W_rcm=self.W_rcm, J_s=J_s, bJ_b=kin.bJ_b, L_rod=kin.L_rod, lam=terms.lam,
         )
         if stamp:
             stamp(time.perf_counter_ns())
         step.result = self.controller.solve(problem)
+        if locked:
+            full = np.zeros(self.n_u)
+            full[a] = step.result.u_dot
+            step.result.u_dot = full
         if stamp:
             stamp(time.perf_counter_ns())
         step.uv, step.s, step.J_t, step.problem = uv_meas, s, J_t, problem
@@ -258,7 +265,7 @@ class Simulation:
             row[ix["solver_ok"]] = float(res.status is SolveStatus.OK)
             row[ix["solve_us"]] = (clock[-1] - clock[-2]) * 1e-3
             step_us[i] = (clock[-1] - clock[0]) * 1e-3
-            sv = np.linalg.svd(np.vstack((st.J_t, terms.J)), compute_uv=False)
+            sv = np.linalg.svd(np.vstack((st.problem.J_t, st.problem.J_rcm)), compute_uv=False)
             row[ix["sigma_min"]], sigma_max[i] = sv[-1], sv[0]
             if progress is not None:
                 progress(i + 1, self.n_steps)
