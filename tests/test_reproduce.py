@@ -126,3 +126,21 @@ def test_failing_claims_are_explained_in_the_report(reproduction, claims):
     for cid, c in claims.items():
         if not c["pass"]:
             assert f"**{cid} does not reproduce.**" in md
+
+
+def test_flexible_scope_reproduction_adds_every_case_and_the_comparison(tmp_path):
+    from rcmbench.reproduce import reproduce
+
+    cases = [c for c in bundled_cases() if c.id in ("case4a", "case5")]
+    rep = reproduce(tmp_path, cases=cases, replays=False, scope="flexible")
+    index = pd.read_csv(tmp_path / "index.csv")
+    flex = index[index["case"].str.endswith("_flexible")]
+    assert set(flex["case"]) == {"case4a_flexible", "case5_flexible"}
+    assert "ik" not in set(flex["controller"]) and len(flex) == 5 + 4
+    md = (tmp_path / "report.md").read_text()
+    assert "## Rigid vs flexible scope" in md and "arm motion taken over by the bending" in md
+    assert "dropped: case4a/ik" in md
+    for name in ("case4a_flexible_rcm_error.png", "case5_flexible_lambda.png", "case5_flexible_joints.png"):
+        assert (tmp_path / "figures" / name).exists()
+    m = rep.results[("case5_flexible", "rcm2_n3")].metrics
+    assert m["peak_abs_bend_deg"] > 0.5 and m["arm_motion_cost_rad2"] < rep.results[("case5", "rcm2_n3")].metrics["arm_motion_cost_rad2"]

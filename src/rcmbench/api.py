@@ -124,6 +124,7 @@ def run(scenario, progress=None) -> Result:
         sigma_max=stats.sigma_max,
         static_target=sc.trajectory.kind == "static",
         step_us=stats.step_us,
+        n_arm=sim.robot.nq,
     )
     return Result(
         scenario=sc,

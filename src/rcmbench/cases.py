@@ -99,3 +99,30 @@ def load_case(path: str | Path) -> Case:
 def bundled_cases() -> list[Case]:
     """Every bundled case, in file-name order (case1 ... case5)."""
     return [load_case(p) for p in sorted(bundled_dir("cases").glob("case*.toml"))]
+
+
+def flexible_cases(cases: list[Case], scene: str = "paper_flexible") -> tuple[list[Case], list[str]]:
+    """The same cases on the flexible scope: scene swapped, case ids suffixed ``_flexible``, IK runs
+    dropped (IK assumes a rigid scope). Returns the cases and the names of the dropped runs."""
+    from rcmbench.config import resolve_scene_path, load_scene
+
+    flex_scene = load_scene(resolve_scene_path(scene, None)).model_dump()
+    out, dropped = [], []
+    for case in cases:
+        scenarios = {}
+        for name, sc in case.scenarios.items():
+            if sc.controller.name == "ik":
+                dropped.append(f"{case.id}/{name}")
+                continue
+            d = sc.model_dump()
+            d["scene"] = flex_scene
+            d["case"] = f"{case.id}_flexible"
+            scenarios[name] = validate_scenario(d, source=f"{case.source} (flexible) [run {name}]")
+        spec = case.spec.model_copy(update={
+            "case": f"{case.id}_flexible",
+            "title": case.spec.title + " - flexible scope",
+            "runs": [r for r in case.spec.runs if r.name in scenarios],
+            "snapshots": [sn for sn in case.spec.snapshots if sn.run in scenarios],
+        })
+        out.append(Case(spec, scenarios, case.source))
+    return out, dropped

@@ -148,17 +148,21 @@ def list_cmd() -> None:
 def reproduce_cmd(
     out: Path = typer.Option(Path("results"), "--out", help="Folder for the runs, figures, claims and report."),
     replays: bool = typer.Option(True, "--replays/--no-replays", help="Write each run's replay.html (linked from the report)."),
+    scope: str = typer.Option("rigid", help="rigid: the paper's cases; flexible: also every case on the flexible scope."),
 ) -> None:
     """Re-run every case study of the paper; write runs, figures, claims.json and the report."""
     from rcmbench.cases import bundled_cases
     from rcmbench.reproduce import reproduce
 
     start = time.perf_counter()
+    if scope not in ("rigid", "flexible"):
+        err_console.print(f"[red]error:[/] --scope: allowed: rigid, flexible (got '{scope}')")
+        raise typer.Exit(code=2)
     try:
         cases = bundled_cases()
     except ConfigError as e:
         _fail_config(e)
-    total = sum(len(c.scenarios) for c in cases)
+    total = sum(len(c.scenarios) for c in cases) * (2 if scope == "flexible" else 1)
     with _progress() as progress:
         task = progress.add_task("runs", total=total)
         seen: set[str] = set()
@@ -168,7 +172,7 @@ def reproduce_cmd(
                 seen.add(name)
                 progress.update(task, completed=len(seen), description=f"runs ({name})")
 
-        rep = reproduce(out, progress=tick, cases=cases, replays=replays)
+        rep = reproduce(out, progress=tick, cases=cases, replays=replays, scope=scope)
     console.print(summary_table(list(rep.results.values()), title="Runs (RCM errors in {rcm}: x, y lateral, z axial)"))
     claims = Table(title="Claims against the paper")
     for col in ("id", "criterion", "measured", "pass"):

@@ -42,6 +42,7 @@ def compute_metrics(
     sigma_max: np.ndarray | None = None,
     static_target: bool = False,
     step_us: np.ndarray | None = None,
+    n_arm: int = 6,
 ) -> dict:
     reason, t_end = termination
     m: dict[str, float | int | str | bool] = {}
@@ -77,7 +78,12 @@ def compute_metrics(
 
     q = trace[[c for c in trace.columns if c.startswith("q") and c[1:].isdigit()]].to_numpy()
     dq = q[-1] - q[0]
-    m["joint_motion_cost_rad2"] = float(dq @ dq)  # Delta Theta^T Delta Theta
+    m["joint_motion_cost_rad2"] = float(dq @ dq)  # Delta Theta^T Delta Theta (every joint, bending included)
+    m["arm_motion_cost_rad2"] = float(dq[:n_arm] @ dq[:n_arm])  # the arm's joints only
+    if q.shape[1] > n_arm:  # a flexible scope's bending angles follow the arm joints
+        bend = q[:, n_arm:]
+        m["peak_abs_bend_deg"] = float(np.degrees(np.abs(bend).max()))
+        m["final_abs_bend_deg"] = float(np.degrees(np.abs(bend[-1]).max()))
     m["lambda_initial"] = float(trace["lam"].iloc[0])
     m["lambda_final"] = float(trace["lam"].iloc[-1])
     m["lambda_min"] = float(trace["lam"].min())

@@ -33,6 +33,7 @@ class Reproduction:
     figures: list[Path] = field(default_factory=list)
     sensitivity: list = field(default_factory=list)
     replays: dict = field(default_factory=dict)
+    flexible: dict = field(default_factory=dict)
     wall_time_s: float = 0.0
 
 
@@ -52,9 +53,12 @@ def run_cases(cases: list[Case], out: Path, progress=None):
                 status = f"error: {errors[(case.id, name)]}"
             rows.append({"case": case.id, "run": name, "path": f"{case.id}/{name}", "rcm": sc.rcm.model,
                          "controller": sc.controller.name, "status": status})
+    return results, errors, rows
+
+
+def write_index(rows: list[dict], out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     pd.DataFrame(rows, columns=["case", "run", "path", "rcm", "controller", "status"]).to_csv(out / "index.csv", index=False)
-    return results, errors
 
 
 def _views(results, errors) -> dict:
@@ -94,7 +98,8 @@ def make_figures(cases: list[Case], results, fig_dir: Path) -> dict[str, list[tu
             continue
         figs = []
         fs = next(iter(case.scenarios.values())).features.set
-        if case.id == "case4b":
+        base_id = case.id.removesuffix("_flexible")
+        if base_id == "case4b":
             zoom_runs = tuple(n for n in traces if results[(case.id, n)].metrics["completed"])
             p = F.rcm_error_figure(case, traces, fig_dir / f"{case.id}_rcm_error", zoom=(40.0, 60.0), zoom_runs=zoom_runs)
             figs.append((p[0], f"{case.spec.title}: RCM error in {{rcm}} [mm] vs time, with zoom-in on 40-60 s for the runs that complete."))
@@ -107,11 +112,11 @@ def make_figures(cases: list[Case], results, fig_dir: Path) -> dict[str, list[tu
             figs.append((p[0], f"{case.spec.title}: RCM error in {{rcm}} [mm] vs time."))
         p = F.features_figure(case, traces, fig_dir / f"{case.id}_features", fs)
         figs.append((p[0], f"{case.spec.title}: features vs time (desired dotted)."))
-        if case.id == "case5":
-            p = F.lambda_figure(case, traces, fig_dir / "case5_lambda")
+        if base_id == "case5":
+            p = F.lambda_figure(case, traces, fig_dir / f"{case.id}_lambda")
             figs.append((p[0], "Case 5: lambda vs time."))
             runs = tuple(n for n in ("rcm2_n2", "rcm2_n3") if n in traces)
-            p = F.joint_change_figure(case, traces, fig_dir / "case5_joints", runs)
+            p = F.joint_change_figure(case, traces, fig_dir / f"{case.id}_joints", runs)
             figs.append((p[0], "Case 5: joint-angle changes for RCM 2 with N_rcm = 2 and 3."))
         for snap in case.spec.snapshots:
             if snap.run not in traces:
@@ -190,15 +195,49 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
                    "final abs e [mm]", "peak d_pivot [mm]", "lambda", "DeltaTheta'DeltaTheta [rad^2]", "fallback steps",
                    "min sigma_min"], rows))
 
+    if rep.flexible:
+        doc.add(Heading("Rigid vs flexible scope"))
+        doc.add(Paragraph(
+            "The same cases on a flexible scope (`paper_flexible`: the calibrated robot pose, the rigid shaft shortened "
+            "by the 50 mm bending section, which is straight at t = 0, so the camera and the trocar start where the rigid "
+            "scope has them). The bending angles join the decision vector with limits of +-90 deg and +-90 deg/s; "
+            "arm cost is DeltaTheta'DeltaTheta over the six arm joints only. IK is not run on the flexible scope "
+            f"(dropped: {', '.join(rep.flexible['dropped']) or 'none'})."))
+        doc.add(Table(*comparison_table(rep)))
     for case in cases:
         doc.add(Heading(case.spec.title))
         if case.spec.description:
             doc.add(Paragraph(case.spec.description))
         if case.id == "case4b":
             doc.add(Paragraph(SINGULARITY_TEXT(rep)))
+        elif case.id.endswith("_flexible") and case.id.startswith("case4"):
+            doc.add(Paragraph("IK is not run on the flexible scope: its law assumes the camera at the shaft end."))
         for path, caption in figs.get(case.id, []):
             doc.add(Figure(path, caption))
     return doc
+
+
+def comparison_table(rep: Reproduction) -> tuple[list[str], list[list[str]]]:
+    """Per run present in both: RCM error, pivot, arm motion, how much the bending takes over."""
+    header = ["case", "run", "termination rigid / flexible", "peak abs e [mm] rigid / flexible",
+              "peak d_pivot [mm] rigid / flexible", "arm DeltaTheta'DeltaTheta [rad^2] rigid / flexible",
+              "arm motion taken over by the bending", "peak abs bending [deg]"]
+    rows = []
+    for case in rep.flexible["cases"]:
+        base = case.id.removesuffix("_flexible")
+        for name in case.scenarios:
+            r, f = rep.results.get((base, name)), rep.results.get((case.id, name))
+            if r is None or f is None:
+                continue
+            a, b = r.metrics, f.metrics
+            both = a["completed"] and b["completed"] and a["arm_motion_cost_rad2"] > 0
+            share = f"{100 * (1.0 - b['arm_motion_cost_rad2'] / a['arm_motion_cost_rad2']):.0f} %" if both else "n/a (a run failed)"
+            rows.append([base, name, f"{r.termination.reason} / {f.termination.reason}",
+                         f"{a['peak_norm_ercm_mm']:.3f} / {b['peak_norm_ercm_mm']:.3f}",
+                         f"{a['peak_d_pivot_mm']:.3f} / {b['peak_d_pivot_mm']:.3f}",
+                         f"{a['arm_motion_cost_rad2']:.4f} / {b['arm_motion_cost_rad2']:.4f}",
+                         share, f"{b.get('peak_abs_bend_deg', float('nan')):.1f}"])
+    return header, rows
 
 
 def SINGULARITY_TEXT(rep: Reproduction) -> str:
@@ -327,21 +366,35 @@ def write_replays(results, out: Path) -> dict[tuple[str, str], Path]:
     return {(cid, name): export_html([out / cid / name], out / cid / name / "replay.html") for cid, name in results}
 
 
-def reproduce(out: Path, progress=None, cases: list[Case] | None = None, replays: bool = True) -> Reproduction:
+def reproduce(out: Path, progress=None, cases: list[Case] | None = None, replays: bool = True,
+              scope: str = "rigid") -> Reproduction:
+    """The paper's cases on the rigid scope; with ``scope="flexible"`` also on the flexible scope."""
+    from rcmbench.cases import flexible_cases
+
+    if scope not in ("rigid", "flexible"):
+        raise ValueError(f"scope must be 'rigid' or 'flexible', got '{scope}'")
     start = time.perf_counter()
     out = Path(out)
     cases = cases if cases is not None else bundled_cases()
-    results, errors = run_cases(cases, out, progress)
+    results, errors, rows = run_cases(cases, out, progress)
     claims = safe_claims(_views(results, errors))
     rep = Reproduction(out, results, errors, claims)
+    flex, dropped = (flexible_cases(cases) if scope == "flexible" else ([], []))
+    if flex:
+        f_results, f_errors, f_rows = run_cases(flex, out, progress)
+        results.update(f_results)
+        errors.update(f_errors)
+        rows += f_rows
+        rep.flexible = {"cases": flex, "dropped": dropped}
+    write_index(rows, out)
     (out / "claims.json").write_text(json.dumps([c.as_json() for c in claims], indent=2) + "\n")
     rep.sensitivity = sensitivity(cases)
     rep.replays = write_replays(results, out) if replays else {}
-    figs = make_figures(cases, results, out / "figures")
+    figs = make_figures(cases + flex, results, out / "figures")
     rep.figures = [p for v in figs.values() for p, _ in v]
     ic = initial_conditions(next(iter(cases[0].scenarios.values())).scene)
     rep.wall_time_s = time.perf_counter() - start
-    build_report(rep, cases, figs, ic).write(out / "report.md", out / "report.html")
+    build_report(rep, cases + flex, figs, ic).write(out / "report.md", out / "report.html")
     rep.wall_time_s = time.perf_counter() - start
     return rep
 

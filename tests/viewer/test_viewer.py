@@ -130,3 +130,19 @@ def test_export_cli(runs, tmp_path):
     assert (tmp_path / "r.html").exists() and (tmp_path / "r.gif").exists()
     bad = CliRunner().invoke(app, ["export", str(tmp_path), "--html", str(tmp_path / "x.html")])
     assert bad.exit_code == 2 and "not a run folder" in bad.output
+
+
+def test_flexible_runs_draw_the_bent_section(chromium, tmp_path):
+    from rcmbench.config import load_scene, resolve_scene_path
+    from rcmbench.viewer.replay import run_payload
+
+    flex = load_scene(resolve_scene_path("paper_flexible", None)).model_dump()
+    r = rcmbench.run({"name": "flex", "scene": flex, "T": 2.0, "trajectory": {"kind": "static", "position": [-150.0, 625.0, 5.0]},
+                      "features": {"set": "2dof"}, "rcm": RCM_VARIANTS["RCM 2"], "controller": {"name": "qp1"}})
+    run_dir = r.write(tmp_path / "flex")
+    payload = run_payload(run_dir)
+    assert payload["bend"] is not None and payload["bend_n"] == 9
+    html = export_html([run_dir], tmp_path / "flex.html")
+    st = state(chromium, f"file://{html}#t=2")
+    assert st["frame"] == 20
+    assert write_animation(run_dir, tmp_path / "flex.gif", stride=5) == 5

@@ -17,7 +17,7 @@ import numpy as np  # noqa: E402
 
 from rcmbench.config import validate_scene  # noqa: E402
 from rcmbench.scene.robot import LaparoscopeRobot  # noqa: E402
-from rcmbench.viewer.replay import load_run  # noqa: E402
+from rcmbench.viewer.replay import bent_section, load_run  # noqa: E402
 
 
 def frames(run_dir: Path, stride: int = 1, size: tuple[int, int] = (800, 400)):
@@ -41,6 +41,9 @@ def frames(run_dir: Path, stride: int = 1, size: tuple[int, int] = (800, 400)):
     (tro,) = ax.plot([], [], [], "o", color="red", ms=7)
     (rcm,) = ax.plot([], [], [], "o", color="blue", ms=3)
     (tgt,) = ax.plot([], [], [], color="green", lw=2)
+    (bend_line,) = ax.plot([], [], [], color="#7a3db8", lw=3)
+    bend = bent_section(robot, tr)
+    bend = None if bend is None else bend[::stride]
     ax.set_xlim(mid[0] - span, mid[0] + span)
     ax.set_ylim(mid[1] - span, mid[1] + span)
     ax.set_zlim(max(0.0, mid[2] - span), mid[2] + span)
@@ -56,7 +59,9 @@ def frames(run_dir: Path, stride: int = 1, size: tuple[int, int] = (800, 400)):
     (poly,) = im.fill([0], [0], color="green")
     (cen,) = im.plot([], [], "+", color="yellow", ms=10)
     title = fig.suptitle("")
-    for (_, r), p in zip(rows.iterrows(), pts):
+    for k, ((_, r), p) in enumerate(zip(rows.iterrows(), pts)):
+        if bend is not None:
+            bend_line.set_data_3d(*bend[k].T)
         pb = np.array([r[f"pb_{a}"] for a in "xyz"])
         pe = np.array([r[f"pe_{a}"] for a in "xyz"])
         links.set_data_3d(*np.vstack((p, pb)).T)

@@ -43,6 +43,7 @@ def run_payload(run_dir: Path, index: int = 0, stride: int = 1) -> dict:
     meshes = RobotMeshes(robot)
     q = _cols(tr, [f"q{i}" for i in range(1, robot.nq + 1)])
     poses = np.stack([meshes.poses(qk) for qk in q])  # (K, n, 4, 4) [m]
+    bend = bent_section(robot, tr)
     pose_rows = np.concatenate((poses[:, :, :3, :3].reshape(len(q), -1, 9), poses[:, :, :3, 3:].reshape(len(q), -1, 3) * 1e3), axis=2)
     n_feat = len([c for c in tr.columns if c.startswith("sd")])
     cam = info["camera"]
@@ -64,6 +65,8 @@ def run_payload(run_dir: Path, index: int = 0, stride: int = 1) -> dict:
         "poses": _b64(pose_rows, "<f4"),
         "pb": _b64(_cols(tr, ["pb_x", "pb_y", "pb_z"]), "<f4"),
         "pe": _b64(_cols(tr, ["pe_x", "pe_y", "pe_z"]), "<f4"),
+        "pc": _b64(_cols(tr, ["pc_x", "pc_y", "pc_z"]), "<f4"),
+        "bend": None if bend is None else _b64(bend, "<f4"), "bend_n": 0 if bend is None else bend.shape[1],
         "ptro": _b64(_cols(tr, ["ptro_x", "ptro_y", "ptro_z"]), "<f4"),
         "prcm": _b64(_cols(tr, ["prcm_x", "prcm_y", "prcm_z"]), "<f4"),
         "Rc": _b64(_cols(tr, [f"Rc_{i}{j}" for i in range(1, 4) for j in range(1, 4)]), "<f4"),
@@ -78,6 +81,18 @@ def run_payload(run_dir: Path, index: int = 0, stride: int = 1) -> dict:
         "nf": n_feat, "units": units, "feature_set": feats.get("set", "4dof" if n_feat == 4 else "2dof"),
         "camera": cam, "desired_poly": desired_poly,
     }
+
+
+def bent_section(robot: LaparoscopeRobot, tr: pd.DataFrame, n: int = 8) -> np.ndarray | None:
+    """(K, n + 1, 3) points [mm] in {s} of a flexible scope's bending section per step (None if rigid)."""
+    if robot.bending is None:
+        return None
+    q = _cols(tr, [f"q{i}" for i in range(1, robot.nq + robot.n_bend + 1)])
+    out = np.empty((len(q), n + 1, 3))
+    for k, x in enumerate(q):
+        kin = robot.kinematics(x[: robot.nq], x[robot.nq :])
+        out[k] = (kin.p_e + robot.bending.arc(x[robot.nq :], n) @ kin.R.T) * 1e3
+    return out
 
 
 def player_template() -> str:
