@@ -171,6 +171,18 @@ def singularity_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path, 
     return save(fig, path)
 
 
+def scene_axes(ax, points_mm: np.ndarray, margin: float) -> None:
+    """Equal, cube-shaped 3-D limits around the points [mm], never below the table, with units."""
+    mid = points_mm.mean(axis=0)
+    span = (points_mm.max(axis=0) - points_mm.min(axis=0)).max() / 2 + margin
+    ax.set_xlim(mid[0] - span, mid[0] + span)
+    ax.set_ylim(mid[1] - span, mid[1] + span)
+    ax.set_zlim(max(0.0, mid[2] - span), mid[2] + span)
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.set_zlabel("z [mm]")
+
+
 def _row_at(trace: pd.DataFrame, t: float) -> pd.Series:
     return trace.iloc[int(np.argmin(np.abs(trace["t"].to_numpy() - t)))]
 
@@ -208,14 +220,7 @@ def snapshot_figure(case: Case, run: str, trace: pd.DataFrame, t: float, path: P
     ax.scatter(*ptro, color="red", s=40, label="trocar")
     ax.scatter(*prcm, color="blue", s=14, label="RCM point")
     ax.add_collection3d(Poly3DCollection([verts], facecolor="green", edgecolor="darkgreen", alpha=0.8))
-    pts = np.vstack((links, pb, pe, verts))
-    mid, span = pts.mean(axis=0), (pts.max(axis=0) - pts.min(axis=0)).max() / 2 + 20
-    ax.set_xlim(mid[0] - span, mid[0] + span)
-    ax.set_ylim(mid[1] - span, mid[1] + span)
-    ax.set_zlim(max(0.0, mid[2] - span), mid[2] + span)
-    ax.set_xlabel("x [mm]")
-    ax.set_ylabel("y [mm]")
-    ax.set_zlabel("z [mm]")
+    scene_axes(ax, np.vstack((links, pb, pe, verts)), margin=20.0)
     ax.legend(fontsize=7, loc="upper left")
     ax.set_title(f"t = {row['t']:.1f} s, d_pivot = {row['d_pivot']:.2f} mm", fontsize=9)
     im = fig.add_subplot(1, 2, 2)

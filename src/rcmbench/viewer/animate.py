@@ -16,6 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rcmbench.config import validate_scene  # noqa: E402
+from rcmbench.report.figures import scene_axes  # noqa: E402
 from rcmbench.scene.robot import LaparoscopeRobot  # noqa: E402
 from rcmbench.viewer.replay import bent_section, load_run  # noqa: E402
 
@@ -35,7 +36,6 @@ def frames(run_dir: Path, stride: int = 1, size: tuple[int, int] = (800, 400)):
         q = np.array([r[f"q{i}"] for i in range(1, robot.nq + 1)])
         pts.append(robot.joint_positions(q) * 1e3)
     allp = np.vstack(pts + [tr[[f"v{n}_{a}" for a in "xyz"]].to_numpy() for n in range(1, 5)])
-    mid, span = allp.mean(axis=0), (allp.max(axis=0) - allp.min(axis=0)).max() / 2 + 30
     (links,) = ax.plot([], [], [], color="0.35", lw=3, marker="o", ms=3)
     (shaft,) = ax.plot([], [], [], color="black", lw=2)
     (tro,) = ax.plot([], [], [], "o", color="red", ms=7)
@@ -44,12 +44,7 @@ def frames(run_dir: Path, stride: int = 1, size: tuple[int, int] = (800, 400)):
     (bend_line,) = ax.plot([], [], [], color="#7a3db8", lw=3)
     bend = bent_section(robot, tr)
     bend = None if bend is None else bend[::stride]
-    ax.set_xlim(mid[0] - span, mid[0] + span)
-    ax.set_ylim(mid[1] - span, mid[1] + span)
-    ax.set_zlim(max(0.0, mid[2] - span), mid[2] + span)
-    ax.set_xlabel("x [mm]")
-    ax.set_ylabel("y [mm]")
-    ax.set_zlabel("z [mm]")
+    scene_axes(ax, allp, margin=30.0)
     im.set_xlim(0, cam["width"])
     im.set_ylim(cam["height"], 0)
     im.set_aspect("equal")
