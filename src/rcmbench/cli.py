@@ -134,14 +134,22 @@ def list_cmd() -> None:
     for k, cls in FEATURE_SETS.items():
         t.add_row(k, ", ".join(f"{n} [{u}]" for n, u in zip(cls.names, cls.units)))
     console.print(t)
-    t = Table(title="Bundled scenes and scenarios")
+    t = Table(title="Bundled scenes, scenarios, cases and sweeps")
     t.add_column("kind")
     t.add_column("name")
     for n in bundled_names("scenes"):
         t.add_row("scene", n)
     for n in bundled_names("scenarios"):
         t.add_row("scenario", n)
+    for n in bundled_names("cases"):
+        if n != "common":
+            t.add_row("case", n)
+    for n in bundled_names("sweeps"):
+        t.add_row("sweep", n)
     console.print(t)
+    from rcmbench.motions import MOTIONS
+
+    console.print("motions (matrix, sweeps): " + ", ".join(MOTIONS))
 
 
 @app.command("reproduce")
