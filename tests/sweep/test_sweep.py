@@ -74,8 +74,9 @@ def test_dask_path_gives_the_local_metrics(tmp_path):
     c = cfg(motions=["static_2dof"], repetitions=1)
     run_sweep(c, tmp_path / "local", workers=1, plots=False)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        with distributed.Client(cluster) as client:
-            run_sweep(c, tmp_path / "dask", scheduler=client, plots=False)
+        # the address string, as `rcmbench sweep --scheduler tcp://HOST:8786` passes it
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        run_sweep(c, tmp_path / "dask", scheduler=cluster.scheduler_address, plots=False)
     pd.testing.assert_frame_equal(table(tmp_path / "local"), table(tmp_path / "dask"))
 
 
