@@ -59,12 +59,6 @@ def centroid_and_jacobian(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return uv.mean(axis=0), D
 
 
-def signed_area_and_gradient(uv: np.ndarray) -> tuple[float, np.ndarray]:
-    """Shoelace area ``S`` [px^2] and dS/d[u_1, v_1, ...]."""
-    m = polygon_moments(uv)
-    return m["S"], np.array(m["dS"])
-
-
 def _alpha_row(m: dict) -> tuple[float, list[float]]:
     """alpha [deg] in (-90, 90] and its gradient row, from :func:`polygon_moments`."""
     A, B, du, dv = m["A"], m["B"], m["du"], m["dv"]
@@ -75,12 +69,6 @@ def _alpha_row(m: dict) -> tuple[float, list[float]]:
         row[2 * i] = _ALPHA_SCALE * (B * (2.0 * dv[i]) - A * (2.0 * du[i])) / r2
         row[2 * i + 1] = _ALPHA_SCALE * (B * (2.0 * du[i]) - A * (-2.0 * dv[i])) / r2
     return _ALPHA_SCALE * float(np.arctan2(A, B)), row
-
-
-def orientation_and_gradient(uv: np.ndarray) -> tuple[float, np.ndarray]:
-    """``alpha = (90/pi) atan2(2 mu11, mu20 - mu02)`` [deg] in (-90, 90] and d alpha/d[u_1, v_1, ...]."""
-    alpha, row = _alpha_row(polygon_moments(uv))
-    return alpha, np.array(row)
 
 
 def unwrap_half_turn(alpha_deg: float, previous_deg: float | None) -> float:
