@@ -424,7 +424,7 @@ def throughput_cmd(
 
     t = Table(title="Throughput (whole runs of the line, every RCM variant x controller, tracing on)")
     for col in ("workers", "runs", "wall [s]", "runs/s", "control steps/s", "steps/s per worker"):
-        t.add_column(col, justify="right")
+        t.add_column(escape(col), justify="right")
     for row in measure(runs):
         t.add_row(str(row["workers"]), str(row["runs"]), f"{row['wall_s']:.2f}", f"{row['runs_per_s']:.1f}",
                   f"{row['steps_per_s']:.0f}", f"{row['steps_per_s'] / row['workers']:.0f}")
