@@ -342,9 +342,9 @@ def _sweep_progress():
                     TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=console)
 
 
-def _run_sweep_with_progress(total_specs, fn):
+def _run_sweep_with_progress(total_specs, fn, already_done: int = 0):
     with _sweep_progress() as progress:
-        task = progress.add_task("sweep", total=total_specs)
+        task = progress.add_task("sweep", total=total_specs, completed=already_done)
         failures = []
 
         def tick(rec):
@@ -387,7 +387,10 @@ def sweep_cmd(
     console.print(f"{cfg.name}: {len(specs)} runs ({len(cfg.motions)} motions x {len(cfg.pairs)} pairs x "
                   f"{max(1, len(specs) // max(1, len(cfg.motions) * len(cfg.pairs) * cfg.repetitions))} grid points x "
                   f"{cfg.repetitions} repetitions)")
-    res = _run_sweep_with_progress(len(specs), lambda tick: run_sweep(cfg, out, workers, scheduler, progress=tick))
+    from rcmbench.sweep.execute import pending
+
+    done = len(specs) - len(pending(specs, out))
+    res = _run_sweep_with_progress(len(specs), lambda tick: run_sweep(cfg, out, workers, scheduler, progress=tick), done)
     c = res["counts"]
     console.print(f"{c['finished']} runs done now, {c['skipped']} already done; wrote {out / 'metrics.parquet'}, "
                   f"{out / 'summary.parquet'} (+ .csv, .md){', plots in ' + str(out / 'plots') if cfg.grid else ''}")
