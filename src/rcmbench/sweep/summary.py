@@ -24,6 +24,17 @@ KEY_METRICS = {
 }
 
 
+GRID_LABELS = {
+    "image_noise_px": "image noise std [px]",
+    "depth_bias": "depth bias [factor]",
+    "trocar_error_mm": "trocar registration error [mm]",
+    "focal_error_pct": "focal-length error [%]",
+    "latency_steps": "feature latency [steps]",
+    "velocity_limit_scale": "velocity-limit scale [factor]",
+    "dt": "control period dt [s]",
+}
+
+
 def failed(df: pd.DataFrame) -> pd.Series:
     return df["status"] != "completed"
 
@@ -97,12 +108,14 @@ def sweep_plots(summary: pd.DataFrame, out: Path) -> list[Path]:
                     x = g[gcol].to_numpy()
                     ax.plot(x, g[f"{m}_median"].to_numpy(), marker="o", label=pair)
                     ax.fill_between(x, g[f"{m}_q1"].to_numpy(), g[f"{m}_q3"].to_numpy(), alpha=0.2)
-                ax.set_xlabel(gcol[len("grid_"):])
+                key = gcol[len("grid_"):]
+                ax.set_xlabel(GRID_LABELS.get(key, key))
                 ax.set_ylabel(label)
                 ax.set_title(motion, fontsize=9)
                 ax.grid(alpha=0.3)
             axes[0, -1].legend(fontsize=7)
-            fig.suptitle(f"{label} vs {gcol[len('grid_'):]} (median, band = IQR)", fontsize=10)
+            key = gcol[len("grid_"):]
+            fig.suptitle(f"{label} vs {GRID_LABELS.get(key, key)} (median, band = IQR)", fontsize=10)
             fig.tight_layout()
             paths += save(fig, out / f"{m}__{gcol[len('grid_'):]}")
     return paths
