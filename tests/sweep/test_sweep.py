@@ -221,3 +221,11 @@ def test_a_killed_worker_loses_only_runs_in_flight_and_the_sweep_resumes(tmp_pat
     assert res["complete"] and res["counts"]["skipped"] == saved
     run_sweep(cfg(), tmp_path / "ref", workers=1, plots=False)
     pd.testing.assert_frame_equal(table(tmp_path / "out"), table(tmp_path / "ref"))
+
+
+def test_every_grid_key_has_an_axis_label_with_its_unit():
+    from rcmbench.sweep.spec import GRID_KEYS
+    from rcmbench.sweep.summary import GRID_LABELS
+
+    assert set(GRID_KEYS) == set(GRID_LABELS)
+    assert all("[" in v and "]" in v for v in GRID_LABELS.values())
