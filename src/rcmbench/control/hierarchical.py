@@ -35,14 +35,14 @@ def rcm_first(p: ControlProblem) -> tuple[np.ndarray | None, str]:
     else:
         u_rcm, N = np.zeros(n), np.eye(n)
     # cost in u_dot = u_rcm + N u_t, written in u_t
-    Hs, _ = least_squares_terms(p.J_t, p.sdot_des, p.W_s)
-    H = Hs + W_u
+    JW = p.J_t.T * p.W_s
+    H = JW @ p.J_t + W_u
     r = p.J_t @ u_rcm - p.sdot_des
     H2 = N.T @ H @ N
     d = np.diag(H2)
     active = d > 0.0  # variables the task can move (a locked bending angle has an all-zero column)
     H2 += PROXIMAL * max(float(d[active].mean()) if active.any() else 0.0, 1e-12) * np.eye(n)
-    f2 = 2.0 * N.T @ ((p.J_t.T * p.W_s) @ r + W_u @ u_rcm)
+    f2 = 2.0 * N.T @ (JW @ r + W_u @ u_rcm)
     free = np.full(n, np.inf)
     u_t, flag = solve_box_qp(H2, f2, -free, free, A_in=N, l_in=p.lb - u_rcm, u_in=p.ub - u_rcm)
     if u_t is None:

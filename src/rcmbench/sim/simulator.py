@@ -33,6 +33,7 @@ class Step:
 
     kin: object
     terms: object
+    p_tar: np.ndarray
     verts: np.ndarray
     Xc: np.ndarray
     behind: bool = False
@@ -172,9 +173,10 @@ class Simulation:
             terms.J = np.hstack((terms.J[:, :nq], np.zeros((terms.J.shape[0], nb)), terms.J[:, nq:]))
         if stamp:
             stamp(time.perf_counter_ns())
-        verts = self.target.vertices(t)
+        p_tar = self.target.position(t)
+        verts = p_tar + self.target.corners  # Target.vertices, without evaluating the trajectory twice
         Xc = self.camera.to_camera(verts, kin.p_c, kin.R_c)
-        step = Step(kin=kin, terms=terms, verts=verts, Xc=Xc)
+        step = Step(kin=kin, terms=terms, p_tar=p_tar, verts=verts, Xc=Xc)
         if min(Xc[:, 2].tolist()) <= 0.0:
             step.behind = True
             return step
@@ -246,7 +248,7 @@ class Simulation:
             row[sl["ptro_x"]], row[sl["prcm_x"]] = self.p_tro * M_TO_MM, terms.p_rcm * M_TO_MM
             row[sl["ercm_x"]], row[sl["ercm_rx"]] = e_s * M_TO_MM, (kin.R.T @ e_s) * M_TO_MM
             row[ix["d_pivot"]] = pivot_distance(kin, self.p_tro) * M_TO_MM
-            row[sl["ptar_x"]] = self.target.position(t) * M_TO_MM
+            row[sl["ptar_x"]] = st.p_tar * M_TO_MM
             row[sl["v1_x"]] = st.verts.ravel() * M_TO_MM
             buf.rows = i + 1
             if st.behind:
