@@ -155,16 +155,11 @@ def _throughput_worker(seconds: float) -> tuple[int, float]:
     return steps, time.perf_counter() - t0
 
 
-def throughput(seconds: float = 2.0, workers: int = 1) -> float:
-    """Control steps per second per core, whole runs of Case 4 s1 (every controller), tracing on."""
-    if workers == 1:
-        steps, elapsed = _throughput_worker(seconds)
-        return steps / elapsed
-    from concurrent.futures import ProcessPoolExecutor
-
-    with ProcessPoolExecutor(workers) as ex:
-        results = list(ex.map(_throughput_worker, [seconds] * workers))
-    return sum(s for s, _ in results) / max(e for _, e in results) / workers
+def throughput(seconds: float = 2.0) -> float:
+    """Control steps per second on one core, whole runs of Case 4 s1 (every controller), tracing on.
+    (Scaling over cores is ``rcmbench throughput``'s job.)"""
+    steps, elapsed = _throughput_worker(seconds)
+    return steps / elapsed
 
 
 def run_bench(steps: int = 2000, warmup: int = 200, progress=None, throughput_seconds: float = 2.0) -> dict:

@@ -20,7 +20,7 @@ from rcmbench.api import Result, run
 from rcmbench.calibrate import initial_conditions, plausible
 from rcmbench.cases import Case, bundled_cases
 from rcmbench.report import figures as F
-from rcmbench.report.claims import Claim, RunView
+from rcmbench.report.claims import Claim, RunView, evaluate_claims
 from rcmbench.report.document import Document, Figure, Heading, Paragraph, Table
 
 
@@ -75,18 +75,6 @@ class _MissingAware(dict):
 
     def __missing__(self, key):
         raise KeyError(f"run {key} has no results: {self.errors.get(key, 'not run')}")
-
-
-def safe_claims(views) -> list[Claim]:
-    from rcmbench.report.claims import CLAIM_IDS, CLAIMS
-
-    out = []
-    for cid, f in zip(CLAIM_IDS, CLAIMS):
-        try:
-            out.append(f(views))
-        except KeyError as e:
-            out.append(Claim(cid, "(see SPEC section 8)", "", str(e), "run missing", False))
-    return out
 
 
 def make_figures(cases: list[Case], results, fig_dir: Path) -> dict[str, list[tuple[Path, str]]]:
@@ -377,7 +365,7 @@ def reproduce(out: Path, progress=None, cases: list[Case] | None = None, replays
     out = Path(out)
     cases = cases if cases is not None else bundled_cases()
     results, errors, rows = run_cases(cases, out, progress)
-    claims = safe_claims(_views(results, errors))
+    claims = evaluate_claims(_views(results, errors))
     rep = Reproduction(out, results, errors, claims)
     flex, dropped = (flexible_cases(cases) if scope == "flexible" else ([], []))
     if flex:

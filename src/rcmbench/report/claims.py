@@ -215,7 +215,14 @@ CLAIM_IDS = [f"C{i}" for i in ("1.1", "1.2", "1.3", "2.1", "2.2", "2.3", "3.1", 
 
 
 def evaluate_claims(runs: Runs) -> list[Claim]:
-    return [f(runs) for f in CLAIMS]
+    """Every claim; one whose run has no results (a KeyError from ``runs``) fails, saying why."""
+    out = []
+    for cid, f in zip(CLAIM_IDS, CLAIMS):
+        try:
+            out.append(f(runs))
+        except KeyError as e:
+            out.append(Claim(cid, "(see SPEC section 8)", "", str(e), "run missing", False))
+    return out
 
 
 __all__ = ["CLAIMS", "CLAIM_IDS", "Claim", "RunView", "evaluate_claims", "lateral_peak"]

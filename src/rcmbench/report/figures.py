@@ -20,6 +20,7 @@ from rcmbench.cases import Case  # noqa: E402
 from rcmbench.config import ScenarioConfig  # noqa: E402
 from rcmbench.scene.robot import LaparoscopeRobot  # noqa: E402
 from rcmbench.vision.camera import PinholeCamera  # noqa: E402
+from rcmbench.vision.features import desired_image_polygon  # noqa: E402
 
 FEATURE_LABELS = {
     "4dof": ("$u_c$ [px]", "$v_c$ [px]", "$s_3$ [mm]", r"$\alpha$ [deg]"),
@@ -191,12 +192,8 @@ def desired_polygon(scenario: ScenarioConfig, camera: PinholeCamera) -> np.ndarr
     """Image polygon of the target at the desired features (4-DoF), parallel to the image."""
     if scenario.features.set != "4dof":
         return None
-    u, v, s3, alpha = scenario.features.desired_values()
-    w, h = scenario.scene.target.width * 1e-3, scenario.scene.target.height * 1e-3
-    z = s3 * 1e-3
-    c, s = np.cos(np.radians(alpha)), np.sin(np.radians(alpha))
-    local = np.array([[w / 2, -h / 2], [w / 2, h / 2], [-w / 2, h / 2], [-w / 2, -h / 2]]) * camera.fx / z
-    return local @ np.array([[c, s], [-s, c]]) + [u, v]
+    t = scenario.scene.target
+    return desired_image_polygon(scenario.features.desired_values(), t.width, t.height, camera.fx)
 
 
 def snapshot_figure(case: Case, run: str, trace: pd.DataFrame, t: float, path: Path) -> list[Path]:

@@ -17,6 +17,7 @@ import pandas as pd
 
 from rcmbench.config import validate_scene
 from rcmbench.scene.robot import LaparoscopeRobot
+from rcmbench.vision.features import desired_image_polygon
 from rcmbench.viewer.meshes import RobotMeshes
 
 PALETTE = ["#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860"]
@@ -51,11 +52,9 @@ def run_payload(run_dir: Path, index: int = 0, stride: int = 1) -> dict:
     units = ["px", "px", "mm", "deg"][:n_feat]
     desired_poly = None
     if n_feat == 4:
-        u, v, s3, alpha = tr[[f"sd{i}" for i in range(1, 5)]].iloc[0]
-        w, h = info["scene"]["target"]["width"], info["scene"]["target"]["height"]
-        c, s = np.cos(np.radians(alpha)), np.sin(np.radians(alpha))
-        local = np.array([[w / 2, -h / 2], [w / 2, h / 2], [-w / 2, h / 2], [-w / 2, -h / 2]]) * cam["fx"] / s3
-        desired_poly = (local @ np.array([[c, s], [-s, c]]) + [u, v]).ravel().tolist()
+        t = info["scene"]["target"]
+        desired = tr[[f"sd{i}" for i in range(1, 5)]].iloc[0].to_numpy(dtype=float)
+        desired_poly = desired_image_polygon(desired, t["width"], t["height"], cam["fx"]).ravel().tolist()
     return {
         "name": f"{info.get('case', '')}/{info.get('run', Path(run_dir).name)}",
         "color": PALETTE[index % len(PALETTE)],

@@ -71,6 +71,16 @@ def _alpha_row(m: dict) -> tuple[float, list[float]]:
     return _ALPHA_SCALE * float(np.arctan2(A, B)), row
 
 
+def desired_image_polygon(desired, width_mm: float, height_mm: float, fx: float) -> np.ndarray:
+    """(4, 2) pixels of the target seen at the 4-DoF desired features ``(u, v, s3 [mm], alpha [deg])``,
+    parallel to the image: the rectangle scaled by fx / s3, long side at alpha, centred on (u, v)."""
+    u, v, s3, alpha = desired
+    c, s = np.cos(np.radians(alpha)), np.sin(np.radians(alpha))
+    w, h = width_mm, height_mm
+    local = np.array([[w / 2, -h / 2], [w / 2, h / 2], [-w / 2, h / 2], [-w / 2, -h / 2]]) * fx / s3
+    return local @ np.array([[c, s], [-s, c]]) + [u, v]
+
+
 def unwrap_half_turn(alpha_deg: float, previous_deg: float | None) -> float:
     """The representative of ``alpha`` modulo 180 deg nearest to the previous value."""
     if previous_deg is None:
