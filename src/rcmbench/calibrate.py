@@ -202,14 +202,14 @@ def straight_down_branches(design: SceneConfig, camera_mm=(-110.9, 585.4, 144.25
     return found
 
 
-def score_scene(scene: SceneConfig) -> list:
-    """Run every bundled case on ``scene`` and return the evaluated claims."""
+def score_scene(scene: SceneConfig, cases=None) -> list:
+    """Run every bundled case (or ``cases``) on ``scene`` and return the evaluated claims."""
     from rcmbench.api import run
     from rcmbench.cases import bundled_cases
     from rcmbench.report.claims import RunView, evaluate_claims
 
     views = {}
-    for case in bundled_cases():
+    for case in bundled_cases() if cases is None else cases:
         for name, sc in case.scenarios.items():
             d = sc.model_dump()
             d["scene"] = scene.model_dump()
@@ -220,6 +220,9 @@ def score_scene(scene: SceneConfig) -> list:
 
 def design_search(design: SceneConfig, xs, ys, L_rods, progress=None) -> list[dict]:
     """Grid over base (x, y) [mm] and L_rod [mm], every straight-down IK branch, scored by claims."""
+    from rcmbench.cases import bundled_cases
+
+    cases = bundled_cases()  # read and validated once for the whole grid
     rows = []
     for L in L_rods:
         for x in xs:
@@ -230,7 +233,7 @@ def design_search(design: SceneConfig, xs, ys, L_rods, progress=None) -> list[di
                 base_scene = SceneConfig.model_validate(d)
                 for q in straight_down_branches(base_scene):
                     d["robot"]["q0"] = tuple(float(v) for v in rad_to_deg(q))
-                    claims = score_scene(SceneConfig.model_validate(d))
+                    claims = score_scene(SceneConfig.model_validate(d), cases)
                     rows.append({"L_rod_mm": float(L), "base_x_mm": float(x), "base_y_mm": float(y),
                                  "q0_deg": [round(float(v), 2) for v in rad_to_deg(q)],
                                  "passed": sum(c.passed for c in claims), "failed": [c.id for c in claims if not c.passed]})

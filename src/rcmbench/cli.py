@@ -390,7 +390,7 @@ def sweep_cmd(
     from rcmbench.sweep.execute import pending
 
     done = len(specs) - len(pending(specs, out))
-    res = _run_sweep_with_progress(len(specs), lambda tick: run_sweep(cfg, out, workers, scheduler, progress=tick), done)
+    res = _run_sweep_with_progress(len(specs), lambda tick: run_sweep(cfg, out, workers, scheduler, progress=tick, specs=specs), done)
     c = res["counts"]
     console.print(f"{c['finished']} runs done now, {c['skipped']} already done; wrote {out / 'metrics.parquet'}, "
                   f"{out / 'summary.parquet'} (+ .csv, .md){', plots in ' + str(out / 'plots') if cfg.grid else ''}")
@@ -409,10 +409,10 @@ def matrix_cmd(
 
     names = [m.strip() for m in motions.split(",") if m.strip()]
     try:
-        n = len(expand(matrix_config(names)))
+        specs = expand(matrix_config(names))
     except ConfigError as e:
         _fail_config(e)
-    res = _run_sweep_with_progress(n, lambda tick: run_matrix(out, names, workers, scheduler, progress=tick))
+    res = _run_sweep_with_progress(len(specs), lambda tick: run_matrix(out, names, workers, scheduler, progress=tick, specs=specs))
     df = res["metrics"]
     console.print(f"{len(df)} runs, {int((df['status'] != 'completed').sum())} did not complete; wrote "
                   f"{out / 'metrics.parquet'} (+ .csv, .md) and {len(res['heatmaps']) // 2} heatmaps in {out / 'heatmaps'}")

@@ -9,6 +9,7 @@ weights and limits of ``data/cases/common.toml`` and an RCM variant and controll
 from __future__ import annotations
 
 import copy
+from functools import lru_cache
 
 from rcmbench.cases import deep_merge
 from rcmbench.config import _read_toml, bundled_dir, validate_scenario
@@ -45,13 +46,18 @@ MOTIONS: dict[str, dict] = {
 }
 
 
+@lru_cache(maxsize=1)
+def _common() -> dict:
+    """The shared gains, weights and limits (``data/cases/common.toml``), read once."""
+    return _read_toml(bundled_dir("cases") / "common.toml")
+
+
 def motion_scenario(motion: str, rcm: dict, controller: str, name: str | None = None, case: str = "matrix",
                     overrides: dict | None = None) -> dict:
     """A validated scenario mapping for one motion with one RCM variant and controller."""
     if motion not in MOTIONS:
         raise KeyError(f"unknown motion '{motion}'; allowed: {', '.join(MOTIONS)}")
-    common = _read_toml(bundled_dir("cases") / "common.toml")
-    d = deep_merge(common, copy.deepcopy(MOTIONS[motion]))
+    d = deep_merge(copy.deepcopy(_common()), copy.deepcopy(MOTIONS[motion]))
     d["rcm"] = dict(rcm)
     d["controller"] = dict(d.get("controller", {}), name=controller)
     d["name"] = name or f"{motion}:{controller}"

@@ -19,9 +19,10 @@ MATRIX_MOTIONS = ("line", "helix", "static_2dof", "figure8", "step")
 
 
 def run_sweep(cfg: SweepConfig, out: Path, workers: int | None = None, scheduler=None, progress=None,
-              max_runs: int | None = None, run_fn=run_one, plots: bool = True) -> dict:
+              max_runs: int | None = None, run_fn=run_one, plots: bool = True, specs=None) -> dict:
+    """``specs``: ``expand(cfg)`` when the caller has it already (every scenario validated once)."""
     out = Path(out)
-    specs = expand(cfg)
+    specs = expand(cfg) if specs is None else specs
     out.mkdir(parents=True, exist_ok=True)
     (out / "sweep.json").write_text(json.dumps(cfg.model_dump(mode="json"), indent=2) + "\n")
     counts = execute(specs, out, workers=workers, scheduler=scheduler, progress=progress, max_runs=max_runs, run_fn=run_fn)
@@ -60,8 +61,8 @@ def matrix_config(motions=MATRIX_MOTIONS, name: str = "matrix", overrides: dict 
 
 
 def run_matrix(out: Path, motions=MATRIX_MOTIONS, workers: int | None = None, scheduler=None, progress=None,
-               overrides: dict | None = None) -> dict:
-    res = run_sweep(matrix_config(motions, overrides=overrides), out, workers, scheduler, progress, plots=False)
+               overrides: dict | None = None, specs=None) -> dict:
+    res = run_sweep(matrix_config(motions, overrides=overrides), out, workers, scheduler, progress, plots=False, specs=specs)
     res["heatmaps"] = matrix_heatmaps(res["metrics"], Path(out) / "heatmaps", list(motions))
     return res
 
