@@ -16,38 +16,64 @@ from __future__ import annotations
 import numpy as np
 
 from rcmbench.control.base import ControlProblem, ControlResult, Controller, SolveStatus
-from rcmbench.control.linalg import pinv
-from rcmbench.control.qp_solver import least_squares_terms, solve_box_qp
+from rcmbench.control.linalg import least_squares_terms, numpy_sum, pinv, weighted_transpose
+from rcmbench.control.qp_solver import daqp_arrays, daqp_solve
+from rcmbench.jit import kernel
 
 PROXIMAL = 1e-9  # relative weight of ||u_t||^2 in level 2
 
 
+@kernel
+def rcm_level(J_rcm, v_rcm, W_rcm, W_u, lb, ub):
+    """daqp arrays of level 1: ``H = J_rcm'W_rcm J_rcm + diag(W_u)``, ``f = -2 J_rcm'W_rcm v``, box."""
+    H, f = least_squares_terms(J_rcm, v_rcm, W_rcm)
+    n = W_u.size
+    return daqp_arrays(H + np.diag(W_u), f, lb, ub, np.zeros((0, n)), np.zeros(0), np.zeros((0, n)), np.zeros(0), np.zeros(0))
+
+
+@kernel
+def task_level(J_rcm, J_t, sdot, W_s, W_u, lb, ub, u_rcm):
+    """Null-space projector ``N = I - J_rcm^+ J_rcm`` and the daqp arrays of level 2 in u_t:
+    ``H2 = N'(J_t'W_s J_t + W_u)N + eps I``, ``f2 = 2 N'(J_t'W_s r + W_u u_rcm)``, ``r = J_t u_rcm - s_dot``,
+    rows ``lb - u_rcm <= N u_t <= ub - u_rcm``; eps = PROXIMAL x mean of H2's positive diagonal."""
+    n = W_u.size
+    Wu = np.diag(W_u)
+    if J_rcm.shape[0]:
+        N = np.eye(n) - np.dot(pinv(J_rcm), J_rcm)
+    else:
+        N = np.eye(n)
+    JW = weighted_transpose(J_t, W_s)
+    H = np.dot(JW, J_t) + Wu
+    r = np.dot(J_t, u_rcm) - sdot
+    H2 = np.dot(np.dot(N.T, H), N)
+    d = np.diag(H2).copy()
+    pos = d[d > 0.0]  # variables the task can move (a locked bending angle has an all-zero column)
+    mean = numpy_sum(pos) / pos.size if pos.size else 0.0
+    H2 = H2 + PROXIMAL * max(mean, 1e-12) * np.eye(n)
+    f2 = np.dot((2.0 * N).T, np.dot(JW, r) + np.dot(Wu, u_rcm))  # numpy's 2.0 * N.T, same layout
+    free = np.full(n, np.inf)
+    arrays = daqp_arrays(H2, f2, -free, free, np.zeros((0, n)), np.zeros(0), N, lb - u_rcm, ub - u_rcm)
+    return N, arrays
+
+
+@kernel
+def _compose(u_rcm, N, u_t):
+    return u_rcm + np.dot(N, u_t)
+
+
 def rcm_first(p: ControlProblem) -> tuple[np.ndarray | None, str]:
     """Solve the two levels; returns ``(u_dot, note)`` with u_dot None if level 1 fails."""
-    n = p.n_u
-    W_u = np.diag(p.W_u)
     if p.J_rcm.shape[0]:
-        H1, f1 = least_squares_terms(p.J_rcm, p.v_rcm_des, p.W_rcm)
-        u_rcm, flag = solve_box_qp(H1 + W_u, f1, p.lb, p.ub)
+        u_rcm, flag = daqp_solve(*rcm_level(p.J_rcm, p.v_rcm_des, p.W_rcm, p.W_u, p.lb, p.ub), 0)
         if u_rcm is None:
             return None, f"level 1 failed (daqp exitflag {flag})"
-        N = np.eye(n) - pinv(p.J_rcm) @ p.J_rcm
     else:
-        u_rcm, N = np.zeros(n), np.eye(n)
-    # cost in u_dot = u_rcm + N u_t, written in u_t
-    JW = p.J_t.T * p.W_s
-    H = JW @ p.J_t + W_u
-    r = p.J_t @ u_rcm - p.sdot_des
-    H2 = N.T @ H @ N
-    d = np.diag(H2)
-    active = d > 0.0  # variables the task can move (a locked bending angle has an all-zero column)
-    H2 += PROXIMAL * max(float(d[active].mean()) if active.any() else 0.0, 1e-12) * np.eye(n)
-    f2 = 2.0 * N.T @ (JW @ r + W_u @ u_rcm)
-    free = np.full(n, np.inf)
-    u_t, flag = solve_box_qp(H2, f2, -free, free, A_in=N, l_in=p.lb - u_rcm, u_in=p.ub - u_rcm)
+        u_rcm = np.zeros(p.n_u)
+    N, arrays = task_level(p.J_rcm, p.J_t, p.sdot_des, p.W_s, p.W_u, p.lb, p.ub, u_rcm)
+    u_t, flag = daqp_solve(*arrays, 0)
     if u_t is None:
         return u_rcm, f"level 2 failed (daqp exitflag {flag}); RCM level only"
-    return u_rcm + N @ u_t, ""
+    return _compose(u_rcm, N, u_t), ""
 
 
 class HierarchicalQp(Controller):

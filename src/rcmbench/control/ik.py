@@ -15,10 +15,11 @@ import numpy as np
 
 from rcmbench.control.base import ControlProblem, ControlResult, Controller
 from rcmbench.control.linalg import pinv
-from rcmbench.spatial import skew
+from rcmbench.jit import kernel
 
 
-def constrained_twist_basis(L_in: float) -> np.ndarray:
+@kernel
+def constrained_twist_basis(L_in):
     """M (6x4): cV_c = M [omega_z, v_x, v_y, v_z] with the RCM held at depth L_in [m]."""
     M = np.zeros((6, 4))
     M[2, 0] = 1.0  # omega_z
@@ -28,11 +29,23 @@ def constrained_twist_basis(L_in: float) -> np.ndarray:
     return M
 
 
-def camera_to_connector(L_rod: float) -> np.ndarray:
-    """6x6 map bV_b = A cV_c for a rigid scope of length L_rod [m] (twists [omega; v])."""
+@kernel
+def camera_to_connector(L_rod):
+    """6x6 map bV_b = A cV_c for a rigid scope of length L_rod [m] (twists [omega; v]):
+    ``A = [[I, 0], [[b_p_c]x, I]]``, ``b_p_c = [0, 0, L_rod]``."""
     A = np.eye(6)
-    A[3:, :3] = skew(np.array([0.0, 0.0, L_rod]))
+    A[3, 1] = -L_rod
+    A[4, 0] = L_rod
     return A
+
+
+@kernel
+def rcm_inverse_kinematics(J_s, bJ_b, sdot, lam, L_rod):
+    """Steps 1-3 of the module docstring: ``Theta_dot`` [rad/s]."""
+    M = constrained_twist_basis((1.0 - lam) * L_rod)
+    xi = np.dot(pinv(np.dot(J_s, M)), sdot)
+    V_b = np.dot(camera_to_connector(L_rod), np.dot(M, xi))
+    return np.dot(pinv(bJ_b), V_b)
 
 
 class RcmInverseKinematics(Controller):
@@ -54,8 +67,4 @@ class RcmInverseKinematics(Controller):
             )
 
     def solve(self, p: ControlProblem) -> ControlResult:
-        L_in = (1.0 - p.lam) * p.L_rod
-        M = constrained_twist_basis(L_in)
-        xi = pinv(p.J_s @ M) @ p.sdot_des
-        V_b = camera_to_connector(p.L_rod) @ (M @ xi)
-        return ControlResult(pinv(p.bJ_b) @ V_b)
+        return ControlResult(rcm_inverse_kinematics(p.J_s, p.bJ_b, p.sdot_des, float(p.lam), float(p.L_rod)))

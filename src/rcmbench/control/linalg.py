@@ -1,22 +1,78 @@
-"""The pseudoinverse every law in rcmbench uses."""
+"""The linear algebra every law in rcmbench uses, compiled (callable from Python and kernels).
+
+Products go through BLAS (``np.dot``, with numpy's operand layouts: matrix-vector kernels sum in
+a layout-dependent order) and the SVD through LAPACK ``gesdd``, as numpy's ``@`` and
+``np.linalg.svd`` do, and sums follow numpy's pairwise order: results are bitwise numpy's.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
+from rcmbench.jit import kernel
+
 PINV_RCOND = 1e-10  # singular values below this fraction of the largest count as zero
 
 
-def pinv(A: np.ndarray) -> np.ndarray:
+@kernel
+def pinv(A):
     """Moore-Penrose pseudoinverse with a numerical-rank cut-off ``PINV_RCOND`` (no damping).
 
-    The same operations as ``np.linalg.pinv(A, rcond=PINV_RCOND)`` for a real 2-D array, without
-    its generic-shape overhead: the results are identical.
+    The steps of ``np.linalg.pinv(A, rcond=PINV_RCOND)`` for a real 2-D array: SVD, singular
+    values below the cut-off set to zero, the others inverted, ``V diag(1/s) U'``.
     """
-    if A.size == 0:
-        return np.zeros((A.shape[1], A.shape[0]))
-    u, s, vt = np.linalg.svd(A, full_matrices=False)
-    large = s > PINV_RCOND * s.max()
-    s = np.divide(1, s, where=large, out=s)
-    s[~large] = 0
-    return vt.T @ (s[:, None] * u.T)
+    m, n = A.shape
+    if m == 0 or n == 0:
+        return np.zeros((n, m))
+    u, s, vt = np.linalg.svd(np.ascontiguousarray(A), full_matrices=False)
+    cut = PINV_RCOND * s.max()
+    for i in range(s.size):
+        s[i] = 1.0 / s[i] if s[i] > cut else 0.0
+    return np.dot(vt.T, s.reshape(-1, 1) * u.T)
+
+
+@kernel
+def numpy_sum(a):
+    """``np.sum`` of a contiguous 1-D array in numpy's own (pairwise) order, for up to 128 entries."""
+    n = a.size
+    if n > 128:
+        return np.sum(a)
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[i]
+        return res
+    r = a[:8].copy()
+    i = 8
+    while i < n - (n % 8):
+        for j in range(8):
+            r[j] += a[i + j]
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < n:
+        res += a[i]
+        i += 1
+    return res
+
+
+@kernel
+def all_finite(x):
+    """Every entry finite (no NaN, no inf)."""
+    for v in x.ravel():
+        if not np.isfinite(v):
+            return False
+    return True
+
+
+@kernel
+def least_squares_terms(J, b, w):
+    """``||J x - b||^2_W = x'(J'WJ)x - 2 (J'Wb)'x + const``: returns ``(J'WJ, -2 J'Wb)``."""
+    JW = weighted_transpose(J, w)
+    return np.dot(JW, J), -2.0 * np.dot(JW, b)
+
+
+@kernel
+def weighted_transpose(J, w):
+    """``J' diag(w)`` as a column-major (transposed) view, numpy's layout for ``J.T * w``: BLAS
+    matrix-vector products depend on the layout, and rcmbench's results are bitwise numpy's."""
+    return (J * w.reshape(-1, 1)).T

@@ -17,25 +17,36 @@ import numpy as np
 
 from rcmbench.control.base import ControlProblem, ControlResult, Controller
 from rcmbench.control.linalg import pinv
+from rcmbench.jit import kernel
+
+
+@kernel
+def stacked_pseudoinverse(J_t, J_rcm, sdot, v_rcm):
+    """PI 1: ``[J_t; J_rcm]^+ [s_dot_des; v_rcm,des]``."""
+    return np.dot(pinv(np.concatenate((J_t, J_rcm))), np.concatenate((sdot, v_rcm)))
+
+
+@kernel
+def null_space_pseudoinverse(J_t, J_rcm, sdot, v_rcm):
+    """PI 2: ``u_rcm = J_rcm^+ v``, ``N = I - J_rcm^+ J_rcm``, ``u_rcm + N (J_t N)^+ (s_dot - J_t u_rcm)``."""
+    if J_rcm.shape[0] == 0:
+        return np.dot(pinv(J_t), sdot)
+    Jr_pinv = pinv(J_rcm)
+    u_rcm = np.dot(Jr_pinv, v_rcm)
+    N = np.eye(J_t.shape[1]) - np.dot(Jr_pinv, J_rcm)
+    u_t = np.dot(pinv(np.dot(J_t, N)), sdot - np.dot(J_t, u_rcm))
+    return u_rcm + np.dot(N, u_t)
 
 
 class StackedPseudoinverse(Controller):
     label = "PI 1"
 
     def solve(self, p: ControlProblem) -> ControlResult:
-        A = np.vstack((p.J_t, p.J_rcm))
-        b = np.concatenate((p.sdot_des, p.v_rcm_des))
-        return ControlResult(pinv(A) @ b)
+        return ControlResult(stacked_pseudoinverse(p.J_t, p.J_rcm, p.sdot_des, p.v_rcm_des))
 
 
 class NullSpacePseudoinverse(Controller):
     label = "PI 2"
 
     def solve(self, p: ControlProblem) -> ControlResult:
-        if p.J_rcm.shape[0] == 0:
-            return ControlResult(pinv(p.J_t) @ p.sdot_des)
-        Jr_pinv = pinv(p.J_rcm)
-        u_rcm = Jr_pinv @ p.v_rcm_des
-        N = np.eye(p.n_u) - Jr_pinv @ p.J_rcm
-        u_t = pinv(p.J_t @ N) @ (p.sdot_des - p.J_t @ u_rcm)
-        return ControlResult(u_rcm + N @ u_t)
+        return ControlResult(null_space_pseudoinverse(p.J_t, p.J_rcm, p.sdot_des, p.v_rcm_des))

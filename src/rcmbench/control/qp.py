@@ -15,7 +15,25 @@ import numpy as np
 
 from rcmbench.control.base import ControlProblem, ControlResult, Controller
 from rcmbench.control.hierarchical import fallback
-from rcmbench.control.qp_solver import least_squares_terms, solve_box_qp
+from rcmbench.control.linalg import least_squares_terms
+from rcmbench.control.qp_solver import daqp_arrays, daqp_solve
+from rcmbench.jit import kernel
+
+
+@kernel
+def equality_qp(W_u, J_rcm, J_t, v_rcm, sdot, lb, ub):
+    """daqp arrays of QP 1: ``H = diag(W_u)``, ``f = 0``, equalities ``[J_rcm; J_t] = [v; s_dot]``."""
+    n = W_u.size
+    return daqp_arrays(np.diag(W_u), np.zeros(n), lb, ub, np.concatenate((J_rcm, J_t)),
+                       np.concatenate((v_rcm, sdot)), np.zeros((0, n)), np.zeros(0), np.zeros(0))
+
+
+@kernel
+def task_cost_qp(W_u, W_s, J_rcm, J_t, v_rcm, sdot, lb, ub):
+    """daqp arrays of QP 2: ``H = J_t'W_s J_t + diag(W_u)``, ``f = -2 J_t'W_s s_dot``, ``J_rcm = v``."""
+    H, f = least_squares_terms(J_t, sdot, W_s)
+    n = W_u.size
+    return daqp_arrays(H + np.diag(W_u), f, lb, ub, J_rcm, v_rcm, np.zeros((0, n)), np.zeros(0), np.zeros(0))
 
 
 class EqualityQp(Controller):
@@ -23,9 +41,8 @@ class EqualityQp(Controller):
     bounded = True
 
     def solve(self, p: ControlProblem) -> ControlResult:
-        A = np.vstack((p.J_rcm, p.J_t))
-        b = np.concatenate((p.v_rcm_des, p.sdot_des))
-        u, flag = solve_box_qp(np.diag(p.W_u), np.zeros(p.n_u), p.lb, p.ub, A_eq=A, b_eq=b)
+        arrays = equality_qp(p.W_u, p.J_rcm, p.J_t, p.v_rcm_des, p.sdot_des, p.lb, p.ub)
+        u, flag = daqp_solve(*arrays, p.J_rcm.shape[0] + p.J_t.shape[0])
         if u is None:
             return fallback(p, f"QP 1 infeasible (daqp exitflag {flag})")
         return ControlResult(u)
@@ -36,8 +53,8 @@ class TaskCostQp(Controller):
     bounded = True
 
     def solve(self, p: ControlProblem) -> ControlResult:
-        H, f = least_squares_terms(p.J_t, p.sdot_des, p.W_s)
-        u, flag = solve_box_qp(H + np.diag(p.W_u), f, p.lb, p.ub, A_eq=p.J_rcm, b_eq=p.v_rcm_des)
+        arrays = task_cost_qp(p.W_u, p.W_s, p.J_rcm, p.J_t, p.v_rcm_des, p.sdot_des, p.lb, p.ub)
+        u, flag = daqp_solve(*arrays, p.J_rcm.shape[0])
         if u is None:
             return fallback(p, f"QP 2 infeasible (daqp exitflag {flag})")
         return ControlResult(u)

@@ -26,4 +26,4 @@ class FreeCamera(RcmModel):
     def evaluate(self, kin, extra):
         lam = self.projection_lambda(kin)
         p_rcm = kin.p_b + lam * kin.L_rod * kin.z_b
-        return RcmTerms(J=np.zeros((0, kin.J_b.shape[1])), v_des=np.zeros(0), p_rcm=p_rcm, lam=lam)
+        return RcmTerms(J=np.zeros((0, kin.bJ_b.shape[1])), v_des=np.zeros(0), p_rcm=p_rcm, lam=lam)

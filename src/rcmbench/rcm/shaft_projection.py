@@ -10,7 +10,25 @@ from __future__ import annotations
 
 import numpy as np
 
+from rcmbench.jit import kernel
 from rcmbench.rcm.base import RcmModel, RcmTerms, _refuse
+
+
+@kernel
+def shaft_projection_terms(p_b, R, bJ_b, L_rod, p_tro, gain, closed_loop, n_rcm):
+    """``(J_rcm, v_rcm,des, p_rcm, lambda_2)`` of RCM 2 (module docstring); SI units."""
+    z_b = R[:, 2]
+    lam = np.dot(z_b, p_tro - p_b) / L_rod
+    L_out = lam * L_rod
+    p_rcm = p_b + L_out * z_b
+    A = np.zeros((3, 6))  # [[rcm_p_b]x, I_3] with rcm_p_b = [0, 0, -L_out]
+    A[0, 1] = L_out
+    A[1, 0] = -L_out
+    for i in range(3):
+        A[i, 3 + i] = 1.0
+    J = np.dot(A, bJ_b)[:n_rcm]
+    v = gain * np.dot(R.T, p_tro - p_rcm) if closed_loop else np.zeros(3)
+    return J, v[:n_rcm].copy(), p_rcm, lam
 
 
 class ShaftProjectionRcm(RcmModel):
@@ -21,18 +39,8 @@ class ShaftProjectionRcm(RcmModel):
         _refuse(cfg.plane is not None, "rcm.plane applies to rcm1 only; leave it out for rcm2")
         _refuse(cfg.const_lambda, "rcm.const_lambda applies to rcm3 only; use n_rcm = 3 to hold lambda with rcm2")
 
-    def __init__(self, *args, **kw):
-        super().__init__(*args, **kw)
-        self._A = np.hstack((np.zeros((3, 3)), np.eye(3)))  # [[rcm_p_b]x, I_3], skew part set per step
-
     def evaluate(self, kin, extra):
-        lam = self.projection_lambda(kin)
-        L_out = lam * kin.L_rod
-        p_rcm = kin.p_b + L_out * kin.z_b
-        A = self._A  # [rcm_p_b]x with rcm_p_b = [0, 0, -L_out]: only two non-zero entries
-        A[0, 1] = L_out
-        A[1, 0] = -L_out
-        n = self.cfg.n_rcm
-        J = (A @ kin.bJ_b)[:n]
-        v = self.desired_velocity(kin.R.T @ (self.p_tro - p_rcm))[:n]
+        J, v, p_rcm, lam = shaft_projection_terms(
+            kin.p_b, kin.R, kin.bJ_b, kin.L_rod, self.p_tro, float(self.gain), self.cfg.closed_loop, self.cfg.n_rcm
+        )
         return RcmTerms(J=J, v_des=v, p_rcm=p_rcm, lam=lam)

@@ -10,9 +10,22 @@ from __future__ import annotations
 
 import numpy as np
 
+from rcmbench.jit import kernel
 from rcmbench.rcm.base import RcmModel, RcmTerms, _refuse
 
 _S_AXES = np.eye(3)
+
+
+@kernel
+def tangent_plane_terms(n, p_b, p_e, R, bJ_b, eJ_e, p_tro):
+    """``(J_rcm, v_rcm,des = 0, p_rcm, lambda_1)`` of RCM 1 for the plane axes ``n`` (columns); SI."""
+    nz = n[:, 2]
+    lam = np.dot(nz, p_b - p_tro) / np.dot(nz, p_b - p_e)
+    p_rcm = lam * p_e + (1.0 - lam) * p_b
+    J_b = np.dot(R, bJ_b[3:])
+    J_e = np.dot(R, eJ_e[3:])
+    J = np.dot(n[:, :2].T, lam * J_e + (1.0 - lam) * J_b)
+    return J, np.zeros(2), p_rcm, lam
 
 
 class TangentPlaneRcm(RcmModel):
@@ -30,9 +43,7 @@ class TangentPlaneRcm(RcmModel):
         return _S_AXES if self.cfg.plane == "s" else kin.R
 
     def evaluate(self, kin, extra):
-        n = self.plane_axes(kin)
-        nz = n[:, 2]
-        lam = float(nz @ (kin.p_b - self.p_tro) / (nz @ (kin.p_b - kin.p_e)))
-        p_rcm = lam * kin.p_e + (1.0 - lam) * kin.p_b
-        J = n[:, :2].T @ (lam * kin.J_e + (1.0 - lam) * kin.J_b)
-        return RcmTerms(J=J, v_des=np.zeros(2), p_rcm=p_rcm, lam=lam)
+        J, v, p_rcm, lam = tangent_plane_terms(
+            self.plane_axes(kin), kin.p_b, kin.p_e, kin.R, kin.bJ_b, kin.eJ_e, self.p_tro
+        )
+        return RcmTerms(J=J, v_des=v, p_rcm=p_rcm, lam=lam)

@@ -11,7 +11,26 @@ from __future__ import annotations
 
 import numpy as np
 
+from rcmbench.jit import kernel
 from rcmbench.rcm.base import RcmModel, RcmTerms, _refuse
+
+
+@kernel
+def virtual_joint_terms(lam, p_b, p_e, R, bJ_b, eJ_e, p_tro, gain, closed_loop, const_lambda, n_rcm):
+    """``(J_rcm, v_rcm,des, p_rcm, lambda_3)`` of RCM 3 (module docstring); SI units."""
+    d = p_e - p_b
+    p_rcm = p_b + lam * d
+    J_b = np.dot(R, bJ_b[3:])
+    J_e = np.dot(R, eJ_e[3:])
+    n = J_b.shape[1]
+    J = np.empty((3, n + 1))
+    J[:, :n] = J_b + lam * (J_e - J_b)
+    for i in range(3):
+        J[i, n] = 0.0 if const_lambda else d[i]
+    v = gain * (p_tro - p_rcm) if closed_loop else np.zeros(3)
+    if n_rcm == 2:
+        return np.dot(R.T, J)[:2].copy(), np.dot(R.T, v)[:2].copy(), p_rcm, lam
+    return J, v, p_rcm, lam
 
 
 class VirtualJointRcm(RcmModel):
@@ -29,14 +48,8 @@ class VirtualJointRcm(RcmModel):
         return np.array([margin]), np.array([1.0 - margin])
 
     def evaluate(self, kin, extra):
-        lam = float(extra[0])
-        d = kin.p_e - kin.p_b
-        p_rcm = kin.p_b + lam * d
-        J = np.empty((3, kin.J_b.shape[1] + 1))
-        J[:, :-1] = kin.J_b + lam * (kin.J_e - kin.J_b)
-        J[:, -1] = 0.0 if self.cfg.const_lambda else d
-        v = self.desired_velocity(self.p_tro - p_rcm)
-        if self.cfg.n_rcm == 2:
-            J = (kin.R.T @ J)[:2]
-            v = (kin.R.T @ v)[:2]
+        J, v, p_rcm, lam = virtual_joint_terms(
+            float(extra[0]), kin.p_b, kin.p_e, kin.R, kin.bJ_b, kin.eJ_e, self.p_tro, float(self.gain),
+            self.cfg.closed_loop, self.cfg.const_lambda, self.cfg.n_rcm,
+        )
         return RcmTerms(J=J, v_des=v, p_rcm=p_rcm, lam=lam)

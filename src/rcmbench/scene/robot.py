@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from rcmbench.config import SceneConfig
+from rcmbench.jit import kernel
 from rcmbench.scene.scope import BendingSection
 from rcmbench.spatial import PAPER_ROWS, pose_matrix, skew
 from rcmbench.units import deg_to_rad, mm_to_m
@@ -60,9 +61,8 @@ class KinematicState:
     p_b: np.ndarray  # connector position in {s} [m]
     p_e: np.ndarray  # distal end / camera position in {s} [m]
     R: np.ndarray  # sR_b = sR_e = sR_c (3x3)
-    J_b: np.ndarray  # linear velocity of b in {s}, 3xN [m/s per rad/s]
-    J_e: np.ndarray  # linear velocity of e in {s}, 3xN
     bJ_b: np.ndarray  # body Jacobian of {b}, 6xN, [omega; v] in {b}
+    eJ_e: np.ndarray  # body Jacobian of {e}, 6xN, [omega; v] in {e}
     cJ_c: np.ndarray  # body Jacobian of {c}, 6x(N + n_bend), [omega; v] in {c}
     L_rod: float  # [m]
     p_c: np.ndarray  # camera position in {s} [m] (= p_e for a rigid scope)
@@ -72,6 +72,32 @@ class KinematicState:
     def z_b(self) -> np.ndarray:
         """Shaft axis in {s} (unit)."""
         return self.R[:, 2]
+
+    @property
+    def J_b(self) -> np.ndarray:
+        """Linear velocity of b in {s}, 3xN [m/s per rad/s]: ``R bJ_b[v]``."""
+        return self.R @ self.bJ_b[3:]
+
+    @property
+    def J_e(self) -> np.ndarray:
+        """Linear velocity of e in {s}, 3xN: ``R eJ_e[v]``."""
+        return self.R @ self.eJ_e[3:]
+
+
+@kernel
+def rigid_scope_terms(H, J_pin, L_rod, Ad_eb):
+    """From pinocchio's pose ``H`` (4x4) and LOCAL Jacobian ``J_pin`` ([v; omega], 6xN) of {b}:
+    ``R``, ``p_b``, ``p_e = p_b + L_rod z_b``, ``bJ_b`` ([omega; v]) and the distal body Jacobian
+    ``eJ_e = Ad_eb bJ_b`` (``Ad_eb = [[I, 0], [-[p]x, I]]``, ``p = [0, 0, L_rod]``). SI units.
+
+    Products go through BLAS (``np.dot``), as numpy's ``@`` does: results are bitwise numpy's."""
+    R = np.ascontiguousarray(H[:3, :3])
+    p_b = H[:3, 3].copy()
+    p_e = p_b + L_rod * R[:, 2]
+    bJ = np.empty(J_pin.shape)
+    for i in range(6):
+        bJ[i] = J_pin[PAPER_ROWS[i]]
+    return R, p_b, p_e, bJ, np.dot(Ad_eb, bJ)
 
 
 class LaparoscopeRobot:
@@ -110,21 +136,18 @@ class LaparoscopeRobot:
         self.q_lower, self.q_upper = lo, hi
         self.dq_max = np.full(self.nq, float(deg_to_rad(scene.robot.joint_velocity_limit)))
         self.q0 = deg_to_rad(scene.robot.q0)
-        # Camera body Jacobian from the connector's: same orientation, offset L_rod along z.
-        # [omega_c; v_c] = [[I, 0], [-[p]x, I]] [omega_b; v_b] with p = [0, 0, L_rod].
-        self._Ad_cb = np.eye(6)
-        self._Ad_cb[3:, :3] = -skew(np.array([0.0, 0.0, self.L_rod]))
+        # Distal-end body Jacobian from the connector's: same orientation, offset L_rod along z.
+        # [omega_e; v_e] = [[I, 0], [-[p]x, I]] [omega_b; v_b] with p = [0, 0, L_rod].
+        self._Ad_eb = np.eye(6)
+        self._Ad_eb[3:, :3] = -skew(np.array([0.0, 0.0, self.L_rod]))
 
     def kinematics(self, q: np.ndarray, bend: np.ndarray | None = None) -> KinematicState:
         """Forward kinematics and Jacobians at joint angles ``q`` (and bending angles) [rad]."""
         model, data = self.model, self.data
         pin.computeJointJacobians(model, data, q)
         H = pin.updateFramePlacement(model, data, self.fid_b).homogeneous
-        R = H[:3, :3]
-        p_b = H[:3, 3]
-        bJ_b = pin.getFrameJacobian(model, data, self.fid_b, pin.ReferenceFrame.LOCAL)[PAPER_ROWS]
-        eJ_e = self._Ad_cb @ bJ_b
-        p_e = p_b + self.L_rod * R[:, 2]
+        J_pin = pin.getFrameJacobian(model, data, self.fid_b, pin.ReferenceFrame.LOCAL)
+        R, p_b, p_e, bJ_b, eJ_e = rigid_scope_terms(H, J_pin, self.L_rod, self._Ad_eb)
         if self.bending is None:
             p_c, R_c, cJ_c = p_e, R, eJ_e
         else:
@@ -138,19 +161,7 @@ class LaparoscopeRobot:
             cJ_c = np.hstack((Ad @ eJ_e, J_bend))
             R_c = R @ R_ec
             p_c = p_e + R @ p_ec
-        return KinematicState(
-            q=q,
-            p_b=p_b,
-            p_e=p_e,
-            R=R,
-            J_b=R @ bJ_b[3:],
-            J_e=R @ eJ_e[3:],
-            bJ_b=bJ_b,
-            cJ_c=cJ_c,
-            L_rod=self.L_rod,
-            p_c=p_c,
-            R_c=R_c,
-        )
+        return KinematicState(q, p_b, p_e, R, bJ_b, eJ_e, cJ_c, self.L_rod, p_c, R_c)
 
     def joint_positions(self, q: np.ndarray) -> np.ndarray:
         """Positions [m] in {s} of the base, every joint origin and the flange: a polyline of the arm."""

@@ -175,20 +175,19 @@ class Simulation:
             stamp(time.perf_counter_ns())
         p_tar = self.target.position(t)
         verts = p_tar + self.target.corners  # Target.vertices, without evaluating the trajectory twice
-        Xc = self.camera.to_camera(verts, kin.p_c, kin.R_c)
+        Xc, uv, behind, visible = self.camera.view(verts, kin.p_c, kin.R_c)
         step = Step(kin=kin, terms=terms, p_tar=p_tar, verts=verts, Xc=Xc)
-        if min(Xc[:, 2].tolist()) <= 0.0:
+        if behind:
             step.behind = True
             return step
-        uv = self.camera.project(Xc)
         sigma = self.perturbation.image_noise_px
         uv_meas = uv + self.rng.normal(0.0, sigma, uv.shape) if sigma > 0.0 else uv
-        s, J_s = self.features.evaluate(Xc, uv_meas, s_prev)
+        s, J_s, J_t = self.features.evaluate_task(Xc, uv_meas, s_prev, kin.cJ_c)
         s_ctrl = s
         if self.perturbation.latency_steps:
             self._delayed.append((s, J_s))
             s_ctrl, J_s = self._delayed[0]
-        J_t = J_s @ kin.cJ_c
+            J_t = J_s @ kin.cJ_c
         if self._pad.shape[1]:
             J_t = np.hstack((J_t, self._pad))
         lb, ub = self.velocity_box(u)
@@ -210,7 +209,7 @@ class Simulation:
         if stamp:
             stamp(time.perf_counter_ns())
         step.uv, step.s, step.J_t, step.problem = uv_meas, s, J_t, problem
-        step.visible = self.camera.visible(Xc, uv)
+        step.visible = visible
         return step
 
     def run(self, progress=None) -> "tuple[TraceBuffer, Termination, RunStats]":

@@ -11,64 +11,97 @@ desired values, the gains K_s and the weight W_s are defined on it.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from rcmbench.vision.camera import PinholeCamera
+from rcmbench.jit import kernel
+from rcmbench.vision.camera import PinholeCamera, pixel_interaction_rows
 
 _ALPHA_SCALE = 90.0 / np.pi  # alpha [deg] = (90/pi) atan2(2 mu11, mu20 - mu02)
+DEPTHS = ("true", "desired", "s3")  # depth models for J_s, by kernel code 0, 1, 2
 
 
-def polygon_moments(uv: np.ndarray) -> dict:
-    """Centroid, signed area and second moments of the projected polygon, with their gradients.
+@kernel
+def polygon_features(Xc, uv, n_features, z_star, a_star, depth_code, depth_scale, fx, fy, cx, cy, cJ_c):
+    """Features of the projected polygon, their Jacobian ``J_s`` and ``J_t = J_s cJ_c``.
 
-    Plain Python floats: for four vertices this is several times faster than small-array numpy.
-    Gradients are w.r.t. ``[u_1, v_1, ..., u_n, v_n]``:
+    With ``du_n = u_n - u_c``, ``dv_n = v_n - v_c`` over the n vertices (pixels ``uv``):
 
-    - ``S = 1/2 sum(u_n v_{n+1} - u_{n+1} v_n)`` (shoelace, px^2), ``dS/du_n = (v_{n+1} - v_{n-1})/2``,
-      ``dS/dv_n = (u_{n-1} - u_{n+1})/2``;
-    - ``A = 2 mu11``, ``B = mu20 - mu02`` with ``dA/du_n = 2 dv_n``, ``dA/dv_n = 2 du_n``,
-      ``dB/du_n = 2 du_n``, ``dB/dv_n = -2 dv_n`` (``du_n = u_n - u_c``, ``dv_n = v_n - v_c``).
+    - centroid ``(u_c, v_c)`` [px], gradient ``1/n`` on each vertex;
+    - shoelace area ``S = 1/2 sum(u_n v_{n+1} - u_{n+1} v_n)`` [px^2], ``dS/du_n = (v_{n+1} - v_{n-1})/2``,
+      ``dS/dv_n = (u_{n-1} - u_{n+1})/2``; ``s3 = Z* sqrt(a*/|S|)`` [mm], ``ds3 = -s3/(2|S|) sign(S) dS``;
+    - ``alpha = (90/pi) atan2(A, B)`` [deg] with ``A = 2 mu11``, ``B = mu20 - mu02``;
+      ``dA = (2 dv, 2 du)``, ``dB = (2 du, -2 dv)``. The kernel returns ``(A, B)`` and leaves
+      ``s[3]`` to the caller: numpy's ``arctan2`` differs from libm's (numba's) by an ulp on a
+      few percent of inputs, and rcmbench's traces are bitwise numpy's.
+
+    ``J_s = G L`` with G (n_features, 2n) the gradient above and L the stacked pixel interaction
+    matrices at depths: true ``Z`` (code 0), ``Z*`` (1) or ``Z* sqrt(a*/|S|)`` (2), times
+    ``depth_scale``. n_features 4: ``[u_c, v_c, s3, alpha]``; 2: ``[u_c, v_c]``.
     """
-    us = uv[:, 0].tolist()
-    vs = uv[:, 1].tolist()
-    n = len(us)
-    uc = sum(us) / n
-    vc = sum(vs) / n
-    du = [x - uc for x in us]
-    dv = [y - vc for y in vs]
-    S = 0.0
-    dS = [0.0] * (2 * n)
-    for i in range(n):
-        j, h = (i + 1) % n, i - 1
-        S += us[i] * vs[j] - us[j] * vs[i]
-        dS[2 * i] = 0.5 * (vs[j] - vs[h])
-        dS[2 * i + 1] = 0.5 * (us[h] - us[j])
-    A = 2.0 * sum(a * b for a, b in zip(du, dv))
-    B = sum(a * a for a in du) - sum(b * b for b in dv)
-    return {"n": n, "uc": uc, "vc": vc, "du": du, "dv": dv, "S": 0.5 * S, "dS": dS, "A": A, "B": B}
-
-
-def centroid_and_jacobian(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(u_c, v_c)`` and its derivative (2, 2n) w.r.t. ``[u_1, v_1, ..., u_n, v_n]``."""
     n = uv.shape[0]
-    D = np.zeros((2, 2 * n))
-    D[0, 0::2] = 1.0 / n
-    D[1, 1::2] = 1.0 / n
-    return uv.mean(axis=0), D
-
-
-def _alpha_row(m: dict) -> tuple[float, list[float]]:
-    """alpha [deg] in (-90, 90] and its gradient row, from :func:`polygon_moments`."""
-    A, B, du, dv = m["A"], m["B"], m["du"], m["dv"]
-    r2 = A * A + B * B
-    row = [0.0] * (2 * m["n"])
-    for i in range(m["n"]):
-        # scale (B dA - A dB) / r2, with dA = (2 dv, 2 du) and dB = (2 du, -2 dv)
-        row[2 * i] = _ALPHA_SCALE * (B * (2.0 * dv[i]) - A * (2.0 * du[i])) / r2
-        row[2 * i + 1] = _ALPHA_SCALE * (B * (2.0 * du[i]) - A * (-2.0 * dv[i])) / r2
-    return _ALPHA_SCALE * float(np.arctan2(A, B)), row
+    uc = 0.0
+    vc = 0.0
+    for i in range(n):
+        uc += uv[i, 0]
+        vc += uv[i, 1]
+    uc /= n
+    vc /= n
+    S = 0.0
+    G = np.zeros((n_features, 2 * n))
+    for i in range(n):
+        j = (i + 1) % n
+        h = (i - 1) % n
+        S += uv[i, 0] * uv[j, 1] - uv[j, 0] * uv[i, 1]
+        G[0, 2 * i] = 1.0 / n
+        G[1, 2 * i + 1] = 1.0 / n
+        if n_features == 4:
+            G[2, 2 * i] = 0.5 * (uv[j, 1] - uv[h, 1])
+            G[2, 2 * i + 1] = 0.5 * (uv[h, 0] - uv[j, 0])
+    S *= 0.5
+    s = np.empty(n_features)
+    s[0] = uc
+    s[1] = vc
+    if n_features == 4:
+        a = abs(S)
+        s3 = 1e3 * z_star * np.sqrt(a_star / a)
+        sign = 1.0 if S > 0 else (-1.0 if S < 0 else 0.0)
+        k3 = -0.5 * s3 / a * sign
+        A = 0.0
+        suu = 0.0
+        svv = 0.0
+        for i in range(n):
+            du = uv[i, 0] - uc
+            dv = uv[i, 1] - vc
+            A += du * dv
+            suu += du * du
+            svv += dv * dv
+        A = 2.0 * A
+        B = suu - svv
+        r2 = A * A + B * B
+        for i in range(n):
+            du = uv[i, 0] - uc
+            dv = uv[i, 1] - vc
+            G[2, 2 * i] *= k3
+            G[2, 2 * i + 1] *= k3
+            G[3, 2 * i] = _ALPHA_SCALE * (B * (2.0 * dv) - A * (2.0 * du)) / r2
+            G[3, 2 * i + 1] = _ALPHA_SCALE * (B * (2.0 * du) - A * (-2.0 * dv)) / r2
+        s[2] = s3
+        s[3] = np.nan
+    else:
+        A = B = 0.0
+    Z = np.empty(n)
+    for i in range(n):
+        if depth_code == 0:
+            Z[i] = Xc[i, 2]
+        elif depth_code == 1:
+            Z[i] = z_star
+        else:
+            Z[i] = z_star * np.sqrt(a_star / abs(S))
+        if depth_scale != 1.0:
+            Z[i] = Z[i] * depth_scale
+    J_s = np.dot(G, pixel_interaction_rows(uv, Z, fx, fy, cx, cy))  # BLAS, as numpy's ``@``
+    J_t = np.dot(J_s, cJ_c) if cJ_c.shape[1] else np.zeros((n_features, 0))
+    return s, J_s, J_t, A, B
 
 
 def desired_image_polygon(desired, width_mm: float, height_mm: float, fx: float) -> np.ndarray:
@@ -102,32 +135,32 @@ class FeatureSet:
         self.z_star = z_star
         self.a_star = camera.fx * camera.fy * target_area / z_star**2  # [px^2] parallel at Z*
         self.depth = depth
-        self.depth_scale = depth_scale
+        self._depth_code = DEPTHS.index(depth)
+        self.depth_scale = float(depth_scale)
 
     @property
     def n(self) -> int:
         return len(self.names)
 
-    def image_gradient(self, uv: np.ndarray, previous: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-        """Feature value (n,) and its derivative (n, 2m) w.r.t. the stacked vertex pixels."""
-        raise NotImplementedError  # pragma: no cover - interface
-
     def evaluate(self, Xc: np.ndarray, uv: np.ndarray, previous: np.ndarray | None = None):
         """Value ``s`` (n,) and ``J_s`` (n, 6) for vertices at camera coordinates Xc [m], pixels uv."""
-        s, G = self.image_gradient(uv, previous)
-        Z = self.vertex_depths(Xc, uv)
-        if self.depth_scale != 1.0:
-            Z = Z * self.depth_scale
-        L = self.camera.pixel_interaction(uv, Z)  # (m, 2, 6)
-        return s, G @ L.reshape(-1, 6)
+        s, J_s, _ = self.evaluate_task(Xc, uv, previous, _NO_JOINTS)
+        return s, J_s
 
-    def vertex_depths(self, Xc: np.ndarray, uv: np.ndarray) -> np.ndarray:
-        """Depths [m] used in the interaction matrices: true, Z* sqrt(a*/a) ("s3"), or Z*."""
-        if self.depth == "true":
-            return Xc[:, 2]
-        if self.depth == "desired":
-            return np.full(Xc.shape[0], self.z_star)
-        return np.full(Xc.shape[0], self.z_star * math.sqrt(self.a_star / abs(polygon_moments(uv)["S"])))
+    def evaluate_task(self, Xc: np.ndarray, uv: np.ndarray, previous: np.ndarray | None, cJ_c: np.ndarray):
+        """``(s, J_s, J_t = J_s cJ_c)`` in one compiled call (:func:`polygon_features`)."""
+        s, J_s, J_t, A, B = polygon_features(
+            np.ascontiguousarray(Xc, dtype=float), np.ascontiguousarray(uv, dtype=float), self.n, self.z_star,
+            self.a_star, self._depth_code, self.depth_scale, self.camera.fx, self.camera.fy, self.camera.cx,
+            self.camera.cy, cJ_c,
+        )
+        if self.n == 4:
+            alpha = _ALPHA_SCALE * float(np.arctan2(A, B))
+            s[3] = unwrap_half_turn(alpha, None if previous is None else float(previous[3]))
+        return s, J_s, J_t
+
+
+_NO_JOINTS = np.zeros((6, 0))
 
 
 class Features4Dof(FeatureSet):
@@ -136,31 +169,9 @@ class Features4Dof(FeatureSet):
     names = ("u_c", "v_c", "s3", "alpha")
     units = ("px", "px", "mm", "deg")
 
-    def image_gradient(self, uv, previous):
-        m = polygon_moments(uv)
-        n = m["n"]
-        S = m["S"]
-        a = abs(S)
-        s3 = 1e3 * self.z_star * math.sqrt(self.a_star / a)  # [mm]
-        k3 = -0.5 * s3 / a * (1.0 if S > 0 else -1.0 if S < 0 else 0.0)
-        alpha, dalpha = _alpha_row(m)
-        alpha = unwrap_half_turn(alpha, None if previous is None else float(previous[3]))
-        inv = 1.0 / n
-        G = np.array((
-            [inv, 0.0] * n,
-            [0.0, inv] * n,
-            [g * k3 for g in m["dS"]],
-            dalpha,
-        ))
-        return np.array((m["uc"], m["vc"], s3, alpha)), G
-
 
 class Features2Dof(FeatureSet):
     """``[u_c, v_c]`` [px]: image position only."""
 
     names = ("u_c", "v_c")
     units = ("px", "px")
-
-    def image_gradient(self, uv, previous):
-        c, Dc = centroid_and_jacobian(uv)
-        return np.array(c), Dc
