@@ -7,7 +7,10 @@ a layout-dependent order) and the SVD through LAPACK ``gesdd``, as numpy's ``@``
 
 from __future__ import annotations
 
+import llvmlite.binding as llvm
 import numpy as np
+from numba import types
+from numba.extending import get_cython_function_address
 
 from rcmbench.jit import kernel
 
@@ -76,3 +79,39 @@ def weighted_transpose(J, w):
     """``J' diag(w)`` as a column-major (transposed) view, numpy's layout for ``J.T * w``: BLAS
     matrix-vector products depend on the layout, and rcmbench's results are bitwise numpy's."""
     return (J * w.reshape(-1, 1)).T
+
+
+def _lapack(name: str, n_args: int) -> types.ExternalFunction:
+    """A LAPACK routine from scipy's ``cython_lapack``, callable from (cached) kernels: its address
+    is registered with LLVM under a fixed symbol name, so compiled code refers to it by name."""
+    symbol = f"rcmbench_{name}"
+    llvm.add_symbol(symbol, get_cython_function_address("scipy.linalg.cython_lapack", name))
+    return types.ExternalFunction(symbol, types.void(*([types.voidptr] * n_args)))
+
+
+_dgesdd = _lapack("dgesdd", 14)
+
+
+@kernel
+def singular_values(A):
+    """Singular values of A, largest first: LAPACK ``dgesdd`` without vectors (``jobz = 'N'``), the
+    routine ``np.linalg.svd(A, compute_uv=False)`` calls (numba's own svd always computes vectors,
+    a different path with different round-off)."""
+    m, n = A.shape
+    k = min(m, n)
+    s = np.empty(k)
+    if k == 0:
+        return s
+    a = np.asfortranarray(A)
+    lwork = 3 * k + max(max(m, n), 7 * k)  # LAPACK's minimum for jobz = 'N' (no workspace query)
+    dims = np.array([m, n, m, 1, 1, lwork, 0], dtype=np.int32)  # m, n, lda, ldu, ldvt, lwork, info
+    work = np.empty(lwork)
+    iwork = np.empty(8 * k, dtype=np.int32)
+    dummy = np.empty(1)
+    jobz = np.array([78], dtype=np.uint8)  # 'N'
+    _dgesdd(jobz.ctypes, dims[0:].ctypes, dims[1:].ctypes, a.ctypes, dims[2:].ctypes, s.ctypes, dummy.ctypes,
+            dims[3:].ctypes, dummy.ctypes, dims[4:].ctypes, work.ctypes, dims[5:].ctypes, iwork.ctypes,
+            dims[6:].ctypes)
+    if dims[6] != 0:
+        s[:] = np.nan
+    return s

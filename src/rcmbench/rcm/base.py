@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rcmbench.config import RcmConfig
+from rcmbench.jit import kernel
 from rcmbench.scene.robot import KinematicState
 
 
@@ -63,11 +64,18 @@ class RcmModel:
         return self.gain * error if self.cfg.closed_loop else np.zeros_like(error)
 
 
+@kernel
+def line_distance(p, p_b, z_b):
+    """Distance [m] from p to the line through p_b along the unit z_b: ``|(p - p_b) x z_b|``."""
+    a1, a2, a3 = p[0] - p_b[0], p[1] - p_b[1], p[2] - p_b[2]
+    b1, b2, b3 = z_b[0], z_b[1], z_b[2]
+    c = np.array((a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1))
+    return np.sqrt(np.dot(c, c))  # np.linalg.norm's own formula for a vector
+
+
 def pivot_distance(kin: KinematicState, p_tro: np.ndarray) -> float:
     """Distance [m] from p_tro to the shaft line through b and e: |(p_tro - p_b) x z_b|."""
-    a1, a2, a3 = (p_tro - kin.p_b).tolist()
-    b1, b2, b3 = kin.R[:, 2].tolist()
-    return float(np.linalg.norm(np.array((a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1))))
+    return float(line_distance(np.asarray(p_tro, dtype=float), kin.p_b, kin.R[:, 2]))
 
 
 def _refuse(condition: bool, message: str) -> None:

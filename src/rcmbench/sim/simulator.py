@@ -16,18 +16,25 @@ import numpy as np
 
 from rcmbench.config import ScenarioConfig
 from rcmbench.control.base import ControlProblem, SolveStatus
-from rcmbench.rcm.base import pivot_distance
+from rcmbench.jit import kernel
 from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS
 from rcmbench.scene.robot import LaparoscopeRobot
 from rcmbench.scene.target import Target, make_trajectory
-from rcmbench.sim.trace import TraceBuffer
+from rcmbench.sim.trace import COMMAND_SLOTS, POSE_SLOTS, TraceBuffer, record_command, record_pose
 from rcmbench.units import deg_to_rad, mm_to_m
 from rcmbench.vision.camera import PinholeCamera
 
-M_TO_MM = 1e3
+
+@kernel
+def command_bounds(u, u_min, u_max, udot_max, dt, K_s, s, s_des):
+    """The box on u_dot, ``max(-udot_max, (u_min - u)/dt) <= u_dot <= min(udot_max, (u_max - u)/dt)``
+    (lower clipped to upper), and the task's desired rate ``s_dot_des = -K_s (s - s*)``."""
+    lb = np.maximum(-udot_max, (u_min - u) / dt)
+    ub = np.minimum(udot_max, (u_max - u) / dt)
+    return np.minimum(lb, ub), ub, -K_s * (s - s_des)
 
 
-@dataclass
+@dataclass(slots=True)
 class Step:
     """What one control step computed (features and command absent when the target is behind)."""
 
@@ -135,6 +142,7 @@ class Simulation:
         self.active = np.ones(self.n_u, dtype=bool)
         if nb and self.robot.bending_locked:
             self.active[nq : nq + nb] = False
+        self.locked = not self.active.all()
         self.reset()
 
     def reset(self) -> None:
@@ -150,10 +158,8 @@ class Simulation:
 
     def velocity_box(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``max(-udot_max, (u_min - u)/dt) <= u_dot <= min(udot_max, (u_max - u)/dt)``."""
-        dt = self.scenario.dt
-        lb = np.maximum(-self.udot_max, (self.u_min - u) / dt)
-        ub = np.minimum(self.udot_max, (self.u_max - u) / dt)
-        return np.minimum(lb, ub), ub
+        lb, ub, _ = command_bounds(u, self.u_min, self.u_max, self.udot_max, self.scenario.dt, self.K_s, self.s_star, self.s_star)
+        return lb, ub
 
     def control_step(self, u: np.ndarray, t: float, s_prev: np.ndarray | None, clock: list | None = None) -> "Step":
         """One control step at state u, time t: kinematics, RCM terms, features and J_t, solve.
@@ -190,19 +196,19 @@ class Simulation:
             J_t = J_s @ kin.cJ_c
         if self._pad.shape[1]:
             J_t = np.hstack((J_t, self._pad))
-        lb, ub = self.velocity_box(u)
-        a = self.active
-        locked = not a.all()
-        problem = ControlProblem(
-            J_t=J_t[:, a] if locked else J_t, sdot_des=-self.K_s * (s_ctrl - self.desired(t)),
-            J_rcm=terms.J[:, a] if locked else terms.J, v_rcm_des=terms.v_des,
-            lb=lb[a] if locked else lb, ub=ub[a] if locked else ub, W_u=self.W_u[a] if locked else self.W_u,
-            W_s=self.W_s, W_rcm=self.W_rcm, J_s=J_s, bJ_b=kin.bJ_b, L_rod=kin.L_rod, lam=terms.lam,
-        )
+        lb, ub, sdot = command_bounds(u, self.u_min, self.u_max, self.udot_max, self.scenario.dt, self.K_s, s_ctrl,
+                                      self.desired(t))
+        if self.locked:
+            a = self.active
+            problem = ControlProblem(J_t[:, a], sdot, terms.J[:, a], terms.v_des, lb[a], ub[a], self.W_u[a], self.W_s,
+                                     self.W_rcm, J_s, kin.bJ_b, kin.L_rod, terms.lam)
+        else:
+            problem = ControlProblem(J_t, sdot, terms.J, terms.v_des, lb, ub, self.W_u, self.W_s, self.W_rcm, J_s,
+                                     kin.bJ_b, kin.L_rod, terms.lam)
         if stamp:
             stamp(time.perf_counter_ns())
         step.result = self.controller.solve(problem)
-        if locked:
+        if self.locked:
             full = np.zeros(self.n_u)
             full[a] = step.result.u_dot
             step.result.u_dot = full
@@ -217,11 +223,8 @@ class Simulation:
         sc, nf, dt = self.scenario, self.features.n, self.scenario.dt
         nq = self.robot.nq + self.nb  # the trace's q columns: arm joints, then bending angles
         buf = TraceBuffer(self.n_steps, nq, nf)
-        D, ix = buf.data, buf.index
-        sl = {name: buf.slot(name, w) for name, w in (
-            ("q1", nq), ("dq1", nq), ("s1", nf), ("sd1", nf), ("pb_x", 3), ("pe_x", 3), ("pc_x", 3),
-            ("Rc_11", 9), ("ptro_x", 3), ("prcm_x", 3), ("ercm_x", 3), ("ercm_rx", 3), ("ptar_x", 3),
-            ("v1_x", 12), ("img1_u", 8))}
+        D = buf.data
+        at_pose, at_cmd = buf.offsets(POSE_SLOTS), buf.offsets(COMMAND_SLOTS)
         self.reset()
         u = self.u0.copy()
         s_prev = None
@@ -231,55 +234,41 @@ class Simulation:
         step_us = np.full(self.n_steps, np.nan)
         term = Termination("completed", (self.n_steps - 1) * dt)
         clock: list[int] = []
+        max_lost = sc.termination.max_lost_steps
         for i in range(self.n_steps):
             t = i * dt
             row = D[i]
             clock.clear()
             st = self.control_step(u, t, s_prev, clock)
             kin, terms = st.kin, st.terms
-            e_s = self.p_tro - terms.p_rcm
-            row[ix["k"]], row[ix["t"]] = i + 1, t
-            row[sl["q1"]] = u[:nq]
-            row[ix["lam"]] = terms.lam
-            row[sl["sd1"]] = self.desired(t)
-            row[sl["pb_x"]], row[sl["pe_x"]], row[sl["pc_x"]] = kin.p_b * M_TO_MM, kin.p_e * M_TO_MM, kin.p_c * M_TO_MM
-            row[sl["Rc_11"]] = kin.R_c.ravel()
-            row[sl["ptro_x"]], row[sl["prcm_x"]] = self.p_tro * M_TO_MM, terms.p_rcm * M_TO_MM
-            row[sl["ercm_x"]], row[sl["ercm_rx"]] = e_s * M_TO_MM, (kin.R.T @ e_s) * M_TO_MM
-            row[ix["d_pivot"]] = pivot_distance(kin, self.p_tro) * M_TO_MM
-            row[sl["ptar_x"]] = st.p_tar * M_TO_MM
-            row[sl["v1_x"]] = st.verts.ravel() * M_TO_MM
+            record_pose(row, at_pose, i + 1, t, u[:nq], terms.lam, self.desired(t), kin.p_b, kin.p_e, kin.p_c, kin.R_c,
+                        self.p_tro, terms.p_rcm, kin.R, st.p_tar, st.verts)
             buf.rows = i + 1
             if st.behind:
-                row[ix["visible"]] = 0.0
+                row[buf.index["visible"]] = 0.0
                 term = Termination("target_behind_camera", t, "a target vertex is behind the camera")
                 break
             res, s = st.result, st.s
             s_prev = s
             udot = res.u_dot
-            row[sl["dq1"]] = udot[:nq]
-            if self.n_u > nq:
-                row[ix["dlam"]] = udot[nq]
-            row[sl["s1"]] = s
-            row[sl["img1_u"]] = st.uv.ravel()
-            row[ix["visible"]] = float(st.visible)
-            row[ix["solver_ok"]] = float(res.status is SolveStatus.OK)
-            row[ix["solve_us"]] = (clock[-1] - clock[-2]) * 1e-3
+            status = res.status
             step_us[i] = (clock[-1] - clock[0]) * 1e-3
-            sv = np.linalg.svd(np.vstack((st.problem.J_t, st.problem.J_rcm)), compute_uv=False)
-            row[ix["sigma_min"]], sigma_max[i] = sv[-1], sv[0]
+            sigma_max[i], finite = record_command(
+                row, at_cmd, udot, nq, s, st.uv, st.visible, status is SolveStatus.OK, (clock[-1] - clock[-2]) * 1e-3,
+                st.problem.J_t, st.problem.J_rcm,
+            )
             if progress is not None:
                 progress(i + 1, self.n_steps)
-            if res.status is SolveStatus.FALLBACK:
+            if status is SolveStatus.FALLBACK:
                 fallbacks += 1
-            if not np.all(np.isfinite(udot)) or not np.all(np.isfinite(s)):
+            if not finite:
                 term = Termination("non_finite", t, "non-finite control or features")
                 break
-            if res.status is SolveStatus.FAILED:
+            if status is SolveStatus.FAILED:
                 term = Termination("solver_breakdown", t, res.note)
                 break
             lost = 0 if st.visible else lost + 1
-            if lost >= sc.termination.max_lost_steps:
+            if lost >= max_lost:
                 term = Termination("target_lost", t, f"target out of view for {lost} steps")
                 break
             if i + 1 < self.n_steps:

@@ -9,7 +9,16 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from rcmbench.control.linalg import all_finite, singular_values
+from rcmbench.jit import kernel
+from rcmbench.rcm.base import line_distance
+
 XYZ = ("x", "y", "z")
+M_TO_MM = 1e3
+# the first column of each block :func:`record_pose` and :func:`record_command` write, in order
+POSE_SLOTS = ("k", "t", "q1", "lam", "sd1", "pb_x", "pe_x", "pc_x", "Rc_11", "ptro_x", "prcm_x", "ercm_x",
+              "ercm_rx", "d_pivot", "ptar_x", "v1_x")
+COMMAND_SLOTS = ("dq1", "dlam", "s1", "img1_u", "visible", "solver_ok", "solve_us", "sigma_min")
 
 
 def trace_columns(n_joints: int, n_features: int) -> list[str]:
@@ -49,6 +58,10 @@ class TraceBuffer:
         i = self.index[name]
         return slice(i, i + width)
 
+    def offsets(self, names) -> np.ndarray:
+        """Column indices of ``names``: where the compiled recorders write each block."""
+        return np.array([self.index[n] for n in names], dtype=np.int64)
+
     def frame(self) -> pd.DataFrame:
         df = pd.DataFrame(self.data[: self.rows], columns=self.columns)
         for c in self.INT_COLUMNS:
@@ -56,3 +69,42 @@ class TraceBuffer:
         for c in self.BOOL_COLUMNS:
             df[c] = df[c].astype(bool)
         return df
+
+
+@kernel
+def record_pose(row, at, k, t, q, lam, s_des, p_b, p_e, p_c, R_c, p_tro, p_rcm, R, p_tar, verts):
+    """Write the state part of a trace row (:data:`POSE_SLOTS`): positions in mm, the RCM error
+    ``p_tro - p_rcm`` in {s} and in {rcm} (``R' e``), and the pivot distance."""
+    row[at[0]] = k
+    row[at[1]] = t
+    row[at[2] : at[2] + q.size] = q
+    row[at[3]] = lam
+    row[at[4] : at[4] + s_des.size] = s_des
+    e = p_tro - p_rcm
+    for j, v in enumerate((p_b * M_TO_MM, p_e * M_TO_MM, p_c * M_TO_MM)):
+        row[at[5 + j] : at[5 + j] + 3] = v
+    row[at[8] : at[8] + 9] = R_c.ravel()
+    row[at[9] : at[9] + 3] = p_tro * M_TO_MM
+    row[at[10] : at[10] + 3] = p_rcm * M_TO_MM
+    row[at[11] : at[11] + 3] = e * M_TO_MM
+    row[at[12] : at[12] + 3] = np.dot(R.T, e) * M_TO_MM
+    row[at[13]] = line_distance(p_tro, p_b, R[:, 2]) * M_TO_MM
+    row[at[14] : at[14] + 3] = p_tar * M_TO_MM
+    row[at[15] : at[15] + verts.size] = verts.ravel() * M_TO_MM
+
+
+@kernel
+def record_command(row, at, udot, nq, s, uv, visible, ok, solve_us, J_t, J_rcm):
+    """Write the command part of a trace row (:data:`COMMAND_SLOTS`) with ``sigma_min`` of
+    ``[J_t; J_rcm]``; returns ``(sigma_max, every command and feature finite)``."""
+    row[at[0] : at[0] + nq] = udot[:nq]
+    if udot.size > nq:
+        row[at[1]] = udot[nq]
+    row[at[2] : at[2] + s.size] = s
+    row[at[3] : at[3] + uv.size] = uv.ravel()
+    row[at[4]] = 1.0 if visible else 0.0
+    row[at[5]] = 1.0 if ok else 0.0
+    row[at[6]] = solve_us
+    sv = singular_values(np.concatenate((J_t, J_rcm)))
+    row[at[7]] = sv[-1]
+    return sv[0], all_finite(udot) and all_finite(s)
