@@ -6,6 +6,9 @@ the configurations its own Case 4 (line) run visits, cycled for ``steps`` steps 
 median and p99 come with the per-phase breakdown. In the same process, a reference a user might
 otherwise build on is timed the same way: ``pink.solve_ik`` with one frame task on the same UR5
 and the same QP solver (daqp). Times are wall-clock microseconds from ``perf_counter_ns``.
+
+Pairs and pink are timed in interleaved rounds (``ROUNDS`` slices of ``steps / ROUNDS`` steps each,
+in turn), so a burst of machine noise lands on every pair a little instead of on one pair whole.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ TARGETS_US = {"qp1 + RCM 2": 50.0, "pi1": 40.0, "any": 100.0}
 QP_RATIO_TARGET = 0.3
 CASE1_RUN_TARGET_MS = 20.0
 THROUGHPUT_TARGET = 15000.0  # control steps / s / core
+ROUNDS = 10  # interleaved timing rounds
 
 
 @dataclass
@@ -82,18 +86,25 @@ def visited_states(sim: Simulation) -> list[tuple[np.ndarray, float, np.ndarray 
     return states
 
 
-def time_steps(sim: Simulation, states, steps: int, warmup: int) -> np.ndarray:
-    """(steps, 5) perf_counter_ns stamps per step (start, after each phase)."""
+def time_steps(sim: Simulation, states, steps: int, warmup: int, start: int = 0) -> np.ndarray:
+    """(steps, 5) perf_counter_ns stamps per step (start, after each phase), cycling through
+    ``states`` from index ``start``."""
     out = np.empty((steps, 5), dtype=np.int64)
     clock: list[int] = []
     n = len(states)
     for i in range(warmup + steps):
-        u, t, s_prev = states[i % n]
+        u, t, s_prev = states[(start + i) % n]
         clock.clear()
         sim.control_step(u, t, s_prev, clock)
         if i >= warmup:
             out[i - warmup] = clock
     return out
+
+
+def round_sizes(steps: int, rounds: int = ROUNDS) -> list[int]:
+    """``steps`` split into ``rounds`` near-equal slices (no empty slice)."""
+    k = max(1, min(rounds, steps))
+    return [steps // k + (1 if i < steps % k else 0) for i in range(k)]
 
 
 def summarize(label: str, rcm: str, controller: str, stamps: np.ndarray) -> StepTiming:
@@ -104,8 +115,9 @@ def summarize(label: str, rcm: str, controller: str, stamps: np.ndarray) -> Step
                       *(float(x) for x in med))
 
 
-def time_pink(q_states: list[np.ndarray], steps: int, warmup: int) -> dict | None:
-    """pink.solve_ik with one FrameTask on tool0 (position and orientation), daqp, dt = 0.1 s."""
+def pink_stepper(q_states: list[np.ndarray]):
+    """A function timing ``n`` pink steps [us] (``Configuration.update`` + ``pink.solve_ik`` with one
+    FrameTask on tool0, position and orientation, daqp, dt = 0.1 s), or None without pink."""
     try:
         import pink
         import pinocchio as pin
@@ -119,16 +131,25 @@ def time_pink(q_states: list[np.ndarray], steps: int, warmup: int) -> dict | Non
     cfg = pink.Configuration(model, data, q_states[0])
     task = FrameTask("tool0", position_cost=1.0, orientation_cost=1.0)
     task.set_target(cfg.get_transform_frame_to_world("tool0") * pin.SE3(np.eye(3), np.array([0.01, 0.0, 0.0])))
-    ts = np.empty(steps)
-    n = len(q_states)
-    for i in range(warmup + steps):
-        t0 = time.perf_counter_ns()
-        cfg.update(q_states[i % n])
-        pink.solve_ik(cfg, [task], dt=0.1, solver="daqp")
-        if i >= warmup:
-            ts[i - warmup] = (time.perf_counter_ns() - t0) / 1e3
-    return {"median_us": float(np.median(ts)), "p99_us": float(np.percentile(ts, 99)), "steps": steps,
-            "pink_version": getattr(pink, "__version__", None)}
+    counter = [0]
+
+    def timed(n: int) -> np.ndarray:
+        ts = np.empty(n)
+        for i in range(n):
+            t0 = time.perf_counter_ns()
+            cfg.update(q_states[counter[0] % len(q_states)])
+            pink.solve_ik(cfg, [task], dt=0.1, solver="daqp")
+            ts[i] = (time.perf_counter_ns() - t0) / 1e3
+            counter[0] += 1
+        return ts
+
+    timed.version = getattr(pink, "__version__", None)
+    return timed
+
+
+def _pink_summary(ts: np.ndarray, version) -> dict:
+    return {"median_us": float(np.median(ts)), "p99_us": float(np.percentile(ts, 99)), "steps": len(ts),
+            "pink_version": version}
 
 
 def case1_run_ms(repeats: int = 20) -> float:
@@ -164,17 +185,29 @@ def throughput(seconds: float = 2.0) -> float:
 
 def run_bench(steps: int = 2000, warmup: int = 200, progress=None, throughput_seconds: float = 2.0) -> dict:
     pairs = pair_scenarios()
-    timings: list[StepTiming] = []
-    q_states: list[np.ndarray] = []
-    for i, (label, name, sc) in enumerate(pairs):
+    setups = []
+    for label, name, sc in pairs:
         sim = Simulation(validate_scenario(sc))
-        states = visited_states(sim)
-        if not q_states:
-            q_states = [u[: sim.robot.nq] for u, _, _ in states]
-        timings.append(summarize(f"{label} / {name}", label, name, time_steps(sim, states, steps, warmup)))
+        setups.append((label, name, sim, visited_states(sim)))
+    q_states = [u[: setups[0][2].robot.nq] for u, _, _ in setups[0][3]]
+    pink_timed = pink_stepper(q_states)
+    stamps: list[list[np.ndarray]] = [[] for _ in setups]
+    pink_ts: list[np.ndarray] = []
+    sizes = round_sizes(steps)
+    done = 0
+    for r, n in enumerate(sizes):  # interleaved: every pair (and pink) gets a slice per round
+        for j, (label, name, sim, states) in enumerate(setups):
+            stamps[j].append(time_steps(sim, states, n, warmup if r == 0 else 0, start=done))
+        if pink_timed is not None:
+            if r == 0:
+                pink_timed(warmup)
+            pink_ts.append(pink_timed(n))
+        done += n
         if progress:
-            progress(i + 1, len(pairs))
-    pink = time_pink(q_states, steps, warmup)
+            progress(r + 1, len(sizes))
+    timings = [summarize(f"{label} / {name}", label, name, np.concatenate(st))
+               for (label, name, _, _), st in zip(setups, stamps)]
+    pink = None if pink_timed is None else _pink_summary(np.concatenate(pink_ts), pink_timed.version)
     if pink:
         for t in timings:
             t.ratio_to_pink = t.median_us / pink["median_us"]

@@ -313,7 +313,7 @@ def bench_cmd(
         return
 
     with _progress() as progress:
-        task = progress.add_task("pairs", total=None)
+        task = progress.add_task("timing rounds", total=None)
         r = run_bench(steps, warmup, progress=lambda k, K: progress.update(task, completed=k, total=K),
                       throughput_seconds=throughput_seconds)
     t = Table(title=f"One control step, {steps} steps per pair (microseconds, median unless marked)")

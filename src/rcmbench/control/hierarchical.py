@@ -17,7 +17,8 @@ import numpy as np
 
 from rcmbench.control.base import ControlProblem, ControlResult, Controller, SolveStatus
 from rcmbench.control.linalg import least_squares_terms, numpy_sum, pinv, weighted_transpose
-from rcmbench.control.qp_solver import daqp_arrays, daqp_solve
+from rcmbench.control.linalg import all_finite
+from rcmbench.control.qp_solver import daqp_arrays, solve_qp
 from rcmbench.jit import kernel
 
 PROXIMAL = 1e-9  # relative weight of ||u_t||^2 in level 2
@@ -56,24 +57,41 @@ def task_level(J_rcm, J_t, sdot, W_s, W_u, lb, ub, u_rcm):
     return N, arrays
 
 
+LEVEL_OK, LEVEL1_FAILED, LEVEL2_FAILED = 0, 1, 2
+
+
 @kernel
-def _compose(u_rcm, N, u_t):
-    return u_rcm + np.dot(N, u_t)
+def rcm_first_solve(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub):
+    """Both levels: ``(u_dot, code, exitflag)`` with code LEVEL_OK, LEVEL1_FAILED (u_dot = 0) or
+    LEVEL2_FAILED (u_dot = u_rcm, the RCM level's solution); exitflag of the failing level."""
+    n = W_u.size
+    if J_rcm.shape[0]:
+        H2, f, A, upper, lower = rcm_level(J_rcm, v_rcm, W_rcm, W_u, lb, ub)
+        u_rcm, flag = solve_qp(H2, f, A, upper, lower, 0)
+        if not all_finite(u_rcm):
+            return np.zeros(n), LEVEL1_FAILED, flag
+    else:
+        u_rcm = np.zeros(n)
+    N, (H2, f, A, upper, lower) = task_level(J_rcm, J_t, sdot, W_s, W_u, lb, ub, u_rcm)
+    u_t, flag = solve_qp(H2, f, A, upper, lower, 0)
+    if not all_finite(u_t):
+        return u_rcm, LEVEL2_FAILED, flag
+    return u_rcm + np.dot(N, u_t), LEVEL_OK, flag
+
+
+def level_note(code: int, flag: int) -> str:
+    """What went wrong in :func:`rcm_first_solve` (empty when both levels solved)."""
+    if code == LEVEL1_FAILED:
+        return f"level 1 failed (daqp exitflag {flag})"
+    if code == LEVEL2_FAILED:
+        return f"level 2 failed (daqp exitflag {flag}); RCM level only"
+    return ""
 
 
 def rcm_first(p: ControlProblem) -> tuple[np.ndarray | None, str]:
     """Solve the two levels; returns ``(u_dot, note)`` with u_dot None if level 1 fails."""
-    if p.J_rcm.shape[0]:
-        u_rcm, flag = daqp_solve(*rcm_level(p.J_rcm, p.v_rcm_des, p.W_rcm, p.W_u, p.lb, p.ub), 0)
-        if u_rcm is None:
-            return None, f"level 1 failed (daqp exitflag {flag})"
-    else:
-        u_rcm = np.zeros(p.n_u)
-    N, arrays = task_level(p.J_rcm, p.J_t, p.sdot_des, p.W_s, p.W_u, p.lb, p.ub, u_rcm)
-    u_t, flag = daqp_solve(*arrays, 0)
-    if u_t is None:
-        return u_rcm, f"level 2 failed (daqp exitflag {flag}); RCM level only"
-    return _compose(u_rcm, N, u_t), ""
+    u, code, flag = rcm_first_solve(p.J_rcm, p.J_t, p.sdot_des, p.v_rcm_des, p.W_rcm, p.W_s, p.W_u, p.lb, p.ub)
+    return (None if code == LEVEL1_FAILED else u), level_note(code, flag)
 
 
 class HierarchicalQp(Controller):
@@ -87,9 +105,10 @@ class HierarchicalQp(Controller):
         return ControlResult(u, SolveStatus.FALLBACK if note else SolveStatus.OK, note)
 
 
-def fallback(p: ControlProblem, why: str) -> ControlResult:
-    """The documented fallback of QP 1 and QP 2: the hierarchy RCM > task > effort (QP 3)."""
-    u, note = rcm_first(p)
-    if u is None:
-        return ControlResult(np.zeros(p.n_u), SolveStatus.FAILED, f"{why}; fallback {note}; holding still")
+def fallback_result(why: str, u: np.ndarray, code: int, flag: int) -> ControlResult:
+    """The documented fallback of QP 1 and QP 2, the hierarchy RCM > task > effort (QP 3), from
+    :func:`rcm_first_solve`'s output; ``why`` says why the controller's own QP failed."""
+    note = level_note(code, flag)
+    if code == LEVEL1_FAILED:
+        return ControlResult(np.zeros(u.size), SolveStatus.FAILED, f"{why}; fallback {note}; holding still")
     return ControlResult(u, SolveStatus.FALLBACK, f"{why}; RCM-first fallback" + (f" ({note})" if note else ""))

@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 
 from rcmbench.control.base import ControlProblem, ControlResult, Controller
-from rcmbench.control.hierarchical import fallback
-from rcmbench.control.linalg import least_squares_terms
-from rcmbench.control.qp_solver import daqp_arrays, daqp_solve
+from rcmbench.control.hierarchical import fallback_result, rcm_first_solve
+from rcmbench.control.linalg import all_finite, least_squares_terms
+from rcmbench.control.qp_solver import daqp_arrays, solve_qp
 from rcmbench.jit import kernel
 
 
@@ -36,16 +36,38 @@ def task_cost_qp(W_u, W_s, J_rcm, J_t, v_rcm, sdot, lb, ub):
     return daqp_arrays(H + np.diag(W_u), f, lb, ub, J_rcm, v_rcm, np.zeros((0, n)), np.zeros(0), np.zeros(0))
 
 
+@kernel
+def equality_qp_solve(W_u, W_s, W_rcm, J_rcm, J_t, v_rcm, sdot, lb, ub):
+    """QP 1, then the RCM-first fallback if it fails: ``(u_dot, exitflag, fallback code, its flag)``
+    with fallback code -1 when QP 1 itself solved."""
+    H2, f, A, upper, lower = equality_qp(W_u, J_rcm, J_t, v_rcm, sdot, lb, ub)
+    u, flag = solve_qp(H2, f, A, upper, lower, J_rcm.shape[0] + J_t.shape[0])
+    if all_finite(u):
+        return u, flag, -1, flag
+    u, code, fb_flag = rcm_first_solve(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub)
+    return u, flag, code, fb_flag
+
+
+@kernel
+def task_cost_qp_solve(W_u, W_s, W_rcm, J_rcm, J_t, v_rcm, sdot, lb, ub):
+    """QP 2, then the RCM-first fallback if it fails (as :func:`equality_qp_solve`)."""
+    H2, f, A, upper, lower = task_cost_qp(W_u, W_s, J_rcm, J_t, v_rcm, sdot, lb, ub)
+    u, flag = solve_qp(H2, f, A, upper, lower, J_rcm.shape[0])
+    if all_finite(u):
+        return u, flag, -1, flag
+    u, code, fb_flag = rcm_first_solve(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub)
+    return u, flag, code, fb_flag
+
+
 class EqualityQp(Controller):
     label = "QP 1"
     bounded = True
 
     def solve(self, p: ControlProblem) -> ControlResult:
-        arrays = equality_qp(p.W_u, p.J_rcm, p.J_t, p.v_rcm_des, p.sdot_des, p.lb, p.ub)
-        u, flag = daqp_solve(*arrays, p.J_rcm.shape[0] + p.J_t.shape[0])
-        if u is None:
-            return fallback(p, f"QP 1 infeasible (daqp exitflag {flag})")
-        return ControlResult(u)
+        u, flag, code, fb_flag = equality_qp_solve(p.W_u, p.W_s, p.W_rcm, p.J_rcm, p.J_t, p.v_rcm_des, p.sdot_des, p.lb, p.ub)
+        if code < 0:
+            return ControlResult(u)
+        return fallback_result(f"QP 1 infeasible (daqp exitflag {flag})", u, code, fb_flag)
 
 
 class TaskCostQp(Controller):
@@ -53,8 +75,7 @@ class TaskCostQp(Controller):
     bounded = True
 
     def solve(self, p: ControlProblem) -> ControlResult:
-        arrays = task_cost_qp(p.W_u, p.W_s, p.J_rcm, p.J_t, p.v_rcm_des, p.sdot_des, p.lb, p.ub)
-        u, flag = daqp_solve(*arrays, p.J_rcm.shape[0])
-        if u is None:
-            return fallback(p, f"QP 2 infeasible (daqp exitflag {flag})")
-        return ControlResult(u)
+        u, flag, code, fb_flag = task_cost_qp_solve(p.W_u, p.W_s, p.W_rcm, p.J_rcm, p.J_t, p.v_rcm_des, p.sdot_des, p.lb, p.ub)
+        if code < 0:
+            return ControlResult(u)
+        return fallback_result(f"QP 2 infeasible (daqp exitflag {flag})", u, code, fb_flag)

@@ -1,22 +1,93 @@
-"""The thin layer over daqp shared by the QP controllers.
+"""daqp, called from compiled kernels: the QP solver every bounded controller uses.
 
 daqp solves ``min 1/2 x'Hx + f'x  s.t.  l <= x <= u (simple bounds),  bl <= A x <= bu``; rows
 flagged 5 in ``sense`` are equalities. Costs in the paper are written ``x'Wx`` (no 1/2): the
-factor 2 is applied here so weights mean what the paper says. The arrays daqp takes are built
-by one compiled call (:func:`daqp_arrays`); daqp itself is called from Python.
+factor 2 is applied here so weights mean what the paper says.
+
+The kernels call daqp's C entry point ``daqp_quadprog`` (exported by the ``daqp`` wheel's
+extension module) with daqp's default settings (``daqp_default_settings``, the defaults
+``daqp.solve`` passes too), so the results are bitwise ``daqp.solve``'s without the Python call.
+The structs follow daqp 0.11's ``types.h`` / ``api.h`` (x86-64 / LP64 layout):
+
+- ``DAQPProblem`` (80 bytes): ``int n, m, ms; double *H, *f, *A, *bupper, *blower; int *sense;
+  int *break_points; int nh, problem_type``;
+- ``DAQPResult`` (64 bytes): ``double *x, *lam; double fval, soft_slack; int exitflag, iter,
+  nodes; double solve_time, setup_time``.
+
+``tests/control/test_qp_solver.py`` checks them against ``daqp.solve`` on random problems.
 """
 
 from __future__ import annotations
 
-from functools import lru_cache
+import ctypes
 
 import daqp
+import llvmlite.binding as llvm
 import numpy as np
+from numba import types
 
 from rcmbench.control.linalg import all_finite
 from rcmbench.jit import kernel
 
 EQUALITY = 5
+DAQP_VERSION = "0.11.0"  # the struct layouts below are this version's
+SETTINGS_BYTES = 256  # more than sizeof(DAQPSettings) (160 in 0.11); filled by daqp itself
+
+
+def _daqp_function(name: str, n_args: int) -> types.ExternalFunction:
+    """A C function of the daqp extension module, callable from cached kernels by symbol name."""
+    address = ctypes.cast(getattr(ctypes.CDLL(daqp.__file__), name), ctypes.c_void_p).value
+    symbol = f"rcmbench_{name}"
+    llvm.add_symbol(symbol, address)
+    return types.ExternalFunction(symbol, types.void(*([types.voidptr] * n_args)))
+
+
+_quadprog = _daqp_function("daqp_quadprog", 3)
+_default_settings = _daqp_function("daqp_default_settings", 1)
+
+
+@kernel
+def solve_qp(H2, f, A, upper, lower, m_eq):
+    """daqp on ``min 1/2 x'H2 x + f'x`` s.t. the first ``n`` rows of upper/lower as simple bounds
+    and ``lower[n:] <= A x <= upper[n:]``, the first ``m_eq`` of those rows equalities.
+
+    Returns ``(x, exitflag)``; x is NaN unless daqp reports an optimal solution (flag 1) with
+    finite entries."""
+    H2, f, A = np.ascontiguousarray(H2), np.ascontiguousarray(f), np.ascontiguousarray(A)
+    upper, lower = np.ascontiguousarray(upper), np.ascontiguousarray(lower)
+    n = H2.shape[0]
+    m = upper.size
+    mA = A.shape[0]
+    sense = np.zeros(max(m, 1), dtype=np.int32)
+    for i in range(m_eq):
+        sense[m - mA + i] = EQUALITY
+    x = np.empty(n)
+    lam = np.empty(max(m, 1))
+    problem = np.zeros(10, dtype=np.int64)  # 80 bytes
+    p32 = problem.view(np.int32)
+    p32[0], p32[1], p32[2] = n, m, m - mA
+    problem[2] = H2.ctypes.data
+    problem[3] = f.ctypes.data
+    problem[4] = A.ctypes.data if mA else 0
+    problem[5] = upper.ctypes.data if m else 0
+    problem[6] = lower.ctypes.data if m else 0
+    problem[7] = sense.ctypes.data if m else 0
+    result = np.zeros(8, dtype=np.int64)  # 64 bytes
+    result[0] = x.ctypes.data
+    result[1] = lam.ctypes.data if m else 0
+    settings = np.zeros(SETTINGS_BYTES // 8, dtype=np.int64)
+    _default_settings(settings.ctypes)
+    _quadprog(result.ctypes, problem.ctypes, settings.ctypes)
+    flag = result.view(np.int32)[8]
+    # every buffer daqp saw through a raw pointer is used after the call, so none is freed before
+    if _sizes(H2, f, A, upper, lower, sense, lam, problem, settings) < 0 or flag != 1 or not all_finite(x):
+        x[:] = np.nan
+    return x, flag
+
+
+@kernel
+def _sizes(H2, f, A, upper, lower, sense, lam, problem, settings):
+    return H2.size + f.size + A.size + upper.size + lower.size + sense.size + lam.size + problem.size + settings.size
 
 
 @kernel
@@ -29,15 +100,11 @@ def daqp_arrays(H, f, lb, ub, A_eq, b_eq, A_in, l_in, u_in):
     return 2.0 * H, f.copy(), A, upper, lower
 
 
-def daqp_solve(H2, f, A, upper, lower, m_eq: int) -> tuple[np.ndarray | None, int]:
-    """daqp on arrays from :func:`daqp_arrays` with the first ``m_eq`` general rows equalities.
-
-    Returns ``(x, exitflag)``; ``x`` is None unless daqp reports an optimal solution (flag 1)."""
-    n = H2.shape[0]
-    x, _, flag, _ = daqp.solve(H2, f, A, upper, lower, _sense(n, m_eq, A.shape[0] - m_eq))
-    if flag != 1 or not all_finite(x):
-        return None, int(flag)
-    return x, int(flag)
+@kernel
+def solve_box_qp_kernel(H, f, lb, ub, A_eq, b_eq, A_in, l_in, u_in):
+    """``min x'Hx + f'x`` (paper scaling) s.t. box, equalities and inequalities: ``(x, exitflag)``."""
+    H2, f2, A, upper, lower = daqp_arrays(H, f, lb, ub, A_eq, b_eq, A_in, l_in, u_in)
+    return solve_qp(H2, f2, A, upper, lower, A_eq.shape[0])
 
 
 def solve_box_qp(
@@ -56,28 +123,8 @@ def solve_box_qp(
     Returns ``(x, exitflag)``; ``x`` is None unless daqp reports an optimal solution (flag 1).
     """
     n = H.shape[0]
-    none_A, none_b = _EMPTY[n], _EMPTY_B
+    none_A, none_b = np.zeros((0, n)), np.zeros(0)
     A_eq, b_eq = (none_A, none_b) if A_eq is None else (A_eq, b_eq)
     A_in, l_in, u_in = (none_A, none_b, none_b) if A_in is None else (A_in, l_in, u_in)
-    arrays = daqp_arrays(_f64(H), _f64(f), _f64(lb), _f64(ub), _f64(A_eq), _f64(b_eq), _f64(A_in), _f64(l_in), _f64(u_in))
-    return daqp_solve(*arrays, A_eq.shape[0])
-
-
-def _f64(a) -> np.ndarray:
-    return np.ascontiguousarray(a, dtype=float)
-
-
-class _Empty(dict):
-    def __missing__(self, n):
-        self[n] = np.zeros((0, n))
-        return self[n]
-
-
-_EMPTY = _Empty()
-_EMPTY_B = np.zeros(0)
-
-
-@lru_cache(maxsize=64)
-def _sense(n: int, m_eq: int, m_in: int) -> np.ndarray:
-    """daqp constraint types: n simple bounds, m_eq equalities, m_in inequalities."""
-    return np.concatenate((np.zeros(n, dtype=np.intc), np.full(m_eq, EQUALITY, dtype=np.intc), np.zeros(m_in, dtype=np.intc)))
+    x, flag = solve_box_qp_kernel(*(np.ascontiguousarray(a, dtype=float) for a in (H, f, lb, ub, A_eq, b_eq, A_in, l_in, u_in)))
+    return (x if flag == 1 and np.isfinite(x).all() else None), int(flag)
