@@ -51,11 +51,22 @@ class ControlResult:
     extra: dict = field(default_factory=dict)
 
 
+_NONE_2D = np.zeros((0, 0))
+
+
 class Controller:
-    """Base class: ``solve(problem) -> ControlResult``. ``bounded`` controllers honour lb/ub."""
+    """Base class: ``solve(problem) -> ControlResult``. ``bounded`` controllers honour lb/ub.
+
+    A controller's arithmetic is its ``law``: a compiled kernel with the one signature
+    ``law(J_t, J_rcm, s_dot_des, v_rcm_des, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lambda)
+    -> (u_dot, exitflag, fallback_code, fallback_flag)``; :meth:`result` turns that into a
+    :class:`ControlResult` (status and note). The simulator's compiled step calls the same law
+    through :mod:`rcmbench.control.laws`.
+    """
 
     label = ""
     bounded = False
+    law = None  # staticmethod(kernel) with the signature above
 
     def __init__(self, **options):
         self.options = options
@@ -64,5 +75,12 @@ class Controller:
     def check_scenario(cls, scenario) -> None:
         """Raise ValueError naming the field when this controller cannot run ``scenario``."""
 
-    def solve(self, problem: ControlProblem) -> ControlResult:  # pragma: no cover - interface
-        raise NotImplementedError
+    def solve(self, p: ControlProblem) -> ControlResult:
+        J_s = _NONE_2D if p.J_s is None else p.J_s
+        bJ_b = _NONE_2D if p.bJ_b is None else p.bJ_b
+        return self.result(*self.law(p.J_t, p.J_rcm, p.sdot_des, p.v_rcm_des, p.lb, p.ub, p.W_u, p.W_s, p.W_rcm, J_s, bJ_b,
+                                     float(p.L_rod), float(p.lam)))
+
+    def result(self, u_dot: np.ndarray, flag: int, code: int, fallback_flag: int) -> ControlResult:
+        """The law's output as a result: by default the command, applied as is."""
+        return ControlResult(u_dot)

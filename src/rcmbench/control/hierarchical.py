@@ -94,14 +94,21 @@ def rcm_first(p: ControlProblem) -> tuple[np.ndarray | None, str]:
     return (None if code == LEVEL1_FAILED else u), level_note(code, flag)
 
 
+@kernel
+def qp3_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam):
+    u, code, flag = rcm_first_solve(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub)
+    return u, flag, code, flag
+
+
 class HierarchicalQp(Controller):
     label = "QP 3"
     bounded = True
+    law = staticmethod(qp3_law)
 
-    def solve(self, p: ControlProblem) -> ControlResult:
-        u, note = rcm_first(p)
-        if u is None:
-            return ControlResult(np.zeros(p.n_u), SolveStatus.FAILED, note)
+    def result(self, u, flag, code, fb_flag):
+        note = level_note(code, flag)
+        if code == LEVEL1_FAILED:
+            return ControlResult(np.zeros(u.size), SolveStatus.FAILED, note)
         return ControlResult(u, SolveStatus.FALLBACK if note else SolveStatus.OK, note)
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rcmbench.control.base import ControlProblem, ControlResult, Controller
+from rcmbench.control.base import Controller
 from rcmbench.control.linalg import pinv
 from rcmbench.jit import kernel
 
@@ -48,6 +48,11 @@ def rcm_inverse_kinematics(J_s, bJ_b, sdot, lam, L_rod):
     return np.dot(pinv(bJ_b), V_b)
 
 
+@kernel
+def ik_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam):
+    return rcm_inverse_kinematics(J_s, bJ_b, sdot, lam, L_rod), 1, -1, 1
+
+
 class RcmInverseKinematics(Controller):
     label = "IK"
 
@@ -66,5 +71,4 @@ class RcmInverseKinematics(Controller):
                 f"(got '{scenario.scene.scope.kind}'); use pi1, pi2, qp1, qp2 or qp3 with a flexible scope"
             )
 
-    def solve(self, p: ControlProblem) -> ControlResult:
-        return ControlResult(rcm_inverse_kinematics(p.J_s, p.bJ_b, p.sdot_des, float(p.lam), float(p.L_rod)))
+    law = staticmethod(ik_law)

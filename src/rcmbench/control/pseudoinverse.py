@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rcmbench.control.base import ControlProblem, ControlResult, Controller
+from rcmbench.control.base import Controller
 from rcmbench.control.linalg import pinv
 from rcmbench.jit import kernel
 
@@ -38,15 +38,21 @@ def null_space_pseudoinverse(J_t, J_rcm, sdot, v_rcm):
     return u_rcm + np.dot(N, u_t)
 
 
+@kernel
+def pi1_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam):
+    return stacked_pseudoinverse(J_t, J_rcm, sdot, v_rcm), 1, -1, 1
+
+
+@kernel
+def pi2_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam):
+    return null_space_pseudoinverse(J_t, J_rcm, sdot, v_rcm), 1, -1, 1
+
+
 class StackedPseudoinverse(Controller):
     label = "PI 1"
-
-    def solve(self, p: ControlProblem) -> ControlResult:
-        return ControlResult(stacked_pseudoinverse(p.J_t, p.J_rcm, p.sdot_des, p.v_rcm_des))
+    law = staticmethod(pi1_law)
 
 
 class NullSpacePseudoinverse(Controller):
     label = "PI 2"
-
-    def solve(self, p: ControlProblem) -> ControlResult:
-        return ControlResult(null_space_pseudoinverse(p.J_t, p.J_rcm, p.sdot_des, p.v_rcm_des))
+    law = staticmethod(pi2_law)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rcmbench.control.base import ControlProblem, ControlResult, Controller
+from rcmbench.control.base import ControlResult, Controller
 from rcmbench.control.hierarchical import fallback_result, rcm_first_solve
 from rcmbench.control.linalg import all_finite, least_squares_terms
 from rcmbench.control.qp_solver import daqp_arrays, solve_qp
@@ -37,7 +37,7 @@ def task_cost_qp(W_u, W_s, J_rcm, J_t, v_rcm, sdot, lb, ub):
 
 
 @kernel
-def equality_qp_solve(W_u, W_s, W_rcm, J_rcm, J_t, v_rcm, sdot, lb, ub):
+def qp1_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam):
     """QP 1, then the RCM-first fallback if it fails: ``(u_dot, exitflag, fallback code, its flag)``
     with fallback code -1 when QP 1 itself solved."""
     H2, f, A, upper, lower = equality_qp(W_u, J_rcm, J_t, v_rcm, sdot, lb, ub)
@@ -49,8 +49,8 @@ def equality_qp_solve(W_u, W_s, W_rcm, J_rcm, J_t, v_rcm, sdot, lb, ub):
 
 
 @kernel
-def task_cost_qp_solve(W_u, W_s, W_rcm, J_rcm, J_t, v_rcm, sdot, lb, ub):
-    """QP 2, then the RCM-first fallback if it fails (as :func:`equality_qp_solve`)."""
+def qp2_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam):
+    """QP 2, then the RCM-first fallback if it fails (as :func:`qp1_law`)."""
     H2, f, A, upper, lower = task_cost_qp(W_u, W_s, J_rcm, J_t, v_rcm, sdot, lb, ub)
     u, flag = solve_qp(H2, f, A, upper, lower, J_rcm.shape[0])
     if all_finite(u):
@@ -62,20 +62,14 @@ def task_cost_qp_solve(W_u, W_s, W_rcm, J_rcm, J_t, v_rcm, sdot, lb, ub):
 class EqualityQp(Controller):
     label = "QP 1"
     bounded = True
+    law = staticmethod(qp1_law)
 
-    def solve(self, p: ControlProblem) -> ControlResult:
-        u, flag, code, fb_flag = equality_qp_solve(p.W_u, p.W_s, p.W_rcm, p.J_rcm, p.J_t, p.v_rcm_des, p.sdot_des, p.lb, p.ub)
+    def result(self, u, flag, code, fb_flag):
         if code < 0:
             return ControlResult(u)
-        return fallback_result(f"QP 1 infeasible (daqp exitflag {flag})", u, code, fb_flag)
+        return fallback_result(f"{self.label} infeasible (daqp exitflag {flag})", u, code, fb_flag)
 
 
-class TaskCostQp(Controller):
+class TaskCostQp(EqualityQp):
     label = "QP 2"
-    bounded = True
-
-    def solve(self, p: ControlProblem) -> ControlResult:
-        u, flag, code, fb_flag = task_cost_qp_solve(p.W_u, p.W_s, p.W_rcm, p.J_rcm, p.J_t, p.v_rcm_des, p.sdot_des, p.lb, p.ub)
-        if code < 0:
-            return ControlResult(u)
-        return fallback_result(f"QP 2 infeasible (daqp exitflag {flag})", u, code, fb_flag)
+    law = staticmethod(qp2_law)

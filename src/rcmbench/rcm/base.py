@@ -24,10 +24,15 @@ class RcmTerms:
 
 
 class RcmModel:
-    """Base class. Subclasses set ``label`` and implement :meth:`evaluate`."""
+    """Base class. Subclasses set ``label`` and ``terms``, a compiled kernel with the one signature
+    ``terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lambda_3, p_tro, K_rcm, closed_loop, N_rcm, plane_rcm,
+    const_lambda) -> (J_rcm, v_rcm,des, p_rcm, lambda)`` (SI, Jacobians over the arm joints and the
+    extra variables); :meth:`evaluate` calls it. The simulator's compiled step calls the same
+    kernel through :mod:`rcmbench.rcm.kernels`."""
 
     label = ""
     extra_variables = 0  # decision variables beyond the joints (lambda_3 for RCM 3)
+    terms = None  # staticmethod(kernel) with the signature above
 
     def __init__(self, cfg: RcmConfig, gain: float, p_tro: np.ndarray):
         self.cfg = cfg
@@ -52,8 +57,23 @@ class RcmModel:
     def extra_bounds(self, margin: float) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros(self.extra_variables), np.zeros(self.extra_variables)
 
-    def evaluate(self, kin: KinematicState, extra: np.ndarray) -> RcmTerms:  # pragma: no cover
-        raise NotImplementedError
+    def kernel_arguments(self) -> tuple:
+        """``(p_tro, K_rcm, closed_loop, N_rcm, plane_rcm, const_lambda)`` for :attr:`terms`."""
+        c = self.cfg
+        return self.p_tro, float(self.gain), bool(c.closed_loop), int(c.n_rcm), c.plane == "rcm", bool(c.const_lambda)
+
+    def evaluate(self, kin: KinematicState, extra: np.ndarray) -> RcmTerms:
+        lam3 = float(extra[0]) if len(extra) else 0.0
+        J, v, p_rcm, lam = self.terms(kin.p_b, kin.p_e, kin.R, kin.bJ_b, kin.eJ_e, kin.L_rod, lam3, *self._args)
+        return RcmTerms(J=J, v_des=v, p_rcm=p_rcm, lam=lam)
+
+    @property
+    def _args(self) -> tuple:
+        try:
+            return self._kernel_args
+        except AttributeError:
+            self._kernel_args = self.kernel_arguments()
+            return self._kernel_args
 
     def projection_lambda(self, kin: KinematicState) -> float:
         """lambda of the trocar's projection onto the shaft: z_b^T (p_tro - p_b) / L_rod."""

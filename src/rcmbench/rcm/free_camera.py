@@ -8,7 +8,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from rcmbench.rcm.base import RcmModel, RcmTerms, _refuse
+from rcmbench.jit import kernel
+from rcmbench.rcm.base import RcmModel, _refuse
+
+
+@kernel
+def free_camera_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, gain, closed_loop, n_rcm, plane_rcm, const_lambda):
+    """No rows; ``p_rcm`` is the trocar's projection onto the shaft, ``lambda = z_b'(p_tro - p_b)/L_rod``."""
+    z_b = R[:, 2]
+    lam = np.dot(z_b, p_tro - p_b) / L_rod
+    return np.zeros((0, bJ_b.shape[1])), np.zeros(0), p_b + lam * L_rod * z_b, lam
 
 
 class FreeCamera(RcmModel):
@@ -23,7 +32,4 @@ class FreeCamera(RcmModel):
     def rows(cls, cfg):
         return 0
 
-    def evaluate(self, kin, extra):
-        lam = self.projection_lambda(kin)
-        p_rcm = kin.p_b + lam * kin.L_rod * kin.z_b
-        return RcmTerms(J=np.zeros((0, kin.bJ_b.shape[1])), v_des=np.zeros(0), p_rcm=p_rcm, lam=lam)
+    terms = staticmethod(free_camera_terms)

@@ -11,11 +11,11 @@ from __future__ import annotations
 import numpy as np
 
 from rcmbench.jit import kernel
-from rcmbench.rcm.base import RcmModel, RcmTerms, _refuse
+from rcmbench.rcm.base import RcmModel, _refuse
 
 
 @kernel
-def shaft_projection_terms(p_b, R, bJ_b, L_rod, p_tro, gain, closed_loop, n_rcm):
+def shaft_projection_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, gain, closed_loop, n_rcm, plane_rcm, const_lambda):
     """``(J_rcm, v_rcm,des, p_rcm, lambda_2)`` of RCM 2 (module docstring); SI units."""
     z_b = R[:, 2]
     lam = np.dot(z_b, p_tro - p_b) / L_rod
@@ -39,8 +39,4 @@ class ShaftProjectionRcm(RcmModel):
         _refuse(cfg.plane is not None, "rcm.plane applies to rcm1 only; leave it out for rcm2")
         _refuse(cfg.const_lambda, "rcm.const_lambda applies to rcm3 only; use n_rcm = 3 to hold lambda with rcm2")
 
-    def evaluate(self, kin, extra):
-        J, v, p_rcm, lam = shaft_projection_terms(
-            kin.p_b, kin.R, kin.bJ_b, kin.L_rod, self.p_tro, float(self.gain), self.cfg.closed_loop, self.cfg.n_rcm
-        )
-        return RcmTerms(J=J, v_des=v, p_rcm=p_rcm, lam=lam)
+    terms = staticmethod(shaft_projection_terms)

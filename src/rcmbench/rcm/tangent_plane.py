@@ -11,14 +11,14 @@ from __future__ import annotations
 import numpy as np
 
 from rcmbench.jit import kernel
-from rcmbench.rcm.base import RcmModel, RcmTerms, _refuse
-
-_S_AXES = np.eye(3)
+from rcmbench.rcm.base import RcmModel, _refuse
 
 
 @kernel
-def tangent_plane_terms(n, p_b, p_e, R, bJ_b, eJ_e, p_tro):
-    """``(J_rcm, v_rcm,des = 0, p_rcm, lambda_1)`` of RCM 1 for the plane axes ``n`` (columns); SI."""
+def tangent_plane_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, gain, closed_loop, n_rcm, plane_rcm, const_lambda):
+    """``(J_rcm, v_rcm,des = 0, p_rcm, lambda_1)`` of RCM 1; the plane axes ``n`` (columns) are those
+    of {s} (plane "s") or of {rcm} = R (plane "rcm"); SI."""
+    n = R if plane_rcm else np.eye(3)
     nz = n[:, 2]
     lam = np.dot(nz, p_b - p_tro) / np.dot(nz, p_b - p_e)
     p_rcm = lam * p_e + (1.0 - lam) * p_b
@@ -38,12 +38,8 @@ class TangentPlaneRcm(RcmModel):
         _refuse(cfg.const_lambda, "rcm.const_lambda applies to rcm3 only; allowed for rcm1: false")
         _refuse(cfg.n_rcm != 2, "rcm.n_rcm: rcm1 constrains the 2 in-plane directions; allowed: 2")
 
+    terms = staticmethod(tangent_plane_terms)
+
     def plane_axes(self, kin) -> np.ndarray:
         """Columns n_x, n_y, n_z of the tangent plane frame in {s}."""
-        return _S_AXES if self.cfg.plane == "s" else kin.R
-
-    def evaluate(self, kin, extra):
-        J, v, p_rcm, lam = tangent_plane_terms(
-            self.plane_axes(kin), kin.p_b, kin.p_e, kin.R, kin.bJ_b, kin.eJ_e, self.p_tro
-        )
-        return RcmTerms(J=J, v_des=v, p_rcm=p_rcm, lam=lam)
+        return kin.R if self.cfg.plane == "rcm" else np.eye(3)

@@ -12,11 +12,11 @@ from __future__ import annotations
 import numpy as np
 
 from rcmbench.jit import kernel
-from rcmbench.rcm.base import RcmModel, RcmTerms, _refuse
+from rcmbench.rcm.base import RcmModel, _refuse
 
 
 @kernel
-def virtual_joint_terms(lam, p_b, p_e, R, bJ_b, eJ_e, p_tro, gain, closed_loop, const_lambda, n_rcm):
+def virtual_joint_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam, p_tro, gain, closed_loop, n_rcm, plane_rcm, const_lambda):
     """``(J_rcm, v_rcm,des, p_rcm, lambda_3)`` of RCM 3 (module docstring); SI units."""
     d = p_e - p_b
     p_rcm = p_b + lam * d
@@ -47,9 +47,4 @@ class VirtualJointRcm(RcmModel):
     def extra_bounds(self, margin):
         return np.array([margin]), np.array([1.0 - margin])
 
-    def evaluate(self, kin, extra):
-        J, v, p_rcm, lam = virtual_joint_terms(
-            float(extra[0]), kin.p_b, kin.p_e, kin.R, kin.bJ_b, kin.eJ_e, self.p_tro, float(self.gain),
-            self.cfg.closed_loop, self.cfg.const_lambda, self.cfg.n_rcm,
-        )
-        return RcmTerms(J=J, v_des=v, p_rcm=p_rcm, lam=lam)
+    terms = staticmethod(virtual_joint_terms)
