@@ -6,6 +6,11 @@ the compile time. IEEE semantics are kept (no ``fastmath``, so no fused multiply
 floating-point errors follow numpy (``error_model="numpy"``: 1/0 is inf, not an exception).
 ``NUMBA_DISABLE_JIT=1`` runs every kernel as plain Python, for debugging.
 
+Kernels compile at LLVM ``-O1`` unless ``NUMBA_OPT`` is set (and numba was not imported before
+rcmbench): they spend their time in BLAS, LAPACK and daqp, so ``-O1`` runs as fast as numba's
+default ``-O3`` here (``rcmbench bench``) and the one-time compile takes about 35 s instead of
+60 s. Floating-point results do not depend on the level (no fast-math at any level).
+
 numba keys a cached kernel on its own file only: a kernel that calls a kernel from another
 module would keep the old callee after that module changed. So the cache is dropped whenever any
 source file of the package changes (:func:`drop_stale_caches`, run once at import).
@@ -14,11 +19,16 @@ source file of the package changes (:func:`drop_stale_caches`, run once at impor
 from __future__ import annotations
 
 import hashlib
+import os
+import sys
 import warnings
 from pathlib import Path
 
-from numba import njit
-from numba.core.errors import NumbaPerformanceWarning
+if "numba" not in sys.modules:
+    os.environ.setdefault("NUMBA_OPT", "1")
+
+from numba import njit  # noqa: E402
+from numba.core.errors import NumbaPerformanceWarning  # noqa: E402
 
 PACKAGE = Path(__file__).resolve().parent
 STAMP = PACKAGE / "__pycache__" / "numba-sources.sha1"
@@ -27,29 +37,31 @@ STAMP = PACKAGE / "__pycache__" / "numba-sources.sha1"
 warnings.filterwarnings("ignore", category=NumbaPerformanceWarning, module=r".*rcmbench")
 
 
-def sources_fingerprint() -> str:
+def sources_fingerprint(package: Path = PACKAGE) -> str:
     """A digest of every source file's path, size and modification time."""
     h = hashlib.sha1()
-    for f in sorted(PACKAGE.rglob("*.py")):
+    for f in sorted(package.rglob("*.py")):
         st = f.stat()
-        h.update(f"{f.relative_to(PACKAGE)}:{st.st_size}:{st.st_mtime_ns};".encode())
+        h.update(f"{f.relative_to(package)}:{st.st_size}:{st.st_mtime_ns};".encode())
     return h.hexdigest()
 
 
-def drop_stale_caches() -> None:
-    """Delete the package's numba cache files when the sources changed since they were written."""
-    fp = sources_fingerprint()
+def drop_stale_caches(package: Path = PACKAGE, stamp: Path = STAMP) -> bool:
+    """Delete the package's numba cache files (``__pycache__/*.nbi``, ``*.nbc``) when the sources
+    changed since they were written; returns whether it did."""
+    fp = sources_fingerprint(package)
     try:
-        if STAMP.is_file() and STAMP.read_text() == fp:
-            return
-        for f in PACKAGE.rglob("__pycache__/*.nb[ic]"):
+        if stamp.is_file() and stamp.read_text() == fp:
+            return False
+        for f in package.rglob("__pycache__/*.nb[ic]"):
             f.unlink(missing_ok=True)
-        STAMP.parent.mkdir(exist_ok=True)
-        tmp = STAMP.with_suffix(f".{id(fp)}.tmp")
+        stamp.parent.mkdir(exist_ok=True)
+        tmp = stamp.with_suffix(f".{os.getpid()}.tmp")
         tmp.write_text(fp)
-        tmp.replace(STAMP)
+        tmp.replace(stamp)
+        return True
     except OSError:  # a read-only install: numba's own per-file keys still apply
-        pass
+        return False
 
 
 drop_stale_caches()

@@ -133,16 +133,16 @@ def test_non_finite_command_stops_the_run_instead_of_raising(monkeypatch):
     from rcmbench.control.pseudoinverse import StackedPseudoinverse
 
     calls = {"n": 0}
-    original = StackedPseudoinverse.solve
+    original = StackedPseudoinverse.result  # both step paths turn the law's output into a result here
 
-    def poisoned(self, p):
+    def poisoned(self, *law_output):
         calls["n"] += 1
-        res = original(self, p)
+        res = original(self, *law_output)
         if calls["n"] == 4:
             res.u_dot = res.u_dot * np.nan
         return res
 
-    monkeypatch.setattr(StackedPseudoinverse, "solve", poisoned)
+    monkeypatch.setattr(StackedPseudoinverse, "result", poisoned)
     r = rcmbench.run(scenario_dict(controller="pi1", trajectory=LINE))
     assert r.termination.reason == "non_finite"
     assert r.termination.t == pytest.approx(0.3)

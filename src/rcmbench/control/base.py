@@ -12,6 +12,8 @@ from enum import Enum
 
 import numpy as np
 
+from rcmbench.jit import kernel
+
 
 class SolveStatus(str, Enum):
     OK = "ok"  # the controller's own law was applied
@@ -49,6 +51,15 @@ class ControlResult:
     status: SolveStatus = SolveStatus.OK
     note: str = ""
     extra: dict = field(default_factory=dict)
+
+
+@kernel
+def command_bounds(u, u_min, u_max, udot_max, dt, K_s, s, s_des):
+    """The box on u_dot, ``max(-udot_max, (u_min - u)/dt) <= u_dot <= min(udot_max, (u_max - u)/dt)``
+    (lower clipped to upper), and the task's desired rate ``s_dot_des = -K_s (s - s*)``."""
+    lb = np.maximum(-udot_max, (u_min - u) / dt)
+    ub = np.minimum(udot_max, (u_max - u) / dt)
+    return np.minimum(lb, ub), ub, -K_s * (s - s_des)
 
 
 _NONE_2D = np.zeros((0, 0))

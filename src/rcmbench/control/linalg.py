@@ -77,7 +77,8 @@ def least_squares_terms(J, b, w):
 @kernel
 def weighted_transpose(J, w):
     """``J' diag(w)`` as a column-major (transposed) view, numpy's layout for ``J.T * w``: BLAS
-    matrix-vector products depend on the layout, and rcmbench's results are bitwise numpy's."""
+    matrix-vector products depend on the layout, and rcmbench's results are bitwise numpy's
+    (for J with at least two rows and two columns, as every controller's Jacobian)."""
     return (J * w.reshape(-1, 1)).T
 
 

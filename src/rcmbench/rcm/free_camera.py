@@ -15,7 +15,7 @@ from rcmbench.rcm.base import RcmModel, _refuse
 @kernel
 def free_camera_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, gain, closed_loop, n_rcm, plane_rcm, const_lambda):
     """No rows; ``p_rcm`` is the trocar's projection onto the shaft, ``lambda = z_b'(p_tro - p_b)/L_rod``."""
-    z_b = R[:, 2]
+    z_b = np.ascontiguousarray(R[:, 2])
     lam = np.dot(z_b, p_tro - p_b) / L_rod
     return np.zeros((0, bJ_b.shape[1])), np.zeros(0), p_b + lam * L_rod * z_b, lam
 

@@ -17,7 +17,7 @@ from rcmbench.rcm.base import RcmModel, _refuse
 @kernel
 def shaft_projection_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, gain, closed_loop, n_rcm, plane_rcm, const_lambda):
     """``(J_rcm, v_rcm,des, p_rcm, lambda_2)`` of RCM 2 (module docstring); SI units."""
-    z_b = R[:, 2]
+    z_b = np.ascontiguousarray(R[:, 2])
     lam = np.dot(z_b, p_tro - p_b) / L_rod
     L_out = lam * L_rod
     p_rcm = p_b + L_out * z_b

@@ -19,12 +19,12 @@ def tangent_plane_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, gain, close
     """``(J_rcm, v_rcm,des = 0, p_rcm, lambda_1)`` of RCM 1; the plane axes ``n`` (columns) are those
     of {s} (plane "s") or of {rcm} = R (plane "rcm"); SI."""
     n = R if plane_rcm else np.eye(3)
-    nz = n[:, 2]
+    nz = np.ascontiguousarray(n[:, 2])  # contiguous for BLAS: the same bits as numpy's strided view
     lam = np.dot(nz, p_b - p_tro) / np.dot(nz, p_b - p_e)
     p_rcm = lam * p_e + (1.0 - lam) * p_b
     J_b = np.dot(R, bJ_b[3:])
     J_e = np.dot(R, eJ_e[3:])
-    J = np.dot(n[:, :2].T, lam * J_e + (1.0 - lam) * J_b)
+    J = np.dot(np.ascontiguousarray(n[:, :2].T), lam * J_e + (1.0 - lam) * J_b)
     return J, np.zeros(2), p_rcm, lam
 
 

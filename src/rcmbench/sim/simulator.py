@@ -15,23 +15,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from rcmbench.config import ScenarioConfig
-from rcmbench.control.base import ControlProblem, SolveStatus
-from rcmbench.jit import kernel
+from rcmbench.control.base import ControlProblem, SolveStatus, command_bounds
 from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS
 from rcmbench.scene.robot import LaparoscopeRobot
 from rcmbench.scene.target import Target, make_trajectory
+from rcmbench.sim.compiled_step import CompiledStep, compiles
 from rcmbench.sim.trace import COMMAND_SLOTS, POSE_SLOTS, TraceBuffer, record_command, record_pose
 from rcmbench.units import deg_to_rad, mm_to_m
 from rcmbench.vision.camera import PinholeCamera
-
-
-@kernel
-def command_bounds(u, u_min, u_max, udot_max, dt, K_s, s, s_des):
-    """The box on u_dot, ``max(-udot_max, (u_min - u)/dt) <= u_dot <= min(udot_max, (u_max - u)/dt)``
-    (lower clipped to upper), and the task's desired rate ``s_dot_des = -K_s (s - s*)``."""
-    lb = np.maximum(-udot_max, (u_min - u) / dt)
-    ub = np.minimum(udot_max, (u_max - u) / dt)
-    return np.minimum(lb, ub), ub, -K_s * (s - s_des)
 
 
 @dataclass(slots=True)
@@ -50,6 +41,17 @@ class Step:
     problem: ControlProblem | None = None
     result: object = None
     visible: bool = False
+
+    def record(self, row, at_pose, at_cmd, nq, k, t, u, s_des, p_tro, ok, solve_us):
+        """Write this step's trace row (nq joint columns); returns ``(sigma_max, finite)``
+        (NaN, True when behind)."""
+        kin, terms = self.kin, self.terms
+        record_pose(row, at_pose, k, t, u[:nq], terms.lam, s_des, kin.p_b, kin.p_e, kin.p_c, kin.R_c, p_tro, terms.p_rcm,
+                    kin.R, self.p_tar, self.verts)
+        if self.behind:
+            return np.nan, True
+        return record_command(row, at_cmd, self.result.u_dot, nq, self.s, self.uv, self.visible, ok, solve_us,
+                              self.problem.J_t, self.problem.J_rcm)
 
 
 @dataclass
@@ -85,7 +87,8 @@ def _diag(value, n: int) -> np.ndarray:
 class Simulation:
     """Everything built once from a validated scenario; :meth:`run` executes the loop."""
 
-    def __init__(self, scenario: ScenarioConfig):
+    def __init__(self, scenario: ScenarioConfig, compiled: bool = True):
+        """``compiled=False`` forces the object path (see :mod:`rcmbench.sim.compiled_step`)."""
         self.scenario = sc = scenario
         self.robot = LaparoscopeRobot(sc.scene)
         self.camera = PinholeCamera(sc.scene.camera)
@@ -143,6 +146,7 @@ class Simulation:
         if nb and self.robot.bending_locked:
             self.active[nq : nq + nb] = False
         self.locked = not self.active.all()
+        self.compiled_step = CompiledStep(self) if compiled and compiles(self) else None
         self.reset()
 
     def reset(self) -> None:
@@ -167,6 +171,8 @@ class Simulation:
         ``clock``, when given, receives ``perf_counter_ns`` stamps after each phase (kinematics,
         rcm, features, solve): the breakdown ``rcmbench bench`` reports.
         """
+        if self.compiled_step is not None:
+            return self.compiled_step(u, t, s_prev, clock)
         nq, nb = self.robot.nq, self.nb
         stamp = clock.append if clock is not None else None
         if stamp:
@@ -240,23 +246,19 @@ class Simulation:
             row = D[i]
             clock.clear()
             st = self.control_step(u, t, s_prev, clock)
-            kin, terms = st.kin, st.terms
-            record_pose(row, at_pose, i + 1, t, u[:nq], terms.lam, self.desired(t), kin.p_b, kin.p_e, kin.p_c, kin.R_c,
-                        self.p_tro, terms.p_rcm, kin.R, st.p_tar, st.verts)
+            res = st.result
+            ok = res is not None and res.status is SolveStatus.OK
+            solve_us = (clock[-1] - clock[-2]) * 1e-3 if len(clock) == 5 else np.nan
+            sigma_max[i], finite = st.record(row, at_pose, at_cmd, nq, i + 1, t, u, self.desired(t), self.p_tro, ok, solve_us)
             buf.rows = i + 1
             if st.behind:
                 row[buf.index["visible"]] = 0.0
                 term = Termination("target_behind_camera", t, "a target vertex is behind the camera")
                 break
-            res, s = st.result, st.s
-            s_prev = s
+            s_prev = st.s
             udot = res.u_dot
             status = res.status
             step_us[i] = (clock[-1] - clock[0]) * 1e-3
-            sigma_max[i], finite = record_command(
-                row, at_cmd, udot, nq, s, st.uv, st.visible, status is SolveStatus.OK, (clock[-1] - clock[-2]) * 1e-3,
-                st.problem.J_t, st.problem.J_rcm,
-            )
             if progress is not None:
                 progress(i + 1, self.n_steps)
             if status is SolveStatus.FALLBACK:

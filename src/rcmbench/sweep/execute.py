@@ -115,9 +115,13 @@ def execute(
 
 
 def _execute_pool(todo, workers, run_fn, take) -> None:
+    if not todo:
+        return
+    # the first run in this process: it compiles the kernels once and caches them for the workers
+    take(run_fn(todo[0]))
     ex = ProcessPoolExecutor(max_workers=workers)
     try:
-        futures = [ex.submit(run_fn, s) for s in todo]
+        futures = [ex.submit(run_fn, s) for s in todo[1:]]
         for fut in as_completed(futures):
             take(fut.result())
     except BrokenProcessPool as e:

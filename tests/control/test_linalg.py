@@ -1,0 +1,56 @@
+"""The compiled linear algebra gives numpy's results bit for bit (the traces' reproducibility rests on it)."""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rcmbench.control.linalg import PINV_RCOND, all_finite, least_squares_terms, numpy_sum, pinv, singular_values
+
+shapes = st.tuples(st.integers(1, 9), st.integers(1, 9))
+
+
+def _matrix(seed, shape, rank_deficient):
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=shape)
+    if rank_deficient and shape[1] > 1:
+        A[:, 0] = A[:, 1] * 1e-3 + A[:, 0] * 1e-9
+    return A
+
+
+@given(seed=st.integers(0, 2**32 - 1), shape=shapes, rank_deficient=st.booleans())
+@settings(max_examples=200, deadline=None)
+def test_pinv_is_numpys(seed, shape, rank_deficient):
+    A = _matrix(seed, shape, rank_deficient)
+    np.testing.assert_array_equal(pinv(A), np.linalg.pinv(A, rcond=PINV_RCOND))
+
+
+@given(seed=st.integers(0, 2**32 - 1), shape=shapes, rank_deficient=st.booleans())
+@settings(max_examples=200, deadline=None)
+def test_singular_values_are_numpys(seed, shape, rank_deficient):
+    A = _matrix(seed, shape, rank_deficient)
+    np.testing.assert_array_equal(singular_values(A), np.linalg.svd(A, compute_uv=False))
+
+
+@given(a=st.lists(st.floats(-1e6, 1e6), min_size=0, max_size=200))
+@settings(max_examples=200, deadline=None)
+def test_numpy_sum_is_numpys_pairwise_sum(a):
+    x = np.array(a, dtype=float)
+    assert numpy_sum(x) == np.sum(x)
+
+
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(2, 8), n=st.integers(2, 8))
+@settings(max_examples=100, deadline=None)
+def test_least_squares_terms_are_numpys(seed, m, n):
+    """(A single row or column is both C- and F-ordered in numpy, which then takes the other BLAS
+    kernel; the controllers' Jacobians always have at least two of each.)"""
+    rng = np.random.default_rng(seed)
+    J, b, w = rng.normal(size=(m, n)), rng.normal(size=m), rng.random(m)
+    H, f = least_squares_terms(J, b, w)
+    JW = J.T * w
+    np.testing.assert_array_equal(H, JW @ J)
+    np.testing.assert_array_equal(f, -2.0 * (JW @ b))
+
+
+def test_all_finite():
+    assert all_finite(np.ones((2, 3))) and all_finite(np.zeros(0))
+    assert not all_finite(np.array([1.0, np.nan])) and not all_finite(np.array([[np.inf]]))

@@ -1,0 +1,49 @@
+"""daqp from the kernels: the same results as daqp.solve, bit for bit, on random QPs."""
+
+import daqp
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rcmbench.control.qp_solver import DAQP_VERSION, daqp_arrays, solve_box_qp, solve_qp
+
+
+def test_the_struct_layouts_are_those_of_the_installed_daqp():
+    from importlib.metadata import version
+
+    assert version("daqp") == DAQP_VERSION
+
+
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 9), m_eq=st.integers(0, 4), m_in=st.integers(0, 4),
+       tight=st.booleans())
+@settings(max_examples=300, deadline=None)
+def test_solve_qp_is_daqp_solve(seed, n, m_eq, m_in, tight):
+    rng = np.random.default_rng(seed)
+    M = rng.normal(size=(n, n))
+    H = M @ M.T + 1e-3 * np.eye(n)
+    lb, ub = -rng.random(n) * (0.05 if tight else 5.0), rng.random(n) * 5.0
+    arrays = daqp_arrays(H, rng.normal(size=n), lb, ub, rng.normal(size=(m_eq, n)), rng.normal(size=m_eq),
+                         rng.normal(size=(m_in, n)), -rng.random(m_in), rng.random(m_in))
+    sense = np.concatenate((np.zeros(n, dtype=np.intc), np.full(m_eq, 5, dtype=np.intc), np.zeros(m_in, dtype=np.intc)))
+    x_ref, _, flag_ref, _ = daqp.solve(*arrays, sense)
+    x, flag = solve_qp(*arrays, m_eq)
+    assert flag == flag_ref
+    if flag == 1:
+        np.testing.assert_array_equal(x, x_ref)
+    else:
+        assert np.isnan(x).all()
+
+
+def test_an_infeasible_problem_returns_none_with_daqps_flag():
+    H = np.eye(2)
+    A = np.array([[1.0, 0.0], [1.0, 0.0]])
+    x, flag = solve_box_qp(H, np.zeros(2), -np.ones(2), np.ones(2), A_eq=A, b_eq=np.array([0.5, -0.5]))
+    assert x is None and flag < 0
+
+
+def test_equalities_and_bounds_hold_at_the_solution():
+    H, f = np.diag([1.0, 2.0, 3.0]), np.array([-1.0, 0.0, 5.0])
+    A, b = np.array([[1.0, 1.0, 1.0]]), np.array([0.3])
+    x, flag = solve_box_qp(H, f, -0.5 * np.ones(3), 0.5 * np.ones(3), A_eq=A, b_eq=b)
+    assert flag == 1
+    assert abs(A @ x - b).max() <= 1e-12 and np.all(np.abs(x) <= 0.5 + 1e-12)
