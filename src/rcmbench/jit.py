@@ -9,7 +9,8 @@ floating-point errors follow numpy (``error_model="numpy"``: 1/0 is inf, not an 
 Kernels compile at LLVM ``-O1`` unless ``NUMBA_OPT`` is set (and numba was not imported before
 rcmbench): they spend their time in BLAS, LAPACK and daqp, so ``-O1`` runs as fast as numba's
 default ``-O3`` here (``rcmbench bench``) and the one-time compile takes about 35 s instead of
-60 s. Floating-point results do not depend on the level (no fast-math at any level).
+60 s. Floating-point results do not depend on the level (no fast-math at any level). The
+setting is process-wide: other numba code in a process that imports rcmbench first gets it too.
 
 numba keys a cached kernel on its own file only: a kernel that calls a kernel from another
 module would keep the old callee after that module changed. So the cache is dropped whenever any
