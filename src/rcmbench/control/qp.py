@@ -37,11 +37,11 @@ def task_cost_qp(W_u, W_s, J_rcm, J_t, v_rcm, sdot, lb, ub):
 
 
 @kernel
-def qp1_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam):
-    """QP 1, then the RCM-first fallback if it fails: ``(u_dot, exitflag, fallback code, its flag)``
-    with fallback code -1 when QP 1 itself solved."""
-    H2, f, A, upper, lower = equality_qp(W_u, J_rcm, J_t, v_rcm, sdot, lb, ub)
-    u, flag = solve_qp(H2, f, A, upper, lower, J_rcm.shape[0] + J_t.shape[0])
+def solve_or_fall_back(arrays, m_eq, J_rcm, J_t, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm):
+    """Solve the QP given as daqp arrays; if it fails, the RCM-first hierarchy instead:
+    ``(u_dot, exitflag, fallback code, its flag)``, fallback code -1 when the QP itself solved."""
+    H2, f, A, upper, lower = arrays
+    u, flag = solve_qp(H2, f, A, upper, lower, m_eq)
     if all_finite(u):
         return u, flag, -1, flag
     u, code, fb_flag = rcm_first_solve(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub)
@@ -49,14 +49,17 @@ def qp1_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, 
 
 
 @kernel
+def qp1_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam):
+    """QP 1, or its fallback (:func:`solve_or_fall_back`)."""
+    return solve_or_fall_back(equality_qp(W_u, J_rcm, J_t, v_rcm, sdot, lb, ub), J_rcm.shape[0] + J_t.shape[0],
+                              J_rcm, J_t, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm)
+
+
+@kernel
 def qp2_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam):
-    """QP 2, then the RCM-first fallback if it fails (as :func:`qp1_law`)."""
-    H2, f, A, upper, lower = task_cost_qp(W_u, W_s, J_rcm, J_t, v_rcm, sdot, lb, ub)
-    u, flag = solve_qp(H2, f, A, upper, lower, J_rcm.shape[0])
-    if all_finite(u):
-        return u, flag, -1, flag
-    u, code, fb_flag = rcm_first_solve(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub)
-    return u, flag, code, fb_flag
+    """QP 2, or its fallback (:func:`solve_or_fall_back`)."""
+    return solve_or_fall_back(task_cost_qp(W_u, W_s, J_rcm, J_t, v_rcm, sdot, lb, ub), J_rcm.shape[0],
+                              J_rcm, J_t, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm)
 
 
 class EqualityQp(Controller):
