@@ -105,8 +105,3 @@ class PinholeCamera:
     def view(self, X: np.ndarray, p_c: np.ndarray, R: np.ndarray):
         """``(X_c, uv, behind, visible)`` for points X (n, 3) in {s} [m], in one compiled call."""
         return view(X, p_c, R, self.fx, self.fy, self.cx, self.cy, float(self.width), float(self.height))
-
-    def pixel_interaction(self, uv: np.ndarray, Z: np.ndarray) -> np.ndarray:
-        """Pixel interaction matrices (n, 2, 6), see :func:`pixel_interaction_rows`."""
-        Z = np.asarray(Z, dtype=float)
-        return pixel_interaction_rows(uv, Z, self.fx, self.fy, self.cx, self.cy).reshape(-1, 2, 6)
