@@ -29,7 +29,7 @@ from rcmbench.rcm.kernels import apply_terms, terms_index
 from rcmbench.scene.robot import KinematicState, rigid_scope_terms
 from rcmbench.sim.trace import record_command, record_pose
 from rcmbench.vision.camera import view
-from rcmbench.vision.features import _ALPHA_SCALE, FeatureSet, polygon_features, unwrap_half_turn
+from rcmbench.vision.features import FeatureSet, polygon_alpha, polygon_features
 
 FIELDS = ("R", "p_b", "p_e", "bJ_b", "eJ_e", "J_rcm", "v_rcm", "p_rcm", "lam", "p_tar", "verts", "Xc", "uv", "uv_meas",
           "s", "J_s", "J_t", "lb", "ub", "sdot", "u_dot")
@@ -191,6 +191,8 @@ class CompiledStep:
             stamp(time.perf_counter_ns())
         p_tar = sim.target.position(t)
         sigma = sim.perturbation.image_noise_px
+        # drawn before the behind check (the object path draws after it): a behind step ends the run,
+        # so every recorded step sees the same noise on both paths
         noise = sim.rng.normal(0.0, sigma, self.no_noise.shape) if sigma > 0.0 else self.no_noise
         behind, visible, A, B = observe_into(ws, off, nq, self.nx, p_tar, self.corners, self.camera, self.belief,
                                              *self.feature_args, noise, sigma > 0.0)
@@ -198,8 +200,7 @@ class CompiledStep:
         if behind:
             return step
         if self.nf == 4:
-            alpha = _ALPHA_SCALE * float(np.arctan2(A, B))
-            ws[off[S] + 3] = unwrap_half_turn(alpha, None if s_prev is None else float(s_prev[3]))
+            ws[off[S] + 3] = polygon_alpha(A, B, s_prev)
         s_des = sim.desired(t)
         if stamp:
             stamp(time.perf_counter_ns())

@@ -121,6 +121,13 @@ def unwrap_half_turn(alpha_deg: float, previous_deg: float | None) -> float:
     return alpha_deg + 180.0 * round((previous_deg - alpha_deg) / 180.0)
 
 
+def polygon_alpha(A: float, B: float, previous: np.ndarray | None) -> float:
+    """alpha [deg] from :func:`polygon_features`' ``(A, B)``: ``(90/pi) atan2(A, B)`` with numpy's
+    arctan2, unwrapped towards ``previous[3]`` (the last feature vector, or None)."""
+    alpha = _ALPHA_SCALE * float(np.arctan2(A, B))
+    return unwrap_half_turn(alpha, None if previous is None else float(previous[3]))
+
+
 class FeatureSet:
     """A stack of image features of the target polygon: value and camera-twist Jacobian."""
 
@@ -155,8 +162,7 @@ class FeatureSet:
             self.camera.cy, cJ_c,
         )
         if self.n == 4:
-            alpha = _ALPHA_SCALE * float(np.arctan2(A, B))
-            s[3] = unwrap_half_turn(alpha, None if previous is None else float(previous[3]))
+            s[3] = polygon_alpha(A, B, previous)
         return s, J_s, J_t
 
 
