@@ -54,12 +54,19 @@ class ControlResult:
 
 
 @kernel
-def command_bounds(u, u_min, u_max, udot_max, dt, K_s, s, s_des):
+def velocity_bounds(u, u_min, u_max, udot_max, dt):
     """The box on u_dot, ``max(-udot_max, (u_min - u)/dt) <= u_dot <= min(udot_max, (u_max - u)/dt)``
-    (lower clipped to upper), and the task's desired rate ``s_dot_des = -K_s (s - s*)``."""
+    (lower clipped to upper): ``(lb, ub)``."""
     lb = np.maximum(-udot_max, (u_min - u) / dt)
     ub = np.minimum(udot_max, (u_max - u) / dt)
-    return np.minimum(lb, ub), ub, -K_s * (s - s_des)
+    return np.minimum(lb, ub), ub
+
+
+@kernel
+def command_bounds(u, u_min, u_max, udot_max, dt, K_s, s, s_des):
+    """:func:`velocity_bounds` and the task's desired rate ``s_dot_des = -K_s (s - s*)``."""
+    lb, ub = velocity_bounds(u, u_min, u_max, udot_max, dt)
+    return lb, ub, -K_s * (s - s_des)
 
 
 _NONE_2D = np.zeros((0, 0))

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rcmbench.config import ScenarioConfig
-from rcmbench.control.base import ControlProblem, SolveStatus, command_bounds
+from rcmbench.control.base import ControlProblem, SolveStatus, command_bounds, velocity_bounds
 from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS
 from rcmbench.scene.robot import LaparoscopeRobot
 from rcmbench.scene.target import Target, make_trajectory
@@ -162,8 +162,7 @@ class Simulation:
 
     def velocity_box(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``max(-udot_max, (u_min - u)/dt) <= u_dot <= min(udot_max, (u_max - u)/dt)``."""
-        lb, ub, _ = command_bounds(u, self.u_min, self.u_max, self.udot_max, self.scenario.dt, self.K_s, self.s_star, self.s_star)
-        return lb, ub
+        return velocity_bounds(u, self.u_min, self.u_max, self.udot_max, self.scenario.dt)
 
     def control_step(self, u: np.ndarray, t: float, s_prev: np.ndarray | None, clock: list | None = None) -> "Step":
         """One control step at state u, time t: kinematics, RCM terms, features and J_t, solve.
