@@ -22,20 +22,15 @@ from __future__ import annotations
 import hashlib
 import os
 import sys
-import warnings
 from pathlib import Path
 
 if "numba" not in sys.modules:
     os.environ.setdefault("NUMBA_OPT", "1")
 
-from numba import njit  # noqa: E402
-from numba.core.errors import NumbaPerformanceWarning  # noqa: E402
+from numba import njit
 
 PACKAGE = Path(__file__).resolve().parent
 STAMP = PACKAGE / "__pycache__" / "numba-sources.sha1"
-
-# kernels call np.dot on transposed views on purpose: numpy's layouts, numpy's bits
-warnings.filterwarnings("ignore", category=NumbaPerformanceWarning, module=r".*rcmbench")
 
 
 def sources_fingerprint(package: Path = PACKAGE) -> str:

@@ -5,7 +5,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rcmbench.control.qp_solver import DAQP_VERSION, daqp_arrays, solve_box_qp, solve_qp
+from rcmbench.control.qp_solver import DAQP_VERSION, daqp_arrays, solve_qp
 
 
 def test_the_struct_layouts_are_those_of_the_installed_daqp():
@@ -34,16 +34,21 @@ def test_solve_qp_is_daqp_solve(seed, n, m_eq, m_in, tight):
         assert np.isnan(x).all()
 
 
-def test_an_infeasible_problem_returns_none_with_daqps_flag():
+def _box_qp(H, f, lb, ub, A_eq, b_eq):
+    n = H.shape[0]
+    return solve_qp(*daqp_arrays(H, f, lb, ub, A_eq, b_eq, np.zeros((0, n)), np.zeros(0), np.zeros(0)), A_eq.shape[0])
+
+
+def test_an_infeasible_problem_returns_nan_with_daqps_flag():
     H = np.eye(2)
     A = np.array([[1.0, 0.0], [1.0, 0.0]])
-    x, flag = solve_box_qp(H, np.zeros(2), -np.ones(2), np.ones(2), A_eq=A, b_eq=np.array([0.5, -0.5]))
-    assert x is None and flag < 0
+    x, flag = _box_qp(H, np.zeros(2), -np.ones(2), np.ones(2), A, np.array([0.5, -0.5]))
+    assert np.isnan(x).all() and flag < 0
 
 
 def test_equalities_and_bounds_hold_at_the_solution():
     H, f = np.diag([1.0, 2.0, 3.0]), np.array([-1.0, 0.0, 5.0])
     A, b = np.array([[1.0, 1.0, 1.0]]), np.array([0.3])
-    x, flag = solve_box_qp(H, f, -0.5 * np.ones(3), 0.5 * np.ones(3), A_eq=A, b_eq=b)
+    x, flag = _box_qp(H, f, -0.5 * np.ones(3), 0.5 * np.ones(3), A, b)
     assert flag == 1
     assert abs(A @ x - b).max() <= 1e-12 and np.all(np.abs(x) <= 0.5 + 1e-12)

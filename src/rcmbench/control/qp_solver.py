@@ -98,33 +98,3 @@ def daqp_arrays(H, f, lb, ub, A_eq, b_eq, A_in, l_in, u_in):
     upper = np.concatenate((ub, b_eq, u_in))
     lower = np.concatenate((lb, b_eq, l_in))
     return 2.0 * H, f.copy(), A, upper, lower
-
-
-@kernel
-def solve_box_qp_kernel(H, f, lb, ub, A_eq, b_eq, A_in, l_in, u_in):
-    """``min x'Hx + f'x`` (paper scaling) s.t. box, equalities and inequalities: ``(x, exitflag)``."""
-    H2, f2, A, upper, lower = daqp_arrays(H, f, lb, ub, A_eq, b_eq, A_in, l_in, u_in)
-    return solve_qp(H2, f2, A, upper, lower, A_eq.shape[0])
-
-
-def solve_box_qp(
-    H: np.ndarray,
-    f: np.ndarray,
-    lb: np.ndarray,
-    ub: np.ndarray,
-    A_eq: np.ndarray | None = None,
-    b_eq: np.ndarray | None = None,
-    A_in: np.ndarray | None = None,
-    l_in: np.ndarray | None = None,
-    u_in: np.ndarray | None = None,
-) -> tuple[np.ndarray | None, int]:
-    """``min x'Hx + f'x`` (paper scaling) s.t. box, ``A_eq x = b_eq``, ``l_in <= A_in x <= u_in``.
-
-    Returns ``(x, exitflag)``; ``x`` is None unless daqp reports an optimal solution (flag 1).
-    """
-    n = H.shape[0]
-    none_A, none_b = np.zeros((0, n)), np.zeros(0)
-    A_eq, b_eq = (none_A, none_b) if A_eq is None else (A_eq, b_eq)
-    A_in, l_in, u_in = (none_A, none_b, none_b) if A_in is None else (A_in, l_in, u_in)
-    x, flag = solve_box_qp_kernel(*(np.ascontiguousarray(a, dtype=float) for a in (H, f, lb, ub, A_eq, b_eq, A_in, l_in, u_in)))
-    return (x if flag == 1 and np.isfinite(x).all() else None), int(flag)

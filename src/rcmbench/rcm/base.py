@@ -64,16 +64,8 @@ class RcmModel:
 
     def evaluate(self, kin: KinematicState, extra: np.ndarray) -> RcmTerms:
         lam3 = float(extra[0]) if len(extra) else 0.0
-        J, v, p_rcm, lam = self.terms(kin.p_b, kin.p_e, kin.R, kin.bJ_b, kin.eJ_e, kin.L_rod, lam3, *self._args)
+        J, v, p_rcm, lam = self.terms(kin.p_b, kin.p_e, kin.R, kin.bJ_b, kin.eJ_e, kin.L_rod, lam3, *self.kernel_arguments())
         return RcmTerms(J=J, v_des=v, p_rcm=p_rcm, lam=lam)
-
-    @property
-    def _args(self) -> tuple:
-        try:
-            return self._kernel_args
-        except AttributeError:
-            self._kernel_args = self.kernel_arguments()
-            return self._kernel_args
 
     def projection_lambda(self, kin: KinematicState) -> float:
         """lambda of the trocar's projection onto the shaft: z_b^T (p_tro - p_b) / L_rod."""
