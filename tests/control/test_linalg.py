@@ -4,7 +4,14 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rcmbench.control.linalg import PINV_RCOND, all_finite, least_squares_terms, numpy_sum, pinv, singular_values
+from rcmbench.control.linalg import (
+    PINV_RCOND,
+    all_finite,
+    least_squares_terms,
+    numpy_sum,
+    pinv,
+    singular_values,
+)
 
 shapes = st.tuples(st.integers(1, 9), st.integers(1, 9))
 

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from rcmbench.config import validate_scenario
-from rcmbench.registry import CONTROLLERS, RCM_MODELS
-from rcmbench.rcm.kernels import TERMS, terms_index
+from rcmbench.config import ConfigError, validate_scenario
 from rcmbench.control.laws import LAWS, law_index
+from rcmbench.rcm.kernels import TERMS, terms_index
+from rcmbench.registry import CONTROLLERS, RCM_MODELS
 from rcmbench.sim.simulator import Simulation
 from rcmbench.variants import RCM_VARIANTS
 from tests.conftest import LINE, scenario_dict
@@ -18,7 +18,7 @@ def _pairs():
         for name in CONTROLLERS:
             try:
                 validate_scenario(scenario_dict(rcm=rcm, controller=name))
-            except Exception:
+            except ConfigError:
                 continue
             out.append((label, name))
     return out

@@ -15,9 +15,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from rcmbench.control.base import ControlProblem, ControlResult, Controller, SolveStatus
-from rcmbench.control.linalg import least_squares_terms, numpy_sum, pinv, weighted_transpose
-from rcmbench.control.linalg import all_finite
+from rcmbench.control.base import Controller, ControlProblem, ControlResult, SolveStatus
+from rcmbench.control.linalg import (
+    all_finite,
+    least_squares_terms,
+    numpy_sum,
+    pinv,
+    weighted_transpose,
+)
 from rcmbench.control.qp_solver import daqp_arrays, solve_qp
 from rcmbench.jit import kernel
 

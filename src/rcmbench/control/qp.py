@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rcmbench.control.base import ControlResult, Controller
+from rcmbench.control.base import Controller, ControlResult
 from rcmbench.control.hierarchical import fallback_result, rcm_first_solve
 from rcmbench.control.linalg import all_finite, least_squares_terms
 from rcmbench.control.qp_solver import daqp_arrays, solve_qp

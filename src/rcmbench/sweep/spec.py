@@ -43,6 +43,13 @@ GRID_KEYS = tuple(PerturbationConfig.model_fields) + ("dt",)
 GRID_KEYS = tuple(k for k in GRID_KEYS if k != "trocar_offset_mm")
 
 
+def _refuse_unknown(names, allowed, what: str) -> None:
+    """ValueError listing the ``names`` not in ``allowed``, with what is allowed."""
+    bad = [n for n in names if n not in allowed]
+    if bad:
+        raise ValueError(f"unknown {what}(s) {bad}; allowed: {', '.join(allowed)}")
+
+
 class PairSpec(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
     rcm: Union[str, dict[str, Any]]
@@ -80,17 +87,13 @@ class SweepConfig(BaseModel):
     @field_validator("motions")
     @classmethod
     def _known_motions(cls, v):
-        bad = [m for m in v if m not in MOTIONS]
-        if bad:
-            raise ValueError(f"unknown motion(s) {bad}; allowed: {', '.join(MOTIONS)}")
+        _refuse_unknown(v, MOTIONS, "motion")
         return v
 
     @field_validator("grid")
     @classmethod
     def _known_grid(cls, v):
-        bad = [k for k in v if k not in GRID_KEYS]
-        if bad:
-            raise ValueError(f"unknown grid key(s) {bad}; allowed: {', '.join(GRID_KEYS)}")
+        _refuse_unknown(v, GRID_KEYS, "grid key")
         empty = [k for k, vals in v.items() if not vals]
         if empty:
             raise ValueError(f"grid key(s) {empty} need at least one value")
