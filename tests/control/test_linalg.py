@@ -6,7 +6,10 @@ from hypothesis import strategies as st
 
 from rcmbench.control.linalg import (
     PINV_RCOND,
+    add_diagonal,
+    add_identity,
     all_finite,
+    identity_minus,
     least_squares_terms,
     numpy_sum,
     pinv,
@@ -61,3 +64,20 @@ def test_least_squares_terms_are_numpys(seed, m, n):
 def test_all_finite():
     assert all_finite(np.ones((2, 3))) and all_finite(np.zeros(0))
     assert not all_finite(np.array([1.0, np.nan])) and not all_finite(np.array([[np.inf]]))
+
+
+def _bits(a):
+    return np.ascontiguousarray(a).view(np.int64)
+
+
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 9), zeros=st.booleans())
+@settings(max_examples=200, deadline=None)
+def test_diagonal_helpers_are_numpys_to_the_sign_of_zero(seed, n, zeros):
+    rng = np.random.default_rng(seed)
+    H, d = rng.normal(size=(n, n)), rng.random(n)
+    if zeros:  # -0.0 + 0.0 is +0.0: the helpers must add the zeros numpy adds
+        H[rng.random((n, n)) < 0.5] = -0.0
+    c = float(rng.random()) + 1e-12
+    np.testing.assert_array_equal(_bits(add_diagonal(H, d)), _bits(H + np.diag(d)))
+    np.testing.assert_array_equal(_bits(add_identity(H, c)), _bits(H + c * np.eye(n)))
+    np.testing.assert_array_equal(_bits(identity_minus(H)), _bits(np.eye(n) - H))

@@ -34,6 +34,22 @@ def test_solve_qp_is_daqp_solve(seed, n, m_eq, m_in, tight):
         assert np.isnan(x).all()
 
 
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 9), m_eq=st.integers(0, 4), m_in=st.integers(0, 4))
+@settings(max_examples=100, deadline=None)
+def test_daqp_arrays_are_the_stacked_problem(seed, n, m_eq, m_in):
+    rng = np.random.default_rng(seed)
+    H, f, lb, ub = rng.normal(size=(n, n)), rng.normal(size=n), -rng.random(n), rng.random(n)
+    A_eq, b_eq, A_in, l_in, u_in = (rng.normal(size=(m_eq, n)), rng.normal(size=m_eq), rng.normal(size=(m_in, n)),
+                                    -rng.random(m_in), rng.random(m_in))
+    H2, f2, A, upper, lower = daqp_arrays(H, f, lb, ub, A_eq, b_eq, A_in, l_in, u_in)
+    np.testing.assert_array_equal(H2, 2.0 * H)
+    np.testing.assert_array_equal(f2, f)
+    np.testing.assert_array_equal(A, np.concatenate((A_eq, A_in)))
+    np.testing.assert_array_equal(upper, np.concatenate((ub, b_eq, u_in)))
+    np.testing.assert_array_equal(lower, np.concatenate((lb, b_eq, l_in)))
+    assert A.shape == (m_eq + m_in, n) and f2 is not f
+
+
 def _box_qp(H, f, lb, ub, A_eq, b_eq):
     n = H.shape[0]
     return solve_qp(*daqp_arrays(H, f, lb, ub, A_eq, b_eq, np.zeros((0, n)), np.zeros(0), np.zeros(0)), A_eq.shape[0])

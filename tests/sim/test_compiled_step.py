@@ -59,6 +59,23 @@ def test_options_and_perturbations_give_the_same_trace_on_both_paths(over):
     _assert_same(_scenario(over.pop("features", "4dof"), over))
 
 
+WAYPOINTS = {"kind": "waypoints", "times": [0.0, 1.0, 3.0], "interpolation": "pchip",
+             "positions": [[-50.0, 525.0, 5.0], [-20.0, 530.0, 8.0], [10.0, 520.0, 5.0]]}
+HELIX = {"kind": "helix", "center": [-50.0, 500.0, 5.0], "radius": 25.0, "rise": 5.0}
+EIGHT = {"kind": "figure8", "center": [-50.0, 525.0, 5.0], "a": 20.0, "b": 10.0}
+
+
+@pytest.mark.parametrize("over", [
+    {"trajectory": WAYPOINTS},  # evaluated in Python, passed to the kernel
+    {"trajectory": HELIX},
+    {"trajectory": EIGHT},
+    {"trajectory": LINE, "features": {"set": "4dof", "step": {"time": 1.5, "desired": [330.0, 250.0, 100.0, 10.0]}}},
+])
+def test_paths_and_a_feature_step_give_the_same_trace_on_both_paths(over):
+    over = dict(over)
+    _assert_same(scenario_dict(features=over.pop("features", "4dof"), T=3.0, **over))
+
+
 def _scenario(feats, over):
     d = scenario_dict(features=feats, T=3.0, **over)
     if d["features"]["set"] == "4dof":

@@ -109,7 +109,7 @@ def test_alpha_is_unwrapped_over_time():
     assert unwrap_half_turn(-89.0, 88.0) == 91.0
     assert unwrap_half_turn(89.0, -88.0) == -91.0
     assert unwrap_half_turn(10.0, 190.0) == 190.0
-    assert unwrap_half_turn(10.0, None) == 10.0
+    assert unwrap_half_turn(10.0, float("nan")) == 10.0
     f = Features4Dof(CAM, W * H, ZSTAR)
     prev = None
     for theta in np.arange(80.0, 100.0, 1.0):  # through the atan2 branch at 90 deg

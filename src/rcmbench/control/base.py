@@ -7,7 +7,7 @@ the joint position limits (through dt), the velocity limits and lambda_3 in (0, 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
@@ -45,12 +45,11 @@ class ControlProblem:
         return self.J_t.shape[1]
 
 
-@dataclass
+@dataclass(slots=True)
 class ControlResult:
     u_dot: np.ndarray
     status: SolveStatus = SolveStatus.OK
     note: str = ""
-    extra: dict = field(default_factory=dict)
 
 
 @kernel

@@ -13,11 +13,16 @@ within the bounds: the RCM before the task before effort.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from rcmbench.control.base import Controller, ControlProblem, ControlResult, SolveStatus
 from rcmbench.control.linalg import (
+    add_diagonal,
+    add_identity,
     all_finite,
+    identity_minus,
     least_squares_terms,
     numpy_sum,
     pinv,
@@ -34,7 +39,8 @@ def rcm_level(J_rcm, v_rcm, W_rcm, W_u, lb, ub):
     """daqp arrays of level 1: ``H = J_rcm'W_rcm J_rcm + diag(W_u)``, ``f = -2 J_rcm'W_rcm v``, box."""
     H, f = least_squares_terms(J_rcm, v_rcm, W_rcm)
     n = W_u.size
-    return daqp_arrays(H + np.diag(W_u), f, lb, ub, np.zeros((0, n)), np.zeros(0), np.zeros((0, n)), np.zeros(0), np.zeros(0))
+    return daqp_arrays(add_diagonal(H, W_u), f, lb, ub, np.zeros((0, n)), np.zeros(0), np.zeros((0, n)), np.zeros(0),
+                       np.zeros(0))
 
 
 @kernel
@@ -45,17 +51,17 @@ def task_level(J_rcm, J_t, sdot, W_s, W_u, lb, ub, u_rcm):
     n = W_u.size
     Wu = np.diag(W_u)
     if J_rcm.shape[0]:
-        N = np.eye(n) - np.dot(pinv(J_rcm), J_rcm)
+        N = identity_minus(np.dot(pinv(J_rcm), J_rcm))
     else:
         N = np.eye(n)
     JW = weighted_transpose(J_t, W_s)
-    H = np.dot(JW, J_t) + Wu
+    H = add_diagonal(np.dot(JW, J_t), W_u)
     r = np.dot(J_t, u_rcm) - sdot
     H2 = np.dot(np.dot(N.T, H), N)
     d = np.diag(H2).copy()
     pos = d[d > 0.0]  # variables the task can move (a locked bending angle has an all-zero column)
     mean = numpy_sum(pos) / pos.size if pos.size else 0.0
-    H2 = H2 + PROXIMAL * max(mean, 1e-12) * np.eye(n)
+    H2 = add_identity(H2, PROXIMAL * max(mean, 1e-12))
     f2 = np.dot((2.0 * N).T, np.dot(JW, r) + np.dot(Wu, u_rcm))  # numpy's 2.0 * N.T, same layout
     free = np.full(n, np.inf)
     arrays = daqp_arrays(H2, f2, -free, free, np.zeros((0, n)), np.zeros(0), N, lb - u_rcm, ub - u_rcm)
@@ -111,16 +117,26 @@ class HierarchicalQp(Controller):
     law = staticmethod(qp3_law)
 
     def result(self, u, flag, code, fb_flag):
+        if code == LEVEL_OK:
+            return ControlResult(u)
         note = level_note(code, flag)
         if code == LEVEL1_FAILED:
             return ControlResult(np.zeros(u.size), SolveStatus.FAILED, note)
         return ControlResult(u, SolveStatus.FALLBACK if note else SolveStatus.OK, note)
 
 
-def fallback_result(why: str, u: np.ndarray, code: int, flag: int) -> ControlResult:
-    """The documented fallback of QP 1 and QP 2, the hierarchy RCM > task > effort (QP 3), from
-    :func:`rcm_first_solve`'s output; ``why`` says why the controller's own QP failed."""
+@lru_cache(maxsize=1024)
+def fallback_outcome(why: str, code: int, flag: int) -> tuple[SolveStatus, str]:
+    """Status and note of the documented fallback of QP 1 and QP 2, the hierarchy RCM > task >
+    effort (QP 3), from :func:`rcm_first_solve`'s code and flag; ``why`` says why the controller's
+    own QP failed. (Cached: a run that falls back every step formats each note once.)"""
     note = level_note(code, flag)
     if code == LEVEL1_FAILED:
-        return ControlResult(np.zeros(u.size), SolveStatus.FAILED, f"{why}; fallback {note}; holding still")
-    return ControlResult(u, SolveStatus.FALLBACK, f"{why}; RCM-first fallback" + (f" ({note})" if note else ""))
+        return SolveStatus.FAILED, f"{why}; fallback {note}; holding still"
+    return SolveStatus.FALLBACK, f"{why}; RCM-first fallback" + (f" ({note})" if note else "")
+
+
+def fallback_result(why: str, u: np.ndarray, code: int, flag: int) -> ControlResult:
+    """The fallback's result (:func:`fallback_outcome`); u_dot = 0 when even level 1 failed."""
+    status, note = fallback_outcome(why, code, flag)
+    return ControlResult(np.zeros(u.size) if status is SolveStatus.FAILED else u, status, note)

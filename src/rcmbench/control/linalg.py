@@ -35,6 +35,39 @@ def pinv(A):
 
 
 @kernel
+def add_diagonal(H, d):
+    """``H + np.diag(d)`` (every entry: ``H_ij + D_ij``, zeros added off the diagonal, as numpy does)."""
+    n, m = H.shape
+    out = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            out[i, j] = H[i, j] + (d[i] if i == j else 0.0)
+    return out
+
+
+@kernel
+def add_identity(H, c):
+    """``H + c * np.eye(n)`` for a finite c > 0 (``c * 0.0`` is +0.0, added off the diagonal)."""
+    n, m = H.shape
+    out = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            out[i, j] = H[i, j] + (c if i == j else 0.0)
+    return out
+
+
+@kernel
+def identity_minus(M):
+    """``np.eye(n) - M`` for a square M."""
+    n = M.shape[0]
+    out = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = (1.0 if i == j else 0.0) - M[i, j]
+    return out
+
+
+@kernel
 def numpy_sum(a):
     """``np.sum`` of a contiguous 1-D array in numpy's own (pairwise) order, for up to 128 entries."""
     n = a.size

@@ -11,11 +11,13 @@ step falls back to the RCM-first hierarchy of :mod:`rcmbench.control.hierarchica
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from rcmbench.control.base import Controller, ControlResult
 from rcmbench.control.hierarchical import fallback_result, rcm_first_solve
-from rcmbench.control.linalg import all_finite, least_squares_terms
+from rcmbench.control.linalg import add_diagonal, all_finite, least_squares_terms
 from rcmbench.control.qp_solver import daqp_arrays, solve_qp
 from rcmbench.jit import kernel
 
@@ -33,7 +35,7 @@ def task_cost_qp(W_u, W_s, J_rcm, J_t, v_rcm, sdot, lb, ub):
     """daqp arrays of QP 2: ``H = J_t'W_s J_t + diag(W_u)``, ``f = -2 J_t'W_s s_dot``, ``J_rcm = v``."""
     H, f = least_squares_terms(J_t, sdot, W_s)
     n = W_u.size
-    return daqp_arrays(H + np.diag(W_u), f, lb, ub, J_rcm, v_rcm, np.zeros((0, n)), np.zeros(0), np.zeros(0))
+    return daqp_arrays(add_diagonal(H, W_u), f, lb, ub, J_rcm, v_rcm, np.zeros((0, n)), np.zeros(0), np.zeros(0))
 
 
 @kernel
@@ -62,6 +64,11 @@ def qp2_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, 
                               J_rcm, J_t, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm)
 
 
+@lru_cache(maxsize=256)
+def _infeasible(label: str, flag: int) -> str:
+    return f"{label} infeasible (daqp exitflag {flag})"
+
+
 class EqualityQp(Controller):
     label = "QP 1"
     bounded = True
@@ -70,7 +77,7 @@ class EqualityQp(Controller):
     def result(self, u, flag, code, fb_flag):
         if code < 0:
             return ControlResult(u)
-        return fallback_result(f"{self.label} infeasible (daqp exitflag {flag})", u, code, fb_flag)
+        return fallback_result(_infeasible(self.label, flag), u, code, fb_flag)
 
 
 class TaskCostQp(EqualityQp):

@@ -93,8 +93,23 @@ def _sizes(H2, f, A, upper, lower, sense, lam, problem, settings):
 @kernel
 def daqp_arrays(H, f, lb, ub, A_eq, b_eq, A_in, l_in, u_in):
     """``(2H, f, [A_eq; A_in], [ub; b_eq; u_in], [lb; b_eq; l_in])``: daqp's problem for
-    ``min x'Hx + f'x`` (paper scaling) s.t. the box, ``A_eq x = b_eq``, ``l_in <= A_in x <= u_in``."""
-    A = np.concatenate((A_eq, A_in))
-    upper = np.concatenate((ub, b_eq, u_in))
-    lower = np.concatenate((lb, b_eq, l_in))
-    return 2.0 * H, f.copy(), A, upper, lower
+    ``min x'Hx + f'x`` (paper scaling) s.t. the box, ``A_eq x = b_eq``, ``l_in <= A_in x <= u_in``.
+    (Element loops: numba's ``concatenate`` of small arrays costs more than the QP's set-up.)"""
+    n, m_eq, m_in = H.shape[0], A_eq.shape[0], A_in.shape[0]
+    H2 = np.empty((n, n))
+    A = np.empty((m_eq + m_in, n))
+    upper = np.empty(n + m_eq + m_in)
+    lower = np.empty(n + m_eq + m_in)
+    for i in range(n):
+        for j in range(n):
+            H2[i, j] = 2.0 * H[i, j]
+        upper[i], lower[i] = ub[i], lb[i]
+    for i in range(m_eq):
+        for j in range(n):
+            A[i, j] = A_eq[i, j]
+        upper[n + i] = lower[n + i] = b_eq[i]
+    for i in range(m_in):
+        for j in range(n):
+            A[m_eq + i, j] = A_in[i, j]
+        upper[n + m_eq + i], lower[n + m_eq + i] = u_in[i], l_in[i]
+    return H2, f.copy(), A, upper, lower

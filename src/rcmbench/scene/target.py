@@ -2,6 +2,12 @@
 
 Positions are SI inside: :meth:`Target.position` returns p_tar(t) [m] in {s}, and
 :meth:`Target.vertices` the rectangle's four corners [m] (counter-clockwise seen from +z).
+
+The analytic paths (static, line, helix, figure eight) evaluate in one compiled kernel,
+:func:`path_position`, from a code and a parameter vector: the same function serves Python callers
+and the simulator's compiled step. Its sines and cosines are numpy's own loops
+(:mod:`rcmbench.numpy_loops`), so positions are bitwise what numpy computes. Waypoint paths
+(scipy interpolants) stay in Python (code :data:`PYTHON_PATH`).
 """
 
 from __future__ import annotations
@@ -17,46 +23,73 @@ from rcmbench.config import (
     TargetConfig,
     WaypointTrajectory,
 )
+from rcmbench.jit import kernel
+from rcmbench.numpy_loops import cos, sin
 from rcmbench.units import deg_to_rad, mm_to_m
+
+PYTHON_PATH, STATIC, LINE, HELIX, FIGURE_EIGHT = -1, 0, 1, 2, 3  # path codes
+
+
+@kernel
+def path_position(code, params, t):
+    """p_tar(t) [m] of an analytic path: ``code`` (STATIC, LINE, HELIX, FIGURE_EIGHT) and its
+    ``params`` (see each class's ``params``) at t [s]."""
+    c = params[0:3]
+    if code == LINE:
+        T = params[6]
+        return c + (params[3:6] - c) * (min(max(t, 0.0), T) / T)
+    if code == HELIX:
+        r, w, phi, rise, T = params[3], params[4], params[5], params[6], params[7]
+        a = w * t + phi
+        return c + np.array([r * cos(a), r * sin(a), rise * t / T])
+    if code == FIGURE_EIGHT:
+        a, b, w = params[3], params[4], params[5]
+        return c + np.array([a * sin(w * t), 0.5 * b * sin(2.0 * w * t), 0.0])
+    return c.copy()
 
 
 class Trajectory:
-    """p_tar(t) [m] in {s} for t [s]."""
+    """p_tar(t) [m] in {s} for t [s]; analytic paths set ``code`` and ``params``."""
 
-    def position(self, t: float) -> np.ndarray:  # pragma: no cover - interface
-        raise NotImplementedError
+    code = PYTHON_PATH
+    params = np.zeros(3)
+
+    def position(self, t: float) -> np.ndarray:
+        return path_position(self.code, self.params, float(t))
 
 
 class StaticPath(Trajectory):
+    """p(t) = p."""
+
+    code = STATIC
+
     def __init__(self, cfg: StaticTrajectory):
         self.p = mm_to_m(cfg.position)
-
-    def position(self, t: float) -> np.ndarray:
-        return self.p.copy()
+        self.params = np.asarray(self.p, dtype=float)
 
 
 class LinePath(Trajectory):
-    """p(t) = p1 + (pK - p1) min(t, T)/T."""
+    """p(t) = p1 + (pK - p1) min(max(t, 0), T)/T; params ``[p1, pK, T]``."""
+
+    code = LINE
 
     def __init__(self, cfg: LineTrajectory, T: float):
         self.p1, self.pK, self.T = mm_to_m(cfg.start), mm_to_m(cfg.end), T
-
-    def position(self, t: float) -> np.ndarray:
-        return self.p1 + (self.pK - self.p1) * (min(max(t, 0.0), self.T) / self.T)
+        self.params = np.concatenate((self.p1, self.pK, [float(T)]))
 
 
 class HelixPath(Trajectory):
-    """p(t) = c + [r cos(2 pi n t/T + phi), r sin(2 pi n t/T + phi), rise t/T]."""
+    """p(t) = c + [r cos(w t + phi), r sin(w t + phi), rise t/T], w = 2 pi n/T; params
+    ``[c, r, w, phi, rise, T]``."""
+
+    code = HELIX
 
     def __init__(self, cfg: HelixTrajectory, T: float):
         self.c, self.r, self.rise = mm_to_m(cfg.center), float(mm_to_m(cfg.radius)), float(mm_to_m(cfg.rise))
         self.w = 2.0 * np.pi * cfg.turns / T
         self.phi = float(deg_to_rad(cfg.phase))
         self.T = T
-
-    def position(self, t: float) -> np.ndarray:
-        a = self.w * t + self.phi
-        return self.c + np.array([self.r * np.cos(a), self.r * np.sin(a), self.rise * t / self.T])
+        self.params = np.concatenate((self.c, [self.r, self.w, self.phi, self.rise, float(T)]))
 
 
 class WaypointPath(Trajectory):
@@ -81,15 +114,16 @@ class WaypointPath(Trajectory):
 
 
 class FigureEightPath(Trajectory):
-    """p(t) = c + [a sin(w t), (b/2) sin(2 w t), 0], w = 2 pi n / T (a lemniscate of Gerono)."""
+    """p(t) = c + [a sin(w t), (b/2) sin(2 w t), 0], w = 2 pi n / T (a lemniscate of Gerono);
+    params ``[c, a, b, w]``."""
+
+    code = FIGURE_EIGHT
 
     def __init__(self, cfg: FigureEightTrajectory, T: float):
         self.c = mm_to_m(cfg.center)
         self.a, self.b = float(mm_to_m(cfg.a)), float(mm_to_m(cfg.b))
         self.w = 2.0 * np.pi * cfg.turns / T
-
-    def position(self, t: float) -> np.ndarray:
-        return self.c + np.array([self.a * np.sin(self.w * t), 0.5 * self.b * np.sin(2.0 * self.w * t), 0.0])
+        self.params = np.concatenate((self.c, [self.a, self.b, self.w]))
 
 
 def make_trajectory(cfg, T: float) -> Trajectory:

@@ -3,15 +3,17 @@
 :meth:`Simulation.control_step` builds a :class:`~rcmbench.sim.simulator.Step` of Python objects
 (kinematic state, RCM terms, control problem) and calls each model's kernel through them. For a
 rigid scope without latency, with models and a controller that have compiled kernels (every
-bundled one), the step instead runs four kernels that pass their results through one float
-``workspace`` array (a fresh one per step, laid out by :func:`layout`): no array is boxed into
-Python in between, which is where the object path spends most of its time. The arithmetic is the
-same functions in the same order, so both paths give bitwise-identical traces
-(``tests/sim/test_compiled_step.py``). Python is left with pinocchio, the target trajectory,
-numpy's ``arctan2`` for alpha (numba's libm ``atan2`` differs by an ulp) and the result object.
+bundled one), the step instead is pinocchio and one kernel, :func:`step_into`: kinematics, the RCM
+terms, the target's path, the camera's view, the features with alpha, the box and the law, passing
+results through one float ``workspace`` array (a fresh one per step, laid out by :func:`layout`).
+Everything constant over a run travels in two packed arrays (``plan`` floats, ``ints``), so the
+kernel's call carries few arguments. The arithmetic is the same functions in the same order, so
+both paths give bitwise-identical traces (``tests/sim/test_compiled_step.py``). Python is left
+with pinocchio, the pixel-noise draw (numpy's generator), waypoint paths and the result object.
 
-Phases, as ``rcmbench bench`` reports them: kinematics (pinocchio + :func:`kinematics_into`), RCM
-(:func:`rcm_into`), features (target, :func:`observe_into`, alpha), solve (:func:`solve_into`).
+Phases, as ``rcmbench bench`` reports them, stamped inside the kernel on ``perf_counter``'s clock
+(:mod:`rcmbench.clock`): kinematics (pinocchio + the scope's frames), RCM (the model's terms),
+features (path, view, features, alpha, the box), solve (the law and the result object).
 """
 
 from __future__ import annotations
@@ -21,12 +23,14 @@ import time
 import numpy as np
 import pinocchio as pin
 
+from rcmbench.clock import monotonic_ns
 from rcmbench.control.base import ControlProblem, command_bounds
 from rcmbench.control.laws import apply_law, law_index
 from rcmbench.jit import kernel
 from rcmbench.rcm.base import RcmTerms
 from rcmbench.rcm.kernels import apply_terms, terms_index
 from rcmbench.scene.robot import KinematicState, rigid_scope_terms
+from rcmbench.scene.target import PYTHON_PATH, path_position
 from rcmbench.sim.trace import record_command, record_pose
 from rcmbench.vision.camera import view
 from rcmbench.vision.features import FeatureSet, polygon_alpha, polygon_features
@@ -47,84 +51,110 @@ def layout(nq: int, n_u: int, n_rcm: int, nf: int, n_vertices: int) -> np.ndarra
 
 @kernel
 def _put(ws, off, i, a):
-    ws[off[i] : off[i + 1]] = np.ascontiguousarray(a).ravel()
+    """Part ``i`` of ``ws`` = ``a`` in C order (an element loop: numba's slice assignment costs ~20x)."""
+    o = off[i]
+    for j, v in enumerate(a.flat):
+        ws[o + j] = v
 
 
 @kernel
 def _get(ws, off, i):
-    return ws[off[i] : off[i + 1]].copy()
+    """Part ``i`` of ``ws`` (a view)."""
+    return ws[off[i] : off[i + 1]]
 
 
 @kernel
 def _get2(ws, off, i, cols):
-    return ws[off[i] : off[i + 1]].copy().reshape(-1, cols)
+    """Part ``i`` of ``ws`` as a C-ordered matrix with ``cols`` columns (a view)."""
+    return ws[off[i] : off[i + 1]].reshape(-1, cols)
+
+
+# scalar entries of ``ints``, then the workspace offsets (:func:`layout`), then the plan's
+INTS = ("terms_index", "law_index", "nq", "n_u", "nx", "nf", "n_rcm", "depth_code", "closed_loop", "plane_rcm",
+        "const_lambda", "path_code", "has_noise")
+(TERMS_INDEX, LAW_INDEX, NQ, N_U, NX, NF, N_RCM, DEPTH_CODE, CLOSED_LOOP, PLANE_RCM, CONST_LAMBDA, PATH_CODE,
+ HAS_NOISE) = range(len(INTS))
+# the plan's float parts; SCALARS holds L_rod [m], dt [s], z* [m], a* [px^2], depth scale, K_rcm, step time [s]
+PLAN = ("camera", "belief", "corners", "u_min", "u_max", "udot_max", "K_s", "W_u", "W_s", "W_rcm", "Ad_eb", "p_tro",
+        "path", "s_star", "s_step", "scalars")
+(CAMERA, BELIEF, CORNERS, U_MIN, U_MAX, UDOT_MAX, K_S, W_U, W_S, W_RCM, AD_EB, P_TRO, PATH, S_STAR, S_STEP,
+ SCALARS) = range(len(PLAN))
+L_ROD, DT, Z_STAR, A_STAR, DEPTH_SCALE, K_RCM, STEP_TIME = range(7)
+
+
+def pack(parts) -> tuple[np.ndarray, np.ndarray]:
+    """Arrays flattened into one float array, and the start of each (last entry: the length)."""
+    flat = [np.ravel(np.asarray(a, dtype=float)) for a in parts]
+    return np.concatenate(flat), np.concatenate(([0], np.cumsum([a.size for a in flat]))).astype(np.int64)
 
 
 @kernel
-def kinematics_into(ws, off, H, J_pin, L_rod, Ad_eb):
-    """:func:`~rcmbench.scene.robot.rigid_scope_terms` into the workspace."""
-    R, p_b, p_e, bJ, eJ = rigid_scope_terms(H, J_pin, L_rod, Ad_eb)
+def step_into(ws, plan, ints, H, J_pin, u, t, p_tar, noise, prev_alpha, stamps):
+    """One control step into ``ws``; returns ``(behind, visible, exitflag, fallback code, its flag)``.
+
+    ``H``, ``J_pin``: pinocchio's pose and LOCAL Jacobian of {b}; ``p_tar`` the target's position
+    when its path is evaluated in Python; ``noise`` (n, 2) pixel noise [px]; ``prev_alpha`` the last
+    step's alpha [deg] (NaN for none). ``stamps[0:3]``: monotonic ns after kinematics, RCM, features."""
+    n_ws = len(FIELDS) + 1
+    off = ints[len(INTS) : len(INTS) + n_ws]
+    po = ints[len(INTS) + n_ws :]
+    sc = _get(plan, po, SCALARS)
+    nq, nx, nf = ints[NQ], ints[NX], ints[NF]
+    L_rod = sc[L_ROD]
+    # kinematics: rigid_scope_terms
+    R, p_b, p_e, bJ, eJ = rigid_scope_terms(H, J_pin, L_rod, _get2(plan, po, AD_EB, 6))
     _put(ws, off, R_, R)
     _put(ws, off, P_B, p_b)
     _put(ws, off, P_E, p_e)
     _put(ws, off, BJ, bJ)
     _put(ws, off, EJ, eJ)
-
-
-@kernel
-def rcm_into(ws, off, index, nq, L_rod, lam3, p_tro, gain, closed_loop, n_rcm, plane_rcm, const_lambda):
-    """The RCM model's terms (:func:`~rcmbench.rcm.kernels.apply_terms`) into the workspace."""
-    J, v, p_rcm, lam = apply_terms(index, _get(ws, off, P_B), _get(ws, off, P_E), _get2(ws, off, R_, 3),
-                                   _get2(ws, off, BJ, nq), _get2(ws, off, EJ, nq), L_rod, lam3, p_tro, gain,
-                                   closed_loop, n_rcm, plane_rcm, const_lambda)
+    stamps[0] = monotonic_ns()
+    # the RCM model's terms
+    J, v, p_rcm, lam = apply_terms(ints[TERMS_INDEX], p_b, p_e, R, bJ, eJ, L_rod, u[nq] if nx else 0.0,
+                                   _get(plan, po, P_TRO), sc[K_RCM], ints[CLOSED_LOOP] != 0, ints[N_RCM],
+                                   ints[PLANE_RCM] != 0, ints[CONST_LAMBDA] != 0)
     _put(ws, off, J_RCM, J)
     _put(ws, off, V_RCM, v)
     _put(ws, off, P_RCM, p_rcm)
     ws[off[LAM]] = lam
-
-
-@kernel
-def observe_into(ws, off, nq, nx, p_tar, corners, camera, belief, n_features, z_star, a_star, depth_code, depth_scale,
-                 noise, has_noise):
-    """The camera's view of the target and the features (all but alpha) into the workspace.
-
-    ``camera`` = (fx, fy, cx, cy, W, H) of the true camera, ``belief`` = (fx, fy, cx, cy) of the
-    controller's. Returns ``(behind, visible, A, B)``, alpha's atan2 arguments."""
-    R = _get2(ws, off, R_, 3)
-    verts = p_tar + corners
-    Xc, uv, behind, visible = view(verts, _get(ws, off, P_E), R, camera[0], camera[1], camera[2], camera[3], camera[4],
-                                   camera[5])
+    stamps[1] = monotonic_ns()
+    # the target, the camera's view and the features
+    if ints[PATH_CODE] >= 0:
+        p_tar = path_position(ints[PATH_CODE], _get(plan, po, PATH), t)
+    camera = _get(plan, po, CAMERA)
+    verts = p_tar + _get2(plan, po, CORNERS, 3)
+    Xc, uv, behind, visible = view(verts, p_e, R, camera[0], camera[1], camera[2], camera[3], camera[4], camera[5])
     _put(ws, off, P_TAR, p_tar)
     _put(ws, off, VERTS, verts)
     _put(ws, off, XC, Xc)
     _put(ws, off, UV, uv)
     if behind:
-        return True, False, 0.0, 0.0
-    uv_meas = uv + noise if has_noise else uv
-    s, J_s, J_t, A, B = polygon_features(Xc, uv_meas, n_features, z_star, a_star, depth_code, depth_scale, belief[0],
-                                         belief[1], belief[2], belief[3], _get2(ws, off, EJ, nq))
+        return True, False, 0, 0, 0
+    uv_meas = uv + noise if ints[HAS_NOISE] else uv
+    belief = _get(plan, po, BELIEF)
+    s, J_s, J_t, A, B = polygon_features(Xc, uv_meas, nf, sc[Z_STAR], sc[A_STAR], ints[DEPTH_CODE], sc[DEPTH_SCALE],
+                                         belief[0], belief[1], belief[2], belief[3], eJ)
+    if nf == 4:
+        s[3] = polygon_alpha(A, B, prev_alpha)
     if nx:
-        J_t = np.hstack((J_t, np.zeros((n_features, nx))))
+        J_t = np.hstack((J_t, np.zeros((nf, nx))))
     _put(ws, off, UV_MEAS, uv_meas)
     _put(ws, off, S, s)
     _put(ws, off, J_S, J_s)
     _put(ws, off, J_T, J_t)
-    return False, visible, A, B
-
-
-@kernel
-def solve_into(ws, off, index, nq, n_u, u, u_min, u_max, udot_max, dt, K_s, s_des, W_u, W_s, W_rcm, L_rod):
-    """The box and ``s_dot_des`` (:func:`~rcmbench.control.base.command_bounds`), then the law
-    (:func:`~rcmbench.control.laws.apply_law`); u_dot into the workspace. Returns the law's flags."""
-    lb, ub, sdot = command_bounds(u, u_min, u_max, udot_max, dt, K_s, _get(ws, off, S), s_des)
+    # the box and s_dot_des = -K_s (s - s*(t))
+    s_des = _get(plan, po, S_STEP) if t >= sc[STEP_TIME] else _get(plan, po, S_STAR)
+    lb, ub, sdot = command_bounds(u, _get(plan, po, U_MIN), _get(plan, po, U_MAX), _get(plan, po, UDOT_MAX), sc[DT],
+                                  _get(plan, po, K_S), s, s_des)
     _put(ws, off, LB, lb)
     _put(ws, off, UB, ub)
     _put(ws, off, SDOT, sdot)
-    u_dot, flag, code, fb_flag = apply_law(index, _get2(ws, off, J_T, n_u), _get2(ws, off, J_RCM, n_u), sdot,
-                                           _get(ws, off, V_RCM), lb, ub, W_u, W_s, W_rcm, _get2(ws, off, J_S, 6),
-                                           _get2(ws, off, BJ, nq), L_rod, ws[off[LAM]])
+    stamps[2] = monotonic_ns()
+    # the law
+    u_dot, flag, code, fb_flag = apply_law(ints[LAW_INDEX], J_t, J, sdot, v, lb, ub, _get(plan, po, W_U),
+                                           _get(plan, po, W_S), _get(plan, po, W_RCM), J_s, bJ, L_rod, lam)
     _put(ws, off, U_DOT, u_dot)
-    return flag, code, fb_flag
+    return False, visible, flag, code, fb_flag
 
 
 @kernel
@@ -141,6 +171,9 @@ def record_into(row, at_pose, at_cmd, ws, off, nq, n_u, k, t, u, u_dot, s_des, p
                           ok, solve_us, _get2(ws, off, J_T, n_u), _get2(ws, off, J_RCM, n_u))
 
 
+_LOCAL = pin.ReferenceFrame.LOCAL
+
+
 def compiles(sim) -> bool:
     """Whether ``sim`` can run the compiled step: a rigid scope, no latency, and a feature set,
     RCM model and controller with compiled kernels here."""
@@ -154,61 +187,60 @@ def compiles(sim) -> bool:
 
 
 class CompiledStep:
-    """Everything constant over a run, bound once; :meth:`__call__` is one control step."""
+    """Everything constant over a run, packed once; :meth:`__call__` is one control step."""
 
     def __init__(self, sim):
         self.sim = sim
-        r, f = sim.robot, sim.features
+        r, f, path = sim.robot, sim.features, sim.target.trajectory
+        self.robot, self.controller = r, sim.controller
         self.nq, self.n_u, self.nx, self.nf = r.nq, sim.n_u, sim.rcm.extra_variables, f.n
         self.n_rcm = sim.W_rcm.size
         self.off = layout(self.nq, self.n_u, self.n_rcm, self.nf, len(sim.target.corners))
         self.size = int(self.off[-1])
-        self.terms_index, self.law_index = terms_index(sim.rcm), law_index(sim.controller)
-        self.rcm_args = sim.rcm.kernel_arguments()
+        p_tro, gain, closed_loop, n_rcm, plane_rcm, const_lambda = sim.rcm.kernel_arguments()
+        self.sigma = sim.perturbation.image_noise_px
         c, b = sim.camera, sim.belief_camera
-        self.camera = np.array([c.fx, c.fy, c.cx, c.cy, float(c.width), float(c.height)])
-        self.belief = np.array([b.fx, b.fy, b.cx, b.cy])
-        self.feature_args = (f.n, f.z_star, f.a_star, f._depth_code, f.depth_scale)
+        step_time, s_step = (np.inf, sim.s_star) if sim.s_step is None else sim.s_step
+        self.plan, plan_off = pack((
+            [c.fx, c.fy, c.cx, c.cy, float(c.width), float(c.height)], [b.fx, b.fy, b.cx, b.cy], sim.target.corners,
+            sim.u_min, sim.u_max, sim.udot_max, sim.K_s, sim.W_u, sim.W_s, sim.W_rcm, r._Ad_eb, p_tro, path.params,
+            sim.s_star, s_step,
+            [r.L_rod, sim.scenario.dt, f.z_star, f.a_star, f.depth_scale, gain, step_time]))
+        scalars = (terms_index(sim.rcm), law_index(sim.controller), self.nq, self.n_u, self.nx, self.nf, n_rcm,
+                   f._depth_code, closed_loop, plane_rcm, const_lambda, path.code, self.sigma > 0.0)
+        self.ints = np.concatenate((np.array(scalars, dtype=np.int64), self.off, plan_off))
+        self.python_path = path.code == PYTHON_PATH
+        self.no_target = np.zeros(3)  # p_tar argument when the kernel evaluates the path
         self.no_noise = np.zeros((len(sim.target.corners), 2))
-        self.corners = np.ascontiguousarray(sim.target.corners)
         self.no_command = np.zeros(self.n_u)  # recorded for no step (behind): never written
+        self.stamps = np.zeros(3, dtype=np.int64)
+        self.u_dot = slice(int(self.off[U_DOT]), int(self.off[U_DOT + 1]))
+        self.pin_args = (r.model, r.data, r.fid_b)
 
     def __call__(self, u: np.ndarray, t: float, s_prev: np.ndarray | None, clock: list | None = None) -> "WorkspaceStep":
-        sim, off, nq = self.sim, self.off, self.nq
-        stamp = clock.append if clock is not None else None
-        if stamp:
-            stamp(time.perf_counter_ns())
-        r = sim.robot
-        pin.computeJointJacobians(r.model, r.data, u[:nq])
-        H = pin.updateFramePlacement(r.model, r.data, r.fid_b).homogeneous
-        J_pin = pin.getFrameJacobian(r.model, r.data, r.fid_b, pin.ReferenceFrame.LOCAL)
+        if clock is not None:
+            clock.append(time.perf_counter_ns())
+        model, data, fid = self.pin_args
+        pin.computeJointJacobians(model, data, u[: self.nq] if self.nx else u)
+        H = pin.updateFramePlacement(model, data, fid).homogeneous
+        J_pin = pin.getFrameJacobian(model, data, fid, _LOCAL)
         ws = np.empty(self.size)
-        kinematics_into(ws, off, H, J_pin, r.L_rod, r._Ad_eb)
-        if stamp:
-            stamp(time.perf_counter_ns())
-        rcm_into(ws, off, self.terms_index, nq, r.L_rod, float(u[nq]) if self.nx else 0.0, *self.rcm_args)
-        if stamp:
-            stamp(time.perf_counter_ns())
-        p_tar = sim.target.position(t)
-        sigma = sim.perturbation.image_noise_px
+        p_tar = self.sim.target.position(t) if self.python_path else self.no_target
         # drawn before the behind check (the object path draws after it): a behind step ends the run,
         # so every recorded step sees the same noise on both paths
-        noise = sim.rng.normal(0.0, sigma, self.no_noise.shape) if sigma > 0.0 else self.no_noise
-        behind, visible, A, B = observe_into(ws, off, nq, self.nx, p_tar, self.corners, self.camera, self.belief,
-                                             *self.feature_args, noise, sigma > 0.0)
+        noise = self.sim.rng.normal(0.0, self.sigma, self.no_noise.shape) if self.sigma > 0.0 else self.no_noise
+        prev = float(s_prev[3]) if s_prev is not None and self.nf == 4 else np.nan
+        behind, visible, flag, code, fb_flag = step_into(ws, self.plan, self.ints, H, J_pin, u, float(t), p_tar, noise,
+                                                         prev, self.stamps)
         step = WorkspaceStep(self, ws, u, behind, visible)
-        if behind:
-            return step
-        if self.nf == 4:
-            ws[off[S] + 3] = polygon_alpha(A, B, s_prev)
-        s_des = sim.desired(t)
-        if stamp:
-            stamp(time.perf_counter_ns())
-        flag, code, fb_flag = solve_into(ws, off, self.law_index, nq, self.n_u, u, sim.u_min, sim.u_max, sim.udot_max,
-                                         sim.scenario.dt, sim.K_s, s_des, sim.W_u, sim.W_s, sim.W_rcm, r.L_rod)
-        if stamp:
-            stamp(time.perf_counter_ns())
-        step.result = sim.controller.result(step.get(U_DOT), flag, code, fb_flag)
+        if not behind:
+            step.result = self.controller.result(ws[self.u_dot], flag, code, fb_flag)
+        if clock is not None:
+            if behind:  # like the object path: start, kinematics, RCM
+                clock += self.stamps[:2].tolist()
+            else:
+                clock += self.stamps.tolist()
+                clock.append(time.perf_counter_ns())
         return step
 
 
@@ -218,7 +250,7 @@ class WorkspaceStep:
     __slots__ = ("plan", "ws", "u", "behind", "visible", "result")
 
     def __init__(self, plan: CompiledStep, ws: np.ndarray, u: np.ndarray, behind: bool, visible: bool):
-        self.plan, self.ws, self.u, self.behind, self.visible, self.result = plan, ws, u, bool(behind), bool(visible), None
+        self.plan, self.ws, self.u, self.behind, self.visible, self.result = plan, ws, u, behind, visible, None
 
     def get(self, field: int, cols: int = 0) -> np.ndarray:
         off = self.plan.off

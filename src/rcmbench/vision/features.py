@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from rcmbench.jit import kernel
+from rcmbench.numpy_loops import arctan2
 from rcmbench.vision.camera import PinholeCamera, pixel_interaction_rows
 
 _ALPHA_SCALE = 90.0 / np.pi  # alpha [deg] = (90/pi) atan2(2 mu11, mu20 - mu02)
@@ -114,18 +115,20 @@ def desired_image_polygon(desired, width_mm: float, height_mm: float, fx: float)
     return local @ np.array([[c, s], [-s, c]]) + [u, v]
 
 
-def unwrap_half_turn(alpha_deg: float, previous_deg: float | None) -> float:
-    """The representative of ``alpha`` modulo 180 deg nearest to the previous value."""
-    if previous_deg is None:
+@kernel
+def unwrap_half_turn(alpha_deg, previous_deg):
+    """The representative of ``alpha`` modulo 180 deg nearest to the previous value (none: NaN)."""
+    if np.isnan(previous_deg):
         return alpha_deg
     return alpha_deg + 180.0 * round((previous_deg - alpha_deg) / 180.0)
 
 
-def polygon_alpha(A: float, B: float, previous: np.ndarray | None) -> float:
+@kernel
+def polygon_alpha(A, B, previous_deg):
     """alpha [deg] from :func:`polygon_features`' ``(A, B)``: ``(90/pi) atan2(A, B)`` with numpy's
-    arctan2, unwrapped towards ``previous[3]`` (the last feature vector, or None)."""
-    alpha = _ALPHA_SCALE * float(np.arctan2(A, B))
-    return unwrap_half_turn(alpha, None if previous is None else float(previous[3]))
+    arctan2 (:mod:`rcmbench.numpy_loops`), unwrapped towards ``previous_deg`` (the last alpha, or
+    NaN for none)."""
+    return unwrap_half_turn(_ALPHA_SCALE * arctan2(A, B), previous_deg)
 
 
 class FeatureSet:
@@ -162,7 +165,7 @@ class FeatureSet:
             self.camera.cy, cJ_c,
         )
         if self.n == 4:
-            s[3] = polygon_alpha(A, B, previous)
+            s[3] = polygon_alpha(A, B, np.nan if previous is None else float(previous[3]))
         return s, J_s, J_t
 
 

@@ -1,0 +1,31 @@
+"""``time.perf_counter_ns`` inside compiled kernels: the C library's ``clock_gettime``.
+
+On Linux ``perf_counter_ns`` is ``clock_gettime(CLOCK_MONOTONIC)`` (``time.get_clock_info``), so a
+stamp taken in a kernel by :func:`monotonic_ns` and one taken in Python are on the same clock:
+``rcmbench bench`` times the phases of the compiled step from inside it. The function is
+registered with LLVM under a fixed symbol name, as :mod:`rcmbench.numpy_loops` does.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import time
+
+import llvmlite.binding as llvm
+import numpy as np
+from numba import types
+
+from rcmbench.jit import kernel
+
+CLOCK = time.CLOCK_MONOTONIC  # perf_counter's clock on Linux
+llvm.add_symbol("rcmbench_clock_gettime", ctypes.cast(ctypes.CDLL(None).clock_gettime, ctypes.c_void_p).value)
+# int clock_gettime(clockid_t, struct timespec *)  (timespec: two 64-bit integers on x86-64 Linux)
+_clock_gettime = types.ExternalFunction("rcmbench_clock_gettime", types.int32(types.int32, types.voidptr))
+
+
+@kernel
+def monotonic_ns():
+    """Nanoseconds of the monotonic clock, the value ``time.perf_counter_ns()`` would return."""
+    ts = np.zeros(2, dtype=np.int64)
+    _clock_gettime(np.int32(CLOCK), ts.ctypes)
+    return ts[0] * 1_000_000_000 + ts[1]
