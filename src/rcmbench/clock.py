@@ -29,3 +29,12 @@ def monotonic_ns():
     ts = np.zeros(2, dtype=np.int64)
     _clock_gettime(np.int32(CLOCK), ts.ctypes)
     return ts[0] * 1_000_000_000 + ts[1]
+
+
+@kernel
+def stamp(stamps, k):
+    """``stamps[k]`` = :func:`monotonic_ns`, with ``stamps[-2:]`` as the scratch ``timespec`` (no
+    allocation: for timing a kernel's phases)."""
+    ts = stamps[stamps.size - 2 :]
+    _clock_gettime(np.int32(CLOCK), ts.ctypes)
+    stamps[k] = ts[0] * 1_000_000_000 + ts[1]

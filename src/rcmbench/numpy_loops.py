@@ -56,37 +56,38 @@ _cos = _loop_function(np.cos)
 
 @kernel
 def _operands(a, b, n_args):
-    """numpy's loop arguments for one element: ``(buffer [a, b, result], args, dimensions, steps)``."""
-    buf = np.empty(3)
-    buf[0], buf[1] = a, b
-    ptrs = np.empty(3, dtype=np.int64)
-    ptrs[0] = buf.ctypes.data
-    ptrs[1] = buf.ctypes.data + 8
-    ptrs[n_args] = buf.ctypes.data + 16
-    dims = np.ones(1, dtype=np.int64)
-    steps = np.zeros(3, dtype=np.int64)  # a scalar call: zero strides
-    return buf, ptrs, dims, steps
+    """numpy's loop arguments for one element, in one int64 buffer: ``[args[3], dimensions[1],
+    steps[3], a, b, result]`` (the last three as float64 bits; steps zero, as for a scalar call)."""
+    buf = np.zeros(10, dtype=np.int64)
+    vals = buf[7:].view(np.float64)
+    vals[0], vals[1] = a, b
+    base = buf.ctypes.data + 56
+    buf[0] = base
+    buf[1] = base + 8
+    buf[n_args] = base + 16
+    buf[3] = 1
+    return buf
 
 
 @kernel
 def arctan2(y, x):
     """``np.arctan2(y, x)`` for floats [rad], numpy's loop."""
-    buf, ptrs, dims, steps = _operands(y, x, 2)
-    _arctan2(ptrs.ctypes, dims.ctypes, steps.ctypes, 0)
-    return buf[2]
+    buf = _operands(y, x, 2)
+    _arctan2(buf.ctypes, buf[3:].ctypes, buf[4:].ctypes, 0)
+    return buf[7:].view(np.float64)[2]
 
 
 @kernel
 def sin(x):
     """``np.sin(x)`` for a float, numpy's loop."""
-    buf, ptrs, dims, steps = _operands(x, 0.0, 1)
-    _sin(ptrs.ctypes, dims.ctypes, steps.ctypes, 0)
-    return buf[2]
+    buf = _operands(x, 0.0, 1)
+    _sin(buf.ctypes, buf[3:].ctypes, buf[4:].ctypes, 0)
+    return buf[7:].view(np.float64)[2]
 
 
 @kernel
 def cos(x):
     """``np.cos(x)`` for a float, numpy's loop."""
-    buf, ptrs, dims, steps = _operands(x, 0.0, 1)
-    _cos(ptrs.ctypes, dims.ctypes, steps.ctypes, 0)
-    return buf[2]
+    buf = _operands(x, 0.0, 1)
+    _cos(buf.ctypes, buf[3:].ctypes, buf[4:].ctypes, 0)
+    return buf[7:].view(np.float64)[2]

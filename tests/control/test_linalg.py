@@ -78,6 +78,6 @@ def test_diagonal_helpers_are_numpys_to_the_sign_of_zero(seed, n, zeros):
     if zeros:  # -0.0 + 0.0 is +0.0: the helpers must add the zeros numpy adds
         H[rng.random((n, n)) < 0.5] = -0.0
     c = float(rng.random()) + 1e-12
-    np.testing.assert_array_equal(_bits(add_diagonal(H, d)), _bits(H + np.diag(d)))
-    np.testing.assert_array_equal(_bits(add_identity(H, c)), _bits(H + c * np.eye(n)))
-    np.testing.assert_array_equal(_bits(identity_minus(H)), _bits(np.eye(n) - H))
+    np.testing.assert_array_equal(_bits(add_diagonal(H.copy(), d)), _bits(H + np.diag(d)))
+    np.testing.assert_array_equal(_bits(add_identity(H.copy(), c)), _bits(H + c * np.eye(n)))
+    np.testing.assert_array_equal(_bits(identity_minus(H.copy())), _bits(np.eye(n) - H))

@@ -38,34 +38,65 @@ PROXIMAL = 1e-9  # relative weight of ||u_t||^2 in level 2
 def rcm_level(J_rcm, v_rcm, W_rcm, W_u, lb, ub):
     """daqp arrays of level 1: ``H = J_rcm'W_rcm J_rcm + diag(W_u)``, ``f = -2 J_rcm'W_rcm v``, box."""
     H, f = least_squares_terms(J_rcm, v_rcm, W_rcm)
-    n = W_u.size
-    return daqp_arrays(add_diagonal(H, W_u), f, lb, ub, np.zeros((0, n)), np.zeros(0), np.zeros((0, n)), np.zeros(0),
-                       np.zeros(0))
+    none2, none1 = np.empty((0, W_u.size)), np.empty(0)
+    return daqp_arrays(add_diagonal(H, W_u), f, lb, ub, none2, none1, none2, none1, none1)
+
+
+@kernel
+def positive_diagonal_mean(H):
+    """Mean of H's positive diagonal entries (0 when none), summed in numpy's order."""
+    n = H.shape[0]
+    pos = np.empty(n)
+    k = 0
+    for i in range(n):
+        if H[i, i] > 0.0:
+            pos[k] = H[i, i]
+            k += 1
+    return numpy_sum(pos[:k]) / k if k else 0.0
+
+
+@kernel
+def null_space_arrays(H2, f2, N, lb, ub, u_rcm):
+    """daqp arrays of level 2 for free ``u_t`` and rows ``lb - u_rcm <= N u_t <= ub - u_rcm``: what
+    ``daqp_arrays(H2, f2, -inf, inf, [], [], N, lb - u_rcm, ub - u_rcm)`` gives, without its
+    temporaries. ``H2`` and ``f2`` are the caller's temporaries and become daqp's (H2 scaled by 2)."""
+    n, m = H2.shape[0], N.shape[0]
+    A = np.empty((m, n))
+    upper = np.empty(n + m)
+    lower = np.empty(n + m)
+    for i in range(n):
+        for j in range(n):
+            H2[i, j] = 2.0 * H2[i, j]
+        upper[i], lower[i] = np.inf, -np.inf
+    for i in range(m):
+        for j in range(n):
+            A[i, j] = N[i, j]
+        upper[n + i] = ub[i] - u_rcm[i]
+        lower[n + i] = lb[i] - u_rcm[i]
+    return H2, f2, A, upper, lower
 
 
 @kernel
 def task_level(J_rcm, J_t, sdot, W_s, W_u, lb, ub, u_rcm):
     """Null-space projector ``N = I - J_rcm^+ J_rcm`` and the daqp arrays of level 2 in u_t:
     ``H2 = N'(J_t'W_s J_t + W_u)N + eps I``, ``f2 = 2 N'(J_t'W_s r + W_u u_rcm)``, ``r = J_t u_rcm - s_dot``,
-    rows ``lb - u_rcm <= N u_t <= ub - u_rcm``; eps = PROXIMAL x mean of H2's positive diagonal."""
+    rows ``lb - u_rcm <= N u_t <= ub - u_rcm``; eps = PROXIMAL x mean of H2's positive diagonal
+    (the variables the task can move: a locked bending angle has an all-zero column)."""
     n = W_u.size
-    Wu = np.diag(W_u)
     if J_rcm.shape[0]:
         N = identity_minus(np.dot(pinv(J_rcm), J_rcm))
     else:
         N = np.eye(n)
     JW = weighted_transpose(J_t, W_s)
     H = add_diagonal(np.dot(JW, J_t), W_u)
-    r = np.dot(J_t, u_rcm) - sdot
+    r = np.dot(J_t, u_rcm)
+    r -= sdot
     H2 = np.dot(np.dot(N.T, H), N)
-    d = np.diag(H2).copy()
-    pos = d[d > 0.0]  # variables the task can move (a locked bending angle has an all-zero column)
-    mean = numpy_sum(pos) / pos.size if pos.size else 0.0
-    H2 = add_identity(H2, PROXIMAL * max(mean, 1e-12))
-    f2 = np.dot((2.0 * N).T, np.dot(JW, r) + np.dot(Wu, u_rcm))  # numpy's 2.0 * N.T, same layout
-    free = np.full(n, np.inf)
-    arrays = daqp_arrays(H2, f2, -free, free, np.zeros((0, n)), np.zeros(0), N, lb - u_rcm, ub - u_rcm)
-    return N, arrays
+    H2 = add_identity(H2, PROXIMAL * max(positive_diagonal_mean(H2), 1e-12))
+    g = np.dot(JW, r)
+    g += np.dot(np.diag(W_u), u_rcm)
+    f2 = np.dot((2.0 * N).T, g)  # numpy's 2.0 * N.T, same layout
+    return N, null_space_arrays(H2, f2, N, lb, ub, u_rcm)
 
 
 LEVEL_OK, LEVEL1_FAILED, LEVEL2_FAILED = 0, 1, 2

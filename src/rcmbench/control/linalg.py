@@ -36,35 +36,34 @@ def pinv(A):
 
 @kernel
 def add_diagonal(H, d):
-    """``H + np.diag(d)`` (every entry: ``H_ij + D_ij``, zeros added off the diagonal, as numpy does)."""
+    """``H + np.diag(d)``, written into H (a temporary of the caller's) and returned: every entry
+    gets ``H_ij + D_ij``, zeros added off the diagonal as numpy does (-0.0 becomes +0.0)."""
     n, m = H.shape
-    out = np.empty((n, m))
     for i in range(n):
         for j in range(m):
-            out[i, j] = H[i, j] + (d[i] if i == j else 0.0)
-    return out
+            H[i, j] = H[i, j] + (d[i] if i == j else 0.0)
+    return H
 
 
 @kernel
 def add_identity(H, c):
-    """``H + c * np.eye(n)`` for a finite c > 0 (``c * 0.0`` is +0.0, added off the diagonal)."""
+    """``H + c * np.eye(n)`` for a finite c > 0 (``c * 0.0`` is +0.0, added off the diagonal),
+    written into H (a temporary of the caller's) and returned."""
     n, m = H.shape
-    out = np.empty((n, m))
     for i in range(n):
         for j in range(m):
-            out[i, j] = H[i, j] + (c if i == j else 0.0)
-    return out
+            H[i, j] = H[i, j] + (c if i == j else 0.0)
+    return H
 
 
 @kernel
 def identity_minus(M):
-    """``np.eye(n) - M`` for a square M."""
+    """``np.eye(n) - M`` for a square M, written into M (a temporary of the caller's) and returned."""
     n = M.shape[0]
-    out = np.empty((n, n))
     for i in range(n):
         for j in range(n):
-            out[i, j] = (1.0 if i == j else 0.0) - M[i, j]
-    return out
+            M[i, j] = (1.0 if i == j else 0.0) - M[i, j]
+    return M
 
 
 @kernel
@@ -104,7 +103,9 @@ def all_finite(x):
 def least_squares_terms(J, b, w):
     """``||J x - b||^2_W = x'(J'WJ)x - 2 (J'Wb)'x + const``: returns ``(J'WJ, -2 J'Wb)``."""
     JW = weighted_transpose(J, w)
-    return np.dot(JW, J), -2.0 * np.dot(JW, b)
+    f = np.dot(JW, b)
+    f *= -2.0
+    return np.dot(JW, J), f
 
 
 @kernel

@@ -58,12 +58,15 @@ def solve_qp(H2, f, A, upper, lower, m_eq):
     n = H2.shape[0]
     m = upper.size
     mA = A.shape[0]
-    sense = np.zeros(max(m, 1), dtype=np.int32)
+    # one int64 buffer: DAQPProblem (80 bytes), DAQPResult (64), settings, then sense (int32 x m)
+    n_sense = (max(m, 1) + 1) // 2
+    buf = np.zeros(10 + 8 + SETTINGS_BYTES // 8 + n_sense, dtype=np.int64)
+    problem, result, settings = buf[0:10], buf[10:18], buf[18 : 18 + SETTINGS_BYTES // 8]
+    sense = buf[18 + SETTINGS_BYTES // 8 :].view(np.int32)
     for i in range(m_eq):
         sense[m - mA + i] = EQUALITY
-    x = np.empty(n)
-    lam = np.empty(max(m, 1))
-    problem = np.zeros(10, dtype=np.int64)  # 80 bytes
+    xl = np.empty(n + max(m, 1))  # x, then the multipliers
+    x, lam = xl[:n], xl[n:]
     p32 = problem.view(np.int32)
     p32[0], p32[1], p32[2] = n, m, m - mA
     problem[2] = H2.ctypes.data
@@ -72,22 +75,20 @@ def solve_qp(H2, f, A, upper, lower, m_eq):
     problem[5] = upper.ctypes.data if m else 0
     problem[6] = lower.ctypes.data if m else 0
     problem[7] = sense.ctypes.data if m else 0
-    result = np.zeros(8, dtype=np.int64)  # 64 bytes
     result[0] = x.ctypes.data
     result[1] = lam.ctypes.data if m else 0
-    settings = np.zeros(SETTINGS_BYTES // 8, dtype=np.int64)
     _default_settings(settings.ctypes)
     _quadprog(result.ctypes, problem.ctypes, settings.ctypes)
     flag = result.view(np.int32)[8]
     # every buffer daqp saw through a raw pointer is used after the call, so none is freed before
-    if _sizes(H2, f, A, upper, lower, sense, lam, problem, settings) < 0 or flag != 1 or not all_finite(x):
+    if _sizes(H2, f, A, upper, lower, buf, xl) < 0 or flag != 1 or not all_finite(x):
         x[:] = np.nan
     return x, flag
 
 
 @kernel
-def _sizes(H2, f, A, upper, lower, sense, lam, problem, settings):
-    return H2.size + f.size + A.size + upper.size + lower.size + sense.size + lam.size + problem.size + settings.size
+def _sizes(H2, f, A, upper, lower, buf, xl):
+    return H2.size + f.size + A.size + upper.size + lower.size + buf.size + xl.size
 
 
 @kernel

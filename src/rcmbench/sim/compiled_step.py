@@ -23,7 +23,7 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from rcmbench.clock import monotonic_ns
+from rcmbench.clock import stamp
 from rcmbench.control.base import ControlProblem, command_bounds
 from rcmbench.control.laws import apply_law, law_index
 from rcmbench.jit import kernel
@@ -94,7 +94,8 @@ def step_into(ws, plan, ints, H, J_pin, u, t, p_tar, noise, prev_alpha, stamps):
 
     ``H``, ``J_pin``: pinocchio's pose and LOCAL Jacobian of {b}; ``p_tar`` the target's position
     when its path is evaluated in Python; ``noise`` (n, 2) pixel noise [px]; ``prev_alpha`` the last
-    step's alpha [deg] (NaN for none). ``stamps[0:3]``: monotonic ns after kinematics, RCM, features."""
+    step's alpha [deg] (NaN for none). ``stamps[0:3]``: monotonic ns after kinematics, RCM,
+    features (:func:`~rcmbench.clock.stamp`; ``stamps[3:5]`` its scratch)."""
     n_ws = len(FIELDS) + 1
     off = ints[len(INTS) : len(INTS) + n_ws]
     po = ints[len(INTS) + n_ws :]
@@ -108,7 +109,7 @@ def step_into(ws, plan, ints, H, J_pin, u, t, p_tar, noise, prev_alpha, stamps):
     _put(ws, off, P_E, p_e)
     _put(ws, off, BJ, bJ)
     _put(ws, off, EJ, eJ)
-    stamps[0] = monotonic_ns()
+    stamp(stamps, 0)
     # the RCM model's terms
     J, v, p_rcm, lam = apply_terms(ints[TERMS_INDEX], p_b, p_e, R, bJ, eJ, L_rod, u[nq] if nx else 0.0,
                                    _get(plan, po, P_TRO), sc[K_RCM], ints[CLOSED_LOOP] != 0, ints[N_RCM],
@@ -117,7 +118,7 @@ def step_into(ws, plan, ints, H, J_pin, u, t, p_tar, noise, prev_alpha, stamps):
     _put(ws, off, V_RCM, v)
     _put(ws, off, P_RCM, p_rcm)
     ws[off[LAM]] = lam
-    stamps[1] = monotonic_ns()
+    stamp(stamps, 1)
     # the target, the camera's view and the features
     if ints[PATH_CODE] >= 0:
         p_tar = path_position(ints[PATH_CODE], _get(plan, po, PATH), t)
@@ -149,7 +150,7 @@ def step_into(ws, plan, ints, H, J_pin, u, t, p_tar, noise, prev_alpha, stamps):
     _put(ws, off, LB, lb)
     _put(ws, off, UB, ub)
     _put(ws, off, SDOT, sdot)
-    stamps[2] = monotonic_ns()
+    stamp(stamps, 2)
     # the law
     u_dot, flag, code, fb_flag = apply_law(ints[LAW_INDEX], J_t, J, sdot, v, lb, ub, _get(plan, po, W_U),
                                            _get(plan, po, W_S), _get(plan, po, W_RCM), J_s, bJ, L_rod, lam)
@@ -213,7 +214,7 @@ class CompiledStep:
         self.no_target = np.zeros(3)  # p_tar argument when the kernel evaluates the path
         self.no_noise = np.zeros((len(sim.target.corners), 2))
         self.no_command = np.zeros(self.n_u)  # recorded for no step (behind): never written
-        self.stamps = np.zeros(3, dtype=np.int64)
+        self.stamps = np.zeros(5, dtype=np.int64)  # 3 phase stamps, then the kernel clock's scratch
         self.u_dot = slice(int(self.off[U_DOT]), int(self.off[U_DOT + 1]))
         self.pin_args = (r.model, r.data, r.fid_b)
 
@@ -239,7 +240,7 @@ class CompiledStep:
             if behind:  # like the object path: start, kinematics, RCM
                 clock += self.stamps[:2].tolist()
             else:
-                clock += self.stamps.tolist()
+                clock += self.stamps[:3].tolist()
                 clock.append(time.perf_counter_ns())
         return step
 
