@@ -5,7 +5,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rcmbench.control.qp_solver import DAQP_VERSION, daqp_arrays, solve_qp
+from rcmbench.control.qp_solver import DAQP_VERSION, daqp_arrays, daqp_rows, doubled_plus_diagonal, solve_qp
 
 
 def test_the_struct_layouts_are_those_of_the_installed_daqp():
@@ -48,6 +48,19 @@ def test_daqp_arrays_are_the_stacked_problem(seed, n, m_eq, m_in):
     np.testing.assert_array_equal(upper, np.concatenate((ub, b_eq, u_in)))
     np.testing.assert_array_equal(lower, np.concatenate((lb, b_eq, l_in)))
     assert A.shape == (m_eq + m_in, n) and f2 is not f
+
+
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 9), m1=st.integers(0, 4), m2=st.integers(0, 4))
+@settings(max_examples=100, deadline=None)
+def test_the_direct_builders_give_daqp_arrays_problem(seed, n, m1, m2):
+    rng = np.random.default_rng(seed)
+    H, d, lb, ub = rng.normal(size=(n, n)), rng.random(n), -rng.random(n), rng.random(n)
+    A1, b1, A2, b2 = rng.normal(size=(m1, n)), rng.normal(size=m1), rng.normal(size=(m2, n)), rng.normal(size=m2)
+    ref = daqp_arrays(H + np.diag(d), np.zeros(n), lb, ub, np.concatenate((A1, A2)), np.concatenate((b1, b2)),
+                      np.zeros((0, n)), np.zeros(0), np.zeros(0))
+    np.testing.assert_array_equal(doubled_plus_diagonal(H.copy(), d), ref[0])
+    for got, want in zip(daqp_rows(lb, ub, A1, b1, A2, b2), ref[2:]):
+        np.testing.assert_array_equal(got, want)
 
 
 def _box_qp(H, f, lb, ub, A_eq, b_eq):

@@ -28,7 +28,7 @@ from rcmbench.control.linalg import (
     pinv,
     weighted_transpose,
 )
-from rcmbench.control.qp_solver import daqp_arrays, solve_qp
+from rcmbench.control.qp_solver import daqp_rows, doubled_plus_diagonal, solve_qp
 from rcmbench.jit import kernel
 
 PROXIMAL = 1e-9  # relative weight of ||u_t||^2 in level 2
@@ -39,7 +39,8 @@ def rcm_level(J_rcm, v_rcm, W_rcm, W_u, lb, ub):
     """daqp arrays of level 1: ``H = J_rcm'W_rcm J_rcm + diag(W_u)``, ``f = -2 J_rcm'W_rcm v``, box."""
     H, f = least_squares_terms(J_rcm, v_rcm, W_rcm)
     none2, none1 = np.empty((0, W_u.size)), np.empty(0)
-    return daqp_arrays(add_diagonal(H, W_u), f, lb, ub, none2, none1, none2, none1, none1)
+    A, upper, lower = daqp_rows(lb, ub, none2, none1, none2, none1)
+    return doubled_plus_diagonal(H, W_u), f, A, upper, lower
 
 
 @kernel

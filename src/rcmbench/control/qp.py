@@ -17,25 +17,29 @@ import numpy as np
 
 from rcmbench.control.base import Controller, ControlResult
 from rcmbench.control.hierarchical import fallback_result, rcm_first_solve
-from rcmbench.control.linalg import add_diagonal, all_finite, least_squares_terms
-from rcmbench.control.qp_solver import daqp_arrays, solve_qp
+from rcmbench.control.linalg import all_finite, least_squares_terms
+from rcmbench.control.qp_solver import daqp_rows, doubled_plus_diagonal, solve_qp
 from rcmbench.jit import kernel
 
 
 @kernel
 def equality_qp(W_u, J_rcm, J_t, v_rcm, sdot, lb, ub):
-    """daqp arrays of QP 1: ``H = diag(W_u)``, ``f = 0``, equalities ``[J_rcm; J_t] = [v; s_dot]``."""
+    """daqp arrays of QP 1: ``H = diag(W_u)``, ``f = 0``, equalities ``[J_rcm; J_t] = [v; s_dot]``
+    (daqp's Hessian ``2 diag(W_u)``, as :func:`~rcmbench.control.qp_solver.daqp_arrays` scales it)."""
     n = W_u.size
-    return daqp_arrays(np.diag(W_u), np.zeros(n), lb, ub, np.concatenate((J_rcm, J_t)),
-                       np.concatenate((v_rcm, sdot)), np.zeros((0, n)), np.zeros(0), np.zeros(0))
+    H2 = np.zeros((n, n))
+    for i in range(n):
+        H2[i, i] = 2.0 * W_u[i]
+    A, upper, lower = daqp_rows(lb, ub, J_rcm, v_rcm, J_t, sdot)
+    return H2, np.zeros(n), A, upper, lower
 
 
 @kernel
 def task_cost_qp(W_u, W_s, J_rcm, J_t, v_rcm, sdot, lb, ub):
     """daqp arrays of QP 2: ``H = J_t'W_s J_t + diag(W_u)``, ``f = -2 J_t'W_s s_dot``, ``J_rcm = v``."""
     H, f = least_squares_terms(J_t, sdot, W_s)
-    n = W_u.size
-    return daqp_arrays(add_diagonal(H, W_u), f, lb, ub, J_rcm, v_rcm, np.zeros((0, n)), np.zeros(0), np.zeros(0))
+    A, upper, lower = daqp_rows(lb, ub, J_rcm, v_rcm, np.empty((0, W_u.size)), np.empty(0))
+    return doubled_plus_diagonal(H, W_u), f, A, upper, lower
 
 
 @kernel

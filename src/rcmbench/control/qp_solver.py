@@ -114,3 +114,36 @@ def daqp_arrays(H, f, lb, ub, A_eq, b_eq, A_in, l_in, u_in):
             A[m_eq + i, j] = A_in[i, j]
         upper[n + m_eq + i], lower[n + m_eq + i] = u_in[i], l_in[i]
     return H2, f.copy(), A, upper, lower
+
+
+@kernel
+def daqp_rows(lb, ub, A1, b1, A2, b2):
+    """daqp's constraint arrays for the box ``lb <= x <= ub`` and the equality rows
+    ``[A1; A2] x = [b1; b2]``: ``(A, upper, lower)`` as :func:`daqp_arrays` stacks them (either
+    block may have no rows)."""
+    n, m1, m2 = lb.size, A1.shape[0], A2.shape[0]
+    A = np.empty((m1 + m2, n))
+    upper = np.empty(n + m1 + m2)
+    lower = np.empty(n + m1 + m2)
+    for i in range(n):
+        upper[i], lower[i] = ub[i], lb[i]
+    for i in range(m1):
+        for j in range(n):
+            A[i, j] = A1[i, j]
+        upper[n + i] = lower[n + i] = b1[i]
+    for i in range(m2):
+        for j in range(n):
+            A[m1 + i, j] = A2[i, j]
+        upper[n + m1 + i] = lower[n + m1 + i] = b2[i]
+    return A, upper, lower
+
+
+@kernel
+def doubled_plus_diagonal(H, d):
+    """``2 (H + diag(d))`` written into H (a temporary of the caller's): the paper's ``x'(H + W)x``
+    in daqp's ``1/2 x'H2 x`` scaling, with numpy's operations (``H + np.diag(d)``, then ``2.0 *``)."""
+    n = H.shape[0]
+    for i in range(n):
+        for j in range(n):
+            H[i, j] = 2.0 * (H[i, j] + (d[i] if i == j else 0.0))
+    return H

@@ -172,9 +172,6 @@ def record_into(row, at_pose, at_cmd, ws, off, nq, n_u, k, t, u, u_dot, s_des, p
                           ok, solve_us, _get2(ws, off, J_T, n_u), _get2(ws, off, J_RCM, n_u))
 
 
-_LOCAL = pin.ReferenceFrame.LOCAL
-
-
 def compiles(sim) -> bool:
     """Whether ``sim`` can run the compiled step: a rigid scope, no latency, and a feature set,
     RCM model and controller with compiled kernels here."""
@@ -216,33 +213,51 @@ class CompiledStep:
         self.no_command = np.zeros(self.n_u)  # recorded for no step (behind): never written
         self.stamps = np.zeros(5, dtype=np.int64)  # 3 phase stamps, then the kernel clock's scratch
         self.u_dot = slice(int(self.off[U_DOT]), int(self.off[U_DOT + 1]))
-        self.pin_args = (r.model, r.data, r.fid_b)
+
+        self.step = self._step_function()
 
     def __call__(self, u: np.ndarray, t: float, s_prev: np.ndarray | None, clock: list | None = None) -> "WorkspaceStep":
-        if clock is not None:
-            clock.append(time.perf_counter_ns())
-        model, data, fid = self.pin_args
-        pin.computeJointJacobians(model, data, u[: self.nq] if self.nx else u)
-        H = pin.updateFramePlacement(model, data, fid).homogeneous
-        J_pin = pin.getFrameJacobian(model, data, fid, _LOCAL)
-        ws = np.empty(self.size)
-        p_tar = self.sim.target.position(t) if self.python_path else self.no_target
-        # drawn before the behind check (the object path draws after it): a behind step ends the run,
-        # so every recorded step sees the same noise on both paths
-        noise = self.sim.rng.normal(0.0, self.sigma, self.no_noise.shape) if self.sigma > 0.0 else self.no_noise
-        prev = float(s_prev[3]) if s_prev is not None and self.nf == 4 else np.nan
-        behind, visible, flag, code, fb_flag = step_into(ws, self.plan, self.ints, H, J_pin, u, float(t), p_tar, noise,
-                                                         prev, self.stamps)
-        step = WorkspaceStep(self, ws, u, behind, visible)
-        if not behind:
-            step.result = self.controller.result(ws[self.u_dot], flag, code, fb_flag)
-        if clock is not None:
-            if behind:  # like the object path: start, kinematics, RCM
-                clock += self.stamps[:2].tolist()
-            else:
-                clock += self.stamps[:3].tolist()
-                clock.append(time.perf_counter_ns())
-        return step
+        return self.step(u, t, s_prev, clock)
+
+    def _step_function(self):
+        """The step as a closure over this run's constants (locals, not attribute look-ups: the
+        Python around the kernel is a fifth of a QP step)."""
+        plan, model, data, fid = self, self.robot.model, self.robot.data, self.robot.fid_b
+        packed, ints, stamps, size, u_dot = self.plan, self.ints, self.stamps, self.size, self.u_dot
+        nq, nx, four, sigma = self.nq, self.nx, self.nf == 4, self.sigma
+        sim, python_path, no_target, no_noise = self.sim, self.python_path, self.no_target, self.no_noise
+        result = self.controller.result
+        joint_jacobians, frame_placement, frame_jacobian = pin.computeJointJacobians, pin.updateFramePlacement, \
+            pin.getFrameJacobian
+        now, empty, nan, local = time.perf_counter_ns, np.empty, np.nan, pin.ReferenceFrame.LOCAL
+
+        def control_step(u: np.ndarray, t: float, s_prev: np.ndarray | None, clock: list | None = None) -> WorkspaceStep:
+            """One control step at state u, time t [s] (``clock``: see ``Simulation.control_step``)."""
+            if clock is not None:
+                clock.append(now())
+            joint_jacobians(model, data, u[:nq] if nx else u)
+            H = frame_placement(model, data, fid).homogeneous
+            J_pin = frame_jacobian(model, data, fid, local)
+            ws = empty(size)
+            p_tar = sim.target.position(t) if python_path else no_target
+            # drawn before the behind check (the object path draws after it): a behind step ends the
+            # run, so every recorded step sees the same noise on both paths
+            noise = sim.rng.normal(0.0, sigma, no_noise.shape) if sigma > 0.0 else no_noise
+            prev = float(s_prev[3]) if four and s_prev is not None else nan
+            behind, visible, flag, code, fb_flag = step_into(ws, packed, ints, H, J_pin, u, float(t), p_tar, noise, prev,
+                                                             stamps)
+            st = WorkspaceStep(plan, ws, u, behind, visible)
+            if not behind:
+                st.result = result(ws[u_dot], flag, code, fb_flag)
+            if clock is not None:
+                if behind:  # like the object path: start, kinematics, RCM
+                    clock += stamps[:2].tolist()
+                else:
+                    clock += stamps[:3].tolist()
+                    clock.append(now())
+            return st
+
+        return control_step
 
 
 class WorkspaceStep:

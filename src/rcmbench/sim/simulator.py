@@ -147,6 +147,8 @@ class Simulation:
             self.active[nq : nq + nb] = False
         self.locked = not self.active.all()
         self.compiled_step = CompiledStep(self) if compiled and compiles(self) else None
+        if self.compiled_step is not None:  # the step function itself: no method call in between
+            self.control_step = self.compiled_step.step
         self.reset()
 
     def reset(self) -> None:
@@ -169,9 +171,10 @@ class Simulation:
 
         ``clock``, when given, receives ``perf_counter_ns`` stamps after each phase (kinematics,
         rcm, features, solve): the breakdown ``rcmbench bench`` reports.
+
+        This is the object path; a simulation with a compiled step has that step's function
+        (:class:`~rcmbench.sim.compiled_step.CompiledStep`, same signature and stamps) in its place.
         """
-        if self.compiled_step is not None:
-            return self.compiled_step(u, t, s_prev, clock)
         nq, nb = self.robot.nq, self.nb
         stamp = clock.append if clock is not None else None
         if stamp:
