@@ -9,6 +9,9 @@ and the same QP solver (daqp). Times are wall-clock microseconds from ``perf_cou
 
 Pairs and pink are timed in interleaved rounds (``ROUNDS`` slices of ``steps / ROUNDS`` steps each,
 in turn), so a burst of machine noise lands on every pair a little instead of on one pair whole.
+Each slice starts with untimed steps of its own (``warmup`` before the first round, a tenth of
+it before the others): a slice is timed in the steady state of its own code, not in the caches the
+previous pair left (pink's larger Python path suffered most from that: 78-105 us instead of ~66).
 """
 
 from __future__ import annotations
@@ -196,11 +199,11 @@ def run_bench(steps: int = 2000, warmup: int = 200, progress=None, throughput_se
     sizes = round_sizes(steps)
     done = 0
     for r, n in enumerate(sizes):  # interleaved: every pair (and pink) gets a slice per round
+        warm = warmup if r == 0 else warmup // ROUNDS  # each slice starts warm: its own code, not the last pair's
         for j, (label, name, sim, states) in enumerate(setups):
-            stamps[j].append(time_steps(sim, states, n, warmup if r == 0 else 0, start=done))
+            stamps[j].append(time_steps(sim, states, n, warm, start=done))
         if pink_timed is not None:
-            if r == 0:
-                pink_timed(warmup)
+            pink_timed(warm)
             pink_ts.append(pink_timed(n))
         done += n
         if progress:

@@ -55,17 +55,26 @@ class ControlResult:
 @kernel
 def velocity_bounds(u, u_min, u_max, udot_max, dt):
     """The box on u_dot, ``max(-udot_max, (u_min - u)/dt) <= u_dot <= min(udot_max, (u_max - u)/dt)``
-    (lower clipped to upper): ``(lb, ub)``."""
-    lb = np.maximum(-udot_max, (u_min - u) / dt)
-    ub = np.minimum(udot_max, (u_max - u) / dt)
-    return np.minimum(lb, ub), ub
+    (lower clipped to upper): ``(lb, ub)``. (Element loops over numba's scalar ``np.maximum`` /
+    ``np.minimum``, the kernels its array versions apply: the same results without temporaries.)"""
+    n = u.size
+    lb = np.empty(n)
+    ub = np.empty(n)
+    for i in range(n):
+        hi = np.minimum(udot_max[i], (u_max[i] - u[i]) / dt)
+        lb[i] = np.minimum(np.maximum(-udot_max[i], (u_min[i] - u[i]) / dt), hi)
+        ub[i] = hi
+    return lb, ub
 
 
 @kernel
 def command_bounds(u, u_min, u_max, udot_max, dt, K_s, s, s_des):
     """:func:`velocity_bounds` and the task's desired rate ``s_dot_des = -K_s (s - s*)``."""
     lb, ub = velocity_bounds(u, u_min, u_max, udot_max, dt)
-    return lb, ub, -K_s * (s - s_des)
+    sdot = np.empty(s.size)
+    for i in range(s.size):
+        sdot[i] = -K_s[i] * (s[i] - s_des[i])
+    return lb, ub, sdot
 
 
 _NONE_2D = np.zeros((0, 0))

@@ -38,7 +38,7 @@ PROXIMAL = 1e-9  # relative weight of ||u_t||^2 in level 2
 def rcm_level(J_rcm, v_rcm, W_rcm, W_u, lb, ub):
     """daqp arrays of level 1: ``H = J_rcm'W_rcm J_rcm + diag(W_u)``, ``f = -2 J_rcm'W_rcm v``, box."""
     H, f = least_squares_terms(J_rcm, v_rcm, W_rcm)
-    none2, none1 = np.empty((0, W_u.size)), np.empty(0)
+    none2, none1 = J_rcm[:0], v_rcm[:0]  # no rows (views: nothing allocated)
     A, upper, lower = daqp_rows(lb, ub, none2, none1, none2, none1)
     return doubled_plus_diagonal(H, W_u), f, A, upper, lower
 
@@ -161,14 +161,9 @@ class HierarchicalQp(Controller):
 def fallback_outcome(why: str, code: int, flag: int) -> tuple[SolveStatus, str]:
     """Status and note of the documented fallback of QP 1 and QP 2, the hierarchy RCM > task >
     effort (QP 3), from :func:`rcm_first_solve`'s code and flag; ``why`` says why the controller's
-    own QP failed. (Cached: a run that falls back every step formats each note once.)"""
+    own QP failed; u_dot is 0 when the status is FAILED (even level 1 failed). (Cached: a run that
+    falls back every step formats each note once.)"""
     note = level_note(code, flag)
     if code == LEVEL1_FAILED:
         return SolveStatus.FAILED, f"{why}; fallback {note}; holding still"
     return SolveStatus.FALLBACK, f"{why}; RCM-first fallback" + (f" ({note})" if note else "")
-
-
-def fallback_result(why: str, u: np.ndarray, code: int, flag: int) -> ControlResult:
-    """The fallback's result (:func:`fallback_outcome`); u_dot = 0 when even level 1 failed."""
-    status, note = fallback_outcome(why, code, flag)
-    return ControlResult(np.zeros(u.size) if status is SolveStatus.FAILED else u, status, note)

@@ -27,7 +27,7 @@ def pinv(A):
     m, n = A.shape
     if m == 0 or n == 0:
         return np.zeros((n, m))
-    u, s, vt = np.linalg.svd(np.ascontiguousarray(A), full_matrices=False)
+    u, s, vt = thin_svd(A)
     cut = PINV_RCOND * s.max()
     for i in range(s.size):
         s[i] = 1.0 / s[i] if s[i] > cut else 0.0
@@ -125,6 +125,60 @@ def _lapack(name: str, n_args: int) -> types.ExternalFunction:
 
 
 _dgesdd = _lapack("dgesdd", 14)
+SVD_BLOCK = 64  # more than LAPACK's block size for dgesdd's steps here (ilaenv: 32)
+
+
+@kernel
+def svd_work(m, n):
+    """A ``dgesdd`` (jobz = 'S') workspace at least LAPACK's optimum, without a workspace query:
+    more workspace than the optimum takes the same path with the same block sizes, so the results
+    are those of the queried size (``tests/control/test_linalg.py`` checks both)."""
+    k, mx = min(m, n), max(m, n)
+    return 4 * k * k + 7 * k + 2 * SVD_BLOCK * (mx + k)
+
+
+@kernel
+def _pad(size):
+    """``size`` rounded up to whole 64-byte lines of float64."""
+    return (size + 7) // 8 * 8
+
+
+@kernel
+def thin_svd(A):
+    """``np.linalg.svd(A, full_matrices=False)`` for a real matrix with no empty dimension:
+    ``(U, s, Vt)`` from LAPACK ``dgesdd`` with jobz = 'S', the routine, arguments and output
+    layouts of numpy's (and numba's) svd, with the workspace of :func:`svd_work` instead of a
+    workspace query (which costs a third of the call for small matrices)."""
+    m, n = A.shape
+    k = min(m, n)
+    for v in A.flat:
+        if not np.isfinite(v):
+            raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
+    lwork = svd_work(m, n)
+    # one float buffer: A's Fortran copy (dgesdd overwrites its input), s, U, Vt, the workspace;
+    # each part starts on a 64-byte boundary of the buffer, as separate allocations would
+    o_s = _pad(m * n)
+    o_u = o_s + _pad(k)
+    o_vt = o_u + _pad(k * m)
+    o_w = o_vt + _pad(n * k)
+    buf = np.empty(o_w + lwork)
+    a = buf[: m * n].reshape(n, m).T
+    for i in range(m):
+        for j in range(n):
+            a[i, j] = A[i, j]
+    s = buf[o_s : o_s + k]
+    u = buf[o_u : o_u + k * m].reshape(k, m)  # Fortran m x k, leading dimension m
+    vt = buf[o_vt : o_vt + n * k].reshape(n, k)  # Fortran k x n, leading dimension k
+    work = buf[o_w:]
+    # one int32 buffer: m, n, lda, ldu, ldvt, lwork, info, jobz ('S' as its first byte), iwork
+    ints = np.empty(8 + 8 * k, dtype=np.int32)
+    ints[0], ints[1], ints[2], ints[3], ints[4], ints[5], ints[6], ints[7] = m, n, m, m, k, lwork, 0, 83
+    _dgesdd(ints[7:].ctypes, ints[0:].ctypes, ints[1:].ctypes, a.ctypes, ints[2:].ctypes, s.ctypes, u.ctypes,
+            ints[3:].ctypes, vt.ctypes, ints[4:].ctypes, work.ctypes, ints[5:].ctypes, ints[8:].ctypes,
+            ints[6:].ctypes)
+    if ints[6] > 0:
+        raise np.linalg.LinAlgError("SVD did not converge.")
+    return u.T, s, vt.T
 
 
 @kernel

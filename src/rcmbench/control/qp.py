@@ -15,8 +15,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from rcmbench.control.base import Controller, ControlResult
-from rcmbench.control.hierarchical import fallback_result, rcm_first_solve
+from rcmbench.control.base import Controller, ControlResult, SolveStatus
+from rcmbench.control.hierarchical import fallback_outcome, rcm_first_solve
 from rcmbench.control.linalg import all_finite, least_squares_terms
 from rcmbench.control.qp_solver import daqp_rows, doubled_plus_diagonal, solve_qp
 from rcmbench.jit import kernel
@@ -68,9 +68,10 @@ def qp2_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, 
                               J_rcm, J_t, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm)
 
 
-@lru_cache(maxsize=256)
-def _infeasible(label: str, flag: int) -> str:
-    return f"{label} infeasible (daqp exitflag {flag})"
+@lru_cache(maxsize=1024)
+def _fallback(label: str, flag: int, code: int, fb_flag: int) -> tuple[SolveStatus, str]:
+    """Status and note of a step whose QP failed (daqp ``flag``) and fell back (``code``, ``fb_flag``)."""
+    return fallback_outcome(f"{label} infeasible (daqp exitflag {flag})", code, fb_flag)
 
 
 class EqualityQp(Controller):
@@ -81,7 +82,8 @@ class EqualityQp(Controller):
     def result(self, u, flag, code, fb_flag):
         if code < 0:
             return ControlResult(u)
-        return fallback_result(_infeasible(self.label, flag), u, code, fb_flag)
+        status, note = _fallback(self.label, flag, code, fb_flag)
+        return ControlResult(np.zeros(u.size) if status is SolveStatus.FAILED else u, status, note)
 
 
 class TaskCostQp(EqualityQp):

@@ -58,14 +58,16 @@ def solve_qp(H2, f, A, upper, lower, m_eq):
     n = H2.shape[0]
     m = upper.size
     mA = A.shape[0]
-    # one int64 buffer: DAQPProblem (80 bytes), DAQPResult (64), settings, then sense (int32 x m)
+    # one 8-byte buffer: DAQPProblem (80 bytes), DAQPResult (64), settings, sense (int32 x m), then
+    # x and the multipliers (float64)
     n_sense = (max(m, 1) + 1) // 2
-    buf = np.zeros(10 + 8 + SETTINGS_BYTES // 8 + n_sense, dtype=np.int64)
+    o_x = 10 + 8 + SETTINGS_BYTES // 8 + n_sense
+    buf = np.zeros(o_x + n + max(m, 1), dtype=np.int64)
     problem, result, settings = buf[0:10], buf[10:18], buf[18 : 18 + SETTINGS_BYTES // 8]
-    sense = buf[18 + SETTINGS_BYTES // 8 :].view(np.int32)
+    sense = buf[18 + SETTINGS_BYTES // 8 : o_x].view(np.int32)
     for i in range(m_eq):
         sense[m - mA + i] = EQUALITY
-    xl = np.empty(n + max(m, 1))  # x, then the multipliers
+    xl = buf[o_x:].view(np.float64)
     x, lam = xl[:n], xl[n:]
     p32 = problem.view(np.int32)
     p32[0], p32[1], p32[2] = n, m, m - mA
@@ -81,14 +83,14 @@ def solve_qp(H2, f, A, upper, lower, m_eq):
     _quadprog(result.ctypes, problem.ctypes, settings.ctypes)
     flag = result.view(np.int32)[8]
     # every buffer daqp saw through a raw pointer is used after the call, so none is freed before
-    if _sizes(H2, f, A, upper, lower, buf, xl) < 0 or flag != 1 or not all_finite(x):
+    if _sizes(H2, f, A, upper, lower, buf) < 0 or flag != 1 or not all_finite(x):
         x[:] = np.nan
     return x, flag
 
 
 @kernel
-def _sizes(H2, f, A, upper, lower, buf, xl):
-    return H2.size + f.size + A.size + upper.size + lower.size + buf.size + xl.size
+def _sizes(H2, f, A, upper, lower, buf):
+    return H2.size + f.size + A.size + upper.size + lower.size + buf.size
 
 
 @kernel

@@ -18,16 +18,19 @@ from rcmbench.rcm.base import RcmModel, _refuse
 @kernel
 def virtual_joint_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam, p_tro, gain, closed_loop, n_rcm, plane_rcm, const_lambda):
     """``(J_rcm, v_rcm,des, p_rcm, lambda_3)`` of RCM 3 (module docstring); SI units."""
-    d = p_e - p_b
-    p_rcm = p_b + lam * d
     J_b = np.dot(R, bJ_b[3:])
     J_e = np.dot(R, eJ_e[3:])
     n = J_b.shape[1]
+    d, p_rcm, v = np.empty(3), np.empty(3), np.zeros(3)
     J = np.empty((3, n + 1))
-    J[:, :n] = J_b + lam * (J_e - J_b)
-    for i in range(3):
+    for i in range(3):  # element loops: numpy's expressions, entry by entry, without temporaries
+        d[i] = p_e[i] - p_b[i]
+        p_rcm[i] = p_b[i] + lam * d[i]
+        for j in range(n):
+            J[i, j] = J_b[i, j] + lam * (J_e[i, j] - J_b[i, j])
         J[i, n] = 0.0 if const_lambda else d[i]
-    v = gain * (p_tro - p_rcm) if closed_loop else np.zeros(3)
+        if closed_loop:
+            v[i] = gain * (p_tro[i] - p_rcm[i])
     if n_rcm == 2:
         return np.dot(R.T, J)[:2].copy(), np.dot(R.T, v)[:2].copy(), p_rcm, lam
     return J, v, p_rcm, lam

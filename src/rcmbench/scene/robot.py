@@ -91,12 +91,19 @@ def rigid_scope_terms(H, J_pin, L_rod, Ad_eb):
     ``eJ_e = Ad_eb bJ_b`` (``Ad_eb = [[I, 0], [-[p]x, I]]``, ``p = [0, 0, L_rod]``). SI units.
 
     Products go through BLAS (``np.dot``), as numpy's ``@`` does: results are bitwise numpy's."""
-    R = np.ascontiguousarray(H[:3, :3])
-    p_b = H[:3, 3].copy()
-    p_e = p_b + L_rod * R[:, 2]
-    bJ = np.empty(J_pin.shape)
+    R = np.empty((3, 3))
+    p_b = np.empty(3)
+    p_e = np.empty(3)
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = H[i, j]
+        p_b[i] = H[i, 3]
+        p_e[i] = p_b[i] + L_rod * R[i, 2]
+    n = J_pin.shape[1]
+    bJ = np.empty((6, n))
     for i in range(6):
-        bJ[i] = J_pin[PAPER_ROWS[i]]
+        for j in range(n):
+            bJ[i, j] = J_pin[PAPER_ROWS[i], j]
     return R, p_b, p_e, bJ, np.dot(Ad_eb, bJ)
 
 
