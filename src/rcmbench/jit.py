@@ -12,6 +12,11 @@ default ``-O3`` here (``rcmbench bench``) and the one-time compile takes about 3
 60 s. Floating-point results do not depend on the level (no fast-math at any level). The
 setting is process-wide: other numba code in a process that imports rcmbench first gets it too.
 
+:func:`inline_kernel` marks small helpers on the hot path (the QP builders, the diagonal helpers):
+numba inlines them into their callers before optimising, so the reference-count increments and
+decrements of the arrays crossing the call are pruned (atomic operations, a quarter of a QP law's
+time). Larger functions stay calls: inlining them too tripled the first compile for ~3 %.
+
 numba keys a cached kernel on its own file only: a kernel that calls a kernel from another
 module would keep the old callee after that module changed. So the cache is dropped whenever any
 source file of the package changes (:func:`drop_stale_caches`, run once at import).
@@ -66,3 +71,9 @@ drop_stale_caches()
 def kernel(fn):
     """Compile ``fn`` in nopython mode, cached, without the GIL, with numpy's error model."""
     return njit(cache=True, nogil=True, error_model="numpy")(fn)
+
+
+def inline_kernel(fn):
+    """:func:`kernel`, inlined into its callers at numba's IR level: for small helpers on the hot
+    path, whose callers' reference counting is then pruned across the call."""
+    return njit(cache=True, nogil=True, error_model="numpy", inline="always")(fn)

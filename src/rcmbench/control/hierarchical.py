@@ -29,12 +29,12 @@ from rcmbench.control.linalg import (
     weighted_transpose,
 )
 from rcmbench.control.qp_solver import daqp_rows, doubled_plus_diagonal, solve_qp
-from rcmbench.jit import kernel
+from rcmbench.jit import inline_kernel, kernel
 
 PROXIMAL = 1e-9  # relative weight of ||u_t||^2 in level 2
 
 
-@kernel
+@inline_kernel
 def rcm_level(J_rcm, v_rcm, W_rcm, W_u, lb, ub):
     """daqp arrays of level 1: ``H = J_rcm'W_rcm J_rcm + diag(W_u)``, ``f = -2 J_rcm'W_rcm v``, box."""
     H, f = least_squares_terms(J_rcm, v_rcm, W_rcm)
@@ -43,7 +43,7 @@ def rcm_level(J_rcm, v_rcm, W_rcm, W_u, lb, ub):
     return doubled_plus_diagonal(H, W_u), f, A, upper, lower
 
 
-@kernel
+@inline_kernel
 def positive_diagonal_mean(H):
     """Mean of H's positive diagonal entries (0 when none), summed in numpy's order."""
     n = H.shape[0]
@@ -56,7 +56,7 @@ def positive_diagonal_mean(H):
     return numpy_sum(pos[:k]) / k if k else 0.0
 
 
-@kernel
+@inline_kernel
 def null_space_arrays(H2, f2, N, lb, ub, u_rcm):
     """daqp arrays of level 2 for free ``u_t`` and rows ``lb - u_rcm <= N u_t <= ub - u_rcm``: what
     ``daqp_arrays(H2, f2, -inf, inf, [], [], N, lb - u_rcm, ub - u_rcm)`` gives, without its
@@ -77,7 +77,7 @@ def null_space_arrays(H2, f2, N, lb, ub, u_rcm):
     return H2, f2, A, upper, lower
 
 
-@kernel
+@inline_kernel
 def task_level(J_rcm, J_t, sdot, W_s, W_u, lb, ub, u_rcm):
     """Null-space projector ``N = I - J_rcm^+ J_rcm`` and the daqp arrays of level 2 in u_t:
     ``H2 = N'(J_t'W_s J_t + W_u)N + eps I``, ``f2 = 2 N'(J_t'W_s r + W_u u_rcm)``, ``r = J_t u_rcm - s_dot``,

@@ -12,7 +12,7 @@ import numpy as np
 from numba import types
 from numba.extending import get_cython_function_address
 
-from rcmbench.jit import kernel
+from rcmbench.jit import inline_kernel, kernel
 
 PINV_RCOND = 1e-10  # singular values below this fraction of the largest count as zero
 
@@ -34,7 +34,7 @@ def pinv(A):
     return np.dot(vt.T, s.reshape(-1, 1) * u.T)
 
 
-@kernel
+@inline_kernel
 def add_diagonal(H, d):
     """``H + np.diag(d)``, written into H (a temporary of the caller's) and returned: every entry
     gets ``H_ij + D_ij``, zeros added off the diagonal as numpy does (-0.0 becomes +0.0)."""
@@ -45,7 +45,7 @@ def add_diagonal(H, d):
     return H
 
 
-@kernel
+@inline_kernel
 def add_identity(H, c):
     """``H + c * np.eye(n)`` for a finite c > 0 (``c * 0.0`` is +0.0, added off the diagonal),
     written into H (a temporary of the caller's) and returned."""
@@ -56,7 +56,7 @@ def add_identity(H, c):
     return H
 
 
-@kernel
+@inline_kernel
 def identity_minus(M):
     """``np.eye(n) - M`` for a square M, written into M (a temporary of the caller's) and returned."""
     n = M.shape[0]
@@ -90,7 +90,7 @@ def numpy_sum(a):
     return res
 
 
-@kernel
+@inline_kernel
 def all_finite(x):
     """Every entry finite (no NaN, no inf)."""
     for v in x.ravel():
@@ -99,7 +99,7 @@ def all_finite(x):
     return True
 
 
-@kernel
+@inline_kernel
 def least_squares_terms(J, b, w):
     """``||J x - b||^2_W = x'(J'WJ)x - 2 (J'Wb)'x + const``: returns ``(J'WJ, -2 J'Wb)``."""
     JW = weighted_transpose(J, w)
@@ -108,7 +108,7 @@ def least_squares_terms(J, b, w):
     return np.dot(JW, J), f
 
 
-@kernel
+@inline_kernel
 def weighted_transpose(J, w):
     """``J' diag(w)`` as a column-major (transposed) view, numpy's layout for ``J.T * w``: BLAS
     matrix-vector products depend on the layout, and rcmbench's results are bitwise numpy's
@@ -128,7 +128,7 @@ _dgesdd = _lapack("dgesdd", 14)
 SVD_BLOCK = 64  # more than LAPACK's block size for dgesdd's steps here (ilaenv: 32)
 
 
-@kernel
+@inline_kernel
 def svd_work(m, n):
     """A ``dgesdd`` (jobz = 'S') workspace at least LAPACK's optimum, without a workspace query:
     more workspace than the optimum takes the same path with the same block sizes, so the results
@@ -137,7 +137,7 @@ def svd_work(m, n):
     return 4 * k * k + 7 * k + 2 * SVD_BLOCK * (mx + k)
 
 
-@kernel
+@inline_kernel
 def _pad(size):
     """``size`` rounded up to whole 64-byte lines of float64."""
     return (size + 7) // 8 * 8

@@ -19,10 +19,10 @@ from rcmbench.control.base import Controller, ControlResult, SolveStatus
 from rcmbench.control.hierarchical import fallback_outcome, rcm_first_solve
 from rcmbench.control.linalg import all_finite, least_squares_terms
 from rcmbench.control.qp_solver import daqp_rows, doubled_plus_diagonal, solve_qp
-from rcmbench.jit import kernel
+from rcmbench.jit import inline_kernel, kernel
 
 
-@kernel
+@inline_kernel
 def equality_qp(W_u, J_rcm, J_t, v_rcm, sdot, lb, ub):
     """daqp arrays of QP 1: ``H = diag(W_u)``, ``f = 0``, equalities ``[J_rcm; J_t] = [v; s_dot]``
     (daqp's Hessian ``2 diag(W_u)``, as :func:`~rcmbench.control.qp_solver.daqp_arrays` scales it)."""
@@ -34,7 +34,7 @@ def equality_qp(W_u, J_rcm, J_t, v_rcm, sdot, lb, ub):
     return H2, np.zeros(n), A, upper, lower
 
 
-@kernel
+@inline_kernel
 def task_cost_qp(W_u, W_s, J_rcm, J_t, v_rcm, sdot, lb, ub):
     """daqp arrays of QP 2: ``H = J_t'W_s J_t + diag(W_u)``, ``f = -2 J_t'W_s s_dot``, ``J_rcm = v``."""
     H, f = least_squares_terms(J_t, sdot, W_s)
@@ -42,7 +42,7 @@ def task_cost_qp(W_u, W_s, J_rcm, J_t, v_rcm, sdot, lb, ub):
     return doubled_plus_diagonal(H, W_u), f, A, upper, lower
 
 
-@kernel
+@inline_kernel
 def solve_or_fall_back(arrays, m_eq, J_rcm, J_t, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm):
     """Solve the QP given as daqp arrays; if it fails, the RCM-first hierarchy instead:
     ``(u_dot, exitflag, fallback code, its flag)``, fallback code -1 when the QP itself solved."""

@@ -27,7 +27,7 @@ import numpy as np
 from numba import types
 
 from rcmbench.control.linalg import all_finite
-from rcmbench.jit import kernel
+from rcmbench.jit import inline_kernel, kernel
 
 EQUALITY = 5
 DAQP_VERSION = "0.11.0"  # the struct layouts below are this version's
@@ -88,7 +88,7 @@ def solve_qp(H2, f, A, upper, lower, m_eq):
     return x, flag
 
 
-@kernel
+@inline_kernel
 def _sizes(H2, f, A, upper, lower, buf):
     return H2.size + f.size + A.size + upper.size + lower.size + buf.size
 
@@ -118,7 +118,7 @@ def daqp_arrays(H, f, lb, ub, A_eq, b_eq, A_in, l_in, u_in):
     return H2, f.copy(), A, upper, lower
 
 
-@kernel
+@inline_kernel
 def daqp_rows(lb, ub, A1, b1, A2, b2):
     """daqp's constraint arrays for the box ``lb <= x <= ub`` and the equality rows
     ``[A1; A2] x = [b1; b2]``: ``(A, upper, lower)`` as :func:`daqp_arrays` stacks them (either
@@ -140,7 +140,7 @@ def daqp_rows(lb, ub, A1, b1, A2, b2):
     return A, upper, lower
 
 
-@kernel
+@inline_kernel
 def doubled_plus_diagonal(H, d):
     """``2 (H + diag(d))`` written into H (a temporary of the caller's): the paper's ``x'(H + W)x``
     in daqp's ``1/2 x'H2 x`` scaling, with numpy's operations (``H + np.diag(d)``, then ``2.0 *``)."""
