@@ -69,6 +69,17 @@ def _get2(ws, off, i, cols):
     return ws[off[i] : off[i + 1]].reshape(-1, cols)
 
 
+@kernel
+def _pad_columns(J, k):
+    """``np.hstack((J, np.zeros((rows, k))))``: J with k zero columns appended (lambda_3's)."""
+    rows, cols = J.shape
+    out = np.zeros((rows, cols + k))
+    for i in range(rows):
+        for j in range(cols):
+            out[i, j] = J[i, j]
+    return out
+
+
 # scalar entries of ``ints``, then the workspace offsets (:func:`layout`), then the plan's
 INTS = ("terms_index", "law_index", "nq", "n_u", "nx", "nf", "n_rcm", "depth_code", "closed_loop", "plane_rcm",
         "const_lambda", "path_code", "has_noise")
@@ -138,7 +149,7 @@ def step_into(ws, plan, ints, H, J_pin, u, t, p_tar, noise, prev_alpha, stamps):
     if nf == 4:
         s[3] = polygon_alpha(A, B, prev_alpha)
     if nx:
-        J_t = np.hstack((J_t, np.zeros((nf, nx))))
+        J_t = _pad_columns(J_t, nx)
     _put(ws, off, UV_MEAS, uv_meas)
     _put(ws, off, S, s)
     _put(ws, off, J_S, J_s)
