@@ -3,7 +3,9 @@
 On Linux ``perf_counter_ns`` is ``clock_gettime(CLOCK_MONOTONIC)`` (``time.get_clock_info``), so a
 stamp taken in a kernel by :func:`monotonic_ns` and one taken in Python are on the same clock:
 ``rcmbench bench`` times the phases of the compiled step from inside it. The function is
-registered with LLVM under a fixed symbol name, as :mod:`rcmbench.numpy_loops` does.
+registered with LLVM under a fixed symbol name, as :mod:`rcmbench.numpy_loops` does. (Elsewhere
+than Linux ``perf_counter`` may use another clock: then the bench's per-phase split, not its
+totals, would be off; ``tests/test_clock.py`` would say so.)
 """
 
 from __future__ import annotations

@@ -22,13 +22,20 @@ from rcmbench.jit import kernel
 
 # PyUFuncObject (numpy/ufuncobject.h, 64-bit): PyObject_HEAD (16 bytes); int nin, nout, nargs,
 # identity; PyUFuncGenericFunction *functions; void **data; int ntypes, reserved1; char *name, *types
-_NARGS, _FUNCTIONS, _DATA, _NTYPES, _TYPES = 24, 32, 40, 48, 64
+_NIN, _NOUT, _NARGS, _FUNCTIONS, _DATA, _NTYPES, _NAME, _TYPES = 16, 20, 24, 32, 40, 48, 56, 64
 
 
 def float64_loop(ufunc: np.ufunc) -> int:
-    """Address of ``ufunc``'s inner loop for all-float64 operands (a legacy loop taking no data)."""
+    """Address of ``ufunc``'s inner loop for all-float64 operands (a legacy loop taking no data).
+
+    The struct is read only after its counts and name agree with the ufunc's Python attributes, so
+    a numpy with another layout fails here, loudly, instead of handing kernels a wrong pointer."""
     base = id(ufunc)
+    nin, nout = ctypes.c_int.from_address(base + _NIN).value, ctypes.c_int.from_address(base + _NOUT).value
     nargs = ctypes.c_int.from_address(base + _NARGS).value
+    name = ctypes.string_at(ctypes.c_void_p.from_address(base + _NAME).value)
+    if (nin, nout, nargs, name) != (ufunc.nin, ufunc.nout, ufunc.nargs, ufunc.__name__.encode()):
+        raise RuntimeError(f"numpy {np.__version__}: PyUFuncObject layout not the one rcmbench reads")
     ntypes = ctypes.c_int.from_address(base + _NTYPES).value
     functions = ctypes.c_void_p.from_address(base + _FUNCTIONS).value
     data = ctypes.c_void_p.from_address(base + _DATA).value
