@@ -1,7 +1,7 @@
 """``time.perf_counter_ns`` inside compiled kernels: the C library's ``clock_gettime``.
 
 On Linux ``perf_counter_ns`` is ``clock_gettime(CLOCK_MONOTONIC)`` (``time.get_clock_info``), so a
-stamp taken in a kernel by :func:`monotonic_ns` and one taken in Python are on the same clock:
+stamp taken in a kernel by :func:`stamp` and one taken in Python are on the same clock:
 ``rcmbench bench`` times the phases of the compiled step from inside it. The function is
 registered with LLVM under a fixed symbol name, as :mod:`rcmbench.numpy_loops` does. (Elsewhere
 than Linux ``perf_counter`` may use another clock: then the bench's per-phase split, not its
@@ -26,17 +26,10 @@ _clock_gettime = types.ExternalFunction("rcmbench_clock_gettime", types.int32(ty
 
 
 @kernel
-def monotonic_ns():
-    """Nanoseconds of the monotonic clock, the value ``time.perf_counter_ns()`` would return."""
-    ts = np.zeros(2, dtype=np.int64)
-    _clock_gettime(np.int32(CLOCK), ts.ctypes)
-    return ts[0] * 1_000_000_000 + ts[1]
-
-
-@kernel
 def stamp(stamps, k):
-    """``stamps[k]`` = :func:`monotonic_ns`, with ``stamps[-2:]`` as the scratch ``timespec`` (no
-    allocation: for timing a kernel's phases)."""
+    """``stamps[k]`` = nanoseconds of the monotonic clock (what ``time.perf_counter_ns()`` would
+    return), with ``stamps[-2:]`` as the scratch ``timespec`` (no allocation: for timing a kernel's
+    phases)."""
     ts = stamps[stamps.size - 2 :]
     _clock_gettime(np.int32(CLOCK), ts.ctypes)
     stamps[k] = ts[0] * 1_000_000_000 + ts[1]

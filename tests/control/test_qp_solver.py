@@ -59,7 +59,7 @@ def test_the_direct_builders_give_daqp_arrays_problem(seed, n, m1, m2):
     ref = daqp_arrays(H + np.diag(d), np.zeros(n), lb, ub, np.concatenate((A1, A2)), np.concatenate((b1, b2)),
                       np.zeros((0, n)), np.zeros(0), np.zeros(0))
     np.testing.assert_array_equal(doubled_plus_diagonal(H.copy(), d), ref[0])
-    for got, want in zip(daqp_rows(lb, ub, A1, b1, A2, b2), ref[2:]):
+    for got, want in zip(daqp_rows(lb, ub, A1, b1, b1, A2, b2, b2), ref[2:]):
         np.testing.assert_array_equal(got, want)
 
 

@@ -39,7 +39,7 @@ def rcm_level(J_rcm, v_rcm, W_rcm, W_u, lb, ub):
     """daqp arrays of level 1: ``H = J_rcm'W_rcm J_rcm + diag(W_u)``, ``f = -2 J_rcm'W_rcm v``, box."""
     H, f = least_squares_terms(J_rcm, v_rcm, W_rcm)
     none2, none1 = J_rcm[:0], v_rcm[:0]  # no rows (views: nothing allocated)
-    A, upper, lower = daqp_rows(lb, ub, none2, none1, none2, none1)
+    A, upper, lower = daqp_rows(lb, ub, none2, none1, none1, none2, none1, none1)
     return doubled_plus_diagonal(H, W_u), f, A, upper, lower
 
 

@@ -30,7 +30,7 @@ def equality_qp(W_u, J_rcm, J_t, v_rcm, sdot, lb, ub):
     H2 = np.zeros((n, n))
     for i in range(n):
         H2[i, i] = 2.0 * W_u[i]
-    A, upper, lower = daqp_rows(lb, ub, J_rcm, v_rcm, J_t, sdot)
+    A, upper, lower = daqp_rows(lb, ub, J_rcm, v_rcm, v_rcm, J_t, sdot, sdot)
     return H2, np.zeros(n), A, upper, lower
 
 
@@ -38,7 +38,7 @@ def equality_qp(W_u, J_rcm, J_t, v_rcm, sdot, lb, ub):
 def task_cost_qp(W_u, W_s, J_rcm, J_t, v_rcm, sdot, lb, ub):
     """daqp arrays of QP 2: ``H = J_t'W_s J_t + diag(W_u)``, ``f = -2 J_t'W_s s_dot``, ``J_rcm = v``."""
     H, f = least_squares_terms(J_t, sdot, W_s)
-    A, upper, lower = daqp_rows(lb, ub, J_rcm, v_rcm, np.empty((0, W_u.size)), np.empty(0))
+    A, upper, lower = daqp_rows(lb, ub, J_rcm, v_rcm, v_rcm, np.empty((0, W_u.size)), np.empty(0), np.empty(0))
     return doubled_plus_diagonal(H, W_u), f, A, upper, lower
 
 

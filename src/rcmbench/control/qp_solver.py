@@ -96,33 +96,22 @@ def _sizes(H2, f, A, upper, lower, buf):
 @kernel
 def daqp_arrays(H, f, lb, ub, A_eq, b_eq, A_in, l_in, u_in):
     """``(2H, f, [A_eq; A_in], [ub; b_eq; u_in], [lb; b_eq; l_in])``: daqp's problem for
-    ``min x'Hx + f'x`` (paper scaling) s.t. the box, ``A_eq x = b_eq``, ``l_in <= A_in x <= u_in``.
-    (Element loops: numba's ``concatenate`` of small arrays costs more than the QP's set-up.)"""
-    n, m_eq, m_in = H.shape[0], A_eq.shape[0], A_in.shape[0]
+    ``min x'Hx + f'x`` (paper scaling) s.t. the box, ``A_eq x = b_eq``, ``l_in <= A_in x <= u_in``."""
+    n = H.shape[0]
     H2 = np.empty((n, n))
-    A = np.empty((m_eq + m_in, n))
-    upper = np.empty(n + m_eq + m_in)
-    lower = np.empty(n + m_eq + m_in)
     for i in range(n):
         for j in range(n):
             H2[i, j] = 2.0 * H[i, j]
-        upper[i], lower[i] = ub[i], lb[i]
-    for i in range(m_eq):
-        for j in range(n):
-            A[i, j] = A_eq[i, j]
-        upper[n + i] = lower[n + i] = b_eq[i]
-    for i in range(m_in):
-        for j in range(n):
-            A[m_eq + i, j] = A_in[i, j]
-        upper[n + m_eq + i], lower[n + m_eq + i] = u_in[i], l_in[i]
+    A, upper, lower = daqp_rows(lb, ub, A_eq, b_eq, b_eq, A_in, l_in, u_in)
     return H2, f.copy(), A, upper, lower
 
 
 @inline_kernel
-def daqp_rows(lb, ub, A1, b1, A2, b2):
-    """daqp's constraint arrays for the box ``lb <= x <= ub`` and the equality rows
-    ``[A1; A2] x = [b1; b2]``: ``(A, upper, lower)`` as :func:`daqp_arrays` stacks them (either
-    block may have no rows)."""
+def daqp_rows(lb, ub, A1, l1, u1, A2, l2, u2):
+    """daqp's constraint arrays for the box ``lb <= x <= ub`` and the rows ``l1 <= A1 x <= u1``,
+    ``l2 <= A2 x <= u2`` (equalities: the same vector as both bounds; either block may have no
+    rows): ``(A, upper, lower) = ([A1; A2], [ub; u1; u2], [lb; l1; l2])``. (Element loops: numba's
+    ``concatenate`` of small arrays costs more than the QP's set-up.)"""
     n, m1, m2 = lb.size, A1.shape[0], A2.shape[0]
     A = np.empty((m1 + m2, n))
     upper = np.empty(n + m1 + m2)
@@ -132,11 +121,11 @@ def daqp_rows(lb, ub, A1, b1, A2, b2):
     for i in range(m1):
         for j in range(n):
             A[i, j] = A1[i, j]
-        upper[n + i] = lower[n + i] = b1[i]
+        upper[n + i], lower[n + i] = u1[i], l1[i]
     for i in range(m2):
         for j in range(n):
             A[m1 + i, j] = A2[i, j]
-        upper[n + m1 + i] = lower[n + m1 + i] = b2[i]
+        upper[n + m1 + i], lower[n + m1 + i] = u2[i], l2[i]
     return A, upper, lower
 
 

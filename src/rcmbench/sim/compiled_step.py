@@ -196,7 +196,7 @@ def compiles(sim) -> bool:
 
 
 class CompiledStep:
-    """Everything constant over a run, packed once; :meth:`__call__` is one control step."""
+    """Everything constant over a run, packed once; :attr:`step` is one control step."""
 
     def __init__(self, sim):
         self.sim = sim
@@ -226,9 +226,6 @@ class CompiledStep:
         self.u_dot = slice(int(self.off[U_DOT]), int(self.off[U_DOT + 1]))
 
         self.step = self._step_function()
-
-    def __call__(self, u: np.ndarray, t: float, s_prev: np.ndarray | None, clock: list | None = None) -> "WorkspaceStep":
-        return self.step(u, t, s_prev, clock)
 
     def _step_function(self):
         """The step as a closure over this run's constants (locals, not attribute look-ups: the
