@@ -4,16 +4,17 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import platform
 from dataclasses import dataclass, field
 from importlib.metadata import version
 from pathlib import Path
+from typing import Callable
 
 import pandas as pd
 
 from rcmbench.config import ScenarioConfig, load_scenario, validate_scenario
 from rcmbench.metrics import compute_metrics
+from rcmbench.outputs import check_output_folder, write_folder
 from rcmbench.sim.simulator import Simulation, Termination
 
 
@@ -67,17 +68,27 @@ class Result:
             },
         }
 
-    def write(self, out_dir: str | Path) -> Path:
-        """Write ``trace.parquet`` and ``run.json`` into ``out_dir`` (atomically, file by file)."""
+    def write(self, out_dir: str | Path, extra: Callable[[Path], object] | None = None) -> Path:
+        """Write the run folder ``out_dir``: ``trace.parquet`` and ``run.json`` (and whatever
+        ``extra(folder)`` adds, e.g. a replay), as one atomic write (:func:`rcmbench.outputs.write_folder`).
+
+        An earlier run folder there is replaced whole; a folder that is not a run's is refused."""
         out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        tmp = out / "trace.parquet.tmp"
-        self.trace.to_parquet(tmp, index=False)
-        os.replace(tmp, out / "trace.parquet")
-        tmp = out / "run.json.tmp"
-        tmp.write_text(json.dumps(json_safe(self.run_record()), indent=2, allow_nan=False) + "\n")
-        os.replace(tmp, out / "run.json")
+        check_output_folder(out, "run", force=True, also_ours=is_run_folder)
+
+        def fill(folder: Path) -> None:
+            self.trace.to_parquet(folder / "trace.parquet", index=False)
+            (folder / "run.json").write_text(json.dumps(json_safe(self.run_record()), indent=2, allow_nan=False) + "\n")
+            if extra is not None:
+                extra(folder)
+
+        write_folder(out, fill, command="run")
         return out
+
+
+def is_run_folder(folder: Path) -> bool:
+    """A folder holding a run's ``run.json`` (what an earlier ``rcmbench run`` wrote)."""
+    return (Path(folder) / "run.json").is_file()
 
 
 def json_safe(obj):

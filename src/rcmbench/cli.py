@@ -24,10 +24,27 @@ err_console = Console(stderr=True, width=None if Console(stderr=True).is_termina
 
 
 def _fail_config(e: ConfigError) -> None:
-    err_console.print(f"[bold red]error:[/] {e.source}: invalid configuration")
+    err_console.print(f"[bold red]error:[/] {escape(e.source)}: invalid configuration", highlight=False)
     for field, msg in e.problems:
-        err_console.print(f"  [bold]{field}[/]: {msg}", markup=True, highlight=False)
+        err_console.print(f"  [bold]{escape(field)}[/]: {escape(msg)}", markup=True, highlight=False)
     raise typer.Exit(code=2)
+
+
+def _fail(message: str) -> None:
+    """One line on stderr, exit code 2: input the command refuses before it runs."""
+    err_console.print(f"[bold red]error:[/] {escape(str(message))}", highlight=False)
+    raise typer.Exit(code=2)
+
+
+def _checked(check, *args, **kwargs):
+    """``check(*args, **kwargs)``, with an OutputError (a sweep's too) or RunFolderError turned into :func:`_fail`."""
+    from rcmbench.outputs import OutputError
+    from rcmbench.results import RunFolderError
+
+    try:
+        return check(*args, **kwargs)
+    except (OutputError, RunFolderError) as e:
+        _fail(str(e))
 
 
 def _progress() -> Progress:
@@ -86,12 +103,17 @@ def summary_table(results, title: str = "Summary (RCM errors in {rcm}: x, y late
 def run_cmd(
     scenario: Path = typer.Argument(..., help="Scenario TOML file (or a bundled scenario name)."),
     out: Path = typer.Option(Path("runs"), "--out", help="Folder for trace.parquet and run.json."),
+    force: bool = typer.Option(False, "--force", help="Replace an earlier run folder at --out."),
 ) -> None:
     """Run one scenario and write its trace.parquet and run.json."""
+    from rcmbench.api import is_run_folder
+    from rcmbench.outputs import check_output_folder
+
     try:
         sc = load_scenario(scenario)
     except ConfigError as e:
         _fail_config(e)
+    _checked(check_output_folder, out, "run", force=force, also_ours=is_run_folder)
     with _progress() as progress:
         result = _run_with_progress(sc, progress, sc.name)
     result.write(out)
@@ -160,12 +182,13 @@ def reproduce_cmd(
 ) -> None:
     """Re-run every case study of the paper; write runs, figures, claims.json and the report."""
     from rcmbench.cases import bundled_cases
-    from rcmbench.reproduce import reproduce
+    from rcmbench.outputs import check_output_folder
+    from rcmbench.reproduce import is_reproduction, reproduce
 
     start = time.perf_counter()
     if scope not in ("rigid", "flexible"):
-        err_console.print(f"[red]error:[/] --scope: allowed: rigid, flexible (got '{scope}')")
-        raise typer.Exit(code=2)
+        _fail(f"--scope: allowed: rigid, flexible (got '{scope}')")
+    _checked(check_output_folder, out, "reproduce", refresh=True, also_ours=is_reproduction)
     try:
         cases = bundled_cases()
     except ConfigError as e:
@@ -207,10 +230,14 @@ def calibrate_cmd(
     from rcmbench.calibrate import calibrate, initial_conditions, plausible, residual_lines, scene_toml
     from rcmbench.config import load_scene, resolve_scene_path
 
+    from rcmbench.outputs import check_output_file, write_file
+
     try:
         design_cfg = load_scene(design if design is not None else resolve_scene_path("paper_design", None))
     except ConfigError as e:
         _fail_config(e)
+    if out is not None:
+        _checked(check_output_file, out)
     start = time.perf_counter()
     scene, info = calibrate(design_cfg)
     ic = initial_conditions(scene)
@@ -229,12 +256,12 @@ def calibrate_cmd(
     ok = all(c.ok for c in ic["checks"]) and plausible(ic)
     if out is not None:
         header = "Calibrated by `rcmbench calibrate` from paper_design.toml; do not edit by hand.\n" + "\n".join(lines)
-        out.write_text(scene_toml(scene, header))
+        write_file(out, scene_toml(scene, header))
         console.print(f"wrote {out}")
         from rcmbench.calibrate import FLEXIBLE_L_BEND, flexible_variant
 
         flex = out.with_name(out.stem + "_flexible.toml")
-        flex.write_text(scene_toml(flexible_variant(scene), (
+        write_file(flex, scene_toml(flexible_variant(scene), (
             f"The flexible variant of {out.name}, written by `rcmbench calibrate`: the same robot pose, the rigid\n"
             f"shaft shortened by L_bend = {FLEXIBLE_L_BEND:g} mm and a straight bending section, so the camera and the trocar\n"
             "are where the rigid scene has them at t = 0.")))
@@ -268,6 +295,10 @@ def design_search_cmd(
     from rcmbench.calibrate import design_search
     from rcmbench.config import load_scene, resolve_scene_path
 
+    from rcmbench.outputs import check_output_file
+
+    if out is not None:
+        _checked(check_output_file, out)
     design = load_scene(resolve_scene_path("paper_design", None))
     fh = open(out, "w") if out else None
 
@@ -302,14 +333,15 @@ def bench_cmd(
 
     from rcmbench.api import json_safe
     from rcmbench.bench import profile_pair, run_bench
+    from rcmbench.outputs import check_output_file, write_file
 
+    _checked(check_output_file, json_out)
     if profile:
         rcm_label, _, ctrl = profile.rpartition("/")
         try:
             console.print(profile_pair(rcm_label.strip(), ctrl.strip(), steps), markup=False, highlight=False)
         except ValueError as e:
-            err_console.print(f"[red]error:[/] --profile: {e}")
-            raise typer.Exit(code=2)
+            _fail(f"--profile: {e}")
         return
 
     with _progress() as progress:
@@ -331,7 +363,7 @@ def bench_cmd(
                   f"throughput {r['throughput_steps_per_s_per_core']:.0f} control steps/s on one core")
     for tg in r["targets"]:
         console.print(f"{'[green]met[/]' if tg['met'] else '[red]not met[/]'}  {escape(tg['target'])}: {tg['measured']:.2f}")
-    json_out.write_text(json.dumps(json_safe(r), indent=2) + "\n")
+    write_file(json_out, json.dumps(json_safe(r), indent=2) + "\n")
     console.print(f"wrote {json_out}")
 
 
@@ -349,17 +381,28 @@ def _run_sweep_with_progress(total_specs, fn, already_done: int = 0):
 
         def tick(rec):
             progress.advance(task)
-            if rec["status"] == "error":
+            if _sweep_failures(rec):
                 failures.append(rec)
+
+        from rcmbench.outputs import OutputError
+        from rcmbench.sweep.execute import SchedulerError
 
         try:
             res = fn(tick)
         except KeyboardInterrupt:
             console.print("[yellow]interrupted: finished runs are saved; run the same command to resume[/]")
             raise typer.Exit(code=130)
+        except (OutputError, SchedulerError) as e:
+            progress.stop()
+            _fail(str(e))
     for rec in failures:
-        console.print(f"[red]run {rec['run_id']} raised: {escape(rec['error'])}[/]")
+        console.print(f"[red]run {escape(rec['run_id'])} {'raised' if rec['status'] == 'error' else 'lost'}: "
+                      f"{escape(rec['error'])}[/]")
     return res
+
+
+def _sweep_failures(rec) -> bool:
+    return rec["status"] in ("error", "worker_died")
 
 
 @app.command("sweep")
@@ -369,9 +412,11 @@ def sweep_cmd(
     workers: int = typer.Option(None, min=1, help="Local worker processes (default: all cores)."),
     scheduler: str = typer.Option(None, help="Dask scheduler address, e.g. tcp://HOST:8786."),
     rerun_id: str = typer.Option(None, "--rerun", help="Re-run one saved run alone and write it to OUT/rerun/RUN_ID."),
+    restart: bool = typer.Option(False, "--restart", help="Discard the runs of a different (edited) sweep in OUT and start again."),
 ) -> None:
     """Monte Carlo over perturbations: pairs x motions x grid x repetitions."""
-    from rcmbench.sweep.pipeline import rerun, run_sweep
+    from rcmbench.sweep.execute import pending
+    from rcmbench.sweep.pipeline import prepare_folder, rerun, run_sweep
     from rcmbench.sweep.spec import expand, load_sweep
 
     try:
@@ -380,17 +425,16 @@ def sweep_cmd(
     except ConfigError as e:
         _fail_config(e)
     if rerun_id:
-        r = rerun(out, rerun_id)
-        r.write(out / "rerun" / rerun_id)
+        r = _checked(rerun, out, rerun_id, specs)
+        _checked(r.write, out / "rerun" / rerun_id)
         console.print(summary_table([r]))
         return
-    console.print(f"{cfg.name}: {len(specs)} runs ({len(cfg.motions)} motions x {len(cfg.pairs)} pairs x "
-                  f"{max(1, len(specs) // max(1, len(cfg.motions) * len(cfg.pairs) * cfg.repetitions))} grid points x "
-                  f"{cfg.repetitions} repetitions)")
-    from rcmbench.sweep.execute import pending
-
-    done = len(specs) - len(pending(specs, out))
-    res = _run_sweep_with_progress(len(specs), lambda tick: run_sweep(cfg, out, workers, scheduler, progress=tick, specs=specs), done)
+    _checked(prepare_folder, out, specs, restart)
+    console.print(f"{escape(cfg.name)}: {len(specs)} runs ({len(cfg.motions)} motions x {len(cfg.pairs)} pairs x "
+                  f"{cfg.grid_size()} grid points x {cfg.repetitions} repetitions)")
+    done = 0 if restart else len(specs) - len(pending(specs, out))
+    res = _run_sweep_with_progress(len(specs), lambda tick: run_sweep(cfg, out, workers, scheduler, progress=tick, specs=specs,
+                                                                      restart=restart), done)
     c = res["counts"]
     console.print(f"{c['finished']} runs done now, {c['skipped']} already done; wrote {out / 'metrics.parquet'}, "
                   f"{out / 'summary.parquet'} (+ .csv, .md){', plots in ' + str(out / 'plots') if cfg.grid else ''}")
@@ -402,9 +446,10 @@ def matrix_cmd(
     motions: str = typer.Option(",".join(("line", "helix", "static_2dof", "figure8", "step")), help="Motions, comma-separated."),
     workers: int = typer.Option(None, min=1, help="Local worker processes (default: all cores)."),
     scheduler: str = typer.Option(None, help="Dask scheduler address, e.g. tcp://HOST:8786."),
+    restart: bool = typer.Option(False, "--restart", help="Discard the runs of a different matrix in OUT and start again."),
 ) -> None:
     """Every valid RCM variant x controller pair on each motion: a tidy table and heatmaps."""
-    from rcmbench.sweep.pipeline import matrix_config, run_matrix
+    from rcmbench.sweep.pipeline import matrix_config, prepare_folder, run_matrix
     from rcmbench.sweep.spec import expand
 
     names = [m.strip() for m in motions.split(",") if m.strip()]
@@ -412,7 +457,9 @@ def matrix_cmd(
         specs = expand(matrix_config(names))
     except ConfigError as e:
         _fail_config(e)
-    res = _run_sweep_with_progress(len(specs), lambda tick: run_matrix(out, names, workers, scheduler, progress=tick, specs=specs))
+    _checked(prepare_folder, out, specs, restart)
+    res = _run_sweep_with_progress(len(specs), lambda tick: run_matrix(out, names, workers, scheduler, progress=tick,
+                                                                       specs=specs, restart=restart))
     df = res["metrics"]
     console.print(f"{len(df)} runs, {int((df['status'] != 'completed').sum())} did not complete; wrote "
                   f"{out / 'metrics.parquet'} (+ .csv, .md) and {len(res['heatmaps']) // 2} heatmaps in {out / 'heatmaps'}")
@@ -444,16 +491,20 @@ def export_cmd(
     stride: int = typer.Option(1, min=1, help="Use every n-th step."),
 ) -> None:
     """Export a run as an HTML replay and/or a GIF / MP4 animation."""
-    from rcmbench.viewer.animate import write_animation
+    from rcmbench.outputs import check_output_file
+    from rcmbench.results import read_run
+    from rcmbench.viewer.animate import ANIMATION_SUFFIXES, write_animation
     from rcmbench.viewer.replay import export_html
 
-    for d in run_dirs:
-        if not (d / "trace.parquet").exists() or not (d / "run.json").exists():
-            err_console.print(f"[red]error:[/] {d}: not a run folder (needs trace.parquet and run.json)")
-            raise typer.Exit(code=2)
     if not (html or gif or mp4):
-        err_console.print("[red]error:[/] give at least one of --html, --gif, --mp4")
-        raise typer.Exit(code=2)
+        _fail("give at least one of --html, --gif, --mp4")
+    for d in run_dirs:
+        _checked(read_run, d)
+    for target, suffix in ((html, ".html"), (gif, ".gif"), (mp4, ".mp4")):
+        if target is not None:
+            _checked(check_output_file, target)
+            if suffix != ".html" and target.suffix.lower() not in ANIMATION_SUFFIXES:
+                _fail(f"{target}: an animation file ends in {' or '.join(ANIMATION_SUFFIXES)}")
     if html:
         p = export_html(run_dirs, html, stride=stride)
         console.print(f"wrote {p} ({p.stat().st_size / 1e6:.2f} MB)")
@@ -474,11 +525,7 @@ def view_cmd(
 
     from rcmbench.viewer.server import ReplayServer
 
-    for d in run_dirs:
-        if not (d / "trace.parquet").exists():
-            err_console.print(f"[red]error:[/] {d}: not a run folder (needs trace.parquet and run.json)")
-            raise typer.Exit(code=2)
-    server = ReplayServer(run_dirs, port=port).start()
+    server = _checked(ReplayServer, run_dirs, port=port).start()
     console.print(f"serving {len(run_dirs)} run(s) at {server.url}  (Ctrl-C to stop)")
     if browser:
         webbrowser.open(server.url)

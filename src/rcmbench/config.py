@@ -16,11 +16,34 @@ from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, field_validator, model_validator
 
-Vec3 = tuple[float, float, float]
-PositiveFloat = Annotated[float, Field(gt=0.0)]
-NonNegFloat = Annotated[float, Field(ge=0.0)]
+# Every number a user writes is finite (the models refuse NaN and inf) and of its declared type:
+# no string stands for a number or a boolean, no float for a count (pydantic strict scalars).
+Float = Annotated[float, Strict()]  # an int is accepted where a float is meant (TOML writes 10 for 10.0)
+
+
+def Num(**bounds):  # noqa: N802 - a type, spelt like one
+    """A strict finite float with pydantic bounds (``gt``, ``ge``, ``lt``, ``le``)."""
+    return Annotated[float, Strict(), Field(**bounds)]
+
+
+Int = Annotated[int, Strict()]
+Bool = Annotated[bool, Strict()]
+Name = Annotated[str, Strict(), Field(min_length=1, max_length=200)]
+Length = Num(ge=-1e4, le=1e4)  # a position coordinate [mm]: within 10 m
+Angle = Num(ge=-720.0, le=720.0)  # [deg]
+Vec3 = tuple[Length, Length, Length]
+PositiveFloat = Num(gt=0.0)
+NonNegFloat = Num(ge=0.0)
+Gain = Num(ge=0.0, le=1e4)  # [1/s]
+WeightValue = Num(ge=1e-12, le=1e12)
+JointSpeed = Num(ge=1e-3, le=1e5)  # [deg/s]
+Feature = Num(ge=-1e5, le=1e5)  # a feature value (px, mm or deg)
+
+MAX_STEPS = 100_000  # control steps per run (T / dt + 1): about 10 MB of trace per 10 000 steps
+MAX_FILE_BYTES = 1 << 20  # a scene, scenario, case or sweep file: at most 1 MiB
+MAX_DEPTH = 16  # tables and arrays nested at most this deep in a file
 
 
 class ConfigError(ValueError):
@@ -35,9 +58,9 @@ class ConfigError(ValueError):
 
 
 class _Strict(BaseModel):
-    """Base of every config table: unknown keys are errors, values are not coerced from strings."""
+    """Base of every config table: unknown keys are errors, numbers finite, scalars of their declared type."""
 
-    model_config = ConfigDict(extra="forbid", strict=False, frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 # --------------------------------------------------------------------------------------------
@@ -47,7 +70,7 @@ class Pose(_Strict):
     """A rigid transform: translation ``xyz`` [mm], roll-pitch-yaw ``rpy`` [deg] (URDF order)."""
 
     xyz: Vec3 = (0.0, 0.0, 0.0)  # [mm]
-    rpy: Vec3 = (0.0, 0.0, 0.0)  # [deg]
+    rpy: tuple[Angle, Angle, Angle] = (0.0, 0.0, 0.0)  # [deg]
 
 
 class RobotConfig(_Strict):
@@ -55,20 +78,28 @@ class RobotConfig(_Strict):
 
     model: Literal["ur5"] = "ur5"
     base: Pose = Pose()  # pose of the robot base in {s}
-    q0: tuple[float, ...] = Field(min_length=6, max_length=6)  # initial joint angles [deg]
-    joint_velocity_limit: PositiveFloat = 180.0  # [deg/s], the same for every joint
-    joint_lower: tuple[float, ...] | None = None  # [deg]; None: the URDF's limits
-    joint_upper: tuple[float, ...] | None = None  # [deg]; None: the URDF's limits
+    q0: tuple[Angle, ...] = Field(min_length=6, max_length=6)  # initial joint angles [deg]
+    joint_velocity_limit: JointSpeed = 180.0  # [deg/s], the same for every joint
+    joint_lower: tuple[Angle, ...] | None = None  # [deg]; None: the URDF's limits
+    joint_upper: tuple[Angle, ...] | None = None  # [deg]; None: the URDF's limits
 
     @model_validator(mode="after")
     def _limits(self):
+        from rcmbench.robot_files import joint_limits_deg
+
         for name in ("joint_lower", "joint_upper"):
             v = getattr(self, name)
             if v is not None and len(v) != 6:
                 raise ValueError(f"{name} needs 6 values [deg], got {len(v)}")
-        if self.joint_lower is not None and self.joint_upper is not None:
-            if any(lo >= hi for lo, hi in zip(self.joint_lower, self.joint_upper)):
-                raise ValueError("joint_lower must be below joint_upper for every joint")
+        urdf = joint_limits_deg(self.model)
+        lower = self.joint_lower or tuple(lo for lo, _ in urdf)
+        upper = self.joint_upper or tuple(hi for _, hi in urdf)
+        if any(lo >= hi for lo, hi in zip(lower, upper)):
+            raise ValueError("joint_lower must be below joint_upper for every joint")
+        outside = [f"q{i + 1} = {q:g} not in [{lo:g}, {hi:g}]" for i, (q, lo, hi) in enumerate(zip(self.q0, lower, upper))
+                   if not lo <= q <= hi]
+        if outside:
+            raise ValueError("q0 must lie inside the joint limits [deg]: " + "; ".join(outside))
         return self
 
 
@@ -82,12 +113,12 @@ class ScopeConfig(_Strict):
     """
 
     kind: Literal["rigid", "flexible"] = "rigid"
-    L_rod: PositiveFloat  # shaft length |b->e| [mm]
+    L_rod: Num(gt=0.0, le=5000.0)  # shaft length |b->e| [mm]
     mount: Pose = Pose()  # pose of {b} relative to the flange frame tool0
-    L_bend: PositiveFloat | None = None  # [mm], flexible only
-    bend_limit: float = Field(default=90.0, gt=0.0, le=180.0)  # [deg]
-    bend_velocity_limit: PositiveFloat = 90.0  # [deg/s]
-    bending_locked: bool = False
+    L_bend: Num(gt=0.0, le=1000.0) | None = None  # [mm], flexible only
+    bend_limit: Float = Field(default=90.0, gt=0.0, le=180.0)  # [deg]
+    bend_velocity_limit: JointSpeed = 90.0  # [deg/s]
+    bending_locked: Bool = False
 
     @model_validator(mode="after")
     def _kind(self):
@@ -109,7 +140,7 @@ class TrocarConfig(_Strict):
     """
 
     position: Vec3 | None = None  # [mm] in {s}
-    lambda0: float | None = Field(default=None, gt=0.0, lt=1.0)
+    lambda0: Float | None = Field(default=None, gt=0.0, lt=1.0)
 
     @model_validator(mode="after")
     def _one_of(self):
@@ -121,17 +152,17 @@ class TrocarConfig(_Strict):
 class CameraConfig(_Strict):
     """Pinhole camera at the scope tip: fx = fy = (max(width, height)/2) / tan(view_angle/2)."""
 
-    width: int = Field(default=256, gt=0)  # [px]
-    height: int = Field(default=256, gt=0)  # [px]
-    view_angle: float = Field(gt=0.0, lt=180.0)  # [deg], CoppeliaSim's perspective angle
+    width: Int = Field(default=256, gt=0, le=16384)  # [px]
+    height: Int = Field(default=256, gt=0, le=16384)  # [px]
+    view_angle: Float = Field(gt=0.0, lt=180.0)  # [deg], CoppeliaSim's perspective angle
 
 
 class TargetConfig(_Strict):
     """The planar green rectangle, lying in a horizontal plane, facing +z of {s}."""
 
-    width: PositiveFloat  # long side [mm]
-    height: PositiveFloat  # short side [mm]
-    yaw: float = 0.0  # angle of the long side about z of {s} [deg]
+    width: Num(gt=0.0, le=1e4)  # long side [mm]
+    height: Num(gt=0.0, le=1e4)  # short side [mm]
+    yaw: Angle = 0.0  # angle of the long side about z of {s} [deg]
 
     @model_validator(mode="after")
     def _long_side(self):
@@ -146,7 +177,7 @@ class TargetConfig(_Strict):
 class SceneConfig(_Strict):
     """Everything fixed about the world: robot, scope, trocar, camera, target geometry."""
 
-    name: str = "scene"
+    name: Name = "scene"
     robot: RobotConfig
     scope: ScopeConfig
     trocar: TrocarConfig
@@ -177,18 +208,18 @@ class HelixTrajectory(_Strict):
 
     kind: Literal["helix"]
     center: Vec3
-    radius: PositiveFloat  # [mm]
-    rise: float  # total z travel over T [mm]
-    turns: PositiveFloat = 1.0
-    phase: float = 0.0  # [deg]
+    radius: Num(gt=0.0, le=1e4)  # [mm]
+    rise: Length  # total z travel over T [mm]
+    turns: Num(gt=0.0, le=1e3) = 1.0
+    phase: Angle = 0.0  # [deg]
 
 
 class WaypointTrajectory(_Strict):
     """User waypoints at given times [s], positions [mm], interpolated linearly or by a C1 spline."""
 
     kind: Literal["waypoints"]
-    times: tuple[float, ...] = Field(min_length=2)
-    positions: tuple[Vec3, ...] = Field(min_length=2)
+    times: tuple[Num(ge=0.0, le=1e6), ...] = Field(min_length=2, max_length=10_000)  # [s]
+    positions: tuple[Vec3, ...] = Field(min_length=2, max_length=10_000)
     interpolation: Literal["linear", "pchip", "cubic"] = "linear"
 
     @model_validator(mode="after")
@@ -208,9 +239,9 @@ class FigureEightTrajectory(_Strict):
 
     kind: Literal["figure8"]
     center: Vec3
-    a: PositiveFloat = 40.0  # half width along x [mm]
-    b: PositiveFloat = 40.0  # height of each lobe along y [mm]
-    turns: PositiveFloat = 1.0
+    a: Num(gt=0.0, le=1e4) = 40.0  # half width along x [mm]
+    b: Num(gt=0.0, le=1e4) = 40.0  # height of each lobe along y [mm]
+    turns: Num(gt=0.0, le=1e3) = 1.0
 
 
 Trajectory = Annotated[
@@ -228,8 +259,8 @@ FEATURE_DEFAULTS = {"4dof": (128.0, 128.0, 100.0, 70.0), "2dof": (128.0, 128.0)}
 class FeatureStep(_Strict):
     """A step change of the desired features at ``time`` [s] to ``desired`` (same units)."""
 
-    time: NonNegFloat
-    desired: tuple[float, ...]
+    time: Num(ge=0.0, le=1e6)  # [s]
+    desired: tuple[Feature, ...] = Field(max_length=16)
 
 
 class FeatureConfig(_Strict):
@@ -240,8 +271,8 @@ class FeatureConfig(_Strict):
     """
 
     set: Literal["4dof", "2dof"] = "4dof"
-    desired: tuple[float, ...] | None = None
-    z_star: PositiveFloat = 100.0  # desired depth Z* [mm]
+    desired: tuple[Feature, ...] | None = Field(default=None, max_length=16)
+    z_star: Num(gt=0.0, le=1e4) = 100.0  # desired depth Z* [mm]
     depth: Literal["true", "s3", "desired"] = "true"
     step: FeatureStep | None = None  # optional step change of the desired features
 
@@ -278,11 +309,11 @@ def _registered(registry: str, what: str, name: str) -> str:
 class RcmConfig(_Strict):
     """Which RCM formulation (SPEC section 5) and its options."""
 
-    model: str
+    model: Name
     plane: Literal["s", "rcm"] | None = None  # RCM 1 only: tangent-plane normal
-    n_rcm: Literal[2, 3] = 2
-    closed_loop: bool = False
-    const_lambda: bool = False  # RCM 3 only: hold lambda_3 at its initial value
+    n_rcm: Int = Field(default=2, ge=2, le=3)  # 2 (lateral rows) or 3 (and the axial row)
+    closed_loop: Bool = False
+    const_lambda: Bool = False  # RCM 3 only: hold lambda_3 at its initial value
 
     @field_validator("model")
     @classmethod
@@ -297,14 +328,14 @@ class RcmConfig(_Strict):
         return self
 
 
-Weight = Union[PositiveFloat, tuple[PositiveFloat, ...]]
+Weight = Union[WeightValue, Annotated[tuple[WeightValue, ...], Field(min_length=1, max_length=64)]]
 
 
 class Gains(_Strict):
     """K_s: feature gain [1/s] (scalar or one per feature); K_rcm: RCM error gain [1/s]."""
 
-    K_s: Union[NonNegFloat, tuple[NonNegFloat, ...]] = 1.0
-    K_rcm: NonNegFloat = 5.0
+    K_s: Union[Gain, Annotated[tuple[Gain, ...], Field(min_length=1, max_length=16)]] = 1.0
+    K_rcm: Gain = 5.0
 
 
 class Weights(_Strict):
@@ -322,7 +353,7 @@ class Weights(_Strict):
 class ControllerConfig(_Strict):
     """The velocity-level controller (SPEC section 6) with its gains and weights."""
 
-    name: str
+    name: Name
     gains: Gains = Gains()
     weights: Weights = Weights()
 
@@ -335,9 +366,9 @@ class ControllerConfig(_Strict):
 class LimitsConfig(_Strict):
     """Bounds the QP controllers honour (PI and IK ignore them, as in the paper)."""
 
-    joint_velocity: PositiveFloat | None = None  # [deg/s]; None: the scene's limit
-    joint_position: bool = True  # honour the joint position limits through dt
-    lambda_margin: float = Field(default=1e-3, gt=0.0, lt=0.5)  # lambda_3 in [m, 1 - m]
+    joint_velocity: JointSpeed | None = None  # [deg/s]; None: the scene's limit
+    joint_position: Bool = True  # honour the joint position limits through dt
+    lambda_margin: Float = Field(default=1e-3, gt=0.0, lt=0.5)  # lambda_3 in [m, 1 - m]
 
 
 class PerturbationConfig(_Strict):
@@ -355,13 +386,13 @@ class PerturbationConfig(_Strict):
     - ``velocity_limit_scale``: the joint velocity limits of the QP controllers are scaled.
     """
 
-    image_noise_px: NonNegFloat = 0.0
-    depth_bias: PositiveFloat = 1.0
-    trocar_error_mm: NonNegFloat = 0.0
+    image_noise_px: Num(ge=0.0, le=1e3) = 0.0
+    depth_bias: Num(ge=1e-3, le=1e3) = 1.0
+    trocar_error_mm: Num(ge=0.0, le=1e3) = 0.0
     trocar_offset_mm: Vec3 | None = None
-    focal_error_pct: float = Field(default=0.0, gt=-90.0, lt=900.0)
-    latency_steps: int = Field(default=0, ge=0)
-    velocity_limit_scale: PositiveFloat = 1.0
+    focal_error_pct: Float = Field(default=0.0, gt=-90.0, lt=900.0)
+    latency_steps: Int = Field(default=0, ge=0, le=1000)
+    velocity_limit_scale: Num(ge=1e-3, le=1e3) = 1.0
 
     @model_validator(mode="after")
     def _one_trocar_error(self):
@@ -371,20 +402,28 @@ class PerturbationConfig(_Strict):
 
 
 class TerminationConfig(_Strict):
-    """When a run stops early."""
+    """When a run stops early, besides the shaft leaving the trocar (always ``rcm_lost``).
 
-    max_lost_steps: int = Field(default=10, ge=1)  # consecutive steps with the target out of view
+    ``max_pivot``: d_pivot above this [mm] ends the run (``rcm_lost``). ``min_insertion`` /
+    ``min_outside``: the shaft inside / outside the body, ``(1 - lambda_geo) L_rod`` /
+    ``lambda_geo L_rod``, below this [mm] ends it too (both 0: only the shaft's ends count).
+    """
+
+    max_lost_steps: Int = Field(default=10, ge=1, le=MAX_STEPS)  # consecutive steps with the target out of view
+    max_pivot: Num(gt=0.0, le=1e4) | None = None  # [mm]
+    min_insertion: Num(ge=0.0, le=5000.0) = 0.0  # [mm]
+    min_outside: Num(ge=0.0, le=5000.0) = 0.0  # [mm]
 
 
 class ScenarioConfig(_Strict):
     """One run: a scene, a target motion, a task, an RCM model and a controller."""
 
-    name: str
-    case: str = "custom"
+    name: Name
+    case: Name = "custom"
     scene: SceneConfig  # in a file: a bundled scene name, a path relative to the file, or a table
-    T: PositiveFloat  # total time [s]
+    T: PositiveFloat  # total time [s]; at most MAX_STEPS steps of dt
     dt: PositiveFloat = 0.1  # control period [s]
-    seed: int = Field(default=0, ge=0)
+    seed: Int = Field(default=0, ge=0, lt=2**63)
     trajectory: Trajectory
     features: FeatureConfig = FeatureConfig()
     rcm: RcmConfig
@@ -397,6 +436,10 @@ class ScenarioConfig(_Strict):
     def _cross(self):
         if self.dt > self.T:
             raise ValueError(f"dt ({self.dt} s) must not exceed T ({self.T} s)")
+        steps = self.T / self.dt + 1.0
+        if not steps <= MAX_STEPS:
+            raise ValueError(f"T / dt + 1 = {steps:.4g} control steps; at most {MAX_STEPS} are allowed per run "
+                             f"(T = {self.T} s, dt = {self.dt} s)")
         if not math.isclose(round(self.T / self.dt) * self.dt, self.T, rel_tol=0, abs_tol=1e-9):
             raise ValueError(f"T ({self.T} s) must be a whole number of steps dt ({self.dt} s)")
         from rcmbench.registry import CONTROLLERS, RCM_MODELS
@@ -410,6 +453,10 @@ class ScenarioConfig(_Strict):
         _check_len("controller.weights.W_s", w.W_s, n_f)
         _check_len("controller.weights.W_rcm", w.W_rcm, n_rcm)
         CONTROLLERS[self.controller.name].check_scenario(self)
+        term = self.termination
+        if term.min_insertion + term.min_outside >= self.scene.scope.L_rod:
+            raise ValueError(f"termination.min_insertion + termination.min_outside ({term.min_insertion + term.min_outside:g} mm) "
+                             f"must be below the shaft length L_rod ({self.scene.scope.L_rod:g} mm)")
         return self
 
 
@@ -485,13 +532,53 @@ def _model_of(annotation) -> type[BaseModel] | None:
 
 
 def _read_toml(path: Path) -> dict:
+    """A TOML file as a mapping: at most MAX_FILE_BYTES of UTF-8, nested at most MAX_DEPTH deep.
+
+    Anything else (no file, a folder, unreadable, binary, bad syntax) is a ConfigError naming the file."""
+    path = Path(path)
+
+    def refuse(msg: str) -> ConfigError:
+        return ConfigError(str(path), [("(file)", msg)])
+
     try:
         with open(path, "rb") as f:
-            return tomllib.load(f)
+            raw = f.read(MAX_FILE_BYTES + 1)
     except FileNotFoundError:
-        raise ConfigError(str(path), [("(file)", "no such file")]) from None
+        raise refuse("no such file") from None
+    except IsADirectoryError:
+        raise refuse("is a folder, not a TOML file") from None
+    except OSError as e:
+        raise refuse(f"cannot be read ({e.strerror or e})") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise refuse(f"larger than {MAX_FILE_BYTES} bytes; a scene, scenario, case or sweep file is far smaller")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise refuse(f"not UTF-8 text (byte {e.start}); TOML files are UTF-8") from None
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(str(path), [("(syntax)", str(e))]) from None
+    except RecursionError:
+        raise refuse(f"nested deeper than {MAX_DEPTH} levels") from None
+    where = _too_deep(data, MAX_DEPTH)
+    if where is not None:
+        raise ConfigError(str(path), [(where or "(top level)", f"nested deeper than {MAX_DEPTH} levels")])
+    return data
+
+
+def _too_deep(value, budget: int, path: str = "") -> str | None:
+    """The dotted path where ``value`` nests deeper than ``budget`` tables/arrays, else None."""
+    if not isinstance(value, (dict, list)):
+        return None
+    if budget <= 0:
+        return path
+    items = value.items() if isinstance(value, dict) else enumerate(value)
+    for k, v in items:
+        hit = _too_deep(v, budget - 1, f"{path}.{k}" if path else str(k))
+        if hit is not None:
+            return hit
+    return None
 
 
 def resolve_scene_path(ref: str, base_dir: Path | None) -> Path:

@@ -25,6 +25,14 @@ def feature_errors(trace: pd.DataFrame, n: int) -> np.ndarray:
     return np.abs(trace[[f"s{i}" for i in range(1, n + 1)]].to_numpy() - trace[[f"sd{i}" for i in range(1, n + 1)]].to_numpy())
 
 
+def shaft_lambda_rows(trace: pd.DataFrame) -> tuple[np.ndarray, float]:
+    """lambda_geo per step (where the trocar projects on the shaft b->e, SPEC section 5) and L_rod [mm]."""
+    p_b, p_e, p_tro = (trace[[f"{p}_{a}" for a in "xyz"]].to_numpy() for p in ("pb", "pe", "ptro"))
+    a = p_e - p_b
+    sq = np.einsum("ij,ij->i", a, a)
+    return np.einsum("ij,ij->i", a, p_tro - p_b) / sq, float(np.sqrt(sq[0]))
+
+
 def convergence_time(t: np.ndarray, err: np.ndarray, band) -> float:
     """First t [s] after which every error stays within ``band``; NaN if the last step is outside."""
     inside = np.all(err <= np.asarray(band)[: err.shape[1]], axis=1)
@@ -59,6 +67,11 @@ def compute_metrics(
     m["peak_lateral_ercm_mm"] = float(lateral.max())
     m["peak_d_pivot_mm"] = float(trace["d_pivot"].max())
     m["final_d_pivot_mm"] = float(trace["d_pivot"].iloc[-1])
+    lam_geo, L_rod = shaft_lambda_rows(trace)
+    m["lambda_geo_min"] = float(lam_geo.min())
+    m["lambda_geo_max"] = float(lam_geo.max())
+    m["min_outside_mm"] = float(lam_geo.min() * L_rod)  # shaft outside the body, lambda_geo L_rod
+    m["min_insertion_mm"] = float((1.0 - lam_geo.max()) * L_rod)  # shaft inside, (1 - lambda_geo) L_rod
 
     names = FEATURE_UNITS[feature_set]
     valid = trace.dropna(subset=[f"s{i}" for i in range(1, len(names) + 1)])

@@ -21,6 +21,7 @@ from rcmbench.calibrate import initial_conditions, plausible
 from rcmbench.cases import Case, bundled_cases
 from rcmbench.report import figures as F
 from rcmbench.report.claims import Claim, RunView, evaluate_claims
+from rcmbench.outputs import check_output_folder, write_folder
 from rcmbench.report.document import Document, Figure, Heading, Paragraph, Table
 
 
@@ -354,16 +355,35 @@ def write_replays(results, out: Path) -> dict[tuple[str, str], Path]:
     return {(cid, name): export_html([out / cid / name], out / cid / name / "replay.html") for cid, name in results}
 
 
+def is_reproduction(folder: Path) -> bool:
+    """A folder an earlier ``rcmbench reproduce`` wrote (before output markers: index.csv + claims.json)."""
+    return (Path(folder) / "index.csv").is_file() and (Path(folder) / "claims.json").is_file()
+
+
 def reproduce(out: Path, progress=None, cases: list[Case] | None = None, replays: bool = True,
               scope: str = "rigid") -> Reproduction:
-    """The paper's cases on the rigid scope; with ``scope="flexible"`` also on the flexible scope."""
-    from rcmbench.cases import flexible_cases
+    """The paper's cases on the rigid scope; with ``scope="flexible"`` also on the flexible scope.
 
+    ``out`` is refreshed whole: everything is written into a temporary sibling that then replaces
+    it (:func:`rcmbench.outputs.write_folder`), so a reader never sees runs, figures and report of
+    two reproductions mixed. A non-empty ``out`` that is not a reproduction is refused first."""
     if scope not in ("rigid", "flexible"):
         raise ValueError(f"scope must be 'rigid' or 'flexible', got '{scope}'")
-    start = time.perf_counter()
     out = Path(out)
+    check_output_folder(out, "reproduce", refresh=True, also_ours=is_reproduction)
+    start = time.perf_counter()
     cases = cases if cases is not None else bundled_cases()
+    rep = write_folder(out, lambda tmp: _reproduce_into(tmp, progress, cases, replays, scope, start), command="reproduce")
+    moved = lambda p: out / Path(p).relative_to(rep.out)  # noqa: E731 - paths in the temporary folder, now in out
+    rep.figures = [moved(p) for p in rep.figures]
+    rep.replays = {k: moved(p) for k, p in rep.replays.items()}
+    rep.out = out
+    return rep
+
+
+def _reproduce_into(out: Path, progress, cases: list[Case], replays: bool, scope: str, start: float) -> Reproduction:
+    from rcmbench.cases import flexible_cases
+
     results, errors, rows = run_cases(cases, out, progress)
     claims = evaluate_claims(_views(results, errors))
     rep = Reproduction(out, results, errors, claims)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from rcmbench.config import RcmConfig
-from rcmbench.rcm.base import pivot_distance
+from rcmbench.rcm.base import pivot_distance, shaft_lambda
 from rcmbench.registry import RCM_MODELS
 from rcmbench.variants import RCM_VARIANTS
 from tests.conftest import central_difference, make_sim, random_configurations, rel_err
@@ -105,12 +105,22 @@ def test_closed_loop_velocity_points_at_the_trocar(label):
         np.testing.assert_allclose(terms.v_des, (5.0 * k.R.T @ e)[: cfg["n_rcm"]], atol=1e-15)
 
 
-def test_pivot_distance_is_distance_to_the_shaft_line(sim):
+def test_pivot_distance_is_distance_to_the_shaft_segment(sim):
     k = sim.robot.kinematics(sim.robot.q0)
     off = np.cross(k.z_b, [1.0, 0.0, 0.0])
     off /= np.linalg.norm(off)
     assert np.isclose(pivot_distance(k, k.p_b + 0.2 * k.z_b + 0.003 * off), 0.003)
-    assert np.isclose(pivot_distance(k, k.p_b + 0.9 * k.z_b), 0.0)  # anywhere along the line
+    assert np.isclose(pivot_distance(k, k.p_b + 0.4 * k.z_b), 0.0)  # anywhere on the shaft
+    # beyond the ends: the distance to the nearer end, not to the infinite line
+    assert np.isclose(pivot_distance(k, k.p_b - 0.1 * k.z_b + 0.003 * off), np.hypot(0.1, 0.003))
+    assert np.isclose(pivot_distance(k, k.p_e + 0.02 * k.z_b), 0.02)
+
+
+def test_shaft_lambda_is_where_the_point_projects_on_the_shaft(sim):
+    k = sim.robot.kinematics(sim.robot.q0)
+    for lam in (-1.05, 0.0, 0.37, 1.0, 1.3):
+        p = k.p_b + lam * (k.p_e - k.p_b) + 0.01 * np.cross(k.z_b, [0.0, 0.0, 1.0])
+        assert np.isclose(shaft_lambda(p, k.p_b, k.p_e), lam)
 
 
 @pytest.mark.parametrize(

@@ -2,7 +2,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from rcmbench.scene.robot import ur5_urdf_path
+from rcmbench.robot_files import ur5_urdf_path
 from rcmbench.spatial import pin_to_paper_twist_rows
 from tests.conftest import central_difference, rel_err
 

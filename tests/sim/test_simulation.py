@@ -8,6 +8,7 @@ import pytest
 
 import rcmbench
 from rcmbench.config import validate_scenario
+from rcmbench.metrics import shaft_lambda_rows
 from rcmbench.registry import CONTROLLERS, RCM_MODELS
 from rcmbench.sim.trace import trace_columns
 from rcmbench.variants import PAPER_PAIRS, RCM_VARIANTS
@@ -59,10 +60,16 @@ def test_every_registered_model_and_controller_is_exercised():
 def test_every_valid_pair_runs_the_line_and_records_its_outcome(label, controller):
     cfg = RCM_VARIANTS.get(label, {"model": "none"})
     r = rcmbench.run(scenario_dict(rcm=cfg, controller=controller, trajectory=LINE))
-    assert r.termination.reason in ("completed", "target_lost", "non_finite", "solver_breakdown", "target_behind_camera")
+    assert r.termination.reason in ("completed", "rcm_lost", "target_lost", "non_finite", "solver_breakdown",
+                                    "target_behind_camera")
     assert list(r.trace.columns) == trace_columns(6, 4)
     assert len(r.trace) == r.metrics["steps"] >= 1
     assert np.isfinite(r.trace["d_pivot"]).all()
+    lam_geo, _ = shaft_lambda_rows(r.trace)
+    if r.termination.reason == "rcm_lost":  # the step that lost it is the trace's last
+        assert not 0.0 < lam_geo[-1] < 1.0 and ((lam_geo[:-1] > 0.0) & (lam_geo[:-1] < 1.0)).all()
+    else:  # never a run with the trocar off the shaft
+        assert ((lam_geo > 0.0) & (lam_geo < 1.0)).all()
 
 
 def test_free_camera_baseline_loses_the_pivot_that_rcm2_keeps():

@@ -109,7 +109,7 @@ def test_any_single_run_can_be_rerun_alone(tmp_path):
     c = cfg(motions=["static_2dof"], repetitions=1, traces=True)
     run_sweep(c, tmp_path, workers=2, plots=False)
     rid = [s.run_id for s in expand(c) if s.point == {"image_noise_px": 1.5, "trocar_error_mm": 2.0}][0]
-    again = rerun(tmp_path, rid).trace
+    again = rerun(tmp_path, rid, expand(c)).trace
     saved = pd.read_parquet(tmp_path / "runs" / rid / "trace.parquet")
     pd.testing.assert_frame_equal(saved.drop(columns="solve_us"), again.drop(columns="solve_us"))
 
@@ -211,14 +211,17 @@ def _killer(spec):
     return run_one(spec)
 
 
-def test_a_killed_worker_loses_only_runs_in_flight_and_the_sweep_resumes(tmp_path, monkeypatch):
+def test_a_killed_worker_costs_only_its_run_which_is_recorded_and_retried_on_resume(tmp_path, monkeypatch):
     monkeypatch.setenv("RCMBENCH_TEST_KILL_MARKER", str(tmp_path / "killed"))
-    with pytest.raises(RuntimeError, match="resume"):
-        run_sweep(cfg(), tmp_path / "out", workers=2, run_fn=_killer, plots=False)
-    saved = len(list((tmp_path / "out" / "runs").glob("*/run.json")))
-    assert saved < 32
+    first = run_sweep(cfg(), tmp_path / "out", workers=2, run_fn=_killer, plots=False)  # no exception: the sweep goes on
+    df = first["metrics"]
+    assert len(df) == 32 and first["complete"]
+    lost = df[df["status"] == "worker_died"]
+    assert len(lost) == 1 and lost["run_id"].iloc[0].endswith("r1") and "died" in lost["error"].iloc[0]
+    assert (df.drop(lost.index)["status"] == "completed").all()
+    assert first["summary"]["failure_rate"].max() > 0  # counted as a failure, never as a success
     res = run_sweep(cfg(), tmp_path / "out", workers=2, plots=False)
-    assert res["complete"] and res["counts"]["skipped"] == saved
+    assert res["counts"]["skipped"] == 31 and res["counts"]["finished"] == 1  # only the lost run again
     run_sweep(cfg(), tmp_path / "ref", workers=1, plots=False)
     pd.testing.assert_frame_equal(table(tmp_path / "out"), table(tmp_path / "ref"))
 

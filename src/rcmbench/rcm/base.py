@@ -85,9 +85,33 @@ def line_distance(p, p_b, z_b):
     return np.sqrt(np.dot(c, c))  # np.linalg.norm's own formula for a vector
 
 
+@kernel
+def shaft_lambda(p, p_b, p_e):
+    """lambda_geo = (p_e - p_b)^T (p - p_b) / |p_e - p_b|^2: where p projects on the shaft b->e
+    (0 at the connector b, 1 at the tip e), whatever the RCM model (SPEC section 5)."""
+    a = p_e - p_b
+    return np.dot(a, p - p_b) / np.dot(a, a)
+
+
+@kernel
+def segment_distance(p, p_b, p_e, lam_geo):
+    """Distance [m] from p to the shaft *segment* b->e, with ``lam_geo`` = :func:`shaft_lambda`:
+    to the shaft line (:func:`line_distance`) while p projects between b and e, to the nearer end
+    otherwise (the pivot distance d_pivot, growing without bound once the shaft has left p)."""
+    if lam_geo < 0.0:
+        d = p - p_b
+    elif lam_geo > 1.0:
+        d = p - p_e
+    else:
+        a = p_e - p_b
+        return line_distance(p, p_b, a / np.sqrt(np.dot(a, a)))
+    return np.sqrt(np.dot(d, d))
+
+
 def pivot_distance(kin: KinematicState, p_tro: np.ndarray) -> float:
-    """Distance [m] from p_tro to the shaft line through b and e: |(p_tro - p_b) x z_b|."""
-    return float(line_distance(np.asarray(p_tro, dtype=float), kin.p_b, kin.R[:, 2]))
+    """d_pivot [m]: distance from p_tro to the shaft segment from b to e."""
+    p = np.asarray(p_tro, dtype=float)
+    return float(segment_distance(p, kin.p_b, kin.p_e, shaft_lambda(p, kin.p_b, kin.p_e)))
 
 
 def _refuse(condition: bool, message: str) -> None:

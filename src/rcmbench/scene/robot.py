@@ -12,37 +12,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
-from importlib.metadata import distribution
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from rcmbench.config import SceneConfig
 from rcmbench.jit import kernel
+from rcmbench.robot_files import ur5_urdf_path
 from rcmbench.scene.scope import BendingSection
 from rcmbench.spatial import PAPER_ROWS, pose_matrix, skew
 from rcmbench.units import deg_to_rad, mm_to_m
-
-URDF_RELPATH = "robots/ur_description/urdf/ur5_robot.urdf"
-
-
-@lru_cache(maxsize=1)
-def example_robot_data_share() -> Path:
-    """The ``share/example-robot-data`` folder installed by the example-robot-data wheel."""
-    dist = distribution("example-robot-data")
-    for f in dist.files or ():
-        s = str(f).replace("\\", "/")
-        if s.endswith(URDF_RELPATH):
-            root = Path(str(dist.locate_file(f)))
-            for _ in URDF_RELPATH.split("/"):
-                root = root.parent
-            return root
-    raise FileNotFoundError(f"{URDF_RELPATH} not found in the example-robot-data wheel")
-
-
-def ur5_urdf_path() -> Path:
-    return example_robot_data_share() / URDF_RELPATH
 
 
 @lru_cache(maxsize=1)

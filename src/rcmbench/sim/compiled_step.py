@@ -172,15 +172,16 @@ def step_into(ws, plan, ints, H, J_pin, u, t, p_tar, noise, prev_alpha, stamps):
 @kernel
 def record_into(row, at_pose, at_cmd, ws, off, nq, n_u, k, t, u, u_dot, s_des, p_tro, behind, visible, ok, solve_us):
     """:func:`~rcmbench.sim.trace.record_pose` and, unless behind, :func:`record_command` from the
-    workspace, with ``u_dot`` the command applied. Returns ``(sigma_max, finite)``."""
+    workspace, with ``u_dot`` the command applied. Returns ``(sigma_max, finite, lambda_geo)``."""
     R = _get2(ws, off, R_, 3)
     p_e = _get(ws, off, P_E)
-    record_pose(row, at_pose, k, t, u[:nq], ws[off[LAM]], s_des, _get(ws, off, P_B), p_e, p_e, R, p_tro,
+    lam_geo = record_pose(row, at_pose, k, t, u[:nq], ws[off[LAM]], s_des, _get(ws, off, P_B), p_e, p_e, R, p_tro,
                 _get(ws, off, P_RCM), R, _get(ws, off, P_TAR), _get2(ws, off, VERTS, 3))
     if behind:
-        return np.nan, True
-    return record_command(row, at_cmd, u_dot, nq, _get(ws, off, S), _get2(ws, off, UV_MEAS, 2), visible,
-                          ok, solve_us, _get2(ws, off, J_T, n_u), _get2(ws, off, J_RCM, n_u))
+        return np.nan, True, lam_geo
+    sigma_max, finite = record_command(row, at_cmd, u_dot, nq, _get(ws, off, S), _get2(ws, off, UV_MEAS, 2), visible,
+                                       ok, solve_us, _get2(ws, off, J_T, n_u), _get2(ws, off, J_RCM, n_u))
+    return sigma_max, finite, lam_geo
 
 
 def compiles(sim) -> bool:

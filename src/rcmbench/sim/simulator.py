@@ -1,9 +1,10 @@
 """The simulation loop (SPEC section 2): kinematics -> features -> RCM -> control -> integrate.
 
 ``u_{k+1} = u_k + u_dot_k dt`` with ``t = (k - 1) dt``, k = 1..K, K = T/dt + 1. A run stops
-early, with its reason and time, on a non-finite command, a target behind the camera, the
-target out of view for ``max_lost_steps`` consecutive steps, or a solver breakdown (even the
-fallback failed). It never raises out of the loop for those.
+early, with its reason and time, when the shaft leaves the trocar (``rcm_lost``, see
+:mod:`rcmbench.sim.safety`), on a non-finite command, a target behind the camera, the target
+out of view for ``max_lost_steps`` consecutive steps, or a solver breakdown (even the fallback
+failed). The step that ends a run is kept in the trace. It never raises out of the loop for those.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS
 from rcmbench.scene.robot import LaparoscopeRobot
 from rcmbench.scene.target import Target, make_trajectory
 from rcmbench.sim.compiled_step import CompiledStep, compiles
+from rcmbench.sim.safety import TrocarWatch
 from rcmbench.sim.trace import COMMAND_SLOTS, POSE_SLOTS, TraceBuffer, record_command, record_pose
 from rcmbench.units import deg_to_rad, mm_to_m
 from rcmbench.vision.camera import PinholeCamera
@@ -43,15 +45,16 @@ class Step:
     visible: bool = False
 
     def record(self, row, at_pose, at_cmd, nq, k, t, u, s_des, p_tro, ok, solve_us):
-        """Write this step's trace row (nq joint columns); returns ``(sigma_max, finite)``
-        (NaN, True when behind)."""
+        """Write this step's trace row (nq joint columns); returns ``(sigma_max, finite, lambda_geo)``
+        (NaN, True, lambda_geo when behind)."""
         kin, terms = self.kin, self.terms
-        record_pose(row, at_pose, k, t, u[:nq], terms.lam, s_des, kin.p_b, kin.p_e, kin.p_c, kin.R_c, p_tro, terms.p_rcm,
+        lam_geo = record_pose(row, at_pose, k, t, u[:nq], terms.lam, s_des, kin.p_b, kin.p_e, kin.p_c, kin.R_c, p_tro, terms.p_rcm,
                     kin.R, self.p_tar, self.verts)
         if self.behind:
-            return np.nan, True
-        return record_command(row, at_cmd, self.result.u_dot, nq, self.s, self.uv, self.visible, ok, solve_us,
-                              self.problem.J_t, self.problem.J_rcm)
+            return np.nan, True, lam_geo
+        sigma_max, finite = record_command(row, at_cmd, self.result.u_dot, nq, self.s, self.uv, self.visible, ok,
+                                           solve_us, self.problem.J_t, self.problem.J_rcm)
+        return sigma_max, finite, lam_geo
 
 
 @dataclass
@@ -65,7 +68,7 @@ class RunStats:
 
 @dataclass
 class Termination:
-    reason: str  # completed | non_finite | target_behind_camera | target_lost | solver_breakdown
+    reason: str  # completed | rcm_lost | non_finite | target_behind_camera | target_lost | solver_breakdown
     t: float  # [s] time of the last logged step
     detail: str = ""
 
@@ -146,6 +149,7 @@ class Simulation:
         if nb and self.robot.bending_locked:
             self.active[nq : nq + nb] = False
         self.locked = not self.active.all()
+        self.watch = TrocarWatch(sc.termination, sc.scene.scope.L_rod)
         self.compiled_step = CompiledStep(self) if compiled and compiles(self) else None
         if self.compiled_step is not None:  # the step function itself: no method call in between
             self.control_step = self.compiled_step.step
@@ -243,6 +247,7 @@ class Simulation:
         term = Termination("completed", (self.n_steps - 1) * dt)
         clock: list[int] = []
         max_lost = sc.termination.max_lost_steps
+        i_pivot = buf.index["d_pivot"]
         for i in range(self.n_steps):
             t = i * dt
             row = D[i]
@@ -251,8 +256,13 @@ class Simulation:
             res = st.result
             ok = res is not None and res.status is SolveStatus.OK
             solve_us = (clock[-1] - clock[-2]) * 1e-3 if len(clock) == 5 else np.nan
-            sigma_max[i], finite = st.record(row, at_pose, at_cmd, nq, i + 1, t, u, self.desired(t), self.p_tro, ok, solve_us)
+            sigma_max[i], finite, lam_geo = st.record(row, at_pose, at_cmd, nq, i + 1, t, u, self.desired(t), self.p_tro, ok,
+                                                      solve_us)
             buf.rows = i + 1
+            lost_rcm = self.watch.check(lam_geo, row[i_pivot])
+            if lost_rcm:
+                term = Termination("rcm_lost", t, lost_rcm)
+                break
             if st.behind:
                 row[buf.index["visible"]] = 0.0
                 term = Termination("target_behind_camera", t, "a target vertex is behind the camera")

@@ -11,7 +11,7 @@ import pandas as pd
 
 from rcmbench.control.linalg import all_finite, singular_values
 from rcmbench.jit import kernel
-from rcmbench.rcm.base import line_distance
+from rcmbench.rcm.base import segment_distance, shaft_lambda
 
 XYZ = ("x", "y", "z")
 M_TO_MM = 1e3
@@ -74,7 +74,8 @@ class TraceBuffer:
 @kernel
 def record_pose(row, at, k, t, q, lam, s_des, p_b, p_e, p_c, R_c, p_tro, p_rcm, R, p_tar, verts):
     """Write the state part of a trace row (:data:`POSE_SLOTS`): positions in mm, the RCM error
-    ``p_tro - p_rcm`` in {s} and in {rcm} (``R' e``), and the pivot distance."""
+    ``p_tro - p_rcm`` in {s} and in {rcm} (``R' e``), and the pivot distance to the shaft segment.
+    Returns lambda_geo, where the trocar projects on the shaft (:func:`~rcmbench.rcm.base.shaft_lambda`)."""
     row[at[0]] = k
     row[at[1]] = t
     row[at[2] : at[2] + q.size] = q
@@ -88,9 +89,11 @@ def record_pose(row, at, k, t, q, lam, s_des, p_b, p_e, p_c, R_c, p_tro, p_rcm, 
     row[at[10] : at[10] + 3] = p_rcm * M_TO_MM
     row[at[11] : at[11] + 3] = e * M_TO_MM
     row[at[12] : at[12] + 3] = np.dot(R.T, e) * M_TO_MM
-    row[at[13]] = line_distance(p_tro, p_b, R[:, 2]) * M_TO_MM
+    lam_geo = shaft_lambda(p_tro, p_b, p_e)
+    row[at[13]] = segment_distance(p_tro, p_b, p_e, lam_geo) * M_TO_MM
     row[at[14] : at[14] + 3] = p_tar * M_TO_MM
     row[at[15] : at[15] + verts.size] = verts.ravel() * M_TO_MM
+    return lam_geo
 
 
 @kernel

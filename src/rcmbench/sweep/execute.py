@@ -1,19 +1,25 @@
 """Running a sweep: locally on a process pool, or on a Dask cluster, resumable.
 
-Each finished run is written at once and atomically (``runs/<run_id>/run.json``, and its
-``trace.parquet`` when traces are kept), by the process that started the sweep. Running the same
-command again skips every run whose ``run.json`` exists, so an interruption (Ctrl-C, a killed
-worker, a crashed machine) costs at most the runs in flight. A run that raises is recorded with
-its error (status ``error``) and the sweep goes on.
+Each finished run is written at once, by the process that started the sweep, as one atomic
+folder ``runs/<run_id>/`` (``run.json``, and ``trace.parquet`` when traces are kept; see
+:func:`rcmbench.outputs.write_folder`). Running the same command again skips every run whose
+``run.json`` is there, so an interruption (Ctrl-C, a killed process, a crashed machine) costs at
+most the runs in flight. A run that raises is recorded with its error (status ``error``) and the
+sweep goes on. A worker process that dies (killed, out of memory, a crash in compiled code) costs
+only the run it held: that run is recorded as ``worker_died`` and run again on resume, and a new
+worker takes its place. Local workers exit when the process that started them is gone.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import threading
 import time
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections import deque
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Callable, Iterable
@@ -21,13 +27,23 @@ from typing import Callable, Iterable
 import pandas as pd
 
 from rcmbench.api import json_safe
+from rcmbench.outputs import write_folder
 from rcmbench.sweep.spec import RunSpec
+
+RETRY_STATUSES = ("worker_died",)  # recorded, counted as failed, and run again on resume
+SCHEDULER_TIMEOUT_S = 5.0
+
+
+class SchedulerError(RuntimeError):
+    """The Dask scheduler cannot be reached."""
 
 
 def run_one(spec: RunSpec, runner: Callable | None = None) -> dict:
     """Run one sweep run; never raises. Returns a record (and the trace as Parquet bytes when asked).
 
-    ``runner`` (default ``rcmbench.run``) maps a scenario to a Result.
+    The record is the run's ``run.json`` (:meth:`rcmbench.api.Result.run_record`) plus the sweep's
+    keys: ``run_id``, ``motion``, ``pair``, ``point``, ``repetition``, ``seed``, ``scenario``,
+    ``status``, ``error``, ``wall_s``. ``runner`` (default ``rcmbench.run``) maps a scenario to a Result.
     """
     from rcmbench.api import run
 
@@ -37,6 +53,7 @@ def run_one(spec: RunSpec, runner: Callable | None = None) -> dict:
     t0 = time.perf_counter()
     try:
         result = run(spec.scenario)
+        record = {**result.run_record(), **record}
         record.update(status=result.termination.reason, error=None, metrics=result.metrics)
         if spec.traces:
             import io
@@ -50,25 +67,47 @@ def run_one(spec: RunSpec, runner: Callable | None = None) -> dict:
     return record
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+def failed_record(spec: RunSpec, status: str, error: str) -> dict:
+    """The record of a run that produced no result (its worker died, its task was lost)."""
+    return {"run_id": spec.run_id, "motion": spec.motion, "pair": spec.pair, "point": spec.point,
+            "repetition": spec.repetition, "seed": spec.seed, "scenario": spec.scenario, "status": status,
+            "error": error, "metrics": {}, "wall_s": float("nan")}
 
 
 def persist(out: Path, record: dict) -> None:
-    """Write one finished run: the trace first, then run.json (whose presence marks the run done)."""
-    run_dir = out / "runs" / record["run_id"]
+    """Write one finished run as one atomic folder (its run.json marks the run done)."""
     trace = record.pop("_trace", None)
-    if trace is not None:
-        _atomic_write(run_dir / "trace.parquet", trace)
-    _atomic_write(run_dir / "run.json", (json.dumps(json_safe(record), indent=1) + "\n").encode())
+
+    def fill(folder: Path) -> None:
+        if trace is not None:
+            (folder / "trace.parquet").write_bytes(trace)
+        (folder / "run.json").write_text(json.dumps(json_safe(record), indent=1) + "\n")
+
+    write_folder(out / "runs" / record["run_id"], fill)
+
+
+def read_record(path: Path) -> dict | None:
+    """A saved run.json, or None when it is unreadable (then the run counts as not done)."""
+    try:
+        rec = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return rec if isinstance(rec, dict) and "run_id" in rec and "status" in rec else None
 
 
 def done_ids(out: Path) -> set[str]:
-    runs = out / "runs"
-    return {p.parent.name for p in runs.glob("*/run.json")} if runs.exists() else set()
+    """Ids of the runs saved in ``out/runs`` that need not run again."""
+    runs = Path(out) / "runs"
+    if not runs.is_dir():
+        return set()
+    done = set()
+    for d in runs.iterdir():
+        if d.name.startswith("."):  # a temporary folder of a write in flight
+            continue
+        rec = read_record(d / "run.json")
+        if rec is not None and rec["status"] not in RETRY_STATUSES:
+            done.add(d.name)
+    return done
 
 
 def pending(specs: list[RunSpec], out: Path) -> list[RunSpec]:
@@ -114,38 +153,99 @@ def execute(
     return {"total": len(specs), "skipped": skipped, "finished": finished}
 
 
+def _exit_with_parent(parent: int) -> None:
+    """Pool worker initializer: end this worker as soon as the process that started it is gone."""
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="rcmbench-parent-watch").start()
+
+
+def _worker() -> ProcessPoolExecutor:
+    """One worker process of its own: its death breaks only its own executor, so the run it held is known."""
+    return ProcessPoolExecutor(max_workers=1, initializer=_exit_with_parent, initargs=(os.getpid(),))
+
+
 def _execute_pool(todo, workers, run_fn, take) -> None:
     if not todo:
         return
+    queue = deque(todo)
     # the first run in this process: it compiles the kernels once and caches them for the workers
-    take(run_fn(todo[0]))
-    ex = ProcessPoolExecutor(max_workers=workers)
+    take(run_fn(queue.popleft()))
+    pool = [_worker() for _ in range(min(workers, len(queue)))]
+    running: dict = {}  # future -> (worker index, spec)
+
+    def submit(i: int) -> None:
+        if queue:
+            spec = queue.popleft()
+            running[pool[i].submit(run_fn, spec)] = (i, spec)
+
     try:
-        futures = [ex.submit(run_fn, s) for s in todo[1:]]
-        for fut in as_completed(futures):
-            take(fut.result())
-    except BrokenProcessPool as e:
-        raise RuntimeError("a worker process died; finished runs are saved, run the same command to resume") from e
+        for i in range(len(pool)):
+            submit(i)
+        while running:
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for fut in done:
+                i, spec = running.pop(fut)
+                try:
+                    record = fut.result()
+                except BrokenProcessPool:
+                    record = failed_record(spec, "worker_died", "the worker process died during this run (killed or "
+                                                                "crashed); it runs again when the sweep is resumed")
+                    pool[i].shutdown(wait=False, cancel_futures=True)
+                    pool[i] = _worker()
+                except Exception as e:  # e.g. a record that cannot be pickled back
+                    record = failed_record(spec, "error", "".join(traceback.format_exception_only(type(e), e)).strip())
+                take(record)
+                submit(i)
     finally:
-        ex.shutdown(wait=False, cancel_futures=True)
+        for ex in pool:
+            ex.shutdown(wait=False, cancel_futures=True)
+
+
+def connect(scheduler):
+    """A ``dask.distributed.Client`` for an address (SchedulerError within a few seconds if unreachable)."""
+    from dask.distributed import Client
+
+    if isinstance(scheduler, Client):
+        return scheduler
+    try:
+        return Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError) as e:
+        raise SchedulerError(f"cannot reach the Dask scheduler at {scheduler} within {SCHEDULER_TIMEOUT_S:g} s "
+                             f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else 'no answer'})") from None
 
 
 def _execute_dask(todo, scheduler, run_fn, take) -> None:
-    from dask.distributed import Client, as_completed as dask_completed
+    from dask.distributed import as_completed as dask_completed
 
-    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    client = connect(scheduler)
     try:
         futures = client.map(run_fn, todo, pure=False)
+        spec_of = {f.key: s for f, s in zip(futures, todo)}
         for fut in dask_completed(futures):
-            take(fut.result())
+            try:
+                record = fut.result()
+            except Exception as e:  # KilledWorker: the task's workers kept dying; CancelledError, ...
+                record = failed_record(spec_of[fut.key], "worker_died", f"lost on the cluster ({type(e).__name__}: {e}); "
+                                                                        "it runs again when the sweep is resumed")
+            take(record)
     finally:
         if client is not scheduler:
-            client.close()
+            with contextlib.suppress(Exception):
+                client.close()
 
 
-def load_records(out: Path) -> list[dict]:
-    recs = [json.loads(p.read_text()) for p in sorted((Path(out) / "runs").glob("*/run.json"))]
-    return sorted(recs, key=lambda r: r["run_id"])
+def load_records(out: Path, ids: Iterable[str] | None = None) -> list[dict]:
+    """The saved records (of ``ids`` when given), by run id; unreadable ones are left out."""
+    runs = Path(out) / "runs"
+    names = sorted(ids) if ids is not None else sorted(d.name for d in runs.iterdir() if not d.name.startswith(".")) \
+        if runs.is_dir() else []
+    recs = [read_record(runs / n / "run.json") for n in names]
+    return sorted((r for r in recs if r is not None), key=lambda r: r["run_id"])
 
 
 def metrics_table(records: Iterable[dict]) -> pd.DataFrame:
@@ -160,4 +260,4 @@ def metrics_table(records: Iterable[dict]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-__all__ = ["execute", "run_one", "persist", "load_records", "metrics_table", "pending"]
+__all__ = ["execute", "run_one", "persist", "load_records", "metrics_table", "pending", "SchedulerError"]

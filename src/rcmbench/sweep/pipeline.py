@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import shutil
 from pathlib import Path
 
 import pandas as pd
@@ -11,36 +14,121 @@ from rcmbench.config import ConfigError, validate_scenario
 from rcmbench.motions import MOTIONS, motion_scenario
 from rcmbench.registry import CONTROLLERS
 from rcmbench.sweep.execute import execute, load_records, metrics_table, run_one
-from rcmbench.sweep.spec import PairSpec, SweepConfig, expand
+from rcmbench.outputs import OutputError, check_output_folder, write_file, write_marker
+from rcmbench.sweep.spec import PairSpec, SweepConfig, expand, sweep_hash
 from rcmbench.sweep.summary import matrix_heatmaps, summarize, sweep_plots, write_tables
 from rcmbench.variants import RCM_VARIANTS
 
 MATRIX_MOTIONS = ("line", "helix", "static_2dof", "figure8", "step")
 
 
+class SweepFolderError(OutputError):
+    """An output folder a sweep cannot use: somebody else's, another sweep's, or in use."""
+
+
+SWEEP_OUTPUTS = ("runs", "rerun", "plots", "heatmaps", "sweep.json", "index.csv") + tuple(
+    f"{stem}.{ext}" for stem in ("metrics", "summary") for ext in ("parquet", "csv", "md"))
+
+
+def prepare_folder(out: Path, specs: list, restart: bool = False) -> str:
+    """Check ``out`` for this sweep before anything runs (nothing is written); returns the sweep's hash.
+
+    A new or empty folder is taken; a folder of this same sweep is resumed; a folder of another
+    sweep (its ``sweep.json`` hash differs: the file was edited) is refused unless ``restart``
+    (then :func:`run_sweep` removes what the sweep wrote there); any other non-empty folder is refused."""
+    out = Path(out)
+    digest = sweep_hash(specs)
+    try:
+        check_output_folder(out, "sweep", refresh=True,
+                            also_ours=lambda d: (d / "sweep.json").is_file() or (d / ".lock").is_file())
+    except OutputError as e:
+        raise SweepFolderError(e.path, e.message) from None
+    old = _saved_hash(out)
+    if old is not None and old != digest and not restart:
+        raise SweepFolderError(
+            out, "holds the runs of a different sweep (the sweep file that made them resolved to other runs, seeds "
+            "or scenarios: was it edited?); pass --restart to discard them and start again, or choose another --out")
+    return digest
+
+
+def _saved_hash(out: Path) -> str | None:
+    """The hash in ``out/sweep.json``; "" for a sweep.json without one or unreadable; None for none."""
+    meta = Path(out) / "sweep.json"
+    if not meta.is_file():
+        return None
+    try:
+        return str(json.loads(meta.read_text()).get("hash") or "")
+    except (OSError, ValueError, AttributeError):
+        return ""
+
+
+def _discard(out: Path) -> None:
+    """Remove what a sweep writes in ``out`` (for --restart); nothing else."""
+    for name in SWEEP_OUTPUTS:
+        p = out / name
+        if p.is_dir():
+            shutil.rmtree(p)
+        elif p.exists():
+            p.unlink()
+
+
+@contextlib.contextmanager
+def sweep_lock(out: Path):
+    """Hold ``out/.lock`` while a sweep writes there: a second sweep into the same folder is refused."""
+    import fcntl
+
+    out.mkdir(parents=True, exist_ok=True)
+    fh = open(out / ".lock", "a+")
+    try:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.seek(0)
+            who = fh.read().strip() or "another process"
+            raise SweepFolderError(out, f"another sweep is writing into this folder ({who}); wait for it or choose "
+                                        "another --out") from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"pid {os.getpid()}\n")
+        fh.flush()
+        yield
+    finally:
+        fh.close()
+
+
 def run_sweep(cfg: SweepConfig, out: Path, workers: int | None = None, scheduler=None, progress=None,
-              max_runs: int | None = None, run_fn=run_one, plots: bool = True, specs=None) -> dict:
-    """``specs``: ``expand(cfg)`` when the caller has it already (every scenario validated once)."""
+              max_runs: int | None = None, run_fn=run_one, plots: bool = True, specs=None, restart: bool = False) -> dict:
+    """``specs``: ``expand(cfg)`` when the caller has it already (every scenario validated once).
+
+    Refuses (SweepFolderError) a folder it cannot use, before any run (:func:`prepare_folder`)."""
     out = Path(out)
     specs = expand(cfg) if specs is None else specs
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "sweep.json").write_text(json.dumps(cfg.model_dump(mode="json"), indent=2) + "\n")
-    counts = execute(specs, out, workers=workers, scheduler=scheduler, progress=progress, max_runs=max_runs, run_fn=run_fn)
-    ids = {s.run_id for s in specs}
-    records = [r for r in load_records(out) if r["run_id"] in ids]
-    df = metrics_table(records)
-    result = {"counts": counts, "metrics": df, "complete": len(records) == len(specs)}
-    write_tables(df, out, "metrics")
-    pd.DataFrame({
-        "case": cfg.name, "run": df["run_id"], "path": "runs/" + df["run_id"],
-        "rcm": [r["scenario"]["rcm"]["model"] for r in records],
-        "controller": [r["scenario"]["controller"]["name"] for r in records], "status": df["status"],
-    }).to_csv(out / "index.csv", index=False)
-    summary = summarize(df)
-    write_tables(summary, out, "summary")
-    result["summary"] = summary
-    if plots and cfg.grid:
-        result["plots"] = sweep_plots(summary, out / "plots")
+    digest = prepare_folder(out, specs, restart)
+    with sweep_lock(out):
+        digest = prepare_folder(out, specs, restart)  # again, now that no other sweep can write here
+        if _saved_hash(out) not in (None, digest):
+            _discard(out)
+        write_file(out / "sweep.json", json.dumps({"hash": digest, "runs": len(specs), "sweep": cfg.model_dump(mode="json")},
+                                                  indent=2) + "\n")
+        write_marker(out, "sweep")
+        counts = execute(specs, out, workers=workers, scheduler=scheduler, progress=progress, max_runs=max_runs,
+                         run_fn=run_fn)
+        ids = [s.run_id for s in specs]
+        records = load_records(out, ids)
+        df = metrics_table(records)
+        result = {"counts": counts, "metrics": df, "complete": len(records) == len(specs)}
+        write_tables(df, out, "metrics")
+        index = pd.DataFrame({
+            "case": cfg.name, "run": df["run_id"], "path": "runs/" + df["run_id"],
+            "rcm": [r["scenario"]["rcm"]["model"] for r in records],
+            "controller": [r["scenario"]["controller"]["name"] for r in records], "status": df["status"],
+        })
+        write_file(out / "index.csv", index.to_csv(index=False))
+        summary = summarize(df)
+        write_tables(summary, out, "summary")
+        result["summary"] = summary
+        if plots and cfg.grid:
+            result["plots"] = sweep_plots(summary, out / "plots")
     return result
 
 
@@ -61,15 +149,25 @@ def matrix_config(motions=MATRIX_MOTIONS, name: str = "matrix", overrides: dict 
 
 
 def run_matrix(out: Path, motions=MATRIX_MOTIONS, workers: int | None = None, scheduler=None, progress=None,
-               overrides: dict | None = None, specs=None) -> dict:
-    res = run_sweep(matrix_config(motions, overrides=overrides), out, workers, scheduler, progress, plots=False, specs=specs)
+               overrides: dict | None = None, specs=None, restart: bool = False) -> dict:
+    res = run_sweep(matrix_config(motions, overrides=overrides), out, workers, scheduler, progress, plots=False, specs=specs,
+                    restart=restart)
     res["heatmaps"] = matrix_heatmaps(res["metrics"], Path(out) / "heatmaps", list(motions))
     return res
 
 
-def rerun(out: Path, run_id: str):
-    """Run one saved sweep run again, alone, from its recorded scenario (same seed, same trace)."""
+def rerun(out: Path, run_id: str, specs: list):
+    """Run one run of this sweep again, alone (same seed, same trace), from the sweep file's own
+    scenario; ``run_id`` must be one of ``specs`` and ``out`` this sweep's folder (SweepFolderError)."""
     from rcmbench.api import run
 
-    rec = json.loads((Path(out) / "runs" / run_id / "run.json").read_text())
-    return run(rec["scenario"])
+    by_id = {s.run_id: s for s in specs}
+    if run_id not in by_id:
+        raise SweepFolderError(out, f"--rerun: '{run_id}' is not a run of this sweep; its run ids are the folder "
+                                    f"names under {Path(out) / 'runs'} (and the 'run' column of index.csv)")
+    old = _saved_hash(out)
+    if old is None:
+        raise SweepFolderError(Path(out) / "sweep.json", "missing; --rerun needs the folder this sweep wrote")
+    if old != sweep_hash(specs):
+        raise SweepFolderError(out, "holds the runs of a different sweep; --rerun re-runs a run of the sweep that made it")
+    return run(by_id[run_id].scenario)

@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from rcmbench.outputs import write_file, write_with  # noqa: E402
 from rcmbench.report.figures import save  # noqa: E402
 
 # metric -> (label with unit, lower is better)
@@ -65,11 +66,10 @@ def summarize(df: pd.DataFrame) -> pd.DataFrame:
 
 def write_tables(df: pd.DataFrame, out: Path, stem: str) -> list[Path]:
     """Parquet + CSV + Markdown of one table."""
-    out.mkdir(parents=True, exist_ok=True)
     paths = [out / f"{stem}.parquet", out / f"{stem}.csv", out / f"{stem}.md"]
-    df.to_parquet(paths[0], index=False)
-    df.to_csv(paths[1], index=False)
-    paths[2].write_text(_markdown(df))
+    write_with(paths[0], lambda p: df.to_parquet(p, index=False))  # each file atomically
+    write_file(paths[1], df.to_csv(index=False))
+    write_file(paths[2], _markdown(df))
     return paths
 
 
@@ -136,6 +136,8 @@ def feature_error_score(df: pd.DataFrame) -> pd.Series:
                       ("final_abs_feature_error_s3_mm", 1.0), ("final_abs_feature_error_alpha_deg", 3.0)):
         if col in df:
             parts.append(pd.to_numeric(df[col], errors="coerce") / band)
+    if not parts:  # no run produced features (every one raised): no score
+        return pd.Series(np.nan, index=df.index)
     return pd.concat(parts, axis=1).max(axis=1)
 
 

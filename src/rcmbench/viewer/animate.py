@@ -16,6 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rcmbench.config import validate_scene  # noqa: E402
+from rcmbench.outputs import write_with  # noqa: E402
 from rcmbench.report.figures import scene_axes  # noqa: E402
 from rcmbench.scene.robot import LaparoscopeRobot  # noqa: E402
 from rcmbench.viewer.replay import bent_section, load_run  # noqa: E402
@@ -75,21 +76,24 @@ def frames(run_dir: Path, stride: int = 1, size: tuple[int, int] = (800, 400)):
     plt.close(fig)
 
 
+ANIMATION_SUFFIXES = (".gif", ".mp4")
+
+
 def write_animation(run_dir: Path, out: Path, fps: float = 10.0, stride: int = 1, size=(800, 400)) -> int:
     """Write a .gif or .mp4 (by suffix); returns the number of frames."""
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    kind = out.suffix.lower()
+    if kind not in ANIMATION_SUFFIXES:
+        raise ValueError(f"unknown animation format '{out.suffix}'; allowed: {', '.join(ANIMATION_SUFFIXES)}")
     n = 0
-    if out.suffix.lower() == ".gif":
-        with imageio.get_writer(out, mode="I", duration=1.0 / fps, loop=0) as w:
+
+    def write(path: Path) -> None:
+        nonlocal n
+        opts = dict(mode="I", duration=1.0 / fps, loop=0) if kind == ".gif" else dict(fps=fps, codec="libx264", macro_block_size=8)
+        with imageio.get_writer(path, **opts) as w:
             for f in frames(run_dir, stride, size):
                 w.append_data(f)
                 n += 1
-    elif out.suffix.lower() == ".mp4":
-        with imageio.get_writer(out, fps=fps, codec="libx264", macro_block_size=8) as w:
-            for f in frames(run_dir, stride, size):
-                w.append_data(f)
-                n += 1
-    else:
-        raise ValueError(f"unknown animation format '{out.suffix}'; allowed: .gif, .mp4")
+
+    write_with(out, write)  # atomically: a reader never sees half an animation
     return n

@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from rcmbench.scene.robot import LaparoscopeRobot, example_robot_data_share, ur5_urdf_path
+from rcmbench.robot_files import example_robot_data_share, ur5_urdf_path
+from rcmbench.scene.robot import LaparoscopeRobot
 
 
 @dataclass

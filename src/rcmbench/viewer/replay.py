@@ -16,6 +16,8 @@ import numpy as np
 import pandas as pd
 
 from rcmbench.config import validate_scene
+from rcmbench.outputs import write_file
+from rcmbench.results import read_run
 from rcmbench.scene.robot import LaparoscopeRobot
 from rcmbench.vision.features import desired_image_polygon
 from rcmbench.viewer.meshes import RobotMeshes
@@ -32,8 +34,9 @@ def _cols(tr: pd.DataFrame, names: list[str]) -> np.ndarray:
 
 
 def load_run(run_dir: Path) -> tuple[pd.DataFrame, dict]:
-    run_dir = Path(run_dir)
-    return pd.read_parquet(run_dir / "trace.parquet"), json.loads((run_dir / "run.json").read_text())
+    """The trace and run.json of a run folder, checked (:func:`rcmbench.results.read_run`)."""
+    run = read_run(run_dir)
+    return run.trace, run.info
 
 
 def run_payload(run_dir: Path, index: int = 0, stride: int = 1) -> dict:
@@ -107,7 +110,5 @@ def replay_html(run_dirs: list[Path], title: str | None = None, stride: int = 1)
 
 
 def export_html(run_dirs: list[Path], out: Path, stride: int = 1) -> Path:
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(replay_html(run_dirs, stride=stride))
-    return out
+    """Write the player for ``run_dirs`` to ``out`` (atomically)."""
+    return write_file(Path(out), replay_html(run_dirs, stride=stride))
