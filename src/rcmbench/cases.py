@@ -9,11 +9,12 @@ deep: common < defaults < run. Every merged run is validated as a scenario.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError
 
-from rcmbench.config import ConfigError, ScenarioConfig, _format_errors, _read_toml, bundled_dir, validate_scenario
+from rcmbench.config import (ConfigError, Name, Num, ScenarioConfig, _format_errors, _read_toml, bundled_dir,
+                             validate_scenario)
 
 COMMON = "common.toml"
 
@@ -22,30 +23,30 @@ class RunStyle(BaseModel):
     """How a run is drawn: the paper's legend colours and line styles where it gives them."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    color: str = "C0"
-    linestyle: str = "-"
+    color: Name = "C0"
+    linestyle: Name = "-"
 
 
 class CaseRun(BaseModel):
     model_config = ConfigDict(extra="allow", frozen=True)
-    name: str
-    label: str
+    name: Name
+    label: Name
     style: RunStyle = RunStyle()
 
 
 class Snapshot(BaseModel):
     """A scene snapshot the report draws: which run, at which times [s]."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
-    run: str
-    times: tuple[float, ...] = Field(min_length=1)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    run: Name
+    times: tuple[Num(ge=0.0, le=1e6), ...] = Field(min_length=1, max_length=100)
 
 
 class CaseFile(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
-    case: str
-    title: str
-    description: str = ""
+    case: Name
+    title: Annotated[str, Strict(), Field(max_length=500)]
+    description: Annotated[str, Strict(), Field(max_length=20_000)] = ""
     defaults: dict[str, Any] = {}
     runs: list[CaseRun] = Field(min_length=1)
     snapshots: list[Snapshot] = []

@@ -32,7 +32,7 @@ def _fail_config(e: ConfigError) -> None:
 
 def _fail(message: str) -> None:
     """One line on stderr, exit code 2: input the command refuses before it runs."""
-    err_console.print(f"[bold red]error:[/] {escape(str(message))}", highlight=False)
+    err_console.print(f"[bold red]error:[/] {escape(str(message))}", highlight=False, soft_wrap=True)
     raise typer.Exit(code=2)
 
 

@@ -145,6 +145,16 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
         doc.add(Table(["question", "run", "variant", "measured"],
                       [[r.question, r.run, r.variant, r.measured] for r in rep.sensitivity]))
 
+    doc.add(Heading("How runs end", 3))
+    ended = [(k, r.termination) for k, r in rep.results.items() if r.termination.reason != "completed"]
+    doc.add(Paragraph(
+        "A run ends early, and never counts as completed, when the shaft leaves the trocar (`rcm_lost`: the trocar's "
+        "projection on the shaft, lambda_geo = z_b'(p_tro - p_b) / L_rod, leaves (0, 1), whatever the RCM model; the "
+        "pivot distance d_pivot is measured to the shaft segment b-e), when the target goes behind the camera or out "
+        "of view for 1 s, or when a command is not finite or the solver breaks down. Runs of this reproduction that "
+        "did not complete: " + ("; ".join(f"{cid}/{name}: {t.reason} at {t.t:.1f} s ({t.detail})" for (cid, name), t in ended)
+                                or "none") + "."))
+
     doc.add(Heading("Calibrated scene"))
     first = next(iter(cases[0].scenarios.values()))
     sc = first.scene

@@ -117,7 +117,8 @@ def read_trace(folder: Path, info: dict | None = None) -> pd.DataFrame:
     try:
         trace = pd.read_parquet(path)
     except Exception as e:  # pyarrow raises several kinds for truncated or foreign files
-        raise RunFolderError(path, f"not a readable Parquet file ({type(e).__name__}: {str(e).splitlines()[0][:200]})") from None
+        why = str(e).replace(f"'{path}'", "the file").replace(str(path), "the file").splitlines()[0][:160]
+        raise RunFolderError(path, f"not a readable Parquet file ({type(e).__name__}: {why})") from None
     missing = [c for c in FIXED_COLUMNS if c not in trace.columns]
     if missing:
         raise RunFolderError(path, f"missing trace column(s) {', '.join(missing[:6])}{' ...' if len(missing) > 6 else ''}")

@@ -1,0 +1,147 @@
+"""Every reader of results accepts every run folder the project writes, and refuses anything else in one line."""
+
+import http.client
+import json
+import shutil
+
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+import rcmbench
+from rcmbench.cli import app
+from rcmbench.results import RunFolderError, read_run
+from rcmbench.sweep.pipeline import run_sweep
+from rcmbench.sweep.spec import PairSpec, SweepConfig
+from rcmbench.viewer.server import ReplayServer
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def folders(tmp_path_factory):
+    """A single run, a sweep run with its trace and one without (all written by the project)."""
+    root = tmp_path_factory.mktemp("readers")
+    rcmbench.run("line_qp1_rcm2").write(root / "single")
+    for traces in (True, False):
+        cfg = SweepConfig(name="s", motions=["static_2dof"], pairs=[PairSpec(rcm="RCM 2", controller="qp1")],
+                          overrides={"T": 1.0}, traces=traces)
+        run_sweep(cfg, root / f"sweep_{traces}", workers=1, plots=False)
+    run_of = lambda d: next(p for p in (root / d / "runs").iterdir() if not p.name.startswith("."))  # noqa: E731
+    return {"root": root, "single": root / "single", "sweep_trace": run_of("sweep_True"), "sweep_bare": run_of("sweep_False")}
+
+
+def invoke(*args):
+    res = runner.invoke(app, [str(a) for a in args])
+    assert res.exception is None or isinstance(res.exception, SystemExit), repr(res.exception)
+    assert "Traceback" not in res.output
+    return res
+
+
+@pytest.mark.parametrize("kind", ["single", "sweep_trace"])
+def test_export_accepts_every_run_folder_with_a_trace(folders, kind, tmp_path):
+    res = invoke("export", folders[kind], "--html", tmp_path / "r.html")
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "r.html").stat().st_size > 10_000
+    run = read_run(folders[kind])
+    assert run.info["scene"]["robot"]["model"] == "ur5" and len(run.trace) >= 1
+
+
+def test_a_sweep_run_without_its_trace_says_how_to_get_one(folders, tmp_path):
+    res = invoke("export", folders["sweep_bare"], "--html", tmp_path / "r.html")
+    assert res.exit_code == 2 and "traces = true" in res.output and "--rerun" in res.output
+    assert not (tmp_path / "r.html").exists()
+    assert read_run(folders["sweep_bare"], need_trace=False).trace is None
+
+
+def _broken(folders, tmp_path, how: str):
+    d = tmp_path / how
+    shutil.copytree(folders["single"], d)
+    trace, info = d / "trace.parquet", d / "run.json"
+    if how == "truncated_trace":
+        trace.write_bytes(trace.read_bytes()[: trace.stat().st_size // 2])
+    elif how == "empty_json":
+        info.write_text("")
+    elif how == "garbage_json":
+        info.write_bytes(b"\x00\xffnot json at all")
+    elif how == "json_list":
+        info.write_text("[1, 2, 3]")
+    elif how == "no_scene":
+        data = json.loads(info.read_text())
+        del data["scene"]
+        info.write_text(json.dumps(data))
+    elif how == "missing_columns":
+        pd.read_parquet(trace).drop(columns=["d_pivot", "pb_x"]).to_parquet(trace)
+    elif how == "zero_rows":
+        pd.read_parquet(trace).iloc[:0].to_parquet(trace)
+    elif how == "no_trace":
+        trace.unlink()
+    elif how == "text_trace":
+        pd.read_parquet(trace).astype({"d_pivot": str}).to_parquet(trace)
+    return d
+
+
+BROKEN = {"truncated_trace": "not a readable Parquet", "empty_json": "not valid JSON", "garbage_json": "not valid JSON",
+          "json_list": "not a JSON object", "no_scene": "'scene' is missing", "missing_columns": "d_pivot",
+          "zero_rows": "no rows", "no_trace": "trace.parquet: missing", "text_trace": "non-numeric"}
+
+
+@pytest.mark.parametrize("how", BROKEN)
+@pytest.mark.parametrize("command", ["export", "view"])
+def test_broken_folders_are_refused_in_one_line(folders, tmp_path, how, command):
+    d = _broken(folders, tmp_path, how)
+    args = [command, d] + (["--html", tmp_path / "r.html"] if command == "export" else ["--no-browser", "--port", "0"])
+    res = invoke(*args)
+    assert res.exit_code == 2
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:") and BROKEN[how] in res.output, res.output
+    with pytest.raises(RunFolderError):
+        read_run(d)
+
+
+def test_a_folder_that_is_no_run_at_all_is_refused(tmp_path):
+    res = invoke("export", tmp_path, "--html", tmp_path / "r.html")
+    assert res.exit_code == 2 and "run.json" in res.output
+
+
+def _get(server, host: str) -> tuple[int, bytes]:
+    port = server.httpd.server_address[1]
+    c = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
+    c.request("GET", "/", headers={"Host": host})
+    r = c.getresponse()
+    return r.status, r.read()
+
+
+def test_the_viewer_answers_only_to_its_loopback_address(folders):
+    server = ReplayServer([folders["single"]], port=0).start()
+    try:
+        port = server.httpd.server_address[1]
+        assert server.httpd.server_address[0] == "127.0.0.1"
+        for host in (f"127.0.0.1:{port}", f"localhost:{port}"):
+            status, body = _get(server, host)
+            assert status == 200 and b"<html" in body.lower()
+        for host in ("evil.example", f"evil.example:{port}", f"127.0.0.1:{port + 1}", ""):
+            status, _ = _get(server, host)
+            assert status == 403
+    finally:
+        server.stop()
+
+
+def test_the_viewer_says_why_when_a_folder_breaks_while_serving(folders, tmp_path):
+    d = tmp_path / "run"
+    shutil.copytree(folders["single"], d)
+    server = ReplayServer([d], port=0).start()
+    try:
+        port = server.httpd.server_address[1]
+        (d / "run.json").write_text("{")
+        status, body = _get(server, f"127.0.0.1:{port}")
+        assert status == 500 and b"not valid JSON" in body
+    finally:
+        server.stop()
+
+
+def test_sweep_summaries_read_what_the_sweep_wrote(folders):
+    from rcmbench.sweep.execute import load_records, metrics_table
+
+    df = metrics_table(load_records(folders["root"] / "sweep_True"))
+    assert len(df) == 1 and df["status"].iloc[0] == "completed"
