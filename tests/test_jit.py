@@ -1,19 +1,26 @@
-"""Compiled-kernel caches are dropped whenever any source file changes (numba keys a kernel on its own file only)."""
+"""Compiled kernels: compiled on first use, cached, and dropped only when a module with compiled code changes."""
 
 import os
+import subprocess
+import sys
 
-from rcmbench.jit import drop_stale_caches
+from rcmbench.jit import Kernel, drop_stale_caches, kernel
 
 
 def _package(tmp_path):
     pkg = tmp_path / "pkg"
     (pkg / "sub" / "__pycache__").mkdir(parents=True)
-    (pkg / "a.py").write_text("x = 1\n")
-    (pkg / "sub" / "b.py").write_text("y = 2\n")
+    (pkg / "a.py").write_text("x = 1\n")  # no compiled code
+    (pkg / "sub" / "b.py").write_text("from rcmbench.jit import kernel\n\n@kernel\ndef f(x):\n    return x\n")
     cache = [pkg / "sub" / "__pycache__" / "b.f-1.py311.nbi", pkg / "sub" / "__pycache__" / "b.f-1.py311.1.nbc"]
     for c in cache:
         c.write_bytes(b"compiled")
     return pkg, pkg / "__pycache__" / "stamp", cache
+
+
+def _touch(f, text):
+    f.write_text(text)
+    os.utime(f, ns=(f.stat().st_atime_ns, f.stat().st_mtime_ns + 10**9))
 
 
 def test_caches_survive_while_the_sources_are_unchanged(tmp_path):
@@ -25,14 +32,75 @@ def test_caches_survive_while_the_sources_are_unchanged(tmp_path):
     assert all(c.exists() for c in cache)
 
 
-def test_changing_another_module_drops_every_cache(tmp_path):
+def test_editing_a_module_without_compiled_code_recompiles_nothing(tmp_path):
     pkg, stamp, cache = _package(tmp_path)
     drop_stale_caches(pkg, stamp)
     for c in cache:
         c.write_bytes(b"compiled")
-    a = pkg / "a.py"
-    a.write_text("x = 3\n")
-    os.utime(a, ns=(a.stat().st_atime_ns, a.stat().st_mtime_ns + 10**9))
+    _touch(pkg / "a.py", "x = 3  # a comment\n")
+    assert not drop_stale_caches(pkg, stamp)
+    assert all(c.exists() for c in cache)
+
+
+def test_changing_a_module_with_compiled_code_drops_every_cache(tmp_path):
+    pkg, stamp, cache = _package(tmp_path)
+    drop_stale_caches(pkg, stamp)
+    for c in cache:
+        c.write_bytes(b"compiled")
+    _touch(pkg / "sub" / "b.py", (pkg / "sub" / "b.py").read_text() + "# changed\n")
     assert drop_stale_caches(pkg, stamp)
     assert not any(c.exists() for c in cache)
     assert (pkg / "sub" / "b.py").exists()  # sources untouched
+
+
+def test_a_kernel_compiles_on_first_call_and_binds_its_callees():
+    @kernel
+    def double(x):
+        return 2.0 * x
+
+    assert isinstance(double, Kernel) and double._dispatcher is None
+    assert double(1.5) == 3.0
+    assert double._dispatcher is not None
+
+
+def test_importing_the_models_and_validating_loads_no_compiler_kinematics_or_solver():
+    code = (
+        "import sys\n"
+        "from rcmbench.config import load_scenario\n"
+        "from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS\n"
+        "load_scenario('line_qp1_rcm2')\n"
+        "[RCM_MODELS[k] for k in RCM_MODELS]; [CONTROLLERS[k] for k in CONTROLLERS]; [FEATURE_SETS[k] for k in FEATURE_SETS]\n"
+        "print(sorted(m for m in ('numba', 'llvmlite', 'pinocchio', 'daqp') if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr
+
+
+def test_numba_disabled_gives_the_compiled_traces_to_round_off(tmp_path):
+    """The documented debugging mode (NUMBA_DISABLE_JIT=1: every kernel as plain Python) computes the same runs."""
+    import pandas as pd
+
+    import rcmbench
+    from rcmbench.cases import bundled_cases
+    from tests.sim.test_reference import violations
+
+    runs = [("case4a", "qp1"), ("case4a", "qp3"), ("case4a", "pi2"), ("case4a", "ik"), ("case5", "rcm3_free")]
+    code = (
+        "import sys, rcmbench\n"
+        "from rcmbench.cases import bundled_cases\n"
+        "cases = {c.id: c for c in bundled_cases()}\n"
+        f"for cid, name in {runs!r}:\n"
+        "    d = cases[cid].scenarios[name].model_dump(); d['T'] = 1.0\n"
+        f"    rcmbench.run(d).trace.to_parquet({str(tmp_path)!r} + f'/{{cid}}_{{name}}.parquet')\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, env=dict(os.environ, NUMBA_DISABLE_JIT="1"), timeout=600)
+    cases = {c.id: c for c in bundled_cases()}
+    cols = ["ercm_x", "ercm_y", "ercm_z", "ercm_rx", "ercm_ry", "ercm_rz", "d_pivot", "lam", "dlam", "sigma_min"]
+    for cid, name in runs:
+        d = cases[cid].scenarios[name].model_dump()
+        d["T"] = 1.0
+        compiled = rcmbench.run(d).trace
+        interpreted = pd.read_parquet(tmp_path / f"{cid}_{name}.parquet")
+        use = [c for c in compiled.columns if c in cols or (c[0] in "qs" and c[1:].isdigit()) or c.startswith("dq")]
+        worst = violations(compiled[use], interpreted[use])
+        assert max(worst.values()) <= 1.0, (cid, name, {k: v for k, v in worst.items() if v > 1.0})

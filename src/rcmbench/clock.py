@@ -13,16 +13,23 @@ from __future__ import annotations
 import ctypes
 import time
 
-import llvmlite.binding as llvm
 import numpy as np
-from numba import types
 
-from rcmbench.jit import kernel
+from rcmbench.jit import kernel, lazy_global
 
 CLOCK = time.CLOCK_MONOTONIC  # perf_counter's clock on Linux
-llvm.add_symbol("rcmbench_clock_gettime", ctypes.cast(ctypes.CDLL(None).clock_gettime, ctypes.c_void_p).value)
-# int clock_gettime(clockid_t, struct timespec *)  (timespec: two 64-bit integers on x86-64 Linux)
-_clock_gettime = types.ExternalFunction("rcmbench_clock_gettime", types.int32(types.int32, types.voidptr))
+
+
+def _clock_function():
+    import llvmlite.binding as llvm
+    from numba import types
+
+    llvm.add_symbol("rcmbench_clock_gettime", ctypes.cast(ctypes.CDLL(None).clock_gettime, ctypes.c_void_p).value)
+    # int clock_gettime(clockid_t, struct timespec *)  (timespec: two 64-bit integers on x86-64 Linux)
+    return types.ExternalFunction("rcmbench_clock_gettime", types.int32(types.int32, types.voidptr))
+
+
+_clock_gettime = lazy_global(_clock_function)
 
 
 @kernel

@@ -18,6 +18,9 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, field_validator, model_validator
 
+from rcmbench import registry as registry_module
+from rcmbench.robot_files import joint_limits_deg
+
 # Every number a user writes is finite (the models refuse NaN and inf) and of its declared type:
 # no string stands for a number or a boolean, no float for a count (pydantic strict scalars).
 Float = Annotated[float, Strict()]  # an int is accepted where a float is meant (TOML writes 10 for 10.0)
@@ -85,8 +88,6 @@ class RobotConfig(_Strict):
 
     @model_validator(mode="after")
     def _limits(self):
-        from rcmbench.robot_files import joint_limits_deg
-
         for name in ("joint_lower", "joint_upper"):
             v = getattr(self, name)
             if v is not None and len(v) != 6:
@@ -294,13 +295,8 @@ class FeatureConfig(_Strict):
 
 
 def _registered(registry: str, what: str, name: str) -> str:
-    """``name`` if it is a key of ``rcmbench.registry.<registry>``, else a ValueError listing the keys.
-
-    The registry is imported here, not at module level: it imports the models, which import this module.
-    """
-    from rcmbench import registry as reg
-
-    keys = getattr(reg, registry)
+    """``name`` if it is a key of ``rcmbench.registry.<registry>``, else a ValueError listing the keys."""
+    keys = getattr(registry_module, registry)
     if name not in keys:
         raise ValueError(f"unknown {what} '{name}'; allowed: {', '.join(sorted(keys))}")
     return name
@@ -322,9 +318,7 @@ class RcmConfig(_Strict):
 
     @model_validator(mode="after")
     def _options(self):
-        from rcmbench.registry import RCM_MODELS
-
-        RCM_MODELS[self.model].check_options(self)
+        registry_module.RCM_MODELS[self.model].check_options(self)
         return self
 
 
@@ -442,8 +436,7 @@ class ScenarioConfig(_Strict):
                              f"(T = {self.T} s, dt = {self.dt} s)")
         if not math.isclose(round(self.T / self.dt) * self.dt, self.T, rel_tol=0, abs_tol=1e-9):
             raise ValueError(f"T ({self.T} s) must be a whole number of steps dt ({self.dt} s)")
-        from rcmbench.registry import CONTROLLERS, RCM_MODELS
-
+        RCM_MODELS, CONTROLLERS = registry_module.RCM_MODELS, registry_module.CONTROLLERS
         n_f = self.features.n_features
         n_rcm = RCM_MODELS[self.rcm.model].rows(self.rcm)
         n_u = 6 + self.scene.scope.n_bend + RCM_MODELS[self.rcm.model].extra_variables

@@ -1,55 +1,70 @@
-"""The one place compiled kernels are configured: numba ``njit`` with rcmbench's settings.
+"""Compiled kernels: numba ``njit`` with rcmbench's settings, compiled on first use.
+
+``@kernel`` makes a :class:`Kernel`: importing a module that defines kernels imports neither numba
+nor llvmlite (validating a scenario loads the model modules, which stay light). The first call
+imports numba, binds the kernels and :func:`lazy_global` objects the function refers to (its
+module's globals, and attributes of modules it names) to their compiled forms, and compiles it:
+so a run compiles only the kernels it calls. ``NUMBA_DISABLE_JIT=1`` runs every kernel as plain
+Python, for debugging (kernels that call C functions give an interpreted form,
+:meth:`Kernel.interpreted`); ``tests/test_jit.py`` checks it gives the compiled traces to round-off.
 
 ``cache=True`` keeps compiled machine code next to the sources (``__pycache__``; numba falls back
-to a user cache folder when that is read-only), so only the first process after an install pays
-the compile time. IEEE semantics are kept (no ``fastmath``, so no fused multiply-adds) and
+to a user cache folder when that is read-only). IEEE semantics are kept (no ``fastmath``) and
 floating-point errors follow numpy (``error_model="numpy"``: 1/0 is inf, not an exception).
-``NUMBA_DISABLE_JIT=1`` runs every kernel as plain Python, for debugging.
-
 Kernels compile at LLVM ``-O1`` unless ``NUMBA_OPT`` is set (and numba was not imported before
-rcmbench): they spend their time in BLAS, LAPACK and daqp, so ``-O1`` runs as fast as numba's
-default ``-O3`` here (``rcmbench bench``) and the one-time compile takes about 35 s instead of
-60 s. Floating-point results do not depend on the level (no fast-math at any level). The
-setting is process-wide: other numba code in a process that imports rcmbench first gets it too.
+rcmbench): they spend their time in BLAS, LAPACK and daqp, so ``-O1`` runs as fast as ``-O3``.
 
-:func:`inline_kernel` marks small helpers on the hot path (the QP builders, the diagonal helpers):
-numba inlines them into their callers before optimising, so the reference-count increments and
-decrements of the arrays crossing the call are pruned (atomic operations, a quarter of a QP law's
-time). Larger functions stay calls: inlining them too tripled the first compile for ~3 %.
+numba keys a cached kernel on its own file only: a kernel that calls a kernel of another module
+would keep the old callee after that module changed. So every cache is dropped when a module
+*with compiled code* changes (:func:`drop_stale_caches`, at import); editing any other module
+(the CLI, the report, ...) recompiles nothing.
 
-numba keys a cached kernel on its own file only: a kernel that calls a kernel from another
-module would keep the old callee after that module changed. So the cache is dropped whenever any
-source file of the package changes (:func:`drop_stale_caches`, run once at import).
+:func:`inline_kernel` marks small helpers on the hot path: numba inlines them into their callers
+before optimising, so the reference counting of the arrays crossing the call is pruned.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import sys
+import types
 from pathlib import Path
 
 if "numba" not in sys.modules:
     os.environ.setdefault("NUMBA_OPT", "1")
 
-from numba import njit
-
 PACKAGE = Path(__file__).resolve().parent
 STAMP = PACKAGE / "__pycache__" / "numba-sources.sha1"
+MARKERS = (b"@kernel", b"@inline_kernel", b"lazy_global(")  # what defines compiled code in a module
+
+
+def compiled_sources(package: Path = PACKAGE) -> list[Path]:
+    """The package's modules that define compiled code (kernels, or objects kernels bind)."""
+    out = []
+    for f in sorted(package.rglob("*.py")):
+        try:
+            text = f.read_bytes()
+        except OSError:
+            continue
+        if any(m in text for m in MARKERS) and f.name != "jit.py":
+            out.append(f)
+    return out
 
 
 def sources_fingerprint(package: Path = PACKAGE) -> str:
-    """A digest of every source file's path, size and modification time."""
+    """A digest of the path, size and modification time of every module with compiled code."""
     h = hashlib.sha1()
-    for f in sorted(package.rglob("*.py")):
+    for f in compiled_sources(package):
         st = f.stat()
         h.update(f"{f.relative_to(package)}:{st.st_size}:{st.st_mtime_ns};".encode())
     return h.hexdigest()
 
 
 def drop_stale_caches(package: Path = PACKAGE, stamp: Path = STAMP) -> bool:
-    """Delete the package's numba cache files (``__pycache__/*.nbi``, ``*.nbc``) when the sources
-    changed since they were written; returns whether it did."""
+    """Delete the package's numba cache files (``__pycache__/*.nbi``, ``*.nbc``) when a module with
+    compiled code changed since they were written; returns whether it did."""
     fp = sources_fingerprint(package)
     try:
         if stamp.is_file() and stamp.read_text() == fp:
@@ -67,13 +82,109 @@ def drop_stale_caches(package: Path = PACKAGE, stamp: Path = STAMP) -> bool:
 
 drop_stale_caches()
 
-
-def kernel(fn):
-    """Compile ``fn`` in nopython mode, cached, without the GIL, with numpy's error model."""
-    return njit(cache=True, nogil=True, error_model="numpy")(fn)
+COMPILED: list[str] = []  # qualified names of the kernels bound so far in this process (for status lines)
 
 
-def inline_kernel(fn):
+class Kernel:
+    """A function compiled by numba on first use; calling it calls the compiled form."""
+
+    def __init__(self, fn, inline: bool = False):
+        functools.update_wrapper(self, fn)
+        self.py_func = fn
+        self.inline = inline
+        self._dispatcher = None
+        self._interpreted = None
+
+    def interpreted(self, fn):
+        """Decorator: ``fn`` is this kernel's form when numba is disabled (``NUMBA_DISABLE_JIT=1``),
+        for kernels whose compiled body calls C functions that Python cannot (``daqp_quadprog``)."""
+        self._interpreted = fn
+        return fn
+
+    @property
+    def dispatcher(self):
+        """numba's dispatcher for this function (created, with its callees bound, on first use)."""
+        if self._dispatcher is None:
+            from numba import config, njit
+
+            if config.DISABLE_JIT and self._interpreted is not None:
+                self._dispatcher = self._interpreted
+                return self._dispatcher
+            opts = dict(cache=True, nogil=True, error_model="numpy")
+            if self.inline:
+                opts["inline"] = "always"
+            # the dispatcher first (numba compiles at the first call, not here), then its callees:
+            # a kernel that names itself, or two that name each other, find it already made
+            self._dispatcher = njit(**opts)(self.py_func)
+            _bind_globals(self.py_func)
+            COMPILED.append(f"{self.py_func.__module__}.{self.py_func.__qualname__}")
+        return self._dispatcher
+
+    def __call__(self, *args):
+        return self.dispatcher(*args)
+
+    def __repr__(self) -> str:
+        return f"<kernel {self.py_func.__module__}.{self.py_func.__qualname__}>"
+
+
+class LazyGlobal:
+    """A module-level object kernels use (an external C function, a numba type) made on first use."""
+
+    def __init__(self, factory):
+        self.factory = factory
+        self._value = None
+
+    @property
+    def value(self):
+        if self._value is None:
+            self._value = self.factory()
+        return self._value
+
+
+def lazy_global(factory) -> LazyGlobal:
+    """``factory()``'s result, made when the first kernel that names this global is compiled."""
+    return LazyGlobal(factory)
+
+
+def _compiled_form(obj):
+    if isinstance(obj, Kernel):
+        return obj.dispatcher
+    if isinstance(obj, LazyGlobal):
+        return obj.value
+    return None
+
+
+def _names(code: types.CodeType) -> set[str]:
+    names = set(code.co_names)
+    for c in code.co_consts:
+        if isinstance(c, types.CodeType):
+            names |= _names(c)
+    return names
+
+
+def _bind_globals(fn) -> None:
+    """Replace, in ``fn``'s module, every global kernel or lazy global ``fn`` names by its compiled
+    form (and likewise attributes of modules it names): what numba sees when it types ``fn``."""
+    g = fn.__globals__
+    names = _names(fn.__code__)
+    for name in names:
+        value = g.get(name)
+        compiled = _compiled_form(value)
+        if compiled is not None:
+            g[name] = compiled
+        elif isinstance(value, types.ModuleType):
+            for attr in names:
+                compiled = _compiled_form(getattr(value, attr, None))
+                if compiled is not None:
+                    setattr(value, attr, compiled)
+
+
+def kernel(fn) -> Kernel:
+    """Compile ``fn`` in nopython mode on first use, cached, without the GIL, with numpy's error model."""
+    return Kernel(fn)
+
+
+def inline_kernel(fn) -> Kernel:
     """:func:`kernel`, inlined into its callers at numba's IR level: for small helpers on the hot
     path, whose callers' reference counting is then pruned across the call."""
-    return njit(cache=True, nogil=True, error_model="numpy", inline="always")(fn)
+    return Kernel(fn, inline=True)

@@ -2,16 +2,24 @@
 
 import daqp
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rcmbench.control.qp_solver import DAQP_VERSION, daqp_arrays, daqp_rows, doubled_plus_diagonal, solve_qp
+import rcmbench.control.qp_solver as qp_solver
+from rcmbench.control.qp_solver import daqp_arrays, daqp_rows, doubled_plus_diagonal, solve_qp
 
 
 def test_the_struct_layouts_are_those_of_the_installed_daqp():
     from importlib.metadata import version
 
-    assert version("daqp") == DAQP_VERSION
+    assert qp_solver.check_daqp_version() == version("daqp")
+
+
+def test_a_daqp_of_unknown_layout_is_refused_before_any_call(monkeypatch):
+    monkeypatch.setattr(qp_solver, "version", lambda name: "0.12.0")
+    with pytest.raises(qp_solver.DaqpVersionError, match="daqp 0.12.0"):
+        qp_solver._daqp_function("daqp_quadprog", 3)
 
 
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 9), m_eq=st.integers(0, 4), m_in=st.integers(0, 4),

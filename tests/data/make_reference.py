@@ -2,7 +2,8 @@
 
 Run once, at the commit before the control step was optimised (see docs/performance.md):
     .venv/bin/python tests/data/make_reference.py
-The test tests/sim/test_reference.py then checks every later version against it to 1e-9.
+The test tests/sim/test_reference.py then checks every later version against it, column by column
+within physical tolerances (1e-9 mm, 1e-9 rad, 1e-6 px, ...).
 """
 
 from pathlib import Path

@@ -24,7 +24,6 @@ from rcmbench.control.linalg import (
     all_finite,
     identity_minus,
     least_squares_terms,
-    numpy_sum,
     pinv,
     weighted_transpose,
 )
@@ -45,7 +44,7 @@ def rcm_level(J_rcm, v_rcm, W_rcm, W_u, lb, ub):
 
 @inline_kernel
 def positive_diagonal_mean(H):
-    """Mean of H's positive diagonal entries (0 when none), summed in numpy's order."""
+    """Mean of H's positive diagonal entries (0 when none)."""
     n = H.shape[0]
     pos = np.empty(n)
     k = 0
@@ -53,7 +52,7 @@ def positive_diagonal_mean(H):
         if H[i, i] > 0.0:
             pos[k] = H[i, i]
             k += 1
-    return numpy_sum(pos[:k]) / k if k else 0.0
+    return np.sum(pos[:k]) / k if k else 0.0
 
 
 @inline_kernel

@@ -20,30 +20,48 @@ The structs follow daqp 0.11's ``types.h`` / ``api.h`` (x86-64 / LP64 layout):
 from __future__ import annotations
 
 import ctypes
+from importlib.metadata import version
 
-import daqp
-import llvmlite.binding as llvm
 import numpy as np
-from numba import types
 
 from rcmbench.control.linalg import all_finite
-from rcmbench.jit import inline_kernel, kernel
+from rcmbench.jit import inline_kernel, kernel, lazy_global
 
 EQUALITY = 5
-DAQP_VERSION = "0.11.0"  # the struct layouts below are this version's
+DAQP_LAYOUTS = ("0.11.",)  # daqp releases whose C structs have the layout below (checked before use)
 SETTINGS_BYTES = 256  # more than sizeof(DAQPSettings) (160 in 0.11); filled by daqp itself
 
 
-def _daqp_function(name: str, n_args: int) -> types.ExternalFunction:
-    """A C function of the daqp extension module, callable from cached kernels by symbol name."""
+class DaqpVersionError(ImportError):
+    """The installed daqp is not a release whose C struct layout rcmbench's kernels know."""
+
+
+def check_daqp_version() -> str:
+    """The installed daqp's version, if its C structs have the layout the kernels write; else DaqpVersionError."""
+    v = version("daqp")
+    if not v.startswith(DAQP_LAYOUTS):
+        raise DaqpVersionError(
+            f"daqp {v} is installed; rcmbench's compiled QP calls know the C structs of daqp "
+            f"{', '.join(x + 'x' for x in DAQP_LAYOUTS)} only (pip install 'daqp>=0.11,<0.12')")
+    return v
+
+
+def _daqp_function(name: str, n_args: int):
+    """A C function of the daqp extension module, callable from cached kernels by symbol name
+    (after :func:`check_daqp_version`: a daqp with another struct layout is refused, not called)."""
+    import daqp
+    import llvmlite.binding as llvm
+    from numba import types
+
+    check_daqp_version()
     address = ctypes.cast(getattr(ctypes.CDLL(daqp.__file__), name), ctypes.c_void_p).value
     symbol = f"rcmbench_{name}"
     llvm.add_symbol(symbol, address)
     return types.ExternalFunction(symbol, types.void(*([types.voidptr] * n_args)))
 
 
-_quadprog = _daqp_function("daqp_quadprog", 3)
-_default_settings = _daqp_function("daqp_default_settings", 1)
+_quadprog = lazy_global(lambda: _daqp_function("daqp_quadprog", 3))
+_default_settings = lazy_global(lambda: _daqp_function("daqp_default_settings", 1))
 
 
 @kernel
@@ -86,6 +104,23 @@ def solve_qp(H2, f, A, upper, lower, m_eq):
     if _sizes(H2, f, A, upper, lower, buf) < 0 or flag != 1 or not all_finite(x):
         x[:] = np.nan
     return x, flag
+
+
+@solve_qp.interpreted
+def _solve_qp_with_daqp_solve(H2, f, A, upper, lower, m_eq):
+    """:func:`solve_qp` through daqp's Python API (``daqp.solve``, the same C solver and settings)."""
+    import daqp
+
+    n, m = H2.shape[0], upper.size
+    sense = np.zeros(m, dtype=np.intc)
+    sense[m - A.shape[0] : m - A.shape[0] + m_eq] = EQUALITY
+    x, _, flag, _ = daqp.solve(np.ascontiguousarray(H2, dtype=float), np.ascontiguousarray(f, dtype=float),
+                               np.ascontiguousarray(A, dtype=float), np.ascontiguousarray(upper, dtype=float),
+                               np.ascontiguousarray(lower, dtype=float), sense)
+    x = np.array(x, dtype=float).reshape(n)
+    if flag != 1 or not np.isfinite(x).all():
+        x[:] = np.nan
+    return x, int(flag)
 
 
 @inline_kernel

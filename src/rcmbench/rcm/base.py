@@ -12,7 +12,7 @@ import numpy as np
 
 from rcmbench.config import RcmConfig
 from rcmbench.jit import kernel
-from rcmbench.scene.robot import KinematicState
+from rcmbench.scene.state import KinematicState
 
 
 @dataclass

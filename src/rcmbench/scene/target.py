@@ -5,9 +5,8 @@ Positions are SI inside: :meth:`Target.position` returns p_tar(t) [m] in {s}, an
 
 The analytic paths (static, line, helix, figure eight) evaluate in one compiled kernel,
 :func:`path_position`, from a code and a parameter vector: the same function serves Python callers
-and the simulator's compiled step. Its sines and cosines are numpy's own loops
-(:mod:`rcmbench.numpy_loops`), so positions are bitwise what numpy computes. Waypoint paths
-(scipy interpolants) stay in Python (code :data:`PYTHON_PATH`).
+and the simulator's compiled step. Waypoint paths (scipy interpolants) stay in Python (code
+:data:`PYTHON_PATH`).
 """
 
 from __future__ import annotations
@@ -24,7 +23,6 @@ from rcmbench.config import (
     WaypointTrajectory,
 )
 from rcmbench.jit import kernel
-from rcmbench.numpy_loops import cos, sin
 from rcmbench.units import deg_to_rad, mm_to_m
 
 PYTHON_PATH, STATIC, LINE, HELIX, FIGURE_EIGHT = -1, 0, 1, 2, 3  # path codes
@@ -41,10 +39,10 @@ def path_position(code, params, t):
     if code == HELIX:
         r, w, phi, rise, T = params[3], params[4], params[5], params[6], params[7]
         a = w * t + phi
-        return c + np.array([r * cos(a), r * sin(a), rise * t / T])
+        return c + np.array([r * np.cos(a), r * np.sin(a), rise * t / T])
     if code == FIGURE_EIGHT:
         a, b, w = params[3], params[4], params[5]
-        return c + np.array([a * sin(w * t), 0.5 * b * sin(2.0 * w * t), 0.0])
+        return c + np.array([a * np.sin(w * t), 0.5 * b * np.sin(2.0 * w * t), 0.0])
     return c.copy()
 
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 
 from rcmbench.jit import kernel
-from rcmbench.numpy_loops import arctan2
 from rcmbench.vision.camera import PinholeCamera, pixel_interaction_rows
 
 _ALPHA_SCALE = 90.0 / np.pi  # alpha [deg] = (90/pi) atan2(2 mu11, mu20 - mu02)
@@ -32,8 +31,7 @@ def polygon_features(Xc, uv, n_features, z_star, a_star, depth_code, depth_scale
       ``dS/dv_n = (u_{n-1} - u_{n+1})/2``; ``s3 = Z* sqrt(a*/|S|)`` [mm], ``ds3 = -s3/(2|S|) sign(S) dS``;
     - ``alpha = (90/pi) atan2(A, B)`` [deg] with ``A = 2 mu11``, ``B = mu20 - mu02``;
       ``dA = (2 dv, 2 du)``, ``dB = (2 du, -2 dv)``. The kernel returns ``(A, B)`` and leaves
-      ``s[3]`` to the caller: numpy's ``arctan2`` differs from libm's (numba's) by an ulp on a
-      few percent of inputs, and rcmbench's traces are bitwise numpy's.
+      ``s[3]`` to :func:`polygon_alpha`, which unwraps it against the previous step's value.
 
     ``J_s = G L`` with G (n_features, 2n) the gradient above and L the stacked pixel interaction
     matrices at depths: true ``Z`` (code 0), ``Z*`` (1) or ``Z* sqrt(a*/|S|)`` (2), times
@@ -125,10 +123,9 @@ def unwrap_half_turn(alpha_deg, previous_deg):
 
 @kernel
 def polygon_alpha(A, B, previous_deg):
-    """alpha [deg] from :func:`polygon_features`' ``(A, B)``: ``(90/pi) atan2(A, B)`` with numpy's
-    arctan2 (:mod:`rcmbench.numpy_loops`), unwrapped towards ``previous_deg`` (the last alpha, or
-    NaN for none)."""
-    return unwrap_half_turn(_ALPHA_SCALE * arctan2(A, B), previous_deg)
+    """alpha [deg] from :func:`polygon_features`' ``(A, B)``: ``(90/pi) atan2(A, B)``, unwrapped
+    towards ``previous_deg`` (the last alpha, or NaN for none)."""
+    return unwrap_half_turn(_ALPHA_SCALE * np.arctan2(A, B), previous_deg)
 
 
 class FeatureSet:
