@@ -17,8 +17,11 @@ venv: $(STAMP)
 reproduce: $(STAMP)
 	$(BIN)/rcmbench reproduce --out results
 
+ROBOTS := ur10 panda xarm7
+
 calibrate: $(STAMP)
 	$(BIN)/rcmbench calibrate --out src/rcmbench/data/scenes/paper.toml
+	for r in $(ROBOTS); do $(BIN)/rcmbench calibrate --robot $$r --out src/rcmbench/data/scenes/paper_$$r.toml || exit 1; done
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -144,3 +144,24 @@ def test_flexible_scope_reproduction_adds_every_case_and_the_comparison(tmp_path
         assert (tmp_path / "figures" / name).exists()
     m = rep.results[("case5_flexible", "rcm2_n3")].metrics
     assert m["peak_abs_bend_deg"] > 0.5 and m["arm_motion_cost_rad2"] < rep.results[("case5", "rcm2_n3")].metrics["arm_motion_cost_rad2"]
+
+
+def test_reproduce_on_every_arm_writes_the_cross_robot_table(tmp_path):
+    from rcmbench.cases import bundled_cases
+    from rcmbench.reproduce import reproduce
+    from rcmbench.robot_files import BUNDLED_ARMS
+
+    cases = [c for c in bundled_cases() if c.id == "case5"]
+    rep = reproduce(tmp_path / "all", cases=cases, replays=False, robot="all")
+    assert list(rep.by_robot) == list(BUNDLED_ARMS)
+    rows = json.loads((tmp_path / "all" / "claims_by_robot.json").read_text())
+    assert {r["robot"] for r in rows} == set(BUNDLED_ARMS)
+    c51 = {r["robot"]: r for r in rows if r["id"] == "C5.1"}
+    assert all(r["pass"] for r in c51.values())  # RCM 2 with N_rcm = 3 holds lambda on every arm
+    report = (tmp_path / "all" / "report.md").read_text()
+    assert "## Across arms" in report and "Franka Emika Panda (panda)" in report
+    for arm in ("ur10", "panda", "xarm7"):
+        assert (tmp_path / "all" / f"case5_{arm}" / "rcm2_n2" / "trace.parquet").exists()
+    panda = reproduce(tmp_path / "panda", cases=cases, replays=False, robot="panda")
+    assert panda.robot == "panda" and "on the Franka Emika Panda" in (tmp_path / "panda" / "report.md").read_text()
+    assert [c.passed for c in panda.claims] == [r["pass"] for r in rows if r["robot"] == "panda"]

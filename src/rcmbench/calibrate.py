@@ -110,8 +110,10 @@ def calibrate(design: SceneConfig) -> tuple[SceneConfig, dict]:
     tol = np.array(CASE1_TOL + CASE5_TOL)
     stated = np.array(CASE1_FEATURES + CASE5_IMAGE)
 
+    n = robot.nq
+
     def unpack(x):
-        return rad_to_deg(x[:6]), x[6], x[7]
+        return rad_to_deg(x[:n]), x[n], x[n + 1]
 
     def res(x):
         q0, va, yaw = unpack(x)
@@ -128,6 +130,42 @@ def calibrate(design: SceneConfig) -> tuple[SceneConfig, dict]:
     q0, va, yaw = unpack(sol.x)
     scene = _with(design, np.round(q0, 6), round(float(va), 6), round(float(yaw), 6))
     return scene, {"cost": float(sol.cost), "nfev": int(sol.nfev), "success": bool(sol.success)}
+
+
+POSTURE_WEIGHT = 1e-2  # [mm per rad]: how much the fit of another arm prefers its design's q0 (redundancy)
+
+
+def calibrate_arm(paper: SceneConfig, design: SceneConfig) -> tuple[SceneConfig, dict]:
+    """The paper scene on another arm: q0 of ``design``'s arm (its base pose, mount and q0 guess)
+    that puts the camera exactly where ``paper`` has it, with the paper's scope length, lambda0,
+    camera and target; so the stated initial conditions hold as they do on ``paper``.
+
+    Residuals: the camera position [mm] and orientation (rotation matrix entries x 100) against the
+    paper scene's; a 7-DoF arm's redundancy is settled by a small pull towards the design's q0
+    (:data:`POSTURE_WEIGHT`), then the pose alone is polished. Joint limits bound the fit."""
+    ref = LaparoscopeRobot(paper)
+    k_ref = ref.kinematics(ref.q0, np.zeros(ref.n_bend) if ref.n_bend else None)
+    d = design.model_dump()
+    for key in ("scope", "trocar", "camera", "target"):
+        d[key] = paper.model_dump()[key]
+    design = SceneConfig.model_validate(d)
+    robot = LaparoscopeRobot(design)
+    straight = np.zeros(robot.n_bend) if robot.n_bend else None
+    guess = robot.q0.copy()
+
+    def pose(q):
+        k = robot.kinematics(q, straight)
+        return np.concatenate(((k.p_c - k_ref.p_c) * 1e3, (k.R_c - k_ref.R_c).ravel() * 100))
+
+    lo, hi = robot.q_lower + 1e-9, robot.q_upper - 1e-9
+    x0 = np.clip(guess, lo, hi)
+    sol = least_squares(lambda q: np.concatenate((pose(q), POSTURE_WEIGHT * (q - guess))), x0, bounds=(lo, hi),
+                        xtol=1e-12, ftol=1e-12, gtol=1e-12)
+    sol = least_squares(pose, sol.x, bounds=(lo, hi), xtol=1e-14, ftol=1e-14, gtol=1e-14)
+    d["robot"]["q0"] = tuple(float(x) for x in np.round(rad_to_deg(sol.x), 6))
+    scene = SceneConfig.model_validate(d)
+    return scene, {"cost": float(sol.cost), "nfev": int(sol.nfev), "success": bool(sol.success),
+                   "camera_error_mm": float(np.linalg.norm(pose(sol.x)[:3]))}
 
 
 def _fmt(v) -> str:
@@ -189,7 +227,7 @@ def straight_down_branches(design: SceneConfig, camera_mm=(-110.9, 585.4, 144.25
         return np.concatenate(((k.p_c - target) * 1e3, (k.R_c - STRAIGHT_DOWN).ravel() * 100))
 
     rng = np.random.default_rng(seed)
-    guesses = [robot.q0] + [rng.uniform(-np.pi, np.pi, 6) for _ in range(seeds)]
+    guesses = [robot.q0] + [rng.uniform(-np.pi, np.pi, robot.nq) for _ in range(seeds)]
     found: list[np.ndarray] = []
     for g in guesses:
         sol = least_squares(res, g)

@@ -102,28 +102,48 @@ def bundled_cases() -> list[Case]:
     return [load_case(p) for p in sorted(bundled_dir("cases").glob("case*.toml"))]
 
 
-def flexible_cases(cases: list[Case], scene: str = "paper_flexible") -> tuple[list[Case], list[str]]:
-    """The same cases on the flexible scope: scene swapped, case ids suffixed ``_flexible``, IK runs
-    dropped (IK assumes a rigid scope). Returns the cases and the names of the dropped runs."""
-    from rcmbench.config import resolve_scene_path, load_scene
+def cases_on_scene(cases: list[Case], scene: str, suffix: str, drop_ik: bool = False,
+                   title: str = "") -> tuple[list[Case], list[str]]:
+    """The same cases on another bundled scene: case ids suffixed ``_<suffix>``, titles extended by
+    ``title``, IK runs dropped when ``drop_ik`` (IK assumes a rigid scope). Returns the cases and the
+    names of the dropped runs."""
+    from rcmbench.config import load_scene, resolve_scene_path
 
-    flex_scene = load_scene(resolve_scene_path(scene, None)).model_dump()
+    other = load_scene(resolve_scene_path(scene, None)).model_dump()
     out, dropped = [], []
     for case in cases:
+        cid = f"{case.id}_{suffix}"
         scenarios = {}
         for name, sc in case.scenarios.items():
-            if sc.controller.name == "ik":
+            if drop_ik and sc.controller.name == "ik":
                 dropped.append(f"{case.id}/{name}")
                 continue
             d = sc.model_dump()
-            d["scene"] = flex_scene
-            d["case"] = f"{case.id}_flexible"
-            scenarios[name] = validate_scenario(d, source=f"{case.source} (flexible) [run {name}]")
+            d["scene"] = other
+            d["case"] = cid
+            scenarios[name] = validate_scenario(d, source=f"{case.source} ({scene}) [run {name}]")
         spec = case.spec.model_copy(update={
-            "case": f"{case.id}_flexible",
-            "title": case.spec.title + " - flexible scope",
+            "case": cid,
+            "title": case.spec.title + (title or f" - {scene}"),
             "runs": [r for r in case.spec.runs if r.name in scenarios],
             "snapshots": [sn for sn in case.spec.snapshots if sn.run in scenarios],
         })
         out.append(Case(spec, scenarios, case.source))
     return out, dropped
+
+
+def flexible_cases(cases: list[Case], scene: str = "paper_flexible") -> tuple[list[Case], list[str]]:
+    """The same cases on the flexible scope (ids ``<case>_flexible``, IK dropped)."""
+    return cases_on_scene(cases, scene, "flexible", drop_ik=True, title=" - flexible scope")
+
+
+def arm_cases(cases: list[Case], arm: str) -> list[Case]:
+    """The same cases on another bundled arm's paper scene (``paper_<arm>``; ids ``<case>_<arm>``)."""
+    from rcmbench.robot_files import BUNDLED_ARMS
+
+    return cases_on_scene(cases, f"paper_{arm}", arm, title=f" - {BUNDLED_ARMS[arm].label}")[0]
+
+
+def base_case_id(case_id: str) -> str:
+    """``case4b`` for ``case4b``, ``case4b_flexible``, ``case4b_panda``."""
+    return case_id.split("_", 1)[0]

@@ -179,6 +179,8 @@ def reproduce_cmd(
     out: Path = typer.Option(Path("results"), "--out", help="Folder for the runs, figures, claims and report."),
     replays: bool = typer.Option(True, "--replays/--no-replays", help="Write each run's replay.html (linked from the report)."),
     scope: str = typer.Option("rigid", help="rigid: the paper's cases; flexible: also every case on the flexible scope."),
+    robot: str = typer.Option("ur5", "--robot", help="The arm (ur5, ur10, panda, xarm7), or all: every arm and a "
+                                                     "cross-robot table of the claims."),
 ) -> None:
     """Re-run every case study of the paper; write runs, figures, claims.json and the report."""
     from rcmbench.cases import bundled_cases
@@ -186,14 +188,19 @@ def reproduce_cmd(
     from rcmbench.reproduce import is_reproduction, reproduce
 
     start = time.perf_counter()
+    from rcmbench.robot_files import BUNDLED_ARMS
+
     if scope not in ("rigid", "flexible"):
         _fail(f"--scope: allowed: rigid, flexible (got '{scope}')")
+    if robot != "all" and robot not in BUNDLED_ARMS:
+        _fail(f"--robot: allowed: {', '.join(BUNDLED_ARMS)}, all (got '{robot}')")
     _checked(check_output_folder, out, "reproduce", refresh=True, also_ours=is_reproduction)
     try:
         cases = bundled_cases()
     except ConfigError as e:
         _fail_config(e)
-    total = sum(len(c.scenarios) for c in cases) * (2 if scope == "flexible" else 1)
+    arms = len(BUNDLED_ARMS) if robot == "all" else 1
+    total = sum(len(c.scenarios) for c in cases) * (arms + (1 if scope == "flexible" else 0))
     with _progress() as progress:
         task = progress.add_task("runs", total=total)
         seen: set[str] = set()
@@ -203,7 +210,7 @@ def reproduce_cmd(
                 seen.add(name)
                 progress.update(task, completed=len(seen), description=f"runs ({name})")
 
-        rep = reproduce(out, progress=tick, cases=cases, replays=replays, scope=scope)
+        rep = reproduce(out, progress=tick, cases=cases, replays=replays, scope=scope, robot=robot)
     console.print(summary_table(list(rep.results.values()), title="Runs (RCM errors in {rcm}: x, y lateral, z axial)"))
     claims = Table(title="Claims against the paper")
     for col in ("id", "criterion", "measured", "pass"):
@@ -223,23 +230,31 @@ def reproduce_cmd(
 
 @app.command("calibrate")
 def calibrate_cmd(
-    design: Path = typer.Argument(None, help="Design scene TOML (default: the bundled paper_design)."),
+    design: Path = typer.Argument(None, help="Design scene TOML (default: the bundled paper_design, or paper_design_ROBOT)."),
     out: Path = typer.Option(None, "--out", help="Write the calibrated scene here (default: print only)."),
+    robot: str = typer.Option("ur5", "--robot", help="ur5: fit q0, view angle and target yaw; another bundled arm "
+                                                     "(ur10, panda, xarm7): fit its q0 to the UR5 paper scene's camera pose."),
 ) -> None:
-    """Fit q0, view angle and target yaw so the paper's stated initial conditions hold."""
-    from rcmbench.calibrate import calibrate, initial_conditions, plausible, residual_lines, scene_toml
+    """Fit the paper scene so its stated initial conditions hold (on the UR5, or on another arm)."""
+    from rcmbench.calibrate import calibrate, calibrate_arm, initial_conditions, plausible, residual_lines, scene_toml
     from rcmbench.config import load_scene, resolve_scene_path
-
     from rcmbench.outputs import check_output_file, write_file
+    from rcmbench.robot_files import BUNDLED_ARMS
 
+    if robot not in BUNDLED_ARMS:
+        _fail(f"--robot: unknown arm '{robot}'; allowed: {', '.join(BUNDLED_ARMS)}")
+    default = "paper_design" if robot == "ur5" else f"paper_design_{robot}"
     try:
-        design_cfg = load_scene(design if design is not None else resolve_scene_path("paper_design", None))
+        design_cfg = load_scene(design if design is not None else resolve_scene_path(default, None))
+        paper = None if robot == "ur5" else load_scene(resolve_scene_path("paper", None))
     except ConfigError as e:
         _fail_config(e)
+    if design_cfg.robot.model != robot:
+        _fail(f"--robot {robot}: the design scene's robot.model is '{design_cfg.robot.model}'")
     if out is not None:
         _checked(check_output_file, out)
     start = time.perf_counter()
-    scene, info = calibrate(design_cfg)
+    scene, info = calibrate(design_cfg) if paper is None else calibrate_arm(paper, design_cfg)
     ic = initial_conditions(scene)
     lines = residual_lines(ic)
     lines += [
@@ -251,21 +266,25 @@ def calibrate_cmd(
         f"optimiser: cost {info['cost']:.3g}, {info['nfev']} evaluations",
     ]
     for ln in lines:
-        console.print(ln, highlight=False)
+        console.print(escape(ln), highlight=False)
     console.print(f"calibrated in {time.perf_counter() - start:.1f} s")
     ok = all(c.ok for c in ic["checks"]) and plausible(ic)
     if out is not None:
-        header = "Calibrated by `rcmbench calibrate` from paper_design.toml; do not edit by hand.\n" + "\n".join(lines)
+        source = f"{default}.toml" if design is None else design.name
+        extra = "" if paper is None else " (the UR5 paper scene's camera pose, scope, trocar, camera and target)"
+        header = (f"Calibrated by `rcmbench calibrate --robot {robot}` from {source}{extra}; do not edit by hand.\n"
+                  + "\n".join(lines))
         write_file(out, scene_toml(scene, header))
         console.print(f"wrote {out}")
-        from rcmbench.calibrate import FLEXIBLE_L_BEND, flexible_variant
+        if paper is None:
+            from rcmbench.calibrate import FLEXIBLE_L_BEND, flexible_variant
 
-        flex = out.with_name(out.stem + "_flexible.toml")
-        write_file(flex, scene_toml(flexible_variant(scene), (
-            f"The flexible variant of {out.name}, written by `rcmbench calibrate`: the same robot pose, the rigid\n"
-            f"shaft shortened by L_bend = {FLEXIBLE_L_BEND:g} mm and a straight bending section, so the camera and the trocar\n"
-            "are where the rigid scene has them at t = 0.")))
-        console.print(f"wrote {flex}")
+            flex = out.with_name(out.stem + "_flexible.toml")
+            write_file(flex, scene_toml(flexible_variant(scene), (
+                f"The flexible variant of {out.name}, written by `rcmbench calibrate`: the same robot pose, the rigid\n"
+                f"shaft shortened by L_bend = {FLEXIBLE_L_BEND:g} mm and a straight bending section, so the camera and the trocar\n"
+                "are where the rigid scene has them at t = 0.")))
+            console.print(f"wrote {flex}")
     if not ok:
         console.print("[red]calibration does not meet the stated initial conditions or is implausible[/]")
         raise typer.Exit(code=1)

@@ -19,7 +19,7 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, field_validator, model_validator
 
 from rcmbench import registry as registry_module
-from rcmbench.robot_files import joint_limits_deg
+from rcmbench.robot_files import ArmError, ArmSpec, arm_spec
 
 # Every number a user writes is finite (the models refuse NaN and inf) and of its declared type:
 # no string stands for a number or a boolean, no float for a count (pydantic strict scalars).
@@ -77,24 +77,39 @@ class Pose(_Strict):
 
 
 class RobotConfig(_Strict):
-    """The arm holding the laparoscope."""
+    """The arm holding the laparoscope: a bundled one (``ur5``, ``ur10``, ``panda``, ``xarm7``) or
+    ``model = "urdf"`` with the ``urdf`` file's path and the ``flange`` frame {b} is mounted on.
+    ``locked_joints`` are held at zero (a bundled arm's defaults: the Panda's fingers). ``q0`` has
+    one angle per actuated joint, in URDF order, inside the joint limits."""
 
-    model: Literal["ur5"] = "ur5"
+    model: Name = "ur5"
+    urdf: Annotated[str, Strict(), Field(min_length=1, max_length=4096)] | None = None  # model = "urdf" only
+    flange: Name | None = None  # default: the bundled arm's flange
+    locked_joints: tuple[Name, ...] = Field(default=(), max_length=64)
     base: Pose = Pose()  # pose of the robot base in {s}
-    q0: tuple[Angle, ...] = Field(min_length=6, max_length=6)  # initial joint angles [deg]
+    q0: tuple[Angle, ...] = Field(min_length=1, max_length=64)  # initial joint angles [deg]
     joint_velocity_limit: JointSpeed = 180.0  # [deg/s], the same for every joint
     joint_lower: tuple[Angle, ...] | None = None  # [deg]; None: the URDF's limits
     joint_upper: tuple[Angle, ...] | None = None  # [deg]; None: the URDF's limits
 
+    def arm(self) -> ArmSpec:
+        """The arm this table names (:func:`rcmbench.robot_files.arm_spec`)."""
+        return arm_spec(self.model, self.urdf, self.flange, self.locked_joints)
+
     @model_validator(mode="after")
     def _limits(self):
-        for name in ("joint_lower", "joint_upper"):
+        try:
+            arm = self.arm()
+        except ArmError as e:
+            raise ValueError(str(e)) from None
+        n = arm.n_joints
+        for name in ("q0", "joint_lower", "joint_upper"):
             v = getattr(self, name)
-            if v is not None and len(v) != 6:
-                raise ValueError(f"{name} needs 6 values [deg], got {len(v)}")
-        urdf = joint_limits_deg(self.model)
-        lower = self.joint_lower or tuple(lo for lo, _ in urdf)
-        upper = self.joint_upper or tuple(hi for _, hi in urdf)
+            if v is not None and len(v) != n:
+                raise ValueError(f"{name} needs {n} values [deg] ({arm.name} has {n} actuated joints: "
+                                 f"{', '.join(j.name for j in arm.joints)}), got {len(v)}")
+        lower = self.joint_lower or tuple(j.lower_deg for j in arm.joints)
+        upper = self.joint_upper or tuple(j.upper_deg for j in arm.joints)
         if any(lo >= hi for lo, hi in zip(lower, upper)):
             raise ValueError("joint_lower must be below joint_upper for every joint")
         outside = [f"q{i + 1} = {q:g} not in [{lo:g}, {hi:g}]" for i, (q, lo, hi) in enumerate(zip(self.q0, lower, upper))
@@ -102,6 +117,10 @@ class RobotConfig(_Strict):
         if outside:
             raise ValueError("q0 must lie inside the joint limits [deg]: " + "; ".join(outside))
         return self
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.q0)
 
 
 class ScopeConfig(_Strict):
@@ -439,7 +458,7 @@ class ScenarioConfig(_Strict):
         RCM_MODELS, CONTROLLERS = registry_module.RCM_MODELS, registry_module.CONTROLLERS
         n_f = self.features.n_features
         n_rcm = RCM_MODELS[self.rcm.model].rows(self.rcm)
-        n_u = 6 + self.scene.scope.n_bend + RCM_MODELS[self.rcm.model].extra_variables
+        n_u = self.scene.robot.n_joints + self.scene.scope.n_bend + RCM_MODELS[self.rcm.model].extra_variables
         g, w = self.controller.gains, self.controller.weights
         _check_len("controller.gains.K_s", g.K_s, n_f)
         _check_len("controller.weights.W_u", w.W_u, n_u)

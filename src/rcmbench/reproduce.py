@@ -18,7 +18,7 @@ import pandas as pd
 
 from rcmbench.api import Result, run
 from rcmbench.calibrate import initial_conditions, plausible
-from rcmbench.cases import Case, bundled_cases
+from rcmbench.cases import Case, arm_cases, base_case_id, bundled_cases
 from rcmbench.report import figures as F
 from rcmbench.report.claims import Claim, RunView, evaluate_claims
 from rcmbench.outputs import check_output_folder, write_folder
@@ -35,6 +35,8 @@ class Reproduction:
     sensitivity: list = field(default_factory=list)
     replays: dict = field(default_factory=dict)
     flexible: dict = field(default_factory=dict)
+    robot: str = "ur5"  # the arm of the main cases
+    by_robot: dict = field(default_factory=dict)  # arm -> its claims (``--robot all``)
     wall_time_s: float = 0.0
 
 
@@ -62,9 +64,15 @@ def write_index(rows: list[dict], out: Path) -> None:
     pd.DataFrame(rows, columns=["case", "run", "path", "rcm", "controller", "status"]).to_csv(out / "index.csv", index=False)
 
 
-def _views(results, errors) -> dict:
-    views = {k: RunView(r.metrics, r.trace) for k, r in results.items()}
-    return _MissingAware(views, errors)
+def _views(results, errors, cases: list[Case] | None = None) -> dict:
+    """Claim views keyed by the base case ids (``case1``, ...); of ``cases`` only when given (another
+    arm's cases, whose ids carry its suffix)."""
+    if cases is None:
+        views = {k: RunView(r.metrics, r.trace) for k, r in results.items()}
+        return _MissingAware(views, errors)
+    keys = {(c.id, n): (base_case_id(c.id), n) for c in cases for n in c.scenarios}
+    views = {keys[k]: RunView(r.metrics, r.trace) for k, r in results.items() if k in keys}
+    return _MissingAware(views, {keys[k]: e for k, e in errors.items() if k in keys})
 
 
 class _MissingAware(dict):
@@ -87,8 +95,9 @@ def make_figures(cases: list[Case], results, fig_dir: Path) -> dict[str, list[tu
             continue
         figs = []
         fs = next(iter(case.scenarios.values())).features.set
-        base_id = case.id.removesuffix("_flexible")
-        if base_id == "case4b":
+        base_id = base_case_id(case.id)
+        on_ur5 = next(iter(case.scenarios.values())).scene.robot.model == "ur5"
+        if base_id == "case4b" and on_ur5:
             zoom_runs = tuple(n for n in traces if results[(case.id, n)].metrics["completed"])
             p = F.rcm_error_figure(case, traces, fig_dir / f"{case.id}_rcm_error", zoom=(40.0, 60.0), zoom_runs=zoom_runs)
             figs.append((p[0], f"{case.spec.title}: RCM error in {{rcm}} [mm] vs time, with zoom-in on 40-60 s for the runs that complete."))
@@ -96,6 +105,10 @@ def make_figures(cases: list[Case], results, fig_dir: Path) -> dict[str, list[tu
             L_rod = case.scenarios[ref].scene.scope.L_rod * 1e-3
             p = F.singularity_figure(case, traces, fig_dir / f"{case.id}_singularity", L_rod, ref)
             figs.append((p[0], "Smallest singular value of [J_t; J_rcm], the factors of det(bJ_b) (elbow, wrist, shoulder) and the insertion L_in along QP 1."))
+        elif base_id == "case4b":
+            zoom_runs = tuple(n for n in traces if results[(case.id, n)].metrics["completed"])
+            p = F.rcm_error_figure(case, traces, fig_dir / f"{case.id}_rcm_error", zoom=(40.0, 60.0), zoom_runs=zoom_runs)
+            figs.append((p[0], f"{case.spec.title}: RCM error in {{rcm}} [mm] vs time, with zoom-in on 40-60 s for the runs that complete."))
         else:
             p = F.rcm_error_figure(case, traces, fig_dir / f"{case.id}_rcm_error")
             figs.append((p[0], f"{case.spec.title}: RCM error in {{rcm}} [mm] vs time."))
@@ -125,7 +138,10 @@ def _num(x, d=3) -> str:
 
 
 def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> Document:
-    doc = Document("rcmbench: reproduction of the paper's case studies")
+    from rcmbench.robot_files import BUNDLED_ARMS
+
+    doc = Document("rcmbench: reproduction of the paper's case studies"
+                   + ("" if rep.robot == "ur5" else f" on the {BUNDLED_ARMS[rep.robot].label}"))
     passed = sum(c.passed for c in rep.claims)
     doc.add(Paragraph(
         f"{passed} of {len(rep.claims)} claims reproduced. Every number below comes from the simulations run by "
@@ -145,6 +161,19 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
         doc.add(Table(["question", "run", "variant", "measured"],
                       [[r.question, r.run, r.variant, r.measured] for r in rep.sensitivity]))
 
+    if len(rep.by_robot) > 1:
+        from rcmbench.robot_files import BUNDLED_ARMS
+
+        doc.add(Heading("Across arms"))
+        counts = ", ".join(f"{BUNDLED_ARMS[a].label}: {sum(c.passed for c in cl)}/{len(cl)}" for a, cl in rep.by_robot.items())
+        doc.add(Paragraph(
+            "The same cases on every bundled arm, each calibrated so that the camera, the trocar and the target are "
+            "exactly where the UR5 paper scene has them (same initial features, same lambda0; `rcmbench calibrate "
+            "--robot NAME`), with the same base pose, scope, gains, weights and limits. Claims reproduced: " + counts
+            + ". On the 7-DoF arms the RCM and the 4-DoF task leave a null space: PI 1, PI 2 and IK take the "
+            "minimum-norm joint velocity of their pseudoinverses, QP 1 the W_u-weighted minimum norm, QP 2 and QP 3 "
+            "the W_u regularisation of their costs; no posture task is added."))
+        doc.add(Table(*robots_table(rep)))
     doc.add(Heading("How runs end", 3))
     ended = [(k, r.termination) for k, r in rep.results.items() if r.termination.reason != "completed"]
     doc.add(Paragraph(
@@ -159,16 +188,18 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
     first = next(iter(cases[0].scenarios.values()))
     sc = first.scene
     doc.add(Paragraph(
-        f"Scene `{sc.name}`: UR5 base at {list(sc.robot.base.xyz)} mm (rpy {list(sc.robot.base.rpy)} deg), rigid scope "
-        f"L_rod = {sc.scope.L_rod:g} mm on tool0 (mount {list(sc.scope.mount.xyz)} mm), trocar at lambda0 = "
+        f"Scene `{sc.name}`: {sc.robot.model} base at {list(sc.robot.base.xyz)} mm (rpy {list(sc.robot.base.rpy)} deg), rigid scope "
+        f"L_rod = {sc.scope.L_rod:g} mm on {sc.robot.arm().flange} (mount {list(sc.scope.mount.xyz)} mm), trocar at lambda0 = "
         f"{sc.trocar.lambda0}, view angle {sc.camera.view_angle:.4f} deg, target {sc.target.width:g} x {sc.target.height:g} mm "
-        f"at yaw {sc.target.yaw:.4f} deg, q0 = {[round(q, 3) for q in sc.robot.q0]} deg. Fitted by `rcmbench calibrate` "
-        "(scipy least squares) from `paper_design.toml`; the design choices are explained in docs/scene.md."))
+        f"at yaw {sc.target.yaw:.4f} deg, q0 = {[round(q, 3) for q in sc.robot.q0]} deg. Fitted by `rcmbench calibrate"
+        + ("` (scipy least squares) from `paper_design.toml`" if sc.robot.model == "ur5" else
+           f" --robot {sc.robot.model}` (its q0 fitted to the UR5 paper scene's camera pose) from `paper_design_{sc.robot.model}.toml`")
+        + "; the design choices are explained in docs/scene.md."))
     doc.add(Table(["stated initial condition", "paper", "this scene", "residual", "tolerance", "ok"],
                   [[c.name, f"{c.stated:g} {c.unit}", f"{c.measured:.4f} {c.unit}", f"{c.residual:+.4f}", f"{c.tolerance:g}",
                     "yes" if c.ok else "NO"] for c in ic["checks"]]))
     doc.add(Paragraph(
-        f"Plausibility: joint angles inside the UR5 limits: {ic['within_joint_limits']}; lowest joint origin "
+        f"Plausibility: joint angles inside the {sc.robot.model} limits: {ic['within_joint_limits']}; lowest joint origin "
         f"{ic['lowest_joint_z_mm']:.1f} mm and lowest scope point {ic['lowest_scope_z_mm']:.1f} mm above the table; "
         f"insertion L_in0 = {ic['L_in0_mm']:.1f} mm; optical axis {ic['optical_axis_tilt_deg']:.3f} deg from vertical; "
         f"overall {'plausible' if plausible(ic) else 'NOT plausible'}."))
@@ -207,7 +238,7 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
         doc.add(Heading(case.spec.title))
         if case.spec.description:
             doc.add(Paragraph(case.spec.description))
-        if case.id == "case4b":
+        if case.id == "case4b" and rep.robot == "ur5":
             doc.add(Paragraph(SINGULARITY_TEXT(rep)))
         elif case.id.endswith("_flexible") and case.id.startswith("case4"):
             doc.add(Paragraph("IK is not run on the flexible scope: its law assumes the camera at the shaft end."))
@@ -371,19 +402,27 @@ def is_reproduction(folder: Path) -> bool:
 
 
 def reproduce(out: Path, progress=None, cases: list[Case] | None = None, replays: bool = True,
-              scope: str = "rigid") -> Reproduction:
+              scope: str = "rigid", robot: str = "ur5") -> Reproduction:
     """The paper's cases on the rigid scope; with ``scope="flexible"`` also on the flexible scope.
+
+    ``robot``: the arm (its calibrated ``paper_<robot>`` scene; ``ur5`` is the paper scene), or
+    ``"all"``: every bundled arm, the UR5's cases as the main ones and a cross-robot table of claims.
 
     ``out`` is refreshed whole: everything is written into a temporary sibling that then replaces
     it (:func:`rcmbench.outputs.write_folder`), so a reader never sees runs, figures and report of
     two reproductions mixed. A non-empty ``out`` that is not a reproduction is refused first."""
+    from rcmbench.robot_files import BUNDLED_ARMS
+
     if scope not in ("rigid", "flexible"):
         raise ValueError(f"scope must be 'rigid' or 'flexible', got '{scope}'")
+    if robot != "all" and robot not in BUNDLED_ARMS:
+        raise ValueError(f"robot must be one of {', '.join(BUNDLED_ARMS)} or 'all', got '{robot}'")
     out = Path(out)
     check_output_folder(out, "reproduce", refresh=True, also_ours=is_reproduction)
     start = time.perf_counter()
     cases = cases if cases is not None else bundled_cases()
-    rep = write_folder(out, lambda tmp: _reproduce_into(tmp, progress, cases, replays, scope, start), command="reproduce")
+    rep = write_folder(out, lambda tmp: _reproduce_into(tmp, progress, cases, replays, scope, start, robot),
+                       command="reproduce")
     moved = lambda p: out / Path(p).relative_to(rep.out)  # noqa: E731 - paths in the temporary folder, now in out
     rep.figures = [moved(p) for p in rep.figures]
     rep.replays = {k: moved(p) for k, p in rep.replays.items()}
@@ -391,13 +430,25 @@ def reproduce(out: Path, progress=None, cases: list[Case] | None = None, replays
     return rep
 
 
-def _reproduce_into(out: Path, progress, cases: list[Case], replays: bool, scope: str, start: float) -> Reproduction:
+def _reproduce_into(out: Path, progress, cases: list[Case], replays: bool, scope: str, start: float,
+                    robot: str = "ur5") -> Reproduction:
     from rcmbench.cases import flexible_cases
+    from rcmbench.robot_files import BUNDLED_ARMS
 
-    results, errors, rows = run_cases(cases, out, progress)
-    claims = evaluate_claims(_views(results, errors))
-    rep = Reproduction(out, results, errors, claims)
-    flex, dropped = (flexible_cases(cases) if scope == "flexible" else ([], []))
+    arms = list(BUNDLED_ARMS) if robot == "all" else [robot]
+    main = cases if arms[0] == "ur5" else arm_cases(cases, arms[0])
+    results, errors, rows = run_cases(main, out, progress)
+    claims = evaluate_claims(_views(results, errors, None if arms[0] == "ur5" else main))
+    rep = Reproduction(out, results, errors, claims, robot=arms[0])
+    rep.by_robot = {arms[0]: claims}
+    for arm in arms[1:]:
+        other = arm_cases(cases, arm)
+        a_results, a_errors, a_rows = run_cases(other, out, progress)
+        results.update(a_results)
+        errors.update(a_errors)
+        rows += a_rows
+        rep.by_robot[arm] = evaluate_claims(_views(a_results, a_errors, other))
+    flex, dropped = (flexible_cases(main) if scope == "flexible" else ([], []))
     if flex:
         f_results, f_errors, f_rows = run_cases(flex, out, progress)
         results.update(f_results)
@@ -406,15 +457,31 @@ def _reproduce_into(out: Path, progress, cases: list[Case], replays: bool, scope
         rep.flexible = {"cases": flex, "dropped": dropped}
     write_index(rows, out)
     (out / "claims.json").write_text(json.dumps([c.as_json() for c in claims], indent=2) + "\n")
-    rep.sensitivity = sensitivity(cases)
+    if len(rep.by_robot) > 1:
+        (out / "claims_by_robot.json").write_text(json.dumps(
+            [{"robot": arm, **c.as_json()} for arm, cl in rep.by_robot.items() for c in cl], indent=2) + "\n")
+    rep.sensitivity = sensitivity(main) if arms[0] == "ur5" else []
     rep.replays = write_replays(results, out) if replays else {}
-    figs = make_figures(cases + flex, results, out / "figures")
+    figs = make_figures(main + flex, results, out / "figures")
     rep.figures = [p for v in figs.values() for p, _ in v]
-    ic = initial_conditions(next(iter(cases[0].scenarios.values())).scene)
+    ic = initial_conditions(next(iter(main[0].scenarios.values())).scene)
     rep.wall_time_s = time.perf_counter() - start
-    build_report(rep, cases + flex, figs, ic).write(out / "report.md", out / "report.html")
+    build_report(rep, main + flex, figs, ic).write(out / "report.md", out / "report.html")
     rep.wall_time_s = time.perf_counter() - start
     return rep
+
+
+def robots_table(rep: Reproduction) -> tuple[list[str], list[list[str]]]:
+    """Per claim: PASS or FAIL on each arm, with the measured numbers."""
+    from rcmbench.robot_files import BUNDLED_ARMS
+
+    arms = list(rep.by_robot)
+    header = ["id", "claim"] + [f"{BUNDLED_ARMS[a].label} ({a})" for a in arms]
+    rows = []
+    for i, c in enumerate(rep.by_robot[arms[0]]):
+        cells = [f"{'PASS' if rep.by_robot[a][i].passed else 'FAIL'}: {rep.by_robot[a][i].measured}" for a in arms]
+        rows.append([c.id, c.claim] + cells)
+    return header, rows
 
 
 __all__ = ["Reproduction", "reproduce"]

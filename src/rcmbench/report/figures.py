@@ -120,9 +120,10 @@ def joint_change_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path,
     fig, axes = plt.subplots(1, len(runs), figsize=(4.2 * len(runs), 3.0), sharey=True, squeeze=False)
     for ax, name in zip(axes[0], runs):
         tr = traces[name]
-        for j in range(1, 7):
+        n = case.scenarios[name].scene.robot.n_joints
+        for j in range(1, n + 1):
             ax.plot(tr["t"], np.degrees(tr[f"q{j}"] - tr[f"q{j}"].iloc[0]), label=f"$\\Delta\\theta_{j}$")
-        q = tr[[f"q{j}" for j in range(1, 7)]].to_numpy()
+        q = tr[[f"q{j}" for j in range(1, n + 1)]].to_numpy()
         d = q[-1] - q[0]
         ax.set_title(f"{case.run_spec(name).label}: $\\Delta\\Theta^T\\Delta\\Theta$ = {d @ d:.3f} rad$^2$", fontsize=9)
         ax.set_xlabel("t [s]")
@@ -202,7 +203,7 @@ def snapshot_figure(case: Case, run: str, trace: pd.DataFrame, t: float, path: P
     robot = LaparoscopeRobot(sc.scene)
     camera = PinholeCamera(sc.scene.camera)
     row = _row_at(trace, t)
-    q = np.array([row[f"q{i}"] for i in range(1, 7)])
+    q = np.array([row[f"q{i}"] for i in range(1, robot.nq + 1)])
     links = robot.joint_positions(q) * 1e3
     pb = np.array([row[f"pb_{a}"] for a in "xyz"])
     pe = np.array([row[f"pe_{a}"] for a in "xyz"])
@@ -211,7 +212,7 @@ def snapshot_figure(case: Case, run: str, trace: pd.DataFrame, t: float, path: P
     verts = np.array([[row[f"v{n}_{a}"] for a in "xyz"] for n in range(1, 5)])
     fig = plt.figure(figsize=(9.0, 4.2))
     ax = fig.add_subplot(1, 2, 1, projection="3d")
-    ax.plot(*links.T, color="0.35", linewidth=3, marker="o", markersize=3, label="UR5 links")
+    ax.plot(*links.T, color="0.35", linewidth=3, marker="o", markersize=3, label=f"{sc.scene.robot.model} links")
     ax.plot(*np.vstack((links[-1], pb)).T, color="0.35", linewidth=2)
     ax.plot(*np.vstack((pb, pe)).T, color="black", linewidth=2, label="shaft")
     ax.scatter(*ptro, color="red", s=40, label="trocar")

@@ -1,11 +1,13 @@
-"""The UR5 holding a rigid laparoscope, through pinocchio.
+"""Any serial arm (a URDF, through pinocchio) holding a laparoscope.
 
-Frames (SPEC section 1): {b} the connector at the proximal end of the shaft, fixed to the
-flange ``tool0`` by the scope mount; {e} the distal end, L_rod along z of {b}; the camera {c}
-coincides with {e} for a rigid scope. All of {b}, {e}, {c}, {rcm} share one orientation.
+Frames (SPEC section 1): {b} the connector at the proximal end of the shaft, fixed to the arm's
+flange frame (``tool0`` on the URs) by the scope mount; {e} the distal end, L_rod along z of {b};
+the camera {c} coincides with {e} for a rigid scope. All of {b}, {e}, {c}, {rcm} share one
+orientation. Joints the scene locks (the Panda's fingers) are removed with pinocchio's reduced
+model, held at zero; N, the number of actuated joints, is whatever the arm has.
 
-The robot base pose in {s} is folded into the model once (the first joint's placement), so
-pinocchio's world frame *is* {s}.
+The robot base pose in {s} is folded into the model once (the placements of the joints attached
+to the world), so pinocchio's world frame *is* {s}.
 """
 
 from __future__ import annotations
@@ -17,16 +19,28 @@ import pinocchio as pin
 
 from rcmbench.config import SceneConfig
 from rcmbench.jit import kernel
-from rcmbench.robot_files import ur5_urdf_path
+from rcmbench.robot_files import ArmSpec, arm_spec
 from rcmbench.scene.scope import BendingSection
 from rcmbench.scene.state import KinematicState
 from rcmbench.spatial import PAPER_ROWS, pose_matrix, skew
 from rcmbench.units import deg_to_rad, mm_to_m
 
 
-@lru_cache(maxsize=1)
+@lru_cache(maxsize=16)
+def arm_model(spec: ArmSpec) -> pin.Model:
+    """pinocchio's model of the arm (locked joints removed, held at zero); a copy is the caller's to change."""
+    model = pin.buildModelFromUrdf(str(spec.urdf))
+    if spec.locked:
+        model = pin.buildReducedModel(model, [model.getJointId(j) for j in spec.locked], pin.neutral(model))
+    names = [model.names[i] for i in range(1, model.njoints)]
+    if model.nq != model.nv or names != [j.name for j in spec.joints]:
+        raise ValueError(f"{spec.urdf.name}: pinocchio's joints {names} are not the URDF's revolute joints "
+                         f"{[j.name for j in spec.joints]}")
+    return model
+
+
 def _ur5_model() -> pin.Model:
-    return pin.buildModelFromUrdf(str(ur5_urdf_path()))
+    return arm_model(arm_spec("ur5"))
 
 
 @kernel
@@ -53,20 +67,23 @@ def rigid_scope_terms(H, J_pin, L_rod, Ad_eb):
 
 
 class LaparoscopeRobot:
-    """A UR5 with a straight laparoscope; one forward-kinematics pass per :meth:`kinematics`."""
+    """An arm with a straight laparoscope; one forward-kinematics pass per :meth:`kinematics`."""
 
     def __init__(self, scene: SceneConfig):
-        model = _ur5_model().copy()
+        self.spec = scene.robot.arm()
+        model = arm_model(self.spec).copy()
         base = pin.SE3(pose_matrix(mm_to_m(scene.robot.base.xyz), deg_to_rad(scene.robot.base.rpy)))
-        model.jointPlacements[1] = base * model.jointPlacements[1]
+        for j in range(1, model.njoints):
+            if model.parents[j] == 0:
+                model.jointPlacements[j] = base * model.jointPlacements[j]
 
-        tool0 = model.frames[model.getFrameId("tool0")]
+        flange = model.frames[model.getFrameId(self.spec.flange)]
         mount = pin.SE3(pose_matrix(mm_to_m(scene.scope.mount.xyz), deg_to_rad(scene.scope.mount.rpy)))
         self.L_rod = float(mm_to_m(scene.scope.L_rod))
-        b_placement = tool0.placement * mount
+        b_placement = flange.placement * mount
         e_placement = b_placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, self.L_rod]))
-        self.fid_b = model.addFrame(pin.Frame("scope_b", tool0.parentJoint, b_placement, pin.FrameType.OP_FRAME))
-        self.fid_e = model.addFrame(pin.Frame("scope_e", tool0.parentJoint, e_placement, pin.FrameType.OP_FRAME))
+        self.fid_b = model.addFrame(pin.Frame("scope_b", flange.parentJoint, b_placement, pin.FrameType.OP_FRAME))
+        self.fid_e = model.addFrame(pin.Frame("scope_e", flange.parentJoint, e_placement, pin.FrameType.OP_FRAME))
         self.base = base  # pose of the robot base in {s}
         scope = scene.scope
         self.n_bend = scope.n_bend
@@ -120,5 +137,5 @@ class LaparoscopeRobot:
         pin.framesForwardKinematics(self.model, self.data, q)
         pts = [self.data.oMi[i].translation.copy() for i in range(1, self.model.njoints)]
         base = self.base_position
-        flange = self.data.oMf[self.model.getFrameId("tool0")].translation.copy()
+        flange = self.data.oMf[self.model.getFrameId(self.spec.flange)].translation.copy()
         return np.vstack([base] + pts + [flange])

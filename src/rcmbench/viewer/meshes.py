@@ -1,8 +1,9 @@
-"""The UR5's meshes from example-robot-data, and where each one is at every step of a trace.
+"""The arm's meshes (from its URDF), and where each one is at every step of a trace.
 
-The collision meshes (binary STL, about 5 400 triangles for the arm) are the real link shapes at
-a size a browser replay can carry; their placements come from pinocchio's geometry model of the
-same robot the simulator uses.
+The collision meshes (binary STL; about 5 400 triangles for the UR5) are the real link shapes at a
+size a browser replay can carry; their placements come from pinocchio's geometry model of the
+same robot the simulator uses (locked joints removed the same way). Meshes that are not binary
+STL files are left out.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from rcmbench.robot_files import example_robot_data_share, ur5_urdf_path
+from rcmbench.robot_files import example_robot_data_share
 from rcmbench.scene.robot import LaparoscopeRobot
 
 
@@ -40,8 +41,13 @@ class RobotMeshes:
     def __init__(self, robot: LaparoscopeRobot):
         share = example_robot_data_share()
         self.robot = robot
-        self.geom = pin.buildGeomFromUrdf(robot.model, str(ur5_urdf_path()), pin.GeometryType.COLLISION,
-                                          package_dirs=[str(share.parent), str(share / "robots")])
+        spec = robot.spec
+        full = pin.buildModelFromUrdf(str(spec.urdf))
+        dirs = [str(share.parent), str(share / "robots"), str(spec.urdf.parent), str(spec.urdf.parent.parent)]
+        geom = pin.buildGeomFromUrdf(full, str(spec.urdf), pin.GeometryType.COLLISION, package_dirs=dirs)
+        if spec.locked:
+            _, geom = pin.buildReducedModel(full, geom, [full.getJointId(j) for j in spec.locked], pin.neutral(full))
+        self.geom = geom
         self.meshes: list[Mesh] = []
         self.ids: list[int] = []
         for i, g in enumerate(self.geom.geometryObjects):
