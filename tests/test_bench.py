@@ -15,15 +15,19 @@ def test_bench_runs_every_pair_and_writes_json(tmp_path):
     assert res.exit_code == 0, res.output
     r = json.loads(out.read_text())
     pairs = pair_scenarios()
-    assert len(r["pairs"]) == len(pairs) and {p["controller"] for p in r["pairs"]} == set(CONTROLLERS)
+    assert r["robots"] == ["ur5", "panda"]
+    assert len(r["pairs"]) == 2 * len(pairs) and {p["controller"] for p in r["pairs"]} == set(CONTROLLERS)
+    assert {p["robot"] for p in r["pairs"]} == {"ur5", "panda"}
     for p in r["pairs"]:
         assert p["steps"] == 20
         assert all(p[f"{ph}_us"] > 0 for ph in PHASES)
         assert p["ratio_to_pink"] > 0
-    assert r["pink"]["median_us"] > 0
-    assert r["case1_run_ms"] > 0 and r["throughput_steps_per_s_per_core"] > 0
-    assert {t["target"] for t in r["targets"]} >= {"QP 1 + closed-loop RCM 2 median <= 50 us", "every controller median <= 100 us"}
-    assert "pink.solve_ik (one frame task, daqp): median" in res.output
+    assert r["pink"]["ur5"]["median_us"] > 0 and r["pink"]["panda"]["median_us"] > 0
+    assert r["case1_run_ms"] > 0 and all(v > 0 for v in r["throughput_steps_per_s_per_core"].values())
+    assert {t["target"] for t in r["targets"]} >= {"QP 1 + closed-loop RCM 2 median <= 20 us (UR5)",
+                                                   "every controller median <= 100 us (every arm)",
+                                                   ">= 15000 control steps/s per core (panda)"}
+    assert "pink.solve_ik on the panda (one frame task, daqp): median" in res.output
     for t in r["targets"]:
         assert t["target"] in res.output and isinstance(t["met"], bool)
 

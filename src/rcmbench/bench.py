@@ -30,7 +30,9 @@ from rcmbench.sim.simulator import Simulation
 from rcmbench.variants import RCM_VARIANTS
 
 PHASES = ("kinematics", "rcm", "features", "solve")
-TARGETS_US = {"qp1 + RCM 2": 50.0, "pi1": 40.0, "any": 100.0}
+BENCH_ROBOTS = ("ur5", "panda")
+QP1_RCM2_TARGET_US = 20.0  # on the UR5
+FIRST_RUN_TARGET_S = 15.0  # a bundled scenario's first run with an empty kernel cache
 QP_RATIO_TARGET = 0.3
 CASE1_RUN_TARGET_MS = 20.0
 THROUGHPUT_TARGET = 15000.0  # control steps / s / core
@@ -42,6 +44,7 @@ class StepTiming:
     pair: str
     rcm: str
     controller: str
+    robot: str
     steps: int
     median_us: float
     p99_us: float
@@ -52,14 +55,19 @@ class StepTiming:
     ratio_to_pink: float | None = None
 
 
-def _base_scenario():
+def _base_scenario(robot: str = "ur5"):
     case = {c.id: c for c in bundled_cases()}["case4a"]
-    return case.scenarios["qp1"].model_dump()
+    d = case.scenarios["qp1"].model_dump()
+    if robot != "ur5":
+        from rcmbench.config import load_scene, resolve_scene_path
+
+        d["scene"] = load_scene(resolve_scene_path(f"paper_{robot}", None)).model_dump()
+    return d
 
 
-def pair_scenarios() -> list[tuple[str, str, dict]]:
-    """Every valid (RCM variant, controller) pair on Case 4 scenario 1 (the line)."""
-    base = _base_scenario()
+def pair_scenarios(robot: str = "ur5") -> list[tuple[str, str, dict]]:
+    """Every valid (RCM variant, controller) pair on Case 4 scenario 1 (the line), on that arm's paper scene."""
+    base = _base_scenario(robot)
     out = []
     for label, rcm in RCM_VARIANTS.items():
         for name in CONTROLLERS:
@@ -110,30 +118,32 @@ def round_sizes(steps: int, rounds: int = ROUNDS) -> list[int]:
     return [steps // k + (1 if i < steps % k else 0) for i in range(k)]
 
 
-def summarize(label: str, rcm: str, controller: str, stamps: np.ndarray) -> StepTiming:
+def summarize(label: str, rcm: str, controller: str, stamps: np.ndarray, robot: str = "ur5") -> StepTiming:
     total = (stamps[:, -1] - stamps[:, 0]) / 1e3
     phases = np.diff(stamps, axis=1) / 1e3
     med = np.median(phases, axis=0)
-    return StepTiming(label, rcm, controller, len(total), float(np.median(total)), float(np.percentile(total, 99)),
+    return StepTiming(label, rcm, controller, robot, len(total), float(np.median(total)), float(np.percentile(total, 99)),
                       *(float(x) for x in med))
 
 
-def pink_stepper(q_states: list[np.ndarray]):
+def pink_stepper(q_states: list[np.ndarray], robot: str = "ur5"):
     """A function timing ``n`` pink steps [us] (``Configuration.update`` + ``pink.solve_ik`` with one
-    FrameTask on tool0, position and orientation, daqp, dt = 0.1 s), or None without pink."""
+    FrameTask on the arm's flange, position and orientation, daqp, dt = 0.1 s), or None without pink."""
     try:
         import pink
         import pinocchio as pin
         from pink.tasks import FrameTask
     except ImportError:
         return None
-    from rcmbench.scene.robot import _ur5_model
+    from rcmbench.robot_files import arm_spec
+    from rcmbench.scene.robot import arm_model
 
-    model = _ur5_model()
+    spec = arm_spec(robot)
+    model = arm_model(spec)
     data = model.createData()
     cfg = pink.Configuration(model, data, q_states[0])
-    task = FrameTask("tool0", position_cost=1.0, orientation_cost=1.0)
-    task.set_target(cfg.get_transform_frame_to_world("tool0") * pin.SE3(np.eye(3), np.array([0.01, 0.0, 0.0])))
+    task = FrameTask(spec.flange, position_cost=1.0, orientation_cost=1.0)
+    task.set_target(cfg.get_transform_frame_to_world(spec.flange) * pin.SE3(np.eye(3), np.array([0.01, 0.0, 0.0])))
     counter = [0]
 
     def timed(n: int) -> np.ndarray:
@@ -168,8 +178,12 @@ def case1_run_ms(repeats: int = 20) -> float:
     return float(np.median(ts) * 1e3)
 
 
-def _throughput_worker(seconds: float) -> tuple[int, float]:
+def _throughput_worker(seconds: float, robot: str = "ur5") -> tuple[int, float]:
+    from rcmbench.cases import arm_cases
+
     case = {c.id: c for c in bundled_cases()}["case4a"]
+    if robot != "ur5":
+        case = arm_cases([case], robot)[0]
     sims = [Simulation(sc) for sc in case.scenarios.values()]
     steps, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < seconds:
@@ -179,72 +193,105 @@ def _throughput_worker(seconds: float) -> tuple[int, float]:
     return steps, time.perf_counter() - t0
 
 
-def throughput(seconds: float = 2.0) -> float:
-    """Control steps per second on one core, whole runs of Case 4 s1 (every controller), tracing on.
-    (Scaling over cores is ``rcmbench throughput``'s job.)"""
-    steps, elapsed = _throughput_worker(seconds)
+def throughput(seconds: float = 2.0, robot: str = "ur5") -> float:
+    """Control steps per second on one core, whole runs of Case 4 s1 (every controller) on that arm,
+    tracing on. (Scaling over cores is ``rcmbench throughput``'s job.)"""
+    steps, elapsed = _throughput_worker(seconds, robot)
     return steps / elapsed
 
 
-def run_bench(steps: int = 2000, warmup: int = 200, progress=None, throughput_seconds: float = 2.0) -> dict:
-    pairs = pair_scenarios()
-    setups = []
-    for label, name, sc in pairs:
-        sim = Simulation(validate_scenario(sc))
-        setups.append((label, name, sim, visited_states(sim)))
-    q_states = [u[: setups[0][2].robot.nq] for u, _, _ in setups[0][3]]
-    pink_timed = pink_stepper(q_states)
+def first_run_seconds(scenario: str = "line_qp1_rcm2") -> float:
+    """Wall time [s] of ``rcmbench run SCENARIO`` in a new process with an empty kernel cache (a
+    fresh install's first run: imports, compiling what the run uses, the run, writing it)."""
+    import subprocess
+    import sys
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "rcmbench.cli", "run", scenario, "--out", f"{out}/run"], env=env,
+                       check=True, capture_output=True)
+        return time.perf_counter() - t0
+
+
+def run_bench(steps: int = 2000, warmup: int = 200, progress=None, throughput_seconds: float = 2.0,
+              robots=BENCH_ROBOTS, first_run: bool = False) -> dict:
+    """Every pair on every arm in ``robots``, and pink on each arm, in interleaved rounds."""
+    setups = []  # (robot, label, name, sim, states)
+    pinks = {}
+    for robot in robots:
+        first = None
+        for label, name, sc in pair_scenarios(robot):
+            sim = Simulation(validate_scenario(sc))
+            states = visited_states(sim)
+            setups.append((robot, label, name, sim, states))
+            first = first or (sim, states)
+        timed = pink_stepper([u[: first[0].robot.nq] for u, _, _ in first[1]], robot)
+        if timed is not None:
+            pinks[robot] = timed
     stamps: list[list[np.ndarray]] = [[] for _ in setups]
-    pink_ts: list[np.ndarray] = []
+    pink_ts: dict[str, list[np.ndarray]] = {r: [] for r in pinks}
     sizes = round_sizes(steps)
     done = 0
     for r, n in enumerate(sizes):  # interleaved: every pair (and pink) gets a slice per round
         warm = warmup if r == 0 else warmup // ROUNDS  # each slice starts warm: its own code, not the last pair's
-        for j, (label, name, sim, states) in enumerate(setups):
+        for j, (robot, label, name, sim, states) in enumerate(setups):
             stamps[j].append(time_steps(sim, states, n, warm, start=done))
-        if pink_timed is not None:
-            pink_timed(warm)
-            pink_ts.append(pink_timed(n))
+        for robot, timed in pinks.items():
+            timed(warm)
+            pink_ts[robot].append(timed(n))
         done += n
         if progress:
             progress(r + 1, len(sizes))
-    timings = [summarize(f"{label} / {name}", label, name, np.concatenate(st))
-               for (label, name, _, _), st in zip(setups, stamps)]
-    pink = None if pink_timed is None else _pink_summary(np.concatenate(pink_ts), pink_timed.version)
-    if pink:
-        for t in timings:
-            t.ratio_to_pink = t.median_us / pink["median_us"]
+    timings = [summarize(f"{label} / {name}", label, name, np.concatenate(st), robot)
+               for (robot, label, name, _, _), st in zip(setups, stamps)]
+    pink = {robot: _pink_summary(np.concatenate(ts), pinks[robot].version) for robot, ts in pink_ts.items()}
+    for t in timings:
+        if t.robot in pink:
+            t.ratio_to_pink = t.median_us / pink[t.robot]["median_us"]
     result = {
         "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine(),
                     "cpu_count": os.cpu_count()},
         "steps_per_pair": steps,
         "warmup": warmup,
+        "robots": list(robots),
         "pairs": [asdict(t) for t in timings],
-        "pink": pink,
+        "pink": pink or None,
         "case1_run_ms": case1_run_ms(),
-        "throughput_steps_per_s_per_core": throughput(throughput_seconds),
+        "throughput_steps_per_s_per_core": {robot: throughput(throughput_seconds, robot) for robot in robots},
+        "first_run_s": first_run_seconds() if first_run else None,
     }
     result["targets"] = check_targets(result)
     return result
 
 
 def check_targets(r: dict) -> list[dict]:
-    """The issue's targets with the measured value and whether each is met."""
+    """The targets with the measured value and whether each is met."""
     pairs = r["pairs"]
-    qp1_rcm2 = next(p for p in pairs if p["rcm"] == "RCM 2" and p["controller"] == "qp1")
+    out = []
+    ur5 = [p for p in pairs if p["robot"] == "ur5"]
+    if ur5:
+        qp1_rcm2 = next(p for p in ur5 if p["rcm"] == "RCM 2" and p["controller"] == "qp1")
+        out.append({"target": f"QP 1 + closed-loop RCM 2 median <= {QP1_RCM2_TARGET_US:g} us (UR5)",
+                    "measured": qp1_rcm2["median_us"], "met": qp1_rcm2["median_us"] <= QP1_RCM2_TARGET_US})
     pi1 = [p["median_us"] for p in pairs if p["controller"] == "pi1"]
-    out = [
-        {"target": "QP 1 + closed-loop RCM 2 median <= 50 us", "measured": qp1_rcm2["median_us"], "met": qp1_rcm2["median_us"] <= 50.0},
-        {"target": "PI 1 median <= 40 us (slowest RCM variant)", "measured": max(pi1), "met": max(pi1) <= 40.0},
-        {"target": "every controller median <= 100 us", "measured": max(p["median_us"] for p in pairs),
+    out += [
+        {"target": "PI 1 median <= 40 us (slowest RCM variant, every arm)", "measured": max(pi1), "met": max(pi1) <= 40.0},
+        {"target": "every controller median <= 100 us (every arm)", "measured": max(p["median_us"] for p in pairs),
          "met": max(p["median_us"] for p in pairs) <= 100.0},
     ]
-    if r["pink"]:
-        worst = max(p["ratio_to_pink"] for p in pairs if CONTROLLERS[p["controller"]].bounded)
-        out.append({"target": "every QP controller's ratio to pink.solve_ik <= 0.3", "measured": worst, "met": worst <= QP_RATIO_TARGET})
+    for robot in r["robots"]:
+        if r["pink"] and robot in r["pink"]:
+            worst = max(p["ratio_to_pink"] for p in pairs if p["robot"] == robot and CONTROLLERS[p["controller"]].bounded)
+            out.append({"target": f"every QP controller's ratio to pink.solve_ik <= 0.3 ({robot})", "measured": worst,
+                        "met": worst <= QP_RATIO_TARGET})
     out.append({"target": "Case 1 run (101 steps, tracing) <= 20 ms", "measured": r["case1_run_ms"], "met": r["case1_run_ms"] <= CASE1_RUN_TARGET_MS})
-    out.append({"target": ">= 15000 control steps/s per core", "measured": r["throughput_steps_per_s_per_core"],
-                "met": r["throughput_steps_per_s_per_core"] >= THROUGHPUT_TARGET})
+    for robot, tp in r["throughput_steps_per_s_per_core"].items():
+        out.append({"target": f">= 15000 control steps/s per core ({robot})", "measured": tp, "met": tp >= THROUGHPUT_TARGET})
+    if r.get("first_run_s") is not None:
+        out.append({"target": f"first run of a bundled scenario, empty kernel cache <= {FIRST_RUN_TARGET_S:g} s",
+                    "measured": r["first_run_s"], "met": r["first_run_s"] <= FIRST_RUN_TARGET_S})
     return out
 
 

@@ -57,10 +57,12 @@ def _progress() -> Progress:
 def _run_with_progress(scenario, progress: Progress, label: str):
     from rcmbench.api import run
 
-    task = progress.add_task(label, total=None)
+    # until the first step is done: the first run after an install (or a kernel change) compiles here
+    task = progress.add_task(escape(f"{label}: starting (the first run after an install compiles the control step, "
+                                    "once; cached afterwards)"), total=None)
 
     def tick(k: int, K: int) -> None:
-        progress.update(task, completed=k, total=K)
+        progress.update(task, completed=k, total=K, description=escape(label))
 
     result = run(scenario, progress=tick)
     progress.update(task, completed=result.metrics["steps"])
@@ -344,17 +346,24 @@ def bench_cmd(
     steps: int = typer.Option(2000, min=10, help="Timed control steps per pair, after the warm-up."),
     warmup: int = typer.Option(200, min=0, help="Untimed steps first."),
     json_out: Path = typer.Option(Path("bench.json"), "--json", help="Write the full results here."),
-    throughput_seconds: float = typer.Option(2.0, min=0.1, help="How long to measure whole-run throughput [s]."),
+    throughput_seconds: float = typer.Option(2.0, min=0.1, help="How long to measure whole-run throughput [s], per arm."),
     profile: str = typer.Option(None, help="Profile one pair instead, e.g. 'RCM 2/qp1' (cProfile, by own time)."),
+    robots: list[str] = typer.Option(["ur5", "panda"], "--robot", help="Arms to time (repeat the option): ur5, ur10, panda, xarm7."),
+    first_run: bool = typer.Option(False, "--first-run", help="Also time a bundled scenario's first run with an empty "
+                                                              "kernel cache (a new process; about a minute)."),
 ) -> None:
-    """Time one control step for every controller x RCM variant, beside pink.solve_ik."""
+    """Time one control step for every controller x RCM variant on each arm, beside pink.solve_ik."""
     import json
 
     from rcmbench.api import json_safe
     from rcmbench.bench import profile_pair, run_bench
     from rcmbench.outputs import check_output_file, write_file
+    from rcmbench.robot_files import BUNDLED_ARMS
 
     _checked(check_output_file, json_out)
+    bad = [r for r in robots if r not in BUNDLED_ARMS]
+    if bad:
+        _fail(f"--robot: unknown arm(s) {bad}; allowed: {', '.join(BUNDLED_ARMS)}")
     if profile:
         rcm_label, _, ctrl = profile.rpartition("/")
         try:
@@ -366,20 +375,26 @@ def bench_cmd(
     with _progress() as progress:
         task = progress.add_task("timing rounds", total=None)
         r = run_bench(steps, warmup, progress=lambda k, K: progress.update(task, completed=k, total=K),
-                      throughput_seconds=throughput_seconds)
+                      throughput_seconds=throughput_seconds, robots=tuple(dict.fromkeys(robots)), first_run=first_run)
     t = Table(title=f"One control step, {steps} steps per pair (microseconds, median unless marked)")
-    for col in ("RCM variant", "controller", "median", "p99", "kinematics", "rcm", "features", "solve", "ratio to pink"):
-        t.add_column(col, justify="left" if col in ("RCM variant", "controller") else "right")
+    for col in ("arm", "RCM variant", "controller", "median", "p99", "kinematics", "rcm", "features", "solve", "ratio to pink"):
+        t.add_column(col, justify="left" if col in ("arm", "RCM variant", "controller") else "right")
     for p in r["pairs"]:
         ratio = "" if p["ratio_to_pink"] is None else f"{p['ratio_to_pink']:.2f}"
-        t.add_row(p["rcm"], p["controller"], *(f"{p[k]:.1f}" for k in ("median_us", "p99_us", "kinematics_us", "rcm_us", "features_us", "solve_us")), ratio)
+        t.add_row(p["robot"], escape(p["rcm"]), p["controller"],
+                  *(f"{p[k]:.1f}" for k in ("median_us", "p99_us", "kinematics_us", "rcm_us", "features_us", "solve_us")), ratio)
     console.print(t)
-    if r["pink"]:
-        console.print(f"pink.solve_ik (one frame task, daqp): median {r['pink']['median_us']:.1f} us, p99 {r['pink']['p99_us']:.1f} us")
-    else:
-        console.print("pink is not installed (pip install 'rcmbench[bench]'): no reference timing")
-    console.print(f"Case 1 run (101 steps, tracing on): {r['case1_run_ms']:.2f} ms; "
-                  f"throughput {r['throughput_steps_per_s_per_core']:.0f} control steps/s on one core")
+    for robot in r["robots"]:
+        pk = (r["pink"] or {}).get(robot)
+        if pk:
+            console.print(f"pink.solve_ik on the {robot} (one frame task, daqp): median {pk['median_us']:.1f} us, "
+                          f"p99 {pk['p99_us']:.1f} us")
+        else:
+            console.print(escape("pink is not installed (pip install 'rcmbench[bench]'): no reference timing"))
+    console.print(f"Case 1 run (101 steps, tracing on): {r['case1_run_ms']:.2f} ms; throughput on one core: "
+                  + ", ".join(f"{tp:.0f} control steps/s ({robot})" for robot, tp in r["throughput_steps_per_s_per_core"].items()))
+    if r["first_run_s"] is not None:
+        console.print(f"first run of line_qp1_rcm2 in a new process with an empty kernel cache: {r['first_run_s']:.1f} s")
     for tg in r["targets"]:
         console.print(f"{'[green]met[/]' if tg['met'] else '[red]not met[/]'}  {escape(tg['target'])}: {tg['measured']:.2f}")
     write_file(json_out, json.dumps(json_safe(r), indent=2) + "\n")
