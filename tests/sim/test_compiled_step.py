@@ -137,3 +137,19 @@ def test_a_controller_without_a_compiled_law_runs_through_its_solve(monkeypatch)
     assert sim.compiled_step is None
     buf, term, _ = sim.run()
     assert term.reason == "completed" and np.all(buf.frame()["dq1"] == 0.0)
+
+
+def test_the_compiled_dispatch_raises_for_an_index_it_does_not_know():
+    """A model or controller missing from the dispatch is an error, never another one's kernel."""
+    import numpy as np
+
+    from rcmbench.control.laws import LAWS, apply_law
+    from rcmbench.rcm.kernels import TERMS, apply_terms
+
+    z3, z33, z6 = np.zeros(3), np.eye(3), np.zeros((6, 6))
+    with pytest.raises(ValueError, match="no RCM terms kernel"):
+        apply_terms(len(TERMS), z3, z3, z33, z6, z6, 0.45, 0.0, z3, 5.0, True, 2, False, False)
+    e = np.zeros((0, 6))
+    with pytest.raises(ValueError, match="no controller law"):
+        apply_law(len(LAWS), np.zeros((4, 6)), e, np.zeros(4), np.zeros(0), -np.ones(6), np.ones(6), np.ones(6),
+                  np.ones(4), np.ones(0), np.zeros((4, 6)), z6, 0.45, 0.66)

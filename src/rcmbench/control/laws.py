@@ -1,8 +1,8 @@
 """Every controller's law by index, for compiled callers (the simulator's compiled step).
 
 The laws share one signature (:class:`rcmbench.control.base.Controller`); :func:`apply_law`
-switches on the index. A controller whose law is not listed here still runs, through its own
-``solve`` (the simulator's object path).
+switches on the index and raises for an index it does not know. A controller whose law is not
+listed here still runs, through its own ``solve`` (the simulator's object path).
 """
 
 from __future__ import annotations
@@ -35,6 +35,8 @@ def apply_law(index, J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b
         u, a, b, c = qp2_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam)
     elif index == 4:
         u, a, b, c = qp3_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam)
-    else:
+    elif index == 5:
         u, a, b, c = ik_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam)
+    else:  # never another controller's law
+        raise ValueError("apply_law: no controller law with this index")
     return u, int(a), int(b), int(c)

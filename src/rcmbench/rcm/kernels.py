@@ -1,8 +1,8 @@
 """Every RCM model's terms kernel by index, for compiled callers (the simulator's compiled step).
 
 The kernels share one signature (:class:`rcmbench.rcm.base.RcmModel`); :func:`apply_terms`
-switches on the index. A model whose kernel is not listed here still runs, through its own
-``evaluate`` (the simulator's object path).
+switches on the index and raises for an index it does not know. A model whose kernel is not listed
+here still runs, through its own ``evaluate`` (the simulator's object path).
 """
 
 from __future__ import annotations
@@ -34,6 +34,8 @@ def apply_terms(index, p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, gain, closed
         J, v, p, lam = shaft_projection_terms(*a)
     elif index == 2:
         J, v, p, lam = virtual_joint_terms(*a)
-    else:
+    elif index == 3:
         J, v, p, lam = free_camera_terms(*a)
+    else:  # never another model's terms
+        raise ValueError("apply_terms: no RCM terms kernel with this index")
     return np.ascontiguousarray(J), v, p, float(lam)
