@@ -41,7 +41,8 @@ def test_run_that_stops_early_exits_1(tmp_path):
 def test_list_shows_the_registries_and_bundled_scenarios():
     res = runner.invoke(app, ["list"])
     assert res.exit_code == 0
-    for word in ("rcm1", "rcm2", "rcm3", "pi1", "pi2", "qp1", "qp2", "qp3", "ik", "4dof", "2dof", "default"):
+    for word in ("rcm1", "rcm2", "rcm3", "pi1", "pi2", "qp1", "qp2", "qp3", "ik", "4dof", "2dof", "default", "panda",
+                 "xarm7", "ur10", "panda_link8", "paper_xarm7"):
         assert word in res.output
     for n in bundled_names("scenarios"):
         assert n in res.output

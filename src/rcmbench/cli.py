@@ -158,6 +158,16 @@ def list_cmd() -> None:
     for k, cls in FEATURE_SETS.items():
         t.add_row(k, ", ".join(f"{n} [{u}]" for n, u in zip(cls.names, cls.units)))
     console.print(t)
+    from rcmbench.robot_files import BUNDLED_ARMS, arm_spec
+
+    t = Table(title="Bundled arms (robot.model; or model = \"urdf\" with urdf and flange)")
+    for col in ("model", "arm", "joints", "flange", "locked joints", "paper scene"):
+        t.add_column(col)
+    for k, arm in BUNDLED_ARMS.items():
+        spec = arm_spec(k)
+        t.add_row(k, arm.label, str(spec.n_joints), spec.flange, ", ".join(spec.locked) or "none",
+                  "paper" if k == "ur5" else f"paper_{k}")
+    console.print(t)
     t = Table(title="Bundled scenes, scenarios, cases and sweeps")
     t.add_column("kind")
     t.add_column("name")
