@@ -38,7 +38,6 @@ Length = Num(ge=-1e4, le=1e4)  # a position coordinate [mm]: within 10 m
 Angle = Num(ge=-720.0, le=720.0)  # [deg]
 Vec3 = tuple[Length, Length, Length]
 PositiveFloat = Num(gt=0.0)
-NonNegFloat = Num(ge=0.0)
 Gain = Num(ge=0.0, le=1e4)  # [1/s]
 WeightValue = Num(ge=1e-12, le=1e12)
 JointSpeed = Num(ge=1e-3, le=1e5)  # [deg/s]

@@ -82,9 +82,6 @@ def drop_stale_caches(package: Path = PACKAGE, stamp: Path = STAMP) -> bool:
 
 drop_stale_caches()
 
-COMPILED: list[str] = []  # qualified names of the kernels bound so far in this process (for status lines)
-
-
 class Kernel:
     """A function compiled by numba on first use; calling it calls the compiled form."""
 
@@ -117,7 +114,6 @@ class Kernel:
             # a kernel that names itself, or two that name each other, find it already made
             self._dispatcher = njit(**opts)(self.py_func)
             _bind_globals(self.py_func)
-            COMPILED.append(f"{self.py_func.__module__}.{self.py_func.__qualname__}")
         return self._dispatcher
 
     def __call__(self, *args):

@@ -151,24 +151,12 @@ def write_marker(folder: Path, command: str) -> None:
 
 def write_file(path: Path, data: bytes | str) -> Path:
     """Write one file atomically (a temporary file in the same folder, then ``os.replace``)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}")
-    try:
-        if isinstance(data, str):
-            tmp.write_text(data)
-        else:
-            tmp.write_bytes(data)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
-    return path
+    return write_with(path, lambda tmp: tmp.write_text(data) if isinstance(data, str) else tmp.write_bytes(data))
 
 
 def write_with(path: Path, writer: Callable[[Path], object]) -> Path:
-    """Write one file atomically through ``writer(tmp_path)`` (for libraries that write to a path).
+    """Write one file atomically through ``writer(tmp_path)`` (for libraries that write to a path):
+    a hidden temporary file in the same folder, then ``os.replace``; removed if ``writer`` fails.
 
     The temporary name keeps the suffix, so writers that choose a format by it still do."""
     path = Path(path)

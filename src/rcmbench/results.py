@@ -15,6 +15,9 @@ from pathlib import Path
 
 import pandas as pd
 
+from rcmbench.config import ConfigError, validate_scene
+from rcmbench.vision.camera import PinholeCamera
+
 MAX_RUN_JSON_BYTES = 64 << 20
 # columns every trace has, whatever the arm and the feature set (SPEC section 9)
 FIXED_COLUMNS = ("k", "t", "q1", "dq1", "lam", "dlam", "s1", "sd1", "pb_x", "pb_y", "pb_z", "pe_x", "pe_y", "pe_z",
@@ -67,8 +70,6 @@ def read_info(folder: Path) -> dict:
     for key, kind in (("scene", dict), ("camera", dict), ("rcm", dict), ("controller", dict), ("termination", dict)):
         if not isinstance(info.get(key), kind):
             raise RunFolderError(path, f"'{key}' is missing or not an object: not a run.json this project wrote")
-    from rcmbench.config import ConfigError, validate_scene
-
     try:
         validate_scene(info["scene"])
     except ConfigError as e:
@@ -83,11 +84,8 @@ def _unfold_sweep_record(path: Path, rec: dict) -> dict:
     """A sweep run's record in a single run's layout: what the readers need from its scenario."""
     sc = rec["scenario"]
     scene = sc.get("scene")
-    if not isinstance(scene, dict) or not isinstance(sc.get("camera", {}), dict):
+    if not isinstance(scene, dict):
         raise RunFolderError(path, "'scenario.scene' is missing: not a run.json this project wrote")
-    from rcmbench.config import ConfigError, validate_scene
-    from rcmbench.vision.camera import PinholeCamera
-
     try:
         camera = PinholeCamera(validate_scene(scene).camera).intrinsics()
     except ConfigError as e:
@@ -128,8 +126,6 @@ def read_trace(folder: Path, info: dict | None = None) -> pd.DataFrame:
     if bad:
         raise RunFolderError(path, f"non-numeric trace column(s) {', '.join(bad[:6])}")
     if info is not None:
-        from rcmbench.config import validate_scene
-
         scene = validate_scene(info["scene"])
         nq = len(scene.robot.q0) + scene.scope.n_bend
         q = [c for c in trace.columns if c.startswith("q") and c[1:].isdigit()]

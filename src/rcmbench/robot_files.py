@@ -86,10 +86,6 @@ def urdf_path(model: str) -> Path:
     return example_robot_data_share() / BUNDLED_ARMS[model].urdf
 
 
-def ur5_urdf_path() -> Path:
-    return urdf_path("ur5")
-
-
 def arm_spec(model: str = "ur5", urdf: str | None = None, flange: str | None = None,
              locked: tuple[str, ...] = ()) -> ArmSpec:
     """The arm a scene names: a bundled ``model``, or ``model = "urdf"`` with a URDF path and flange."""
@@ -140,8 +136,3 @@ def _read_arm(name: str, path: str, flange: str, locked: tuple[str, ...]) -> Arm
     if not joints:
         raise ArmError(f"{Path(path).name} has no actuated joint")
     return ArmSpec(name, Path(path), flange, locked, tuple(joints))
-
-
-def joint_limits_deg(model: str) -> tuple[tuple[float, float], ...]:
-    """``(lower, upper)`` [deg] of each actuated joint of a bundled arm, in URDF order."""
-    return tuple((j.lower_deg, j.upper_deg) for j in arm_spec(model).joints)

@@ -1,7 +1,6 @@
 """The compiled linear algebra agrees with numpy's to round-off (same LAPACK routines, other call paths)."""
 
 import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 

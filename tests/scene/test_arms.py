@@ -7,7 +7,13 @@ import pytest
 
 import rcmbench
 from rcmbench.calibrate import initial_conditions, plausible
-from rcmbench.config import ConfigError, load_scene, resolve_scene_path, validate_scenario, validate_scene
+from rcmbench.config import (
+    ConfigError,
+    load_scene,
+    resolve_scene_path,
+    validate_scenario,
+    validate_scene,
+)
 from rcmbench.registry import CONTROLLERS
 from rcmbench.robot_files import BUNDLED_ARMS, arm_spec, urdf_path
 from rcmbench.scene.robot import LaparoscopeRobot, arm_model

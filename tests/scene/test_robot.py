@@ -2,7 +2,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from rcmbench.robot_files import ur5_urdf_path
+from rcmbench.robot_files import urdf_path
 from rcmbench.spatial import pin_to_paper_twist_rows
 from tests.conftest import central_difference, rel_err
 
@@ -10,7 +10,7 @@ TOL = 1e-5
 
 
 def test_urdf_comes_from_the_example_robot_data_wheel():
-    p = ur5_urdf_path()
+    p = urdf_path("ur5")
     assert p.exists() and p.name == "ur5_robot.urdf"
     assert "example-robot-data" in str(p)
 

@@ -29,6 +29,17 @@ def cfg(**over) -> SweepConfig:
     return SweepConfig(**base)
 
 
+SMALL_SWEEP = """
+    name = "t"
+    motions = ["static_2dof"]
+    [[pairs]]
+    rcm = "RCM 2"
+    controller = "qp1"
+    [overrides]
+    T = {T}
+"""
+
+
 def sweep_file(tmp_path, text: str) -> Path:
     f = tmp_path / "s.toml"
     f.write_text(textwrap.dedent(text))
@@ -72,15 +83,7 @@ def test_resuming_a_folder_of_an_edited_sweep_is_refused_unless_restarted(tmp_pa
 
 
 def test_the_cli_refuses_an_edited_sweep_and_restarts_on_request(tmp_path):
-    text = """
-        name = "t"
-        motions = ["static_2dof"]
-        [[pairs]]
-        rcm = "RCM 2"
-        controller = "qp1"
-        [overrides]
-        T = {T}
-    """
+    text = SMALL_SWEEP
     out = tmp_path / "out"
     assert invoke("sweep", sweep_file(tmp_path, text.replace("{T}", "1.0")), "--out", out, "--workers", 1).exit_code == 0
     res = invoke("sweep", sweep_file(tmp_path, text.replace("{T}", "2.0")), "--out", out, "--workers", 1)
@@ -104,15 +107,7 @@ def test_a_foreign_folder_is_refused(tmp_path):
 
 
 def test_rerun_accepts_only_ids_of_this_sweep(tmp_path):
-    f = sweep_file(tmp_path, """
-        name = "t"
-        motions = ["static_2dof"]
-        [[pairs]]
-        rcm = "RCM 2"
-        controller = "qp1"
-        [overrides]
-        T = 1.0
-    """)
+    f = sweep_file(tmp_path, SMALL_SWEEP.replace("{T}", "1.0"))
     out = tmp_path / "out"
     assert invoke("sweep", f, "--out", out, "--workers", 1).exit_code == 0
     rid = next(p.name for p in (out / "runs").iterdir())

@@ -19,7 +19,7 @@ import pinocchio as pin
 
 from rcmbench.config import SceneConfig
 from rcmbench.jit import kernel
-from rcmbench.robot_files import ArmSpec, arm_spec
+from rcmbench.robot_files import ArmSpec
 from rcmbench.scene.scope import BendingSection
 from rcmbench.scene.state import KinematicState
 from rcmbench.spatial import PAPER_ROWS, pose_matrix, skew
@@ -37,10 +37,6 @@ def arm_model(spec: ArmSpec) -> pin.Model:
         raise ValueError(f"{spec.urdf.name}: pinocchio's joints {names} are not the URDF's revolute joints "
                          f"{[j.name for j in spec.joints]}")
     return model
-
-
-def _ur5_model() -> pin.Model:
-    return arm_model(arm_spec("ur5"))
 
 
 @kernel
