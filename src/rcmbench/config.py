@@ -363,11 +363,18 @@ class Weights(_Strict):
 
 
 class ControllerConfig(_Strict):
-    """The velocity-level controller (SPEC section 6) with its gains and weights."""
+    """The velocity-level controller (SPEC section 6) with its gains and weights.
+
+    ``posture_gain`` K_p [1/s] > 0 adds a joint-centring posture task, served last: the preferred
+    velocity ``u_pref = K_p (q_mid - q)`` (q_mid the middle of each joint's limits) in the null space
+    of the tasks (PI 1, PI 2, IK) or as the target of the effort term ``(u_dot - u_pref)' W_u
+    (u_dot - u_pref)`` (QP 1-3). 0 (default): none, the minimum-norm (W_u-weighted) solution. It
+    matters on redundant arms (7 DoF), whose RCM and 4-DoF task leave a null space."""
 
     name: Name
     gains: Gains = Gains()
     weights: Weights = Weights()
+    posture_gain: Gain = 0.0  # [1/s]
 
     @field_validator("name")
     @classmethod

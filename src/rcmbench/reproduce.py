@@ -14,11 +14,13 @@ import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from rcmbench.api import Result, run
 from rcmbench.calibrate import initial_conditions, plausible
 from rcmbench.cases import Case, arm_cases, base_case_id, bundled_cases
+from rcmbench.config import validate_scenario
 from rcmbench.report import figures as F
 from rcmbench.report.claims import Claim, RunView, evaluate_claims
 from rcmbench.outputs import check_output_folder, write_folder
@@ -37,6 +39,7 @@ class Reproduction:
     flexible: dict = field(default_factory=dict)
     robot: str = "ur5"  # the arm of the main cases
     by_robot: dict = field(default_factory=dict)  # arm -> its claims (``--robot all``)
+    posture: list = field(default_factory=list)  # rows of :func:`posture_study` (redundant arms)
     wall_time_s: float = 0.0
 
 
@@ -172,8 +175,18 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
             "--robot NAME`), with the same base pose, scope, gains, weights and limits. Claims reproduced: " + counts
             + ". On the 7-DoF arms the RCM and the 4-DoF task leave a null space: PI 1, PI 2 and IK take the "
             "minimum-norm joint velocity of their pseudoinverses, QP 1 the W_u-weighted minimum norm, QP 2 and QP 3 "
-            "the W_u regularisation of their costs; no posture task is added."))
+            "the W_u regularisation of their costs (no posture task: `controller.posture_gain` is 0 in every case; "
+            "the section below measures one)."))
         doc.add(Table(*robots_table(rep)))
+    if rep.posture:
+        doc.add(Heading("A posture task on the redundant arms", 3))
+        doc.add(Paragraph(
+            f"Re-runs of single case runs on the 7-DoF arms with `controller.posture_gain = {POSTURE_GAIN:g}` 1/s (a "
+            "joint-centring task served last: in the null space of the tasks for PI 1, PI 2 and IK, as the target of "
+            "the W_u effort term for the QPs) beside the same run without it, by this same command. The distance to the "
+            "middle of the joint ranges is the sum over the joints of |q - q_mid| at the end [rad]."))
+        doc.add(Table(["arm", "run", "posture gain [1/s]", "termination", "peak d_pivot [mm]", "final feature errors",
+                       "DeltaTheta'DeltaTheta [rad^2]", "distance to mid-range at T [rad]"], rep.posture))
     doc.add(Heading("How runs end", 3))
     ended = [(k, r.termination) for k, r in rep.results.items() if r.termination.reason != "completed"]
     doc.add(Paragraph(
@@ -441,8 +454,9 @@ def _reproduce_into(out: Path, progress, cases: list[Case], replays: bool, scope
     claims = evaluate_claims(_views(results, errors, None if arms[0] == "ur5" else main))
     rep = Reproduction(out, results, errors, claims, robot=arms[0])
     rep.by_robot = {arms[0]: claims}
+    cases_of = {arms[0]: main}
     for arm in arms[1:]:
-        other = arm_cases(cases, arm)
+        other = cases_of[arm] = arm_cases(cases, arm)
         a_results, a_errors, a_rows = run_cases(other, out, progress)
         results.update(a_results)
         errors.update(a_errors)
@@ -461,6 +475,7 @@ def _reproduce_into(out: Path, progress, cases: list[Case], replays: bool, scope
         (out / "claims_by_robot.json").write_text(json.dumps(
             [{"robot": arm, **c.as_json()} for arm, cl in rep.by_robot.items() for c in cl], indent=2) + "\n")
     rep.sensitivity = sensitivity(main) if arms[0] == "ur5" else []
+    rep.posture = posture_study(cases_of)
     rep.replays = write_replays(results, out) if replays else {}
     figs = make_figures(main + flex, results, out / "figures")
     rep.figures = [p for v in figs.values() for p, _ in v]
@@ -469,6 +484,39 @@ def _reproduce_into(out: Path, progress, cases: list[Case], replays: bool, scope
     build_report(rep, main + flex, figs, ic).write(out / "report.md", out / "report.html")
     rep.wall_time_s = time.perf_counter() - start
     return rep
+
+
+POSTURE_GAIN = 0.5  # [1/s]
+POSTURE_RUNS = (("case4b", "qp1"), ("case4b", "pi1"), ("case4b", "ik"), ("case5", "rcm2_n2"))
+
+
+def posture_study(cases_of: dict[str, list[Case]]) -> list[list[str]]:
+    """On every redundant (N > 6) arm among ``cases_of``: :data:`POSTURE_RUNS` without and with the
+    posture task (:data:`POSTURE_GAIN`), measured."""
+    from rcmbench.sim.simulator import Simulation
+
+    rows = []
+    for arm, cases in cases_of.items():
+        by_id = {base_case_id(c.id): c for c in cases}
+        for cid, name in POSTURE_RUNS:
+            if cid not in by_id or name not in by_id[cid].scenarios:
+                continue
+            base = by_id[cid].scenarios[name]
+            if base.scene.robot.n_joints <= 6:
+                break
+            for gain in (0.0, POSTURE_GAIN):
+                d = base.model_dump()
+                d["controller"]["posture_gain"] = gain
+                sim = Simulation(validate_scenario(d))
+                r = run(sim.scenario)
+                q = r.trace[[f"q{i}" for i in range(1, sim.robot.nq + 1)]].to_numpy()
+                m = r.metrics
+                feats = ", ".join(f"{k.rsplit('_', 2)[1]} {v:.3g}" for k, v in m.items()
+                                  if k.startswith("final_abs_feature_error_"))
+                rows.append([arm, f"{cid}/{name}", f"{gain:g}", f"{r.termination.reason} at {r.termination.t:.1f} s",
+                             f"{m['peak_d_pivot_mm']:.3f}", feats, f"{m['arm_motion_cost_rad2']:.4f}",
+                             f"{np.abs(q[-1] - sim.q_mid[: sim.robot.nq]).sum():.3f}"])
+    return rows
 
 
 def robots_table(rep: Reproduction) -> tuple[list[str], list[list[str]]]:

@@ -152,4 +152,4 @@ def test_the_compiled_dispatch_raises_for_an_index_it_does_not_know():
     e = np.zeros((0, 6))
     with pytest.raises(ValueError, match="no controller law"):
         apply_law(len(LAWS), np.zeros((4, 6)), e, np.zeros(4), np.zeros(0), -np.ones(6), np.ones(6), np.ones(6),
-                  np.ones(4), np.ones(0), np.zeros((4, 6)), z6, 0.45, 0.66)
+                  np.ones(4), np.ones(0), np.zeros((4, 6)), z6, 0.45, 0.66, np.zeros(6))

@@ -39,6 +39,11 @@ class ControlProblem:
     bJ_b: np.ndarray | None = None  # (6, N) body Jacobian of {b}, [omega; v]
     L_rod: float = 0.0  # [m]
     lam: float = 0.0  # current lambda = L_out / L_rod
+    u_pref: np.ndarray | None = None  # (N_u,) preferred velocity of a posture task (None: none)
+
+    def preferred(self) -> np.ndarray:
+        """The posture task's preferred velocity, zeros without one."""
+        return np.zeros(self.n_u) if self.u_pref is None else self.u_pref
 
     @property
     def n_u(self) -> int:
@@ -84,9 +89,12 @@ class Controller:
     """Base class: ``solve(problem) -> ControlResult``. ``bounded`` controllers honour lb/ub.
 
     A controller's arithmetic is its ``law``: a compiled kernel with the one signature
-    ``law(J_t, J_rcm, s_dot_des, v_rcm_des, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lambda)
-    -> (u_dot, exitflag, fallback_code, fallback_flag)``; :meth:`result` turns that into a
-    :class:`ControlResult` (status and note). The simulator's compiled step calls the same law
+    ``law(J_t, J_rcm, s_dot_des, v_rcm_des, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lambda, u_pref)
+    -> (u_dot, exitflag, fallback_code, fallback_flag)``; ``u_pref`` is the preferred velocity of
+    the posture task (zeros without one), which every law serves last: in the null space of its
+    tasks (PI 1, PI 2, IK), or as the target of its effort term ``(u_dot - u_pref)' W_u (u_dot -
+    u_pref)`` (QPs). :meth:`result` turns the law's output into a :class:`ControlResult` (status
+    and note). The simulator's compiled step calls the same law
     through :mod:`rcmbench.control.laws`.
     """
 
@@ -105,7 +113,7 @@ class Controller:
         J_s = _NONE_2D if p.J_s is None else p.J_s
         bJ_b = _NONE_2D if p.bJ_b is None else p.bJ_b
         return self.result(*self.law(p.J_t, p.J_rcm, p.sdot_des, p.v_rcm_des, p.lb, p.ub, p.W_u, p.W_s, p.W_rcm, J_s, bJ_b,
-                                     float(p.L_rod), float(p.lam)))
+                                     float(p.L_rod), float(p.lam), p.preferred()))
 
     def result(self, u_dot: np.ndarray, flag: int, code: int, fallback_flag: int) -> ControlResult:
         """The law's output as a result: by default the command, applied as is."""

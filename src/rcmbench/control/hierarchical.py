@@ -22,8 +22,10 @@ from rcmbench.control.linalg import (
     add_diagonal,
     add_identity,
     all_finite,
+    any_nonzero,
     identity_minus,
     least_squares_terms,
+    minus_weighted,
     pinv,
     weighted_transpose,
 )
@@ -34,9 +36,11 @@ PROXIMAL = 1e-9  # relative weight of ||u_t||^2 in level 2
 
 
 @inline_kernel
-def rcm_level(J_rcm, v_rcm, W_rcm, W_u, lb, ub):
-    """daqp arrays of level 1: ``H = J_rcm'W_rcm J_rcm + diag(W_u)``, ``f = -2 J_rcm'W_rcm v``, box."""
+def rcm_level(J_rcm, v_rcm, W_rcm, W_u, lb, ub, u_pref):
+    """daqp arrays of level 1: ``H = J_rcm'W_rcm J_rcm + diag(W_u)``, ``f = -2 J_rcm'W_rcm v - 2 W_u u_pref``, box."""
     H, f = least_squares_terms(J_rcm, v_rcm, W_rcm)
+    if any_nonzero(u_pref):
+        f = minus_weighted(f, W_u, u_pref)
     none2, none1 = J_rcm[:0], v_rcm[:0]  # no rows (views: nothing allocated)
     A, upper, lower = daqp_rows(lb, ub, none2, none1, none1, none2, none1, none1)
     return doubled_plus_diagonal(H, W_u), f, A, upper, lower
@@ -77,9 +81,9 @@ def null_space_arrays(H2, f2, N, lb, ub, u_rcm):
 
 
 @inline_kernel
-def task_level(J_rcm, J_t, sdot, W_s, W_u, lb, ub, u_rcm):
+def task_level(J_rcm, J_t, sdot, W_s, W_u, lb, ub, u_rcm, u_pref):
     """Null-space projector ``N = I - J_rcm^+ J_rcm`` and the daqp arrays of level 2 in u_t:
-    ``H2 = N'(J_t'W_s J_t + W_u)N + eps I``, ``f2 = 2 N'(J_t'W_s r + W_u u_rcm)``, ``r = J_t u_rcm - s_dot``,
+    ``H2 = N'(J_t'W_s J_t + W_u)N + eps I``, ``f2 = 2 N'(J_t'W_s r + W_u (u_rcm - u_pref))``, ``r = J_t u_rcm - s_dot``,
     rows ``lb - u_rcm <= N u_t <= ub - u_rcm``; eps = PROXIMAL x mean of H2's positive diagonal
     (the variables the task can move: a locked bending angle has an all-zero column)."""
     n = W_u.size
@@ -94,7 +98,7 @@ def task_level(J_rcm, J_t, sdot, W_s, W_u, lb, ub, u_rcm):
     H2 = np.dot(np.dot(N.T, H), N)
     H2 = add_identity(H2, PROXIMAL * max(positive_diagonal_mean(H2), 1e-12))
     g = np.dot(JW, r)
-    g += np.dot(np.diag(W_u), u_rcm)
+    g += np.dot(np.diag(W_u), u_rcm - u_pref if any_nonzero(u_pref) else u_rcm)
     f2 = np.dot((2.0 * N).T, g)  # numpy's 2.0 * N.T, same layout
     return N, null_space_arrays(H2, f2, N, lb, ub, u_rcm)
 
@@ -103,18 +107,19 @@ LEVEL_OK, LEVEL1_FAILED, LEVEL2_FAILED = 0, 1, 2
 
 
 @kernel
-def rcm_first_solve(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub):
+def rcm_first_solve(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub, u_pref):
     """Both levels: ``(u_dot, code, exitflag)`` with code LEVEL_OK, LEVEL1_FAILED (u_dot = 0) or
-    LEVEL2_FAILED (u_dot = u_rcm, the RCM level's solution); exitflag of the failing level."""
+    LEVEL2_FAILED (u_dot = u_rcm, the RCM level's solution); exitflag of the failing level.
+    ``u_pref``: the preferred velocity of a posture task in both levels' effort term (zeros: none)."""
     n = W_u.size
     if J_rcm.shape[0]:
-        H2, f, A, upper, lower = rcm_level(J_rcm, v_rcm, W_rcm, W_u, lb, ub)
+        H2, f, A, upper, lower = rcm_level(J_rcm, v_rcm, W_rcm, W_u, lb, ub, u_pref)
         u_rcm, flag = solve_qp(H2, f, A, upper, lower, 0)
         if not all_finite(u_rcm):
             return np.zeros(n), LEVEL1_FAILED, flag
     else:
         u_rcm = np.zeros(n)
-    N, (H2, f, A, upper, lower) = task_level(J_rcm, J_t, sdot, W_s, W_u, lb, ub, u_rcm)
+    N, (H2, f, A, upper, lower) = task_level(J_rcm, J_t, sdot, W_s, W_u, lb, ub, u_rcm, u_pref)
     u_t, flag = solve_qp(H2, f, A, upper, lower, 0)
     if not all_finite(u_t):
         return u_rcm, LEVEL2_FAILED, flag
@@ -132,13 +137,14 @@ def level_note(code: int, flag: int) -> str:
 
 def rcm_first(p: ControlProblem) -> tuple[np.ndarray | None, str]:
     """Solve the two levels; returns ``(u_dot, note)`` with u_dot None if level 1 fails."""
-    u, code, flag = rcm_first_solve(p.J_rcm, p.J_t, p.sdot_des, p.v_rcm_des, p.W_rcm, p.W_s, p.W_u, p.lb, p.ub)
+    u, code, flag = rcm_first_solve(p.J_rcm, p.J_t, p.sdot_des, p.v_rcm_des, p.W_rcm, p.W_s, p.W_u, p.lb, p.ub,
+                                    p.preferred())
     return (None if code == LEVEL1_FAILED else u), level_note(code, flag)
 
 
 @kernel
-def qp3_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam):
-    u, code, flag = rcm_first_solve(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub)
+def qp3_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref):
+    u, code, flag = rcm_first_solve(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub, u_pref)
     return u, flag, code, flag
 
 

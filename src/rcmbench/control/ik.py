@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from rcmbench.control.base import Controller
-from rcmbench.control.linalg import pinv
+from rcmbench.control.linalg import any_nonzero, pinv
 from rcmbench.jit import kernel
 
 
@@ -40,17 +40,22 @@ def camera_to_connector(L_rod):
 
 
 @kernel
-def rcm_inverse_kinematics(J_s, bJ_b, sdot, lam, L_rod):
-    """Steps 1-3 of the module docstring: ``Theta_dot`` [rad/s]."""
+def rcm_inverse_kinematics(J_s, bJ_b, sdot, lam, L_rod, u_pref):
+    """Steps 1-3 of the module docstring: ``Theta_dot`` [rad/s]; a redundant arm adds ``u_pref`` in
+    the null space of its body Jacobian (a posture task)."""
     M = constrained_twist_basis((1.0 - lam) * L_rod)
     xi = np.dot(pinv(np.dot(J_s, M)), sdot)
     V_b = np.dot(camera_to_connector(L_rod), np.dot(M, xi))
-    return np.dot(pinv(bJ_b), V_b)
+    Jp = pinv(bJ_b)
+    u = np.dot(Jp, V_b)
+    if any_nonzero(u_pref):
+        u += u_pref - np.dot(Jp, np.dot(bJ_b, u_pref))
+    return u
 
 
 @kernel
-def ik_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam):
-    return rcm_inverse_kinematics(J_s, bJ_b, sdot, lam, L_rod), 1, -1, 1
+def ik_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref):
+    return rcm_inverse_kinematics(J_s, bJ_b, sdot, lam, L_rod, u_pref), 1, -1, 1
 
 
 class RcmInverseKinematics(Controller):

@@ -65,6 +65,24 @@ def all_finite(x):
 
 
 @inline_kernel
+def any_nonzero(x):
+    """Some entry of x is not zero (a posture task is on)."""
+    for v in x.ravel():
+        if v != 0.0:
+            return True
+    return False
+
+
+@inline_kernel
+def minus_weighted(f, w, u):
+    """``f - 2 diag(w) u``, written into f (a temporary of the caller's): the linear term a
+    preferred velocity adds to a cost ``(x - u)' W (x - u)``."""
+    for i in range(f.size):
+        f[i] -= 2.0 * w[i] * u[i]
+    return f
+
+
+@inline_kernel
 def least_squares_terms(J, b, w):
     """``||J x - b||^2_W = x'(J'WJ)x - 2 (J'Wb)'x + const``: returns ``(J'WJ, -2 J'Wb)``."""
     JW = weighted_transpose(J, w)

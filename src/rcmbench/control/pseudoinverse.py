@@ -16,36 +16,52 @@ from __future__ import annotations
 import numpy as np
 
 from rcmbench.control.base import Controller
-from rcmbench.control.linalg import pinv
+from rcmbench.control.linalg import any_nonzero, pinv
 from rcmbench.jit import kernel
 
 
 @kernel
-def stacked_pseudoinverse(J_t, J_rcm, sdot, v_rcm):
-    """PI 1: ``[J_t; J_rcm]^+ [s_dot_des; v_rcm,des]``."""
-    return np.dot(pinv(np.concatenate((J_t, J_rcm))), np.concatenate((sdot, v_rcm)))
+def stacked_pseudoinverse(J_t, J_rcm, sdot, v_rcm, u_pref):
+    """PI 1: ``J^+ [s_dot_des; v_rcm,des] + (I - J^+ J) u_pref`` with ``J = [J_t; J_rcm]``
+    (``u_pref``, the preferred velocity of a posture task, in the null space of both tasks)."""
+    J = np.concatenate((J_t, J_rcm))
+    Jp = pinv(J)
+    u = np.dot(Jp, np.concatenate((sdot, v_rcm)))
+    if any_nonzero(u_pref):
+        u += u_pref - np.dot(Jp, np.dot(J, u_pref))
+    return u
 
 
 @kernel
-def null_space_pseudoinverse(J_t, J_rcm, sdot, v_rcm):
-    """PI 2: ``u_rcm = J_rcm^+ v``, ``N = I - J_rcm^+ J_rcm``, ``u_rcm + N (J_t N)^+ (s_dot - J_t u_rcm)``."""
+def null_space_pseudoinverse(J_t, J_rcm, sdot, v_rcm, u_pref):
+    """PI 2: ``u_rcm = J_rcm^+ v``, ``N = I - J_rcm^+ J_rcm``, ``u_rcm + N (J_t N)^+ (s_dot - J_t u_rcm)``,
+    plus ``u_pref`` projected into the null space of both tasks (a posture task, last)."""
     if J_rcm.shape[0] == 0:
-        return np.dot(pinv(J_t), sdot)
+        Jp = pinv(J_t)
+        u = np.dot(Jp, sdot)
+        if any_nonzero(u_pref):
+            u += u_pref - np.dot(Jp, np.dot(J_t, u_pref))
+        return u
     Jr_pinv = pinv(J_rcm)
     u_rcm = np.dot(Jr_pinv, v_rcm)
     N = np.eye(J_t.shape[1]) - np.dot(Jr_pinv, J_rcm)
-    u_t = np.dot(pinv(np.dot(J_t, N)), sdot - np.dot(J_t, u_rcm))
-    return u_rcm + np.dot(N, u_t)
+    JN = np.dot(J_t, N)
+    JN_pinv = pinv(JN)
+    u_t = np.dot(JN_pinv, sdot - np.dot(J_t, u_rcm))
+    u = u_rcm + np.dot(N, u_t)
+    if any_nonzero(u_pref):  # N (I - (J_t N)^+ J_t N) u_pref: in the null space of the RCM and of the task
+        u += np.dot(N, u_pref - np.dot(JN_pinv, np.dot(JN, u_pref)))
+    return u
 
 
 @kernel
-def pi1_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam):
-    return stacked_pseudoinverse(J_t, J_rcm, sdot, v_rcm), 1, -1, 1
+def pi1_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref):
+    return stacked_pseudoinverse(J_t, J_rcm, sdot, v_rcm, u_pref), 1, -1, 1
 
 
 @kernel
-def pi2_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam):
-    return null_space_pseudoinverse(J_t, J_rcm, sdot, v_rcm), 1, -1, 1
+def pi2_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref):
+    return null_space_pseudoinverse(J_t, J_rcm, sdot, v_rcm, u_pref), 1, -1, 1
 
 
 class StackedPseudoinverse(Controller):

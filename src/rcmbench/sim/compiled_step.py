@@ -85,12 +85,13 @@ INTS = ("terms_index", "law_index", "nq", "n_u", "nx", "nf", "n_rcm", "depth_cod
         "const_lambda", "path_code", "has_noise")
 (TERMS_INDEX, LAW_INDEX, NQ, N_U, NX, NF, N_RCM, DEPTH_CODE, CLOSED_LOOP, PLANE_RCM, CONST_LAMBDA, PATH_CODE,
  HAS_NOISE) = range(len(INTS))
-# the plan's float parts; SCALARS holds L_rod [m], dt [s], z* [m], a* [px^2], depth scale, K_rcm, step time [s]
+# the plan's float parts; SCALARS holds L_rod [m], dt [s], z* [m], a* [px^2], depth scale, K_rcm, step time [s],
+# the posture gain K_p [1/s]
 PLAN = ("camera", "belief", "corners", "u_min", "u_max", "udot_max", "K_s", "W_u", "W_s", "W_rcm", "Ad_eb", "p_tro",
-        "path", "s_star", "s_step", "scalars")
-(CAMERA, BELIEF, CORNERS, U_MIN, U_MAX, UDOT_MAX, K_S, W_U, W_S, W_RCM, AD_EB, P_TRO, PATH, S_STAR, S_STEP,
+        "path", "s_star", "s_step", "q_mid", "scalars")
+(CAMERA, BELIEF, CORNERS, U_MIN, U_MAX, UDOT_MAX, K_S, W_U, W_S, W_RCM, AD_EB, P_TRO, PATH, S_STAR, S_STEP, Q_MID,
  SCALARS) = range(len(PLAN))
-L_ROD, DT, Z_STAR, A_STAR, DEPTH_SCALE, K_RCM, STEP_TIME = range(7)
+L_ROD, DT, Z_STAR, A_STAR, DEPTH_SCALE, K_RCM, STEP_TIME, POSTURE = range(8)
 
 
 def pack(parts) -> tuple[np.ndarray, np.ndarray]:
@@ -162,9 +163,14 @@ def step_into(ws, plan, ints, H, J_pin, u, t, p_tar, noise, prev_alpha, stamps):
     _put(ws, off, UB, ub)
     _put(ws, off, SDOT, sdot)
     stamp(stamps, 2)
-    # the law
+    # the posture task's preferred velocity K_p (q_mid - q) on the arm's joints, and the law
+    u_pref = np.zeros(u.size)
+    if sc[POSTURE] != 0.0:
+        q_mid = _get(plan, po, Q_MID)
+        for i in range(nq):
+            u_pref[i] = sc[POSTURE] * (q_mid[i] - u[i])
     u_dot, flag, code, fb_flag = apply_law(ints[LAW_INDEX], J_t, J, sdot, v, lb, ub, _get(plan, po, W_U),
-                                           _get(plan, po, W_S), _get(plan, po, W_RCM), J_s, bJ, L_rod, lam)
+                                           _get(plan, po, W_S), _get(plan, po, W_RCM), J_s, bJ, L_rod, lam, u_pref)
     _put(ws, off, U_DOT, u_dot)
     return False, visible, flag, code, fb_flag
 
@@ -214,8 +220,8 @@ class CompiledStep:
         self.plan, plan_off = pack((
             [c.fx, c.fy, c.cx, c.cy, float(c.width), float(c.height)], [b.fx, b.fy, b.cx, b.cy], sim.target.corners,
             sim.u_min, sim.u_max, sim.udot_max, sim.K_s, sim.W_u, sim.W_s, sim.W_rcm, r._Ad_eb, p_tro, path.params,
-            sim.s_star, s_step,
-            [r.L_rod, sim.scenario.dt, f.z_star, f.a_star, f.depth_scale, gain, step_time]))
+            sim.s_star, s_step, sim.q_mid,
+            [r.L_rod, sim.scenario.dt, f.z_star, f.a_star, f.depth_scale, gain, step_time, sim.posture_gain]))
         scalars = (terms_index(sim.rcm), law_index(sim.controller), self.nq, self.n_u, self.nx, self.nf, n_rcm,
                    f._depth_code, closed_loop, plane_rcm, const_lambda, path.code, self.sigma > 0.0)
         self.ints = np.concatenate((np.array(scalars, dtype=np.int64), self.off, plan_off))
@@ -332,4 +338,4 @@ class WorkspaceStep:
         sim = p.sim
         return ControlProblem(self.get(J_T, p.n_u), self.get(SDOT), self.get(J_RCM, p.n_u), self.get(V_RCM), self.get(LB),
                               self.get(UB), sim.W_u, sim.W_s, sim.W_rcm, self.get(J_S, 6), self.get(BJ, p.nq),
-                              sim.robot.L_rod, float(self.ws[p.off[LAM]]))
+                              sim.robot.L_rod, float(self.ws[p.off[LAM]]), sim.preferred_velocity(self.u))

@@ -142,6 +142,9 @@ class Simulation:
         self.u_max = np.concatenate((q_hi, np.full(nb, bend_pos), x_hi))
         self.udot_max = np.concatenate((dq, np.full(nb, bend_vel), np.full(nx, np.inf)))
         self.u0 = np.concatenate((self.robot.q0, np.zeros(nb), self.rcm.initial_extra(kin0)))
+        # the posture task: u_pref = K_p (q_mid - q) on the arm's joints, 0 on bending and lambda_3
+        self.posture_gain = float(sc.controller.posture_gain)
+        self.q_mid = np.concatenate((0.5 * (self.robot.q_lower + self.robot.q_upper), np.zeros(nb + nx)))
         self.n_steps = int(round(sc.T / sc.dt)) + 1
         self._pad = np.zeros((nf, nx))
         # locked bending angles are not decision variables: the controller never sees them
@@ -165,6 +168,12 @@ class Simulation:
         if self.s_step is not None and t >= self.s_step[0]:
             return self.s_step[1]
         return self.s_star
+
+    def preferred_velocity(self, u: np.ndarray) -> np.ndarray:
+        """The posture task's ``u_pref = K_p (q_mid - q)`` [rad/s] on the arm's joints (zeros when K_p = 0)."""
+        out = self.posture_gain * (self.q_mid - u)
+        out[self.robot.nq :] = 0.0
+        return out
 
     def velocity_box(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``max(-udot_max, (u_min - u)/dt) <= u_dot <= min(udot_max, (u_max - u)/dt)``."""
@@ -210,13 +219,14 @@ class Simulation:
             J_t = np.hstack((J_t, self._pad))
         lb, ub, sdot = command_bounds(u, self.u_min, self.u_max, self.udot_max, self.scenario.dt, self.K_s, s_ctrl,
                                       self.desired(t))
+        u_pref = self.preferred_velocity(u)
         if self.locked:
             a = self.active
             problem = ControlProblem(J_t[:, a], sdot, terms.J[:, a], terms.v_des, lb[a], ub[a], self.W_u[a], self.W_s,
-                                     self.W_rcm, J_s, kin.bJ_b, kin.L_rod, terms.lam)
+                                     self.W_rcm, J_s, kin.bJ_b, kin.L_rod, terms.lam, u_pref[a])
         else:
             problem = ControlProblem(J_t, sdot, terms.J, terms.v_des, lb, ub, self.W_u, self.W_s, self.W_rcm, J_s,
-                                     kin.bJ_b, kin.L_rod, terms.lam)
+                                     kin.bJ_b, kin.L_rod, terms.lam, u_pref)
         if stamp:
             stamp(time.perf_counter_ns())
         step.result = self.controller.solve(problem)
