@@ -284,7 +284,8 @@ def calibrate_cmd(
     if out is not None:
         source = f"{default}.toml" if design is None else design.name
         extra = "" if paper is None else " (the UR5 paper scene's camera pose, scope, trocar, camera and target)"
-        header = (f"Calibrated by `rcmbench calibrate --robot {robot}` from {source}{extra}; do not edit by hand.\n"
+        flag = "" if robot == "ur5" else f" --robot {robot}"
+        header = (f"Calibrated by `rcmbench calibrate{flag}` from {source}{extra}; do not edit by hand.\n"
                   + "\n".join(lines))
         write_file(out, scene_toml(scene, header))
         console.print(f"wrote {out}")

@@ -103,13 +103,19 @@ def arm_spec(model: str = "ur5", urdf: str | None = None, flange: str | None = N
     return _read_arm(model, str(path), flange, tuple(locked))
 
 
+MAX_URDF_BYTES = 16 << 20
+
+
 @lru_cache(maxsize=32)
 def _read_arm(name: str, path: str, flange: str, locked: tuple[str, ...]) -> ArmSpec:
+    p = Path(path)
+    if not p.is_file():
+        raise ArmError(f"urdf: {'no such file' if not p.exists() else 'not a regular file'}: {path}")
+    if p.stat().st_size > MAX_URDF_BYTES:
+        raise ArmError(f"urdf: {path} is larger than {MAX_URDF_BYTES} bytes")
     try:
         root = ET.parse(path).getroot()
-    except FileNotFoundError:
-        raise ArmError(f"urdf: no such file {path}") from None
-    except (ET.ParseError, OSError) as e:
+    except (ET.ParseError, OSError, UnicodeDecodeError) as e:
         raise ArmError(f"urdf: {path} is not a readable URDF ({e})") from None
     if root.tag != "robot":
         raise ArmError(f"urdf: {path} is not a URDF (its root element is <{root.tag}>, not <robot>)")

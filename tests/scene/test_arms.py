@@ -155,3 +155,15 @@ def test_a_urdf_that_is_not_one_is_refused(tmp_path):
     d["robot"].update(model="urdf", urdf=str(f), flange="tool0")
     with pytest.raises(ConfigError, match="not a URDF"):
         validate_scene(d)
+
+
+@pytest.mark.parametrize("arm", [a for a in ARMS if a != "ur5"])
+def test_calibrate_robot_reproduces_the_committed_scene(arm):
+    from rcmbench.calibrate import calibrate_arm
+
+    scene, info = calibrate_arm(paper_scene("ur5"), load_scene(resolve_scene_path(f"paper_design_{arm}", None)))
+    committed = paper_scene(arm)
+    assert info["camera_error_mm"] < 1e-6
+    np.testing.assert_allclose(scene.robot.q0, committed.robot.q0, atol=1e-4)
+    assert scene.robot.base == committed.robot.base and scene.scope == committed.scope
+    assert scene.trocar == committed.trocar and scene.camera == committed.camera and scene.target == committed.target

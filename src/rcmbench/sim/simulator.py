@@ -48,8 +48,8 @@ class Step:
         """Write this step's trace row (nq joint columns); returns ``(sigma_max, finite, lambda_geo)``
         (NaN, True, lambda_geo when behind)."""
         kin, terms = self.kin, self.terms
-        lam_geo = record_pose(row, at_pose, k, t, u[:nq], terms.lam, s_des, kin.p_b, kin.p_e, kin.p_c, kin.R_c, p_tro, terms.p_rcm,
-                    kin.R, self.p_tar, self.verts)
+        lam_geo = record_pose(row, at_pose, k, t, u[:nq], terms.lam, s_des, kin.p_b, kin.p_e, kin.p_c, kin.R_c, p_tro,
+                              terms.p_rcm, kin.R, self.p_tar, self.verts)
         if self.behind:
             return np.nan, True, lam_geo
         sigma_max, finite = record_command(row, at_cmd, self.result.u_dot, nq, self.s, self.uv, self.visible, ok,
