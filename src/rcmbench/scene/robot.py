@@ -103,8 +103,8 @@ class LaparoscopeRobot:
         self.q0 = deg_to_rad(scene.robot.q0)
         # Distal-end body Jacobian from the connector's: same orientation, offset L_rod along z.
         # [omega_e; v_e] = [[I, 0], [-[p]x, I]] [omega_b; v_b] with p = [0, 0, L_rod].
-        self._Ad_eb = np.eye(6)
-        self._Ad_eb[3:, :3] = -skew(np.array([0.0, 0.0, self.L_rod]))
+        self.Ad_eb = np.eye(6)  # eV_e = Ad_eb bV_b
+        self.Ad_eb[3:, :3] = -skew(np.array([0.0, 0.0, self.L_rod]))
 
     def kinematics(self, q: np.ndarray, bend: np.ndarray | None = None) -> KinematicState:
         """Forward kinematics and Jacobians at joint angles ``q`` (and bending angles) [rad]."""
@@ -112,7 +112,7 @@ class LaparoscopeRobot:
         pin.computeJointJacobians(model, data, q)
         H = pin.updateFramePlacement(model, data, self.fid_b).homogeneous
         J_pin = pin.getFrameJacobian(model, data, self.fid_b, pin.ReferenceFrame.LOCAL)
-        R, p_b, p_e, bJ_b, eJ_e = rigid_scope_terms(H, J_pin, self.L_rod, self._Ad_eb)
+        R, p_b, p_e, bJ_b, eJ_e = rigid_scope_terms(H, J_pin, self.L_rod, self.Ad_eb)
         if self.bending is None:
             p_c, R_c, cJ_c = p_e, R, eJ_e
         else:

@@ -1,6 +1,6 @@
 """The compiled control step: the same kernels as the object path, without Python objects between them.
 
-:meth:`Simulation.control_step` builds a :class:`~rcmbench.sim.simulator.Step` of Python objects
+:meth:`Simulation.object_step` builds a :class:`~rcmbench.sim.simulator.Step` of Python objects
 (kinematic state, RCM terms, control problem) and calls each model's kernel through them. For a
 rigid scope without latency, with models and a controller that have compiled kernels (every
 bundled one), the step instead is pinocchio and one kernel, :func:`step_into`: kinematics, the RCM
@@ -219,11 +219,11 @@ class CompiledStep:
         step_time, s_step = (np.inf, sim.s_star) if sim.s_step is None else sim.s_step
         self.plan, plan_off = pack((
             [c.fx, c.fy, c.cx, c.cy, float(c.width), float(c.height)], [b.fx, b.fy, b.cx, b.cy], sim.target.corners,
-            sim.u_min, sim.u_max, sim.udot_max, sim.K_s, sim.W_u, sim.W_s, sim.W_rcm, r._Ad_eb, p_tro, path.params,
+            sim.u_min, sim.u_max, sim.udot_max, sim.K_s, sim.W_u, sim.W_s, sim.W_rcm, r.Ad_eb, p_tro, path.params,
             sim.s_star, s_step, sim.q_mid,
             [r.L_rod, sim.scenario.dt, f.z_star, f.a_star, f.depth_scale, gain, step_time, sim.posture_gain]))
         scalars = (terms_index(sim.rcm), law_index(sim.controller), self.nq, self.n_u, self.nx, self.nf, n_rcm,
-                   f._depth_code, closed_loop, plane_rcm, const_lambda, path.code, self.sigma > 0.0)
+                   f.depth_code, closed_loop, plane_rcm, const_lambda, path.code, self.sigma > 0.0)
         self.ints = np.concatenate((np.array(scalars, dtype=np.int64), self.off, plan_off))
         self.python_path = path.code == PYTHON_PATH
         self.no_target = np.zeros(3)  # p_tar argument when the kernel evaluates the path
@@ -255,9 +255,7 @@ class CompiledStep:
             J_pin = frame_jacobian(model, data, fid, local)
             ws = empty(size)
             p_tar = sim.target.position(t) if python_path else no_target
-            # drawn before the behind check (the object path draws after it): a behind step ends the
-            # run, so every recorded step sees the same noise on both paths
-            noise = sim.rng.normal(0.0, sigma, no_noise.shape) if sigma > 0.0 else no_noise
+            noise = sim.pixel_noise(no_noise.shape[0]) if sigma > 0.0 else no_noise
             prev = float(s_prev[3]) if four and s_prev is not None else nan
             behind, visible, flag, code, fb_flag = step_into(ws, packed, ints, H, J_pin, u, float(t), p_tar, noise, prev,
                                                              stamps)

@@ -154,14 +154,19 @@ class Simulation:
         self.locked = not self.active.all()
         self.watch = TrocarWatch(sc.termination, sc.scene.scope.L_rod)
         self.compiled_step = CompiledStep(self) if compiled and compiles(self) else None
-        if self.compiled_step is not None:  # the step function itself: no method call in between
-            self.control_step = self.compiled_step.step
+        # the step this run takes: the compiled one where it applies, else the object path
+        self.step_function = self.compiled_step.step if self.compiled_step is not None else self.object_step
         self.reset()
 
     def reset(self) -> None:
         """Start a run afresh: the pixel-noise stream and the latency buffer."""
         self.rng = np.random.default_rng(self._noise_seed)
         self._delayed = deque(maxlen=self.perturbation.latency_steps + 1)
+
+    def pixel_noise(self, n_vertices: int) -> np.ndarray:
+        """This step's image noise [px], (n, 2): zero-mean Gaussian of the perturbation's std, from the
+        run's noise stream; drawn once per step, before the camera's view (both step paths)."""
+        return self.rng.normal(0.0, self.perturbation.image_noise_px, (n_vertices, 2))
 
     def desired(self, t: float) -> np.ndarray:
         """s*(t): the desired features, after the optional step change."""
@@ -179,14 +184,18 @@ class Simulation:
         """``max(-udot_max, (u_min - u)/dt) <= u_dot <= min(udot_max, (u_max - u)/dt)``."""
         return velocity_bounds(u, self.u_min, self.u_max, self.udot_max, self.scenario.dt)
 
-    def control_step(self, u: np.ndarray, t: float, s_prev: np.ndarray | None, clock: list | None = None) -> "Step":
+    def control_step(self, u: np.ndarray, t: float, s_prev: np.ndarray | None, clock: list | None = None):
+        """One control step at state u, time t [s] (:attr:`step_function`: compiled or object path)."""
+        return self.step_function(u, t, s_prev, clock)
+
+    def object_step(self, u: np.ndarray, t: float, s_prev: np.ndarray | None, clock: list | None = None) -> "Step":
         """One control step at state u, time t: kinematics, RCM terms, features and J_t, solve.
 
         ``clock``, when given, receives ``perf_counter_ns`` stamps after each phase (kinematics,
         rcm, features, solve): the breakdown ``rcmbench bench`` reports.
 
-        This is the object path; a simulation with a compiled step has that step's function
-        (:class:`~rcmbench.sim.compiled_step.CompiledStep`, same signature and stamps) in its place.
+        This is the object path; a simulation with a compiled step runs that step's function
+        (:class:`~rcmbench.sim.compiled_step.CompiledStep`, same signature and stamps) instead.
         """
         nq, nb = self.robot.nq, self.nb
         stamp = clock.append if clock is not None else None
@@ -202,13 +211,13 @@ class Simulation:
             stamp(time.perf_counter_ns())
         p_tar = self.target.position(t)
         verts = p_tar + self.target.corners  # Target.vertices, without evaluating the trajectory twice
+        noise = self.pixel_noise(len(verts)) if self.perturbation.image_noise_px > 0.0 else None
         Xc, uv, behind, visible = self.camera.view(verts, kin.p_c, kin.R_c)
         step = Step(kin=kin, terms=terms, p_tar=p_tar, verts=verts, Xc=Xc)
         if behind:
             step.behind = True
             return step
-        sigma = self.perturbation.image_noise_px
-        uv_meas = uv + self.rng.normal(0.0, sigma, uv.shape) if sigma > 0.0 else uv
+        uv_meas = uv if noise is None else uv + noise
         s, J_s, J_t = self.features.evaluate_task(Xc, uv_meas, s_prev, kin.cJ_c)
         s_ctrl = s
         if self.perturbation.latency_steps:
@@ -258,11 +267,12 @@ class Simulation:
         clock: list[int] = []
         max_lost = sc.termination.max_lost_steps
         i_pivot = buf.index["d_pivot"]
+        step = self.step_function
         for i in range(self.n_steps):
             t = i * dt
             row = D[i]
             clock.clear()
-            st = self.control_step(u, t, s_prev, clock)
+            st = step(u, t, s_prev, clock)
             res = st.result
             ok = res is not None and res.status is SolveStatus.OK
             solve_us = (clock[-1] - clock[-2]) * 1e-3 if len(clock) == 5 else np.nan

@@ -142,7 +142,7 @@ class FeatureSet:
         self.z_star = z_star
         self.a_star = camera.fx * camera.fy * target_area / z_star**2  # [px^2] parallel at Z*
         self.depth = depth
-        self._depth_code = DEPTHS.index(depth)
+        self.depth_code = DEPTHS.index(depth)  # the depth model's code in :func:`polygon_features`
         self.depth_scale = float(depth_scale)
 
     @property
@@ -158,7 +158,7 @@ class FeatureSet:
         """``(s, J_s, J_t = J_s cJ_c)`` in one compiled call (:func:`polygon_features`)."""
         s, J_s, J_t, A, B = polygon_features(
             np.ascontiguousarray(Xc, dtype=float), np.ascontiguousarray(uv, dtype=float), self.n, self.z_star,
-            self.a_star, self._depth_code, self.depth_scale, self.camera.fx, self.camera.fy, self.camera.cx,
+            self.a_star, self.depth_code, self.depth_scale, self.camera.fx, self.camera.fy, self.camera.cx,
             self.camera.cy, cJ_c,
         )
         if self.n == 4:
