@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from rcmbench.config import ConfigError, validate_scenario
-from rcmbench.control.laws import LAWS, law_index
-from rcmbench.rcm.kernels import TERMS, terms_index
+from rcmbench.control.laws import LAWS, law_name
+from rcmbench.rcm.kernels import TERMS, terms_name
 from rcmbench.registry import CONTROLLERS, RCM_MODELS
 from rcmbench.sim.simulator import Simulation
 from rcmbench.variants import RCM_VARIANTS
@@ -109,8 +109,8 @@ def test_step_objects_agree_between_the_paths():
 
 
 def test_every_registered_model_and_controller_has_a_compiled_kernel():
-    assert {terms_index(cls.__new__(cls)) for cls in RCM_MODELS.values()} == set(range(len(TERMS)))
-    assert {law_index(cls()) for cls in CONTROLLERS.values()} == set(range(len(LAWS)))
+    assert {terms_name(RCM_MODELS[k].__new__(RCM_MODELS[k])) for k in RCM_MODELS} == set(TERMS)
+    assert {law_name(CONTROLLERS[k]()) for k in CONTROLLERS} == set(LAWS)
 
 
 def test_flexible_scopes_and_latency_take_the_object_path():
@@ -139,17 +139,14 @@ def test_a_controller_without_a_compiled_law_runs_through_its_solve(monkeypatch)
     assert term.reason == "completed" and np.all(buf.frame()["dq1"] == 0.0)
 
 
-def test_the_compiled_dispatch_raises_for_an_index_it_does_not_know():
-    """A model or controller missing from the dispatch is an error, never another one's kernel."""
-    import numpy as np
+def test_the_step_is_composed_per_pair_and_an_unknown_part_is_an_error():
+    """No dispatch to fall through: each pair is its own kernel; a part not in the tables raises."""
+    from rcmbench.sim.compiled_step import pair_step
 
-    from rcmbench.control.laws import LAWS, apply_law
-    from rcmbench.rcm.kernels import TERMS, apply_terms
-
-    z3, z33, z6 = np.zeros(3), np.eye(3), np.zeros((6, 6))
-    with pytest.raises(ValueError, match="no RCM terms kernel"):
-        apply_terms(len(TERMS), z3, z3, z33, z6, z6, 0.45, 0.0, z3, 5.0, True, 2, False, False)
-    e = np.zeros((0, 6))
-    with pytest.raises(ValueError, match="no controller law"):
-        apply_law(len(LAWS), np.zeros((4, 6)), e, np.zeros(4), np.zeros(0), -np.ones(6), np.ones(6), np.ones(6),
-                  np.ones(4), np.ones(0), np.zeros((4, 6)), z6, 0.45, 0.66, np.zeros(6))
+    a, b = pair_step("shaft_projection_terms", "qp1_law"), pair_step("shaft_projection_terms", "qp3_law")
+    assert a is pair_step("shaft_projection_terms", "qp1_law") and a is not b
+    assert a.py_func.__qualname__ == "step_into__shaft_projection_terms__qp1_law"
+    with pytest.raises(KeyError):
+        pair_step("no_such_terms", "qp1_law")
+    with pytest.raises(KeyError):
+        pair_step("shaft_projection_terms", "no_such_law")

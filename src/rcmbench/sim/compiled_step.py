@@ -25,10 +25,12 @@ import pinocchio as pin
 
 from rcmbench.clock import stamp
 from rcmbench.control.base import ControlProblem, command_bounds
-from rcmbench.control.laws import apply_law, law_index
-from rcmbench.jit import kernel
+from functools import lru_cache
+
+from rcmbench.control.laws import LAWS, law_name
+from rcmbench.jit import Kernel, kernel, specialize
 from rcmbench.rcm.base import RcmTerms
-from rcmbench.rcm.kernels import apply_terms, terms_index
+from rcmbench.rcm.kernels import TERMS, terms_name
 from rcmbench.scene.robot import KinematicState, rigid_scope_terms
 from rcmbench.scene.target import PYTHON_PATH, path_position
 from rcmbench.sim.trace import record_command, record_pose
@@ -81,10 +83,9 @@ def _pad_columns(J, k):
 
 
 # scalar entries of ``ints``, then the workspace offsets (:func:`layout`), then the plan's
-INTS = ("terms_index", "law_index", "nq", "n_u", "nx", "nf", "n_rcm", "depth_code", "closed_loop", "plane_rcm",
-        "const_lambda", "path_code", "has_noise")
-(TERMS_INDEX, LAW_INDEX, NQ, N_U, NX, NF, N_RCM, DEPTH_CODE, CLOSED_LOOP, PLANE_RCM, CONST_LAMBDA, PATH_CODE,
- HAS_NOISE) = range(len(INTS))
+INTS = ("nq", "n_u", "nx", "nf", "n_rcm", "depth_code", "closed_loop", "plane_rcm", "const_lambda", "path_code",
+        "has_noise")
+(NQ, N_U, NX, NF, N_RCM, DEPTH_CODE, CLOSED_LOOP, PLANE_RCM, CONST_LAMBDA, PATH_CODE, HAS_NOISE) = range(len(INTS))
 # the plan's float parts; SCALARS holds L_rod [m], dt [s], z* [m], a* [px^2], depth scale, K_rcm, step time [s],
 # the posture gain K_p [1/s]
 PLAN = ("camera", "belief", "corners", "u_min", "u_max", "udot_max", "K_s", "W_u", "W_s", "W_rcm", "Ad_eb", "p_tro",
@@ -100,9 +101,14 @@ def pack(parts) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(flat), np.concatenate(([0], np.cumsum([a.size for a in flat]))).astype(np.int64)
 
 
-@kernel
+apply_terms = apply_law = None  # placeholders: :func:`pair_step` binds the pair's kernels
+
+
 def step_into(ws, plan, ints, H, J_pin, u, t, p_tar, noise, prev_alpha, stamps):
     """One control step into ``ws``; returns ``(behind, visible, exitflag, fallback code, its flag)``.
+
+    ``apply_terms`` and ``apply_law`` are the RCM model's terms kernel and the controller's law:
+    :func:`pair_step` makes the kernel for one pair.
 
     ``H``, ``J_pin``: pinocchio's pose and LOCAL Jacobian of {b}; ``p_tar`` the target's position
     when its path is evaluated in Python; ``noise`` (n, 2) pixel noise [px]; ``prev_alpha`` the last
@@ -123,9 +129,10 @@ def step_into(ws, plan, ints, H, J_pin, u, t, p_tar, noise, prev_alpha, stamps):
     _put(ws, off, EJ, eJ)
     stamp(stamps, 0)
     # the RCM model's terms
-    J, v, p_rcm, lam = apply_terms(ints[TERMS_INDEX], p_b, p_e, R, bJ, eJ, L_rod, u[nq] if nx else 0.0,
-                                   _get(plan, po, P_TRO), sc[K_RCM], ints[CLOSED_LOOP] != 0, ints[N_RCM],
-                                   ints[PLANE_RCM] != 0, ints[CONST_LAMBDA] != 0)
+    J, v, p_rcm, lam = apply_terms(p_b, p_e, R, bJ, eJ, L_rod, u[nq] if nx else 0.0, _get(plan, po, P_TRO), sc[K_RCM],
+                                   ints[CLOSED_LOOP] != 0, ints[N_RCM], ints[PLANE_RCM] != 0, ints[CONST_LAMBDA] != 0)
+    J = np.ascontiguousarray(J)
+    lam = float(lam)
     _put(ws, off, J_RCM, J)
     _put(ws, off, V_RCM, v)
     _put(ws, off, P_RCM, p_rcm)
@@ -169,10 +176,17 @@ def step_into(ws, plan, ints, H, J_pin, u, t, p_tar, noise, prev_alpha, stamps):
         q_mid = _get(plan, po, Q_MID)
         for i in range(nq):
             u_pref[i] = sc[POSTURE] * (q_mid[i] - u[i])
-    u_dot, flag, code, fb_flag = apply_law(ints[LAW_INDEX], J_t, J, sdot, v, lb, ub, _get(plan, po, W_U),
-                                           _get(plan, po, W_S), _get(plan, po, W_RCM), J_s, bJ, L_rod, lam, u_pref)
+    u_dot, flag, code, fb_flag = apply_law(J_t, J, sdot, v, lb, ub, _get(plan, po, W_U), _get(plan, po, W_S),
+                                           _get(plan, po, W_RCM), J_s, bJ, L_rod, lam, u_pref)
     _put(ws, off, U_DOT, u_dot)
-    return False, visible, flag, code, fb_flag
+    return False, visible, int(flag), int(code), int(fb_flag)
+
+
+@lru_cache(maxsize=None)
+def pair_step(terms: str, law: str) -> Kernel:
+    """:func:`step_into` composed with the terms kernel ``TERMS[terms]`` and the law ``LAWS[law]``
+    (compiled for those only, cached as ``step_into__<terms>__<law>``); unknown names: KeyError."""
+    return specialize(step_into, f"{terms}__{law}", apply_terms=TERMS[terms], apply_law=LAWS[law])
 
 
 @kernel
@@ -197,8 +211,8 @@ def compiles(sim) -> bool:
         sim.robot.bending is None
         and not sim.perturbation.latency_steps
         and type(sim.features).evaluate_task is FeatureSet.evaluate_task
-        and terms_index(sim.rcm) is not None
-        and law_index(sim.controller) is not None
+        and terms_name(sim.rcm) is not None
+        and law_name(sim.controller) is not None
     )
 
 
@@ -222,7 +236,8 @@ class CompiledStep:
             sim.u_min, sim.u_max, sim.udot_max, sim.K_s, sim.W_u, sim.W_s, sim.W_rcm, r.Ad_eb, p_tro, path.params,
             sim.s_star, s_step, sim.q_mid,
             [r.L_rod, sim.scenario.dt, f.z_star, f.a_star, f.depth_scale, gain, step_time, sim.posture_gain]))
-        scalars = (terms_index(sim.rcm), law_index(sim.controller), self.nq, self.n_u, self.nx, self.nf, n_rcm,
+        self.kernel = pair_step(terms_name(sim.rcm), law_name(sim.controller))
+        scalars = (self.nq, self.n_u, self.nx, self.nf, n_rcm,
                    f.depth_code, closed_loop, plane_rcm, const_lambda, path.code, self.sigma > 0.0)
         self.ints = np.concatenate((np.array(scalars, dtype=np.int64), self.off, plan_off))
         self.python_path = path.code == PYTHON_PATH
@@ -242,6 +257,7 @@ class CompiledStep:
         nq, nx, four, sigma = self.nq, self.nx, self.nf == 4, self.sigma
         sim, python_path, no_target, no_noise = self.sim, self.python_path, self.no_target, self.no_noise
         result = self.controller.result
+        step = self.kernel.dispatcher  # the compiled pair (no Python wrapper in between)
         joint_jacobians, frame_placement, frame_jacobian = pin.computeJointJacobians, pin.updateFramePlacement, \
             pin.getFrameJacobian
         now, empty, nan, local = time.perf_counter_ns, np.empty, np.nan, pin.ReferenceFrame.LOCAL
@@ -257,7 +273,7 @@ class CompiledStep:
             p_tar = sim.target.position(t) if python_path else no_target
             noise = sim.pixel_noise(no_noise.shape[0]) if sigma > 0.0 else no_noise
             prev = float(s_prev[3]) if four and s_prev is not None else nan
-            behind, visible, flag, code, fb_flag = step_into(ws, packed, ints, H, J_pin, u, float(t), p_tar, noise, prev,
+            behind, visible, flag, code, fb_flag = step(ws, packed, ints, H, J_pin, u, float(t), p_tar, noise, prev,
                                                              stamps)
             st = WorkspaceStep(plan, ws, u, behind, visible)
             if not behind:
