@@ -95,6 +95,12 @@ class RobotConfig(_Strict):
         """The arm this table names (:func:`rcmbench.robot_files.arm_spec`)."""
         return arm_spec(self.model, self.urdf, self.flange, self.locked_joints)
 
+    def limits_deg(self, arm: ArmSpec | None = None) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """``(lower, upper)`` joint limits [deg]: this table's, else the URDF's."""
+        arm = arm or self.arm()
+        return (self.joint_lower or tuple(j.lower_deg for j in arm.joints),
+                self.joint_upper or tuple(j.upper_deg for j in arm.joints))
+
     @model_validator(mode="after")
     def _limits(self):
         try:
@@ -107,8 +113,7 @@ class RobotConfig(_Strict):
             if v is not None and len(v) != n:
                 raise ValueError(f"{name} needs {n} values [deg] ({arm.name} has {n} actuated joints: "
                                  f"{', '.join(j.name for j in arm.joints)}), got {len(v)}")
-        lower = self.joint_lower or tuple(j.lower_deg for j in arm.joints)
-        upper = self.joint_upper or tuple(j.upper_deg for j in arm.joints)
+        lower, upper = self.limits_deg(arm)
         if any(lo >= hi for lo, hi in zip(lower, upper)):
             raise ValueError("joint_lower must be below joint_upper for every joint")
         outside = [f"q{i + 1} = {q:g} not in [{lo:g}, {hi:g}]" for i, (q, lo, hi) in enumerate(zip(self.q0, lower, upper))

@@ -493,8 +493,6 @@ POSTURE_RUNS = (("case4b", "qp1"), ("case4b", "pi1"), ("case4b", "ik"), ("case5"
 def posture_study(cases_of: dict[str, list[Case]]) -> list[list[str]]:
     """On every redundant (N > 6) arm among ``cases_of``: :data:`POSTURE_RUNS` without and with the
     posture task (:data:`POSTURE_GAIN`), measured."""
-    from rcmbench.sim.simulator import Simulation
-
     rows = []
     for arm, cases in cases_of.items():
         by_id = {base_case_id(c.id): c for c in cases}
@@ -507,15 +505,16 @@ def posture_study(cases_of: dict[str, list[Case]]) -> list[list[str]]:
             for gain in (0.0, POSTURE_GAIN):
                 d = base.model_dump()
                 d["controller"]["posture_gain"] = gain
-                sim = Simulation(validate_scenario(d))
-                r = run(sim.scenario)
-                q = r.trace[[f"q{i}" for i in range(1, sim.robot.nq + 1)]].to_numpy()
+                r = run(validate_scenario(d))
+                lower, upper = base.scene.robot.limits_deg()
+                q_mid = np.radians(0.5 * (np.asarray(lower) + np.asarray(upper)))
+                q = r.trace[[f"q{i}" for i in range(1, q_mid.size + 1)]].to_numpy()
                 m = r.metrics
                 feats = ", ".join(f"{k.rsplit('_', 2)[1]} {v:.3g}" for k, v in m.items()
                                   if k.startswith("final_abs_feature_error_"))
                 rows.append([arm, f"{cid}/{name}", f"{gain:g}", f"{r.termination.reason} at {r.termination.t:.1f} s",
                              f"{m['peak_d_pivot_mm']:.3f}", feats, f"{m['arm_motion_cost_rad2']:.4f}",
-                             f"{np.abs(q[-1] - sim.q_mid[: sim.robot.nq]).sum():.3f}"])
+                             f"{np.abs(q[-1] - q_mid).sum():.3f}"])
     return rows
 
 
