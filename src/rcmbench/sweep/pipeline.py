@@ -30,14 +30,15 @@ SWEEP_OUTPUTS = ("runs", "rerun", "plots", "heatmaps", "sweep.json", "index.csv"
     f"{stem}.{ext}" for stem in ("metrics", "summary") for ext in ("parquet", "csv", "md"))
 
 
-def prepare_folder(out: Path, specs: list, restart: bool = False) -> str:
-    """Check ``out`` for this sweep before anything runs (nothing is written); returns the sweep's hash.
+def prepare_folder(out: Path, specs: list, restart: bool = False, digest: str | None = None) -> str:
+    """Check ``out`` for this sweep before anything runs (nothing is written); returns the sweep's hash
+    (``digest``, when the caller has computed :func:`sweep_hash` already).
 
     A new or empty folder is taken; a folder of this same sweep is resumed; a folder of another
     sweep (its ``sweep.json`` hash differs: the file was edited) is refused unless ``restart``
     (then :func:`run_sweep` removes what the sweep wrote there); any other non-empty folder is refused."""
     out = Path(out)
-    digest = sweep_hash(specs)
+    digest = digest or sweep_hash(specs)
     try:
         check_output_folder(out, "sweep", refresh=True,
                             also_ours=lambda d: (d / "sweep.json").is_file() or (d / ".lock").is_file())
@@ -105,7 +106,7 @@ def run_sweep(cfg: SweepConfig, out: Path, workers: int | None = None, scheduler
     specs = expand(cfg) if specs is None else specs
     digest = prepare_folder(out, specs, restart)
     with sweep_lock(out):
-        digest = prepare_folder(out, specs, restart)  # again, now that no other sweep can write here
+        prepare_folder(out, specs, restart, digest)  # again, now that no other sweep can write here
         if _saved_hash(out) not in (None, digest):
             _discard(out)
         write_file(out / "sweep.json", json.dumps({"hash": digest, "runs": len(specs), "sweep": cfg.model_dump(mode="json")},
