@@ -165,3 +165,12 @@ def test_reproduce_on_every_arm_writes_the_cross_robot_table(tmp_path):
     panda = reproduce(tmp_path / "panda", cases=cases, replays=False, robot="panda")
     assert panda.robot == "panda" and "on the Franka Emika Panda" in (tmp_path / "panda" / "report.md").read_text()
     assert [c.passed for c in panda.claims] == [r["pass"] for r in rows if r["robot"] == "panda"]
+
+
+def test_the_flexible_scope_is_refused_on_an_arm_without_its_scene(tmp_path):
+    from typer.testing import CliRunner
+
+    from rcmbench.cli import app
+
+    res = CliRunner().invoke(app, ["reproduce", "--robot", "panda", "--scope", "flexible", "--out", str(tmp_path / "r")])
+    assert res.exit_code == 2 and "paper_flexible" in res.output and not (tmp_path / "r").exists()

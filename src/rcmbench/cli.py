@@ -206,6 +206,9 @@ def reproduce_cmd(
         _fail(f"--scope: allowed: rigid, flexible (got '{scope}')")
     if robot != "all" and robot not in BUNDLED_ARMS:
         _fail(f"--robot: allowed: {', '.join(BUNDLED_ARMS)}, all (got '{robot}')")
+    if scope == "flexible" and robot not in ("ur5", "all"):
+        _fail(f"--scope flexible: the flexible scope's paper scene is the UR5's (paper_flexible); use --robot ur5 or all "
+              f"(got '{robot}')")
     _checked(check_output_folder, out, "reproduce", refresh=True, also_ours=is_reproduction)
     try:
         cases = bundled_cases()

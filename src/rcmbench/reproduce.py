@@ -430,6 +430,8 @@ def reproduce(out: Path, progress=None, cases: list[Case] | None = None, replays
         raise ValueError(f"scope must be 'rigid' or 'flexible', got '{scope}'")
     if robot != "all" and robot not in BUNDLED_ARMS:
         raise ValueError(f"robot must be one of {', '.join(BUNDLED_ARMS)} or 'all', got '{robot}'")
+    if scope == "flexible" and robot not in ("ur5", "all"):
+        raise ValueError(f"the flexible scope has a paper scene on the UR5 only (paper_flexible); got robot '{robot}'")
     out = Path(out)
     check_output_folder(out, "reproduce", refresh=True, also_ours=is_reproduction)
     start = time.perf_counter()
