@@ -1,17 +1,31 @@
-"""The kernels' clock is perf_counter's."""
+"""The kernels' clock: the cycle counter, converted to perf_counter's nanoseconds."""
 
+import math
 import time
 
 import numpy as np
 
-from rcmbench.clock import stamp
+from rcmbench.clock import ns_per_tick, stamp
 
 
-def test_a_kernel_stamp_lies_between_two_perf_counter_stamps():
-    stamps = np.zeros(3, dtype=np.int64)  # one stamp, then the timespec scratch
+def test_a_kernel_interval_matches_the_perf_counter_interval_around_it():
+    rate = ns_per_tick()
+    assert math.isfinite(rate) and rate > 0.0
+    stamps = np.zeros(2, dtype=np.int64)
     stamp(stamps, 0)  # compiled or loaded
-    for _ in range(100):
+    for _ in range(20):
         a = time.perf_counter_ns()
         stamp(stamps, 0)
+        while time.perf_counter_ns() - a < 1_000_000:  # 1 ms
+            pass
+        stamp(stamps, 1)
         c = time.perf_counter_ns()
-        assert a <= stamps[0] <= c
+        inside = (stamps[1] - stamps[0]) * rate
+        assert inside <= (c - a) * 1.01 and inside >= 1_000_000 * 0.99
+
+
+def test_stamps_increase():
+    stamps = np.zeros(50, dtype=np.int64)
+    for k in range(50):
+        stamp(stamps, k)
+    assert np.all(np.diff(stamps) >= 0) and stamps[-1] > stamps[0]

@@ -1,42 +1,74 @@
-"""``time.perf_counter_ns`` inside compiled kernels: the C library's ``clock_gettime``.
+"""A clock inside compiled kernels: the processor's cycle counter, in nanoseconds.
 
-On Linux ``perf_counter_ns`` is ``clock_gettime(CLOCK_MONOTONIC)`` (``time.get_clock_info``), so a
-stamp taken in a kernel by :func:`stamp` and one taken in Python are on the same clock:
-``rcmbench bench`` times the phases of the compiled step from inside it. The function is
-registered with LLVM under a fixed symbol name, as :mod:`rcmbench.numpy_loops` does. (Elsewhere
-than Linux ``perf_counter`` may use another clock: then the bench's per-phase split, not its
-totals, would be off; ``tests/test_clock.py`` would say so.)
+:func:`stamp` reads LLVM's ``llvm.readcyclecounter`` (``rdtsc`` on x86-64, the virtual counter
+on AArch64) through numba's public ``@intrinsic`` extension API: no C library call, no ctypes, on
+any operating system. :func:`ns_per_tick` converts ticks to nanoseconds, measured once per
+process against ``time.perf_counter_ns`` (over :data:`CALIBRATION_NS`). The counters of current
+x86-64 and AArch64 processors tick at a constant rate whatever the core's frequency; where the
+target has no counter LLVM returns 0, :func:`ns_per_tick` is NaN and so is every phase timed
+with it (``rcmbench bench``'s breakdown, the trace's ``solve_us``), never a wrong number. With
+``NUMBA_DISABLE_JIT=1`` the ticks are ``perf_counter_ns`` itself.
 """
 
 from __future__ import annotations
 
-import ctypes
+import math
 import time
-
-import numpy as np
+from functools import lru_cache
 
 from rcmbench.jit import kernel, lazy_global
 
-CLOCK = time.CLOCK_MONOTONIC  # perf_counter's clock on Linux
+CALIBRATION_NS = 2_000_000  # [ns] span of perf_counter time over which the tick rate is measured
 
 
-def _clock_function():
-    import llvmlite.binding as llvm
+def _cycle_counter_intrinsic():
     from numba import types
+    from numba.extending import intrinsic
 
-    llvm.add_symbol("rcmbench_clock_gettime", ctypes.cast(ctypes.CDLL(None).clock_gettime, ctypes.c_void_p).value)
-    # int clock_gettime(clockid_t, struct timespec *)  (timespec: two 64-bit integers on x86-64 Linux)
-    return types.ExternalFunction("rcmbench_clock_gettime", types.int32(types.int32, types.voidptr))
+    from llvmlite import ir
+
+    @intrinsic
+    def cycle_counter(typingctx):
+        def codegen(context, builder, signature, args):
+            fn = builder.module.declare_intrinsic("llvm.readcyclecounter", fnty=ir.FunctionType(ir.IntType(64), []))
+            return builder.call(fn, [])
+
+        return types.int64(), codegen
+
+    return cycle_counter
 
 
-_clock_gettime = lazy_global(_clock_function)
+_cycle_counter = lazy_global(_cycle_counter_intrinsic)
+
+
+@kernel
+def ticks():
+    """The cycle counter now [ticks]."""
+    return _cycle_counter()
 
 
 @kernel
 def stamp(stamps, k):
-    """``stamps[k]`` = nanoseconds of the monotonic clock (what ``time.perf_counter_ns()`` would
-    return), with ``stamps[-2:]`` as the scratch ``timespec`` (no allocation: for timing a kernel's
-    phases)."""
-    ts = stamps[stamps.size - 2 :]
-    _clock_gettime(np.int32(CLOCK), ts.ctypes)
-    stamps[k] = ts[0] * 1_000_000_000 + ts[1]
+    """``stamps[k]`` = the cycle counter [ticks] (no allocation: for timing a kernel's phases)."""
+    stamps[k] = _cycle_counter()
+
+
+@ticks.interpreted
+def _ticks_in_python():
+    return time.perf_counter_ns()
+
+
+@stamp.interpreted
+def _stamp_in_python(stamps, k):
+    stamps[k] = time.perf_counter_ns()
+
+
+@lru_cache(maxsize=1)
+def ns_per_tick() -> float:
+    """Nanoseconds per tick of :func:`stamp`'s counter (NaN when the target has none)."""
+    ticks()  # compiled or loaded before timing
+    t0, c0 = time.perf_counter_ns(), ticks()
+    while time.perf_counter_ns() - t0 < CALIBRATION_NS:
+        pass
+    t1, c1 = time.perf_counter_ns(), ticks()
+    return (t1 - t0) / (c1 - c0) if c1 > c0 else math.nan

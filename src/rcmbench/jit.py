@@ -175,18 +175,19 @@ def _bind_globals(fn) -> None:
                     setattr(value, attr, compiled)
 
 
-def specialize(fn, suffix: str, **bound) -> Kernel:
-    """A kernel of ``fn`` in which the global names ``bound`` mean the given kernels: a composition
-    (one orchestration, one pair of parts), compiled for those parts only and cached under its own
-    name, ``<fn>__<suffix>`` (numba keys a cache on the function's file and qualified name). ``fn``
-    is a plain function whose ``bound`` names are placeholders in its module."""
+def specialize(fn, suffix: str, compiled: bool = True, **bound):
+    """``fn`` with the global names ``bound`` meaning the given parts: one orchestration, one set of
+    parts. Compiled (a :class:`Kernel`, compiled for those parts only and cached under its own name
+    ``<fn>__<suffix>``: numba keys a cache on the function's file and qualified name), or, with
+    ``compiled=False``, the plain Python function (parts in plain Python; the kernels it names are
+    called compiled). ``fn`` is a plain function whose ``bound`` names are placeholders in its module."""
     g = dict(fn.__globals__)
     g.update(bound)
     copy = types.FunctionType(fn.__code__, g, f"{fn.__name__}__{suffix}", fn.__defaults__, fn.__closure__)
     copy.__qualname__ = f"{fn.__qualname__}__{suffix}"
     copy.__module__ = fn.__module__
     copy.__doc__ = fn.__doc__
-    return Kernel(copy)
+    return Kernel(copy) if compiled else copy
 
 
 def kernel(fn) -> Kernel:

@@ -76,3 +76,49 @@ def test_a_real_change_is_far_outside_the_tolerances(frames):
     d["controller"]["gains"]["K_s"] = d["controller"]["gains"]["K_s"] * (1 + 1e-6)  # one part in a million
     tr = rcmbench.run(d).trace[list(ref.columns)]
     assert max(violations(ref, tr).values()) > 100.0
+
+
+PATHS = Path(__file__).parents[1] / "data" / "reference_paths.parquet"
+FULL_TOLERANCE = TOLERANCE + [  # the rest of the trace's columns, for the path reference
+    (r"sd\d+", 1e-9),  # px, mm, deg (exact constants)
+    (r"(pb|pe|pc|ptro|prcm|ptar)_[xyz]|v\d_[xyz]", 1e-9),  # mm
+    (r"Rc_\d\d", 1e-12),  # rotation entries
+    (r"img\d_[uv]", 1e-6),  # px
+    (r"visible|solver_ok", 0.0),
+]
+
+
+def full_tolerance(column: str) -> float:
+    for pattern, tol in FULL_TOLERANCE:
+        if re.fullmatch(pattern, column):
+            return tol
+    raise KeyError(f"no tolerance stated for column {column}")
+
+
+@pytest.fixture(scope="module")
+def path_frames():
+    from tests.data.make_path_reference import reference_frame as path_frame
+
+    return pd.read_parquet(PATHS), path_frame()
+
+
+@pytest.mark.parametrize("run", sorted(set(pd.read_parquet(PATHS, columns=["run"])["run"])))
+def test_flexible_scope_and_latency_match_the_object_path_reference(path_frames, run):
+    """Flexible scope, locked bending and latency, once run by a second step implementation: the one
+    step path gives the same traces, every column within its tolerance."""
+    ref, now = (f[f["run"] == run].drop(columns="run").reset_index(drop=True) for f in path_frames)
+    assert list(ref.columns) == list(now.columns) and len(ref) == len(now)
+    bad = {}
+    for c in ref.columns:
+        if c in ("k", "t"):
+            np.testing.assert_array_equal(ref[c].to_numpy(), now[c].to_numpy())
+            continue
+        a, b = ref[c].to_numpy(float), now[c].to_numpy(float)
+        if not np.array_equal(np.isnan(a), np.isnan(b)):
+            bad[c] = "NaN placement"
+            continue
+        a, b = np.nan_to_num(a), np.nan_to_num(b)
+        tol = SIGMA_RTOL * max(1.0, np.abs(a).max()) if c == "sigma_min" else full_tolerance(c)
+        if np.abs(a - b).max() > tol:
+            bad[c] = float(np.abs(a - b).max())
+    assert not bad, f"columns past their tolerance: {bad}"

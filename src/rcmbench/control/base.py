@@ -94,8 +94,7 @@ class Controller:
     the posture task (zeros without one), which every law serves last: in the null space of its
     tasks (PI 1, PI 2, IK), or as the target of its effort term ``(u_dot - u_pref)' W_u (u_dot -
     u_pref)`` (QPs). :meth:`result` turns the law's output into a :class:`ControlResult` (status
-    and note). The simulator's compiled step calls the same law
-    through :mod:`rcmbench.control.laws`.
+    and note). The simulator's step calls the same law (:mod:`rcmbench.sim.step`).
     """
 
     label = ""

@@ -1,9 +1,9 @@
-"""Every bundled controller's law by name, for the compiled step (which is composed per pair).
+"""Every bundled controller's law by name, for the step (composed per pair).
 
 The laws share one signature (:class:`rcmbench.control.base.Controller`). The simulator's compiled
 step is specialised with the controller's law (:func:`rcmbench.jit.specialize`): no dispatch, and
-only the kernels a run uses compile. A controller whose law is not listed here still runs, through
-its own ``solve`` (the simulator's object path).
+only the kernels a run uses compile. A controller whose law is not listed here still runs: the
+same step, run by Python around it (:func:`rcmbench.sim.step.pair_step`).
 """
 
 from __future__ import annotations

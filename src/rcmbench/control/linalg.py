@@ -16,10 +16,13 @@ PINV_RCOND = 1e-10  # singular values below this fraction of the largest count a
 @kernel
 def pinv(A):
     """Moore-Penrose pseudoinverse with a numerical-rank cut-off ``PINV_RCOND`` (no damping):
-    ``np.linalg.pinv(A, rcond=PINV_RCOND)``, singular values below the cut-off treated as zero."""
+    ``np.linalg.pinv(A, rcond=PINV_RCOND)``, singular values below the cut-off treated as zero
+    (NaN for a non-finite A)."""
     m, n = A.shape
     if m == 0 or n == 0:
         return np.zeros((n, m))
+    if not all_finite(A):  # numba's SVD raises on NaN; a non-finite problem gives a non-finite command
+        return np.full((n, m), np.nan)
     return np.ascontiguousarray(np.linalg.pinv(np.ascontiguousarray(A), PINV_RCOND))
 
 

@@ -27,8 +27,8 @@ class RcmModel:
     """Base class. Subclasses set ``label`` and ``terms``, a compiled kernel with the one signature
     ``terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lambda_3, p_tro, K_rcm, closed_loop, N_rcm, plane_rcm,
     const_lambda) -> (J_rcm, v_rcm,des, p_rcm, lambda)`` (SI, Jacobians over the arm joints and the
-    extra variables); :meth:`evaluate` calls it. The simulator's compiled step calls the same
-    kernel through :mod:`rcmbench.rcm.kernels`."""
+    extra variables); :meth:`evaluate` calls it, and so does the simulator's step
+    (:mod:`rcmbench.sim.step`)."""
 
     label = ""
     extra_variables = 0  # decision variables beyond the joints (lambda_3 for RCM 3)

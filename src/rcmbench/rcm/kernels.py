@@ -1,9 +1,9 @@
-"""Every bundled RCM model's terms kernel by name, for the compiled step (which is composed per pair).
+"""Every bundled RCM model's terms kernel by name, for the step (composed per pair).
 
 The kernels share one signature (:class:`rcmbench.rcm.base.RcmModel`). The simulator's compiled
 step is specialised with the model's kernel (:func:`rcmbench.jit.specialize`): no dispatch, and
-only the kernels a run uses compile. A model whose kernel is not listed here still runs, through
-its own ``evaluate`` (the simulator's object path).
+only the kernels a run uses compile. A model whose terms function is not listed here still runs:
+the same step, run by Python around it (:func:`rcmbench.sim.step.pair_step`).
 """
 
 from __future__ import annotations

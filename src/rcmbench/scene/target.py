@@ -5,7 +5,7 @@ Positions are SI inside: :meth:`Target.position` returns p_tar(t) [m] in {s}, an
 
 The analytic paths (static, line, helix, figure eight) evaluate in one compiled kernel,
 :func:`path_position`, from a code and a parameter vector: the same function serves Python callers
-and the simulator's compiled step. Waypoint paths (scipy interpolants) stay in Python (code
+and the simulator's step. Waypoint paths (scipy interpolants) stay in Python (code
 :data:`PYTHON_PATH`).
 """
 
@@ -43,7 +43,9 @@ def path_position(code, params, t):
     if code == FIGURE_EIGHT:
         a, b, w = params[3], params[4], params[5]
         return c + np.array([a * np.sin(w * t), 0.5 * b * np.sin(2.0 * w * t), 0.0])
-    return c.copy()
+    if code == STATIC:
+        return c.copy()
+    raise ValueError("path_position: unknown path code")
 
 
 class Trajectory:

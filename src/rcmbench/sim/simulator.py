@@ -9,52 +9,20 @@ failed). The step that ends a run is kept in the trace. It never raises out of t
 
 from __future__ import annotations
 
-import time
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
 from rcmbench.config import ScenarioConfig
-from rcmbench.control.base import ControlProblem, SolveStatus, command_bounds, velocity_bounds
+from rcmbench.control.base import SolveStatus, velocity_bounds
 from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS
 from rcmbench.scene.robot import LaparoscopeRobot
 from rcmbench.scene.target import Target, make_trajectory
-from rcmbench.sim.compiled_step import CompiledStep, compiles
 from rcmbench.sim.safety import TrocarWatch
-from rcmbench.sim.trace import COMMAND_SLOTS, POSE_SLOTS, TraceBuffer, record_command, record_pose
+from rcmbench.sim.step import Step, StepPlan
+from rcmbench.sim.trace import TraceBuffer
 from rcmbench.units import deg_to_rad, mm_to_m
 from rcmbench.vision.camera import PinholeCamera
-
-
-@dataclass(slots=True)
-class Step:
-    """What one control step computed (features and command absent when the target is behind)."""
-
-    kin: object
-    terms: object
-    p_tar: np.ndarray
-    verts: np.ndarray
-    Xc: np.ndarray
-    behind: bool = False
-    uv: np.ndarray | None = None
-    s: np.ndarray | None = None
-    J_t: np.ndarray | None = None
-    problem: ControlProblem | None = None
-    result: object = None
-    visible: bool = False
-
-    def record(self, row, at_pose, at_cmd, nq, k, t, u, s_des, p_tro, ok, solve_us):
-        """Write this step's trace row (nq joint columns); returns ``(sigma_max, finite, lambda_geo)``
-        (NaN, True, lambda_geo when behind)."""
-        kin, terms = self.kin, self.terms
-        lam_geo = record_pose(row, at_pose, k, t, u[:nq], terms.lam, s_des, kin.p_b, kin.p_e, kin.p_c, kin.R_c, p_tro,
-                              terms.p_rcm, kin.R, self.p_tar, self.verts)
-        if self.behind:
-            return np.nan, True, lam_geo
-        sigma_max, finite = record_command(row, at_cmd, self.result.u_dot, nq, self.s, self.uv, self.visible, ok,
-                                           solve_us, self.problem.J_t, self.problem.J_rcm)
-        return sigma_max, finite, lam_geo
 
 
 @dataclass
@@ -91,7 +59,7 @@ class Simulation:
     """Everything built once from a validated scenario; :meth:`run` executes the loop."""
 
     def __init__(self, scenario: ScenarioConfig, compiled: bool = True):
-        """``compiled=False`` forces the object path (see :mod:`rcmbench.sim.compiled_step`)."""
+        """``compiled=False``: the step run by Python around the compiled parts (:class:`StepPlan`)."""
         self.scenario = sc = scenario
         self.robot = LaparoscopeRobot(sc.scene)
         self.camera = PinholeCamera(sc.scene.camera)
@@ -146,26 +114,24 @@ class Simulation:
         self.posture_gain = float(sc.controller.posture_gain)
         self.q_mid = np.concatenate((0.5 * (self.robot.q_lower + self.robot.q_upper), np.zeros(nb + nx)))
         self.n_steps = int(round(sc.T / sc.dt)) + 1
-        self._pad = np.zeros((nf, nx))
         # locked bending angles are not decision variables: the controller never sees them
         self.active = np.ones(self.n_u, dtype=bool)
         if nb and self.robot.bending_locked:
             self.active[nq : nq + nb] = False
         self.locked = not self.active.all()
         self.watch = TrocarWatch(sc.termination, sc.scene.scope.L_rod)
-        self.compiled_step = CompiledStep(self) if compiled and compiles(self) else None
-        # the step this run takes: the compiled one where it applies, else the object path
-        self.step_function = self.compiled_step.step if self.compiled_step is not None else self.object_step
+        self.plan = StepPlan(self, compiled)
+        self.control_step = self.plan.step  # one control step (:mod:`rcmbench.sim.step`)
         self.reset()
 
     def reset(self) -> None:
-        """Start a run afresh: the pixel-noise stream and the latency buffer."""
+        """Start a run afresh: the pixel-noise stream and the latency line."""
         self.rng = np.random.default_rng(self._noise_seed)
-        self._delayed = deque(maxlen=self.perturbation.latency_steps + 1)
+        self.plan.reset()
 
     def pixel_noise(self, n_vertices: int) -> np.ndarray:
         """This step's image noise [px], (n, 2): zero-mean Gaussian of the perturbation's std, from the
-        run's noise stream; drawn once per step, before the camera's view (both step paths)."""
+        run's noise stream; drawn once per step, before the camera's view."""
         return self.rng.normal(0.0, self.perturbation.image_noise_px, (n_vertices, 2))
 
     def desired(self, t: float) -> np.ndarray:
@@ -184,78 +150,13 @@ class Simulation:
         """``max(-udot_max, (u_min - u)/dt) <= u_dot <= min(udot_max, (u_max - u)/dt)``."""
         return velocity_bounds(u, self.u_min, self.u_max, self.udot_max, self.scenario.dt)
 
-    def control_step(self, u: np.ndarray, t: float, s_prev: np.ndarray | None, clock: list | None = None):
-        """One control step at state u, time t [s] (:attr:`step_function`: compiled or object path)."""
-        return self.step_function(u, t, s_prev, clock)
-
-    def object_step(self, u: np.ndarray, t: float, s_prev: np.ndarray | None, clock: list | None = None) -> "Step":
-        """One control step at state u, time t: kinematics, RCM terms, features and J_t, solve.
-
-        ``clock``, when given, receives ``perf_counter_ns`` stamps after each phase (kinematics,
-        rcm, features, solve): the breakdown ``rcmbench bench`` reports.
-
-        This is the object path; a simulation with a compiled step runs that step's function
-        (:class:`~rcmbench.sim.compiled_step.CompiledStep`, same signature and stamps) instead.
-        """
-        nq, nb = self.robot.nq, self.nb
-        stamp = clock.append if clock is not None else None
-        if stamp:
-            stamp(time.perf_counter_ns())
-        kin = self.robot.kinematics(u[:nq], u[nq : nq + nb] if nb else None)
-        if stamp:
-            stamp(time.perf_counter_ns())
-        terms = self.rcm.evaluate(kin, u[nq + nb :])
-        if nb:  # the RCM acts on the shaft: no bending columns
-            terms.J = np.hstack((terms.J[:, :nq], np.zeros((terms.J.shape[0], nb)), terms.J[:, nq:]))
-        if stamp:
-            stamp(time.perf_counter_ns())
-        p_tar = self.target.position(t)
-        verts = p_tar + self.target.corners  # Target.vertices, without evaluating the trajectory twice
-        noise = self.pixel_noise(len(verts)) if self.perturbation.image_noise_px > 0.0 else None
-        Xc, uv, behind, visible = self.camera.view(verts, kin.p_c, kin.R_c)
-        step = Step(kin=kin, terms=terms, p_tar=p_tar, verts=verts, Xc=Xc)
-        if behind:
-            step.behind = True
-            return step
-        uv_meas = uv if noise is None else uv + noise
-        s, J_s, J_t = self.features.evaluate_task(Xc, uv_meas, s_prev, kin.cJ_c)
-        s_ctrl = s
-        if self.perturbation.latency_steps:
-            self._delayed.append((s, J_s))
-            s_ctrl, J_s = self._delayed[0]
-            J_t = J_s @ kin.cJ_c
-        if self._pad.shape[1]:
-            J_t = np.hstack((J_t, self._pad))
-        lb, ub, sdot = command_bounds(u, self.u_min, self.u_max, self.udot_max, self.scenario.dt, self.K_s, s_ctrl,
-                                      self.desired(t))
-        u_pref = self.preferred_velocity(u)
-        if self.locked:
-            a = self.active
-            problem = ControlProblem(J_t[:, a], sdot, terms.J[:, a], terms.v_des, lb[a], ub[a], self.W_u[a], self.W_s,
-                                     self.W_rcm, J_s, kin.bJ_b, kin.L_rod, terms.lam, u_pref[a])
-        else:
-            problem = ControlProblem(J_t, sdot, terms.J, terms.v_des, lb, ub, self.W_u, self.W_s, self.W_rcm, J_s,
-                                     kin.bJ_b, kin.L_rod, terms.lam, u_pref)
-        if stamp:
-            stamp(time.perf_counter_ns())
-        step.result = self.controller.solve(problem)
-        if self.locked:
-            full = np.zeros(self.n_u)
-            full[a] = step.result.u_dot
-            step.result.u_dot = full
-        if stamp:
-            stamp(time.perf_counter_ns())
-        step.uv, step.s, step.J_t, step.problem = uv_meas, s, J_t, problem
-        step.visible = visible
-        return step
-
     def run(self, progress=None) -> "tuple[TraceBuffer, Termination, RunStats]":
         """Run the loop; ``progress(k, K)`` is called after each step when given."""
         sc, nf, dt = self.scenario, self.features.n, self.scenario.dt
         nq = self.robot.nq + self.nb  # the trace's q columns: arm joints, then bending angles
         buf = TraceBuffer(self.n_steps, nq, nf)
         D = buf.data
-        at_pose, at_cmd = buf.offsets(POSE_SLOTS), buf.offsets(COMMAND_SLOTS)
+        i_ok, i_dq, i_s = buf.index["solver_ok"], buf.index["dq1"], buf.index["s1"]
         self.reset()
         u = self.u0.copy()
         s_prev = None
@@ -267,19 +168,15 @@ class Simulation:
         clock: list[int] = []
         max_lost = sc.termination.max_lost_steps
         i_pivot = buf.index["d_pivot"]
-        step = self.step_function
+        step = self.control_step
         for i in range(self.n_steps):
             t = i * dt
             row = D[i]
             clock.clear()
-            st = step(u, t, s_prev, clock)
-            res = st.result
-            ok = res is not None and res.status is SolveStatus.OK
-            solve_us = (clock[-1] - clock[-2]) * 1e-3 if len(clock) == 5 else np.nan
-            sigma_max[i], finite, lam_geo = st.record(row, at_pose, at_cmd, nq, i + 1, t, u, self.desired(t), self.p_tro, ok,
-                                                      solve_us)
+            st: Step = step(u, t, s_prev, clock, row, i + 1)
             buf.rows = i + 1
-            lost_rcm = self.watch.check(lam_geo, row[i_pivot])
+            sigma_max[i], finite = st.sigma_max, st.finite
+            lost_rcm = self.watch.check(st.lam_geo, row[i_pivot])
             if lost_rcm:
                 term = Termination("rcm_lost", t, lost_rcm)
                 break
@@ -287,9 +184,16 @@ class Simulation:
                 row[buf.index["visible"]] = 0.0
                 term = Termination("target_behind_camera", t, "a target vertex is behind the camera")
                 break
+            res = st.result
+            status = res.status
+            row[i_ok] = 1.0 if status is SolveStatus.OK else 0.0
+            if res.u_dot is not st.command:  # the controller replaced the law's command (a failed step's zero)
+                row[i_dq : i_dq + nq] = res.u_dot[:nq]
+                if self.n_u > nq:
+                    row[buf.index["dlam"]] = res.u_dot[nq]
+                finite = bool(np.isfinite(res.u_dot).all() and np.isfinite(row[i_s : i_s + nf]).all())
             s_prev = st.s
             udot = res.u_dot
-            status = res.status
             step_us[i] = (clock[-1] - clock[0]) * 1e-3
             if progress is not None:
                 progress(i + 1, self.n_steps)

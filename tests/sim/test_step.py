@@ -1,4 +1,6 @@
-"""The compiled step and the object path give bitwise-identical traces and step results."""
+"""The one step path: compiled per pair, or run by Python around its parts, with the same results."""
+
+from types import FunctionType
 
 import numpy as np
 import pytest
@@ -27,7 +29,7 @@ def _pairs():
 def _runs(d):
     a = Simulation(validate_scenario(d))
     b = Simulation(validate_scenario(d), compiled=False)
-    assert a.compiled_step is not None and b.compiled_step is None
+    assert not isinstance(a.plan.kernel, FunctionType) and isinstance(b.plan.kernel, FunctionType)
     (ta, xa, ra), (tb, xb, rb) = a.run(), b.run()
     return ta, xa, ra, tb, xb, rb
 
@@ -36,14 +38,15 @@ def _assert_same(d):
     ta, xa, ra, tb, xb, rb = _runs(d)
     fa, fb = ta.frame().drop(columns="solve_us"), tb.frame().drop(columns="solve_us")
     assert list(fa.columns) == list(fb.columns) and len(fa) == len(fb)
-    np.testing.assert_array_equal(fa.to_numpy(dtype=float), fb.to_numpy(dtype=float))
+    # the same kernels either way: round-off at most (1e-9 in mm, rad, deg; px columns are ~1e2)
+    np.testing.assert_allclose(fa.to_numpy(dtype=float), fb.to_numpy(dtype=float), rtol=1e-11, atol=1e-9)
     assert (xa.reason, xa.t, xa.detail) == (xb.reason, xb.t, xb.detail)
     assert ra.fallback_steps == rb.fallback_steps
-    np.testing.assert_array_equal(ra.sigma_max, rb.sigma_max)
+    np.testing.assert_allclose(ra.sigma_max, rb.sigma_max, rtol=1e-9)
 
 
 @pytest.mark.parametrize("label, name", _pairs())
-def test_every_pair_gives_the_same_trace_on_both_paths(label, name):
+def test_every_pair_gives_the_same_trace_compiled_or_not(label, name):
     _assert_same(scenario_dict(rcm=RCM_VARIANTS[label], controller=name, trajectory=LINE, T=3.0))
 
 
@@ -54,7 +57,7 @@ def test_every_pair_gives_the_same_trace_on_both_paths(label, name):
     {"perturbation": {"image_noise_px": 0.5, "depth_bias": 1.2, "focal_error_pct": 5.0, "trocar_error_mm": 1.0}},
     {"perturbation": {"velocity_limit_scale": 0.2}},
 ])
-def test_options_and_perturbations_give_the_same_trace_on_both_paths(over):
+def test_options_and_perturbations_give_the_same_trace_compiled_or_not(over):
     over = dict(over)
     _assert_same(_scenario(over.pop("features", "4dof"), over))
 
@@ -71,7 +74,7 @@ EIGHT = {"kind": "figure8", "center": [-50.0, 525.0, 5.0], "a": 20.0, "b": 10.0}
     {"trajectory": EIGHT},
     {"trajectory": LINE, "features": {"set": "4dof", "step": {"time": 1.5, "desired": [330.0, 250.0, 100.0, 10.0]}}},
 ])
-def test_paths_and_a_feature_step_give_the_same_trace_on_both_paths(over):
+def test_paths_and_a_feature_step_give_the_same_trace_compiled_or_not(over):
     over = dict(over)
     _assert_same(scenario_dict(features=over.pop("features", "4dof"), T=3.0, **over))
 
@@ -83,29 +86,47 @@ def _scenario(feats, over):
     return d
 
 
-def test_a_target_behind_the_camera_ends_both_paths_alike():
+def test_a_target_behind_the_camera_ends_the_run_alike_compiled_or_not():
     d = scenario_dict(trajectory={"kind": "static", "position": [-50.0, 525.0, 900.0]}, T=1.0)
     ta, xa, _, tb, xb, _ = _runs(d)
     assert xa.reason == xb.reason == "target_behind_camera"
-    np.testing.assert_array_equal(ta.frame().drop(columns="solve_us").to_numpy(float),
-                                  tb.frame().drop(columns="solve_us").to_numpy(float))
+    np.testing.assert_allclose(ta.frame().drop(columns="solve_us").to_numpy(float),
+                               tb.frame().drop(columns="solve_us").to_numpy(float), rtol=1e-11, atol=1e-9)
 
 
-def test_step_objects_agree_between_the_paths():
+def test_step_objects_agree_compiled_or_not():
     d = scenario_dict(rcm=RCM_VARIANTS["RCM 3"], controller="qp3", trajectory=LINE)
     a, b = Simulation(validate_scenario(d)), Simulation(validate_scenario(d), compiled=False)
     u = a.u0 + 0.01
     sa, sb = a.control_step(u, 0.5, None), b.control_step(u, 0.5, None)
+    close = dict(rtol=1e-12, atol=1e-12)
     for f in ("s", "uv", "J_t", "p_tar", "verts", "Xc"):
-        np.testing.assert_array_equal(getattr(sa, f), getattr(sb, f))
+        np.testing.assert_allclose(getattr(sa, f), getattr(sb, f), **close)
     for f in ("p_b", "p_e", "p_c", "R", "R_c", "bJ_b", "eJ_e", "cJ_c", "J_b", "J_e", "q"):
-        np.testing.assert_array_equal(getattr(sa.kin, f), getattr(sb.kin, f))
+        np.testing.assert_allclose(getattr(sa.kin, f), getattr(sb.kin, f), **close)
     for f in ("J", "v_des", "p_rcm", "lam"):
-        np.testing.assert_array_equal(getattr(sa.terms, f), getattr(sb.terms, f))
+        np.testing.assert_allclose(getattr(sa.terms, f), getattr(sb.terms, f), **close)
     for f in ("J_t", "sdot_des", "J_rcm", "v_rcm_des", "lb", "ub", "J_s", "bJ_b"):
-        np.testing.assert_array_equal(getattr(sa.problem, f), getattr(sb.problem, f))
-    np.testing.assert_array_equal(sa.result.u_dot, sb.result.u_dot)
+        np.testing.assert_allclose(getattr(sa.problem, f), getattr(sb.problem, f), **close)
+    np.testing.assert_allclose(sa.result.u_dot, sb.result.u_dot, **close)
     assert (sa.result.status, sa.result.note, sa.visible) == (sb.result.status, sb.result.note, sb.visible)
+
+
+def test_step_objects_match_the_parts_called_one_by_one():
+    """The step's kinematics, RCM terms and features are the parts' own results at that state."""
+    sim = Simulation(validate_scenario(scenario_dict(trajectory=LINE)))
+    u = sim.u0 + 0.01
+    st = sim.control_step(u, 0.5, None)
+    kin = sim.robot.kinematics(u[: sim.robot.nq])
+    terms = sim.rcm.evaluate(kin, u[sim.robot.nq :])
+    np.testing.assert_allclose(st.terms.J, terms.J, atol=1e-15)
+    np.testing.assert_allclose(st.kin.cJ_c, kin.cJ_c, atol=1e-15)
+    Xc, uv, behind, visible = sim.camera.view(sim.target.vertices(0.5), kin.p_c, kin.R_c)
+    s, J_s, J_t = sim.features.evaluate_task(Xc, uv, None, kin.cJ_c)
+    np.testing.assert_allclose(st.s, s, atol=1e-12)
+    np.testing.assert_allclose(st.problem.J_s, J_s, atol=1e-12)
+    res = sim.controller.solve(st.problem)
+    np.testing.assert_allclose(st.result.u_dot, res.u_dot, atol=1e-12)
 
 
 def test_every_registered_model_and_controller_has_a_compiled_kernel():
@@ -113,40 +134,62 @@ def test_every_registered_model_and_controller_has_a_compiled_kernel():
     assert {law_name(CONTROLLERS[k]()) for k in CONTROLLERS} == set(LAWS)
 
 
-def test_flexible_scopes_and_latency_take_the_object_path():
+@pytest.mark.parametrize("kind", ["latency", "flexible", "flexible_locked"])
+def test_flexible_scopes_and_latency_take_the_compiled_step(kind):
     from rcmbench.config import load_scene, resolve_scene_path
 
-    latency = scenario_dict(perturbation={"latency_steps": 1})
-    flexible = scenario_dict(scene=load_scene(resolve_scene_path("paper_flexible", None)).model_dump(mode="json"))
-    for d in (latency, flexible):
-        assert Simulation(validate_scenario(d)).compiled_step is None
+    flex = load_scene(resolve_scene_path("paper_flexible", None)).model_dump(mode="json")
+    if kind == "flexible_locked":
+        flex["scope"]["bending_locked"] = True
+    d = scenario_dict(perturbation={"latency_steps": 2}, T=2.0) if kind == "latency" else scenario_dict(scene=flex, T=2.0)
+    sim = Simulation(validate_scenario(d))
+    assert not isinstance(sim.plan.kernel, FunctionType)
+    _assert_same(d)
 
 
-def test_a_controller_without_a_compiled_law_runs_through_its_solve(monkeypatch):
-    from rcmbench.control.base import ControlResult
+def _still_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref):
+    """A law in plain numpy: stand still."""
+    return np.zeros(W_u.size), 0, -1, 0
+
+
+def test_a_controller_with_a_plain_python_law_runs_through_the_same_step(monkeypatch):
     from rcmbench.control.pseudoinverse import StackedPseudoinverse
 
     class Still(StackedPseudoinverse):
-        law = None
+        law = staticmethod(_still_law)
 
-        def solve(self, p):
-            return ControlResult(np.zeros(p.n_u))
+        def result(self, u, flag, code, fb_flag):
+            from rcmbench.control.base import ControlResult
+
+            return ControlResult(u)
 
     monkeypatch.setitem(CONTROLLERS, "pi1", Still)
     sim = Simulation(validate_scenario(scenario_dict(controller="pi1", T=0.5)))
-    assert sim.compiled_step is None
+    assert isinstance(sim.plan.kernel, FunctionType)
     buf, term, _ = sim.run()
     assert term.reason == "completed" and np.all(buf.frame()["dq1"] == 0.0)
+    assert np.isfinite(buf.frame()["sigma_min"]).all()
+
+
+def test_a_controller_without_a_law_is_refused(monkeypatch):
+    from rcmbench.control.pseudoinverse import StackedPseudoinverse
+
+    class Lawless(StackedPseudoinverse):
+        law = None
+
+    monkeypatch.setitem(CONTROLLERS, "pi1", Lawless)
+    with pytest.raises(TypeError, match="needs a terms function"):
+        Simulation(validate_scenario(scenario_dict(controller="pi1", T=0.5)))
 
 
 def test_the_step_is_composed_per_pair_and_an_unknown_part_is_an_error():
     """No dispatch to fall through: each pair is its own kernel; a part not in the tables raises."""
-    from rcmbench.sim.compiled_step import pair_step
+    from rcmbench.sim.step import _pair_kernel
 
-    a, b = pair_step("shaft_projection_terms", "qp1_law"), pair_step("shaft_projection_terms", "qp3_law")
-    assert a is pair_step("shaft_projection_terms", "qp1_law") and a is not b
+    a, b = _pair_kernel("shaft_projection_terms", "qp1_law"), _pair_kernel("shaft_projection_terms", "qp3_law")
+    assert a is _pair_kernel("shaft_projection_terms", "qp1_law") and a is not b
     assert a.py_func.__qualname__ == "step_into__shaft_projection_terms__qp1_law"
     with pytest.raises(KeyError):
-        pair_step("no_such_terms", "qp1_law")
+        _pair_kernel("no_such_terms", "qp1_law")
     with pytest.raises(KeyError):
-        pair_step("shaft_projection_terms", "no_such_law")
+        _pair_kernel("shaft_projection_terms", "no_such_law")

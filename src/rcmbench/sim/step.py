@@ -1,0 +1,473 @@
+"""The control step, one implementation: :func:`step_into`, compiled per (RCM model, controller) pair.
+
+One step: the arm's kinematics (pinocchio, before the kernel: its pose ``H`` and LOCAL Jacobian
+of {b}), the scope's frames (``rigid_scope_terms``; a flexible scope's bending section on top),
+the RCM model's terms, the target's path, the camera's view, the feature set with alpha, the
+latency line, the box on ``u_dot``, the posture task, the controller's law, and, when the step is
+logged, its trace row (``record_pose``, ``record_command``). Every part is the one function of
+its module; :func:`pair_step` binds the pair's terms kernel and law into the step
+(:func:`rcmbench.jit.specialize`). When the model and the controller both have compiled kernels
+(every bundled one) the step compiles as one kernel; otherwise (a part written in plain Python)
+the *same* step runs interpreted, calling the compiled parts from Python.
+
+Inputs the kernel cannot make are made before it, in Python, in one place each: pinocchio, a
+flexible scope's bending pose and Jacobian (``T_ec``, ``J_bend``), a waypoint path's position, and
+the pixel noise (:meth:`~rcmbench.sim.simulator.Simulation.pixel_noise`, one draw per step,
+before the view). The results a caller may look at land in one float ``workspace`` per step, laid
+out by :func:`layout` and read by name through :class:`Step`. Everything constant over a run
+travels in two packed arrays (``plan`` floats, ``ints``), so the kernel's call carries few
+arguments (each array argument costs numba's dispatcher ~60 ns; a tuple of arrays ~0.15 us).
+
+Phases (``rcmbench bench``), stamped inside the kernel on the cycle counter
+(:mod:`rcmbench.clock`): kinematics (pinocchio + the scope's frames), RCM (the model's terms),
+features (path, view, features, alpha, latency, the box), solve (posture task, the law and the
+result object). Trace recording is outside the four.
+"""
+
+from __future__ import annotations
+
+import time
+from functools import lru_cache
+
+import numpy as np
+import pinocchio as pin
+
+from rcmbench.clock import ns_per_tick, stamp
+from rcmbench.control.base import ControlProblem, command_bounds
+from rcmbench.control.laws import LAWS, law_name
+from rcmbench.jit import Kernel, kernel, specialize
+from rcmbench.rcm.base import RcmTerms
+from rcmbench.rcm.kernels import TERMS, terms_name
+from rcmbench.scene.robot import rigid_scope_terms
+from rcmbench.scene.state import KinematicState
+from rcmbench.scene.target import PYTHON_PATH, path_position
+from rcmbench.sim.trace import COMMAND_SLOTS, POSE_SLOTS, TraceBuffer, record_command, record_pose
+from rcmbench.vision.camera import view
+from rcmbench.vision.features import polygon_alpha, polygon_features
+
+# the workspace's parts: the step's results (u_dot last), laid out by :func:`layout`
+FIELDS = ("R", "p_b", "p_e", "p_c", "R_c", "bJ", "eJ", "cJ", "J_rcm", "v_rcm", "p_rcm", "lam", "p_tar", "verts", "Xc",
+          "uv", "uv_meas", "s", "J_s", "J_t", "lb", "ub", "sdot", "u_pref", "u_dot")
+(R_, P_B, P_E, P_C, R_C, BJ, EJ, CJ, J_RCM, V_RCM, P_RCM, LAM, P_TAR, VERTS, XC, UV, UV_MEAS, S, J_S, J_T, LB, UB, SDOT,
+ U_PREF, U_DOT) = range(len(FIELDS))
+
+
+def layout(nq: int, nb: int, n_u: int, n_rcm: int, nf: int, n_vertices: int) -> np.ndarray:
+    """Start of each of :data:`FIELDS` in the workspace, and its total length (last entry)."""
+    m = n_vertices
+    sizes = (9, 3, 3, 3, 9, 6 * nq, 6 * nq, 6 * (nq + nb), n_rcm * n_u, n_rcm, 3, 1, 3, 3 * m, 3 * m, 2 * m, 2 * m, nf,
+             6 * nf, nf * n_u, n_u, n_u, nf, n_u, n_u)
+    return np.concatenate(([0], np.cumsum(sizes))).astype(np.int64)
+
+
+# scalar entries of ``ints``; then the workspace offsets (:func:`layout`), the plan's, the trace's
+# column offsets (:data:`~rcmbench.sim.trace.POSE_SLOTS`, :data:`~rcmbench.sim.trace.COMMAND_SLOTS`)
+# and the indices of the active decision variables (the controller's; locked bending left out)
+INTS = ("nq", "nb", "n_u", "nx", "nf", "n_rcm", "depth_code", "closed_loop", "plane_rcm", "const_lambda", "path_code",
+        "has_noise", "latency", "n_active")
+(NQ, NB, N_U, NX, NF, N_RCM, DEPTH_CODE, CLOSED_LOOP, PLANE_RCM, CONST_LAMBDA, PATH_CODE, HAS_NOISE, LATENCY,
+ N_ACTIVE) = range(len(INTS))
+# the plan's float parts; SCALARS holds L_rod [m], dt [s], z* [m], a* [px^2], depth scale, K_rcm, step time [s],
+# the posture gain K_p [1/s], nanoseconds per clock tick
+PLAN = ("camera", "belief", "corners", "u_min", "u_max", "udot_max", "K_s", "W_u", "W_s", "W_rcm", "Ad_eb", "p_tro",
+        "p_tro_true", "path", "s_star", "s_step", "q_mid", "scalars")
+(CAMERA, BELIEF, CORNERS, U_MIN, U_MAX, UDOT_MAX, K_S, W_U, W_S, W_RCM, AD_EB, P_TRO, P_TRO_TRUE, PATH, S_STAR, S_STEP,
+ Q_MID, SCALARS) = range(len(PLAN))
+L_ROD, DT, Z_STAR, A_STAR, DEPTH_SCALE, K_RCM, STEP_TIME, POSTURE, NS_PER_TICK = range(9)
+N_STAMPS = 5  # entry, after kinematics, RCM, features, law
+N_POSE, N_CMD = len(POSE_SLOTS), len(COMMAND_SLOTS)
+
+
+def pack(parts) -> tuple[np.ndarray, np.ndarray]:
+    """Arrays flattened into one float array, and the start of each (last entry: the length)."""
+    flat = [np.ravel(np.asarray(a, dtype=float)) for a in parts]
+    return np.concatenate(flat), np.concatenate(([0], np.cumsum([a.size for a in flat]))).astype(np.int64)
+
+
+@kernel
+def _put(ws, off, i, a):
+    """Part ``i`` of ``ws`` = ``a`` in C order (an element loop: numba's slice assignment costs ~20x)."""
+    o = off[i]
+    for j, v in enumerate(a.flat):
+        ws[o + j] = v
+
+
+@kernel
+def _get(ws, off, i):
+    """Part ``i`` of ``ws`` (a view)."""
+    return ws[off[i] : off[i + 1]]
+
+
+@kernel
+def _get2(ws, off, i, cols):
+    """Part ``i`` of ``ws`` as a C-ordered matrix with ``cols`` columns (a view)."""
+    return ws[off[i] : off[i + 1]].reshape(-1, cols)
+
+
+@kernel
+def _insert_zero_columns(J, at, k):
+    """J with k zero columns inserted before column ``at`` (``at = cols``: appended)."""
+    rows, cols = J.shape
+    out = np.zeros((rows, cols + k))
+    for i in range(rows):
+        for j in range(cols):
+            out[i, j if j < at else j + k] = J[i, j]
+    return out
+
+
+@kernel
+def bent_camera(R, p_e, eJ_e, T_ec, J_bend):
+    """The camera at the tip of a bending section whose pose in {e} is ``T_ec`` (4x4) and body
+    Jacobian ``J_bend`` (6 x n_bend): ``(R_c = R eR_c, p_c = p_e + R ep_c, cJ_c = [Ad(T_ec^-1) eJ_e,
+    J_bend])`` with ``Ad(T^-1) = [[R', 0], [-R'[p]x, R']]`` (twists ``[omega; v]``)."""
+    Rt = np.ascontiguousarray(T_ec[:3, :3].T)
+    p = T_ec[:3, 3]
+    Ad = np.zeros((6, 6))
+    for i in range(3):
+        for j in range(3):
+            Ad[i, j] = Rt[i, j]
+            Ad[3 + i, 3 + j] = Rt[i, j]
+    S = np.zeros((3, 3))  # [p]x
+    S[0, 1], S[0, 2], S[1, 2] = -p[2], p[1], -p[0]
+    S[1, 0], S[2, 0], S[2, 1] = p[2], -p[1], p[0]
+    Ad[3:, :3] = -np.dot(Rt, S)
+    n, nb = eJ_e.shape[1], J_bend.shape[1]
+    cJ = np.empty((6, n + nb))
+    cJ[:, :n] = np.dot(Ad, eJ_e)
+    cJ[:, n:] = J_bend
+    return np.dot(R, np.ascontiguousarray(T_ec[:3, :3])), p_e + np.dot(R, np.ascontiguousarray(p)), cJ
+
+
+@kernel
+def delayed(delay, dstate, s, J_s):
+    """A latency line of ``L + 1 = delay.shape[0]`` entries: push this step's ``(s, J_s)`` and return
+    the oldest kept, ``L`` steps old (the first one until ``L`` steps have passed). ``dstate`` =
+    (entries kept, next slot); a row of ``delay`` holds ``s`` then ``J_s`` in C order."""
+    size = delay.shape[0]
+    nf = s.size
+    slot = dstate[1]
+    for i in range(nf):
+        delay[slot, i] = s[i]
+    for i in range(6 * nf):
+        delay[slot, nf + i] = J_s.flat[i]
+    dstate[1] = (slot + 1) % size
+    dstate[0] = min(dstate[0] + 1, size)
+    old = (dstate[1] - dstate[0]) % size
+    return delay[old, :nf].copy(), delay[old, nf:].copy().reshape(nf, 6)
+
+
+@kernel
+def _columns(A, idx):
+    """``A[:, idx]`` (numba's fancy indexing, as a C-ordered copy)."""
+    out = np.empty((A.shape[0], idx.size))
+    for i in range(A.shape[0]):
+        for j in range(idx.size):
+            out[i, j] = A[i, idx[j]]
+    return out
+
+
+apply_terms = apply_law = None  # placeholders: :func:`pair_step` binds the pair's parts
+
+
+def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise, prev_alpha, delay, dstate, stamps):
+    """One control step into ``ws``, and its trace row into ``row`` when ``k > 0`` (step number k);
+    returns ``(behind, visible, exitflag, fallback
+    code, its flag, sigma_max, finite, lambda_geo)``.
+
+    ``apply_terms`` and ``apply_law`` are the RCM model's terms kernel and the controller's law
+    (:func:`pair_step`). ``H``, ``J_pin``: pinocchio's pose and LOCAL Jacobian of {b}; ``T_ec``,
+    ``J_bend`` the bending section's pose in {e} and body Jacobian (flexible scope); ``p_tar`` the
+    target's position when its path is evaluated in Python; ``noise`` (n, 2) pixel noise [px];
+    ``prev_alpha`` the last step's alpha [deg] (NaN for none); ``delay``, ``dstate`` the latency
+    line (:func:`delayed`). ``stamps``: cycle-counter stamps (:data:`N_STAMPS`)."""
+    a = len(INTS)
+    off = ints[a : a + len(FIELDS) + 1]
+    a += len(FIELDS) + 1
+    po = ints[a : a + len(PLAN) + 1]
+    a += len(PLAN) + 1
+    at_pose = ints[a : a + N_POSE]
+    at_cmd = ints[a + N_POSE : a + N_POSE + N_CMD]
+    active = ints[a + N_POSE + N_CMD : a + N_POSE + N_CMD + ints[N_ACTIVE]]
+    sc = _get(plan, po, SCALARS)
+    nq, nb, n_u, nx, nf = ints[NQ], ints[NB], ints[N_U], ints[NX], ints[NF]
+    stamp(stamps, 0)
+    L_rod = sc[L_ROD]
+    # kinematics: the shaft's frames, then the camera's (the tip of the bending section, if any)
+    R, p_b, p_e, bJ, eJ = rigid_scope_terms(H, J_pin, L_rod, _get2(plan, po, AD_EB, 6))
+    if nb:
+        R_c, p_c, cJ = bent_camera(R, p_e, eJ, T_ec, J_bend)
+    else:
+        R_c, p_c, cJ = R, p_e, eJ
+    _put(ws, off, R_, R)
+    _put(ws, off, P_B, p_b)
+    _put(ws, off, P_E, p_e)
+    _put(ws, off, P_C, p_c)
+    _put(ws, off, R_C, R_c)
+    _put(ws, off, BJ, bJ)
+    _put(ws, off, EJ, eJ)
+    _put(ws, off, CJ, cJ)
+    stamp(stamps, 1)
+    # the RCM model's terms (over the arm's joints and its extra variables: no bending columns)
+    J, v, p_rcm, lam = apply_terms(p_b, p_e, R, bJ, eJ, L_rod, u[nq + nb] if nx else 0.0, _get(plan, po, P_TRO),
+                                   sc[K_RCM], ints[CLOSED_LOOP] != 0, ints[N_RCM], ints[PLANE_RCM] != 0,
+                                   ints[CONST_LAMBDA] != 0)
+    J = np.ascontiguousarray(J)
+    if nb:
+        J = _insert_zero_columns(J, nq, nb)
+    lam = float(lam)
+    _put(ws, off, J_RCM, J)
+    _put(ws, off, V_RCM, v)
+    _put(ws, off, P_RCM, p_rcm)
+    ws[off[LAM]] = lam
+    stamp(stamps, 2)
+    # the target, the camera's view and the features
+    if ints[PATH_CODE] != PYTHON_PATH:
+        p_tar = path_position(ints[PATH_CODE], _get(plan, po, PATH), t)
+    camera = _get(plan, po, CAMERA)
+    verts = p_tar + _get2(plan, po, CORNERS, 3)
+    Xc, uv, behind, visible = view(verts, p_c, R_c, camera[0], camera[1], camera[2], camera[3], camera[4], camera[5])
+    _put(ws, off, P_TAR, p_tar)
+    _put(ws, off, VERTS, verts)
+    _put(ws, off, XC, Xc)
+    _put(ws, off, UV, uv)
+    s_des = _get(plan, po, S_STEP) if t >= sc[STEP_TIME] else _get(plan, po, S_STAR)
+    p_tro_true = _get(plan, po, P_TRO_TRUE)
+    if behind:
+        lam_geo = np.nan
+        if k > 0:
+            lam_geo = record_pose(row, at_pose, k, t, u[: nq + nb], lam, s_des, p_b, p_e, p_c, R_c, p_tro_true, p_rcm,
+                                  R, p_tar, verts)
+        return True, False, 0, 0, 0, np.nan, True, lam_geo
+    uv_meas = uv + noise if ints[HAS_NOISE] else uv
+    belief = _get(plan, po, BELIEF)
+    s, J_s, J_t, A, B = polygon_features(Xc, uv_meas, nf, sc[Z_STAR], sc[A_STAR], ints[DEPTH_CODE], sc[DEPTH_SCALE],
+                                         belief[0], belief[1], belief[2], belief[3], cJ)
+    if nf == 4:
+        s[3] = polygon_alpha(A, B, prev_alpha)
+    s_ctrl = s
+    if ints[LATENCY]:  # the controller sees the features (and their J_s) of L steps ago
+        s_ctrl, J_s = delayed(delay, dstate, s, J_s)
+        J_t = np.dot(J_s, cJ)
+    if nx:
+        J_t = _insert_zero_columns(J_t, nq + nb, nx)
+    _put(ws, off, UV_MEAS, uv_meas)
+    _put(ws, off, S, s)
+    _put(ws, off, J_S, J_s)
+    _put(ws, off, J_T, J_t)
+    # the box and s_dot_des = -K_s (s - s*(t))
+    lb, ub, sdot = command_bounds(u, _get(plan, po, U_MIN), _get(plan, po, U_MAX), _get(plan, po, UDOT_MAX), sc[DT],
+                                  _get(plan, po, K_S), s_ctrl, s_des)
+    _put(ws, off, LB, lb)
+    _put(ws, off, UB, ub)
+    _put(ws, off, SDOT, sdot)
+    stamp(stamps, 3)
+    # the posture task's preferred velocity K_p (q_mid - q) on the arm's joints, and the law
+    u_pref = np.zeros(n_u)
+    if sc[POSTURE] != 0.0:
+        q_mid = _get(plan, po, Q_MID)
+        for i in range(nq):
+            u_pref[i] = sc[POSTURE] * (q_mid[i] - u[i])
+    _put(ws, off, U_PREF, u_pref)
+    W_u = _get(plan, po, W_U)
+    if active.size < n_u:  # locked variables: the law sees the active columns, and moves only those
+        J_t, J = _columns(J_t, active), _columns(J, active)
+        lb, ub, W_u, u_pref = lb[active], ub[active], W_u[active], u_pref[active]
+    u_dot, flag, code, fb_flag = apply_law(J_t, J, sdot, v, lb, ub, W_u, _get(plan, po, W_S), _get(plan, po, W_RCM),
+                                           J_s, bJ, L_rod, lam, u_pref)
+    stamp(stamps, 4)
+    if active.size < n_u:
+        full = np.zeros(n_u)
+        for i in range(active.size):
+            full[active[i]] = u_dot[i]
+        u_dot = full
+    _put(ws, off, U_DOT, u_dot)
+    if k <= 0:
+        return False, visible, int(flag), int(code), int(fb_flag), np.nan, True, np.nan
+    lam_geo = record_pose(row, at_pose, k, t, u[: nq + nb], lam, s_des, p_b, p_e, p_c, R_c, p_tro_true, p_rcm, R, p_tar,
+                          verts)
+    solve_us = (stamps[4] - stamps[3]) * sc[NS_PER_TICK] * 1e-3
+    sigma_max, finite = record_command(row, at_cmd, u_dot, nq + nb, s, uv_meas, visible, True, solve_us, J_t, J)
+    return False, visible, int(flag), int(code), int(fb_flag), sigma_max, finite, lam_geo
+
+
+@lru_cache(maxsize=None)
+def _pair_kernel(terms: str, law: str) -> Kernel:
+    """:func:`step_into` composed with ``TERMS[terms]`` and ``LAWS[law]``, compiled for those only
+    and cached as ``step_into__<terms>__<law>``; unknown names: KeyError."""
+    return specialize(step_into, f"{terms}__{law}", apply_terms=TERMS[terms], apply_law=LAWS[law])
+
+
+def pair_step(model, controller, compiled: bool = True):
+    """The step for an RCM model and a controller (instances): the compiled kernel of the pair when
+    both parts have compiled kernels (and ``compiled``), else :func:`step_into` run by Python with
+    their parts (a part in plain numpy: slower, same arithmetic)."""
+    terms, law = type(model).terms, type(controller).law
+    if terms is None or law is None:
+        raise TypeError(f"{type(model).__name__} needs a terms function and {type(controller).__name__} a law")
+    t_name, l_name = terms_name(model), law_name(controller)
+    if compiled and t_name is not None and l_name is not None:
+        return _pair_kernel(t_name, l_name).dispatcher
+    return specialize(step_into, "python", compiled=False, apply_terms=terms, apply_law=law)
+
+
+class StepPlan:
+    """Everything constant over a run, packed once; :attr:`step` is one control step."""
+
+    def __init__(self, sim, compiled: bool = True):
+        """``compiled=False`` runs :func:`step_into` by Python even for compiled parts (a check of
+        the orchestration itself, and a debugging aid)."""
+        self.sim = sim
+        r, f, path = sim.robot, sim.features, sim.target.trajectory
+        self.nq, self.nb, self.n_u, self.nx, self.nf = r.nq, sim.nb, sim.n_u, sim.rcm.extra_variables, f.n
+        self.n_rcm = sim.W_rcm.size
+        self.off = layout(self.nq, self.nb, self.n_u, self.n_rcm, self.nf, len(sim.target.corners))
+        self.size = int(self.off[-1])
+        p_tro, gain, closed_loop, n_rcm, plane_rcm, const_lambda = sim.rcm.kernel_arguments()
+        self.sigma = sim.perturbation.image_noise_px
+        c, b = sim.camera, sim.belief_camera
+        step_time, s_step = (np.inf, sim.s_star) if sim.s_step is None else sim.s_step
+        self.plan, plan_off = pack((
+            [c.fx, c.fy, c.cx, c.cy, float(c.width), float(c.height)], [b.fx, b.fy, b.cx, b.cy], sim.target.corners,
+            sim.u_min, sim.u_max, sim.udot_max, sim.K_s, sim.W_u, sim.W_s, sim.W_rcm, r.Ad_eb, p_tro, sim.p_tro,
+            path.params, sim.s_star, s_step, sim.q_mid,
+            [r.L_rod, sim.scenario.dt, f.z_star, f.a_star, f.depth_scale, gain, step_time, sim.posture_gain,
+             ns_per_tick()]))
+        latency = sim.perturbation.latency_steps
+        self.active = np.flatnonzero(sim.active).astype(np.int64)
+        scalars = (self.nq, self.nb, self.n_u, self.nx, self.nf, n_rcm, f.depth_code, closed_loop, plane_rcm,
+                   const_lambda, path.code, self.sigma > 0.0, latency, self.active.size)
+        trace = TraceBuffer(0, self.nq + self.nb, self.nf)  # the run's trace columns
+        self.ints = np.concatenate((np.array(scalars, dtype=np.int64), self.off, plan_off, trace.offsets(POSE_SLOTS),
+                                    trace.offsets(COMMAND_SLOTS), self.active))
+        self.delay = np.zeros((latency + 1, 7 * self.nf))
+        self.dstate = np.zeros(2, dtype=np.int64)
+        self.kernel = pair_step(sim.rcm, sim.controller, compiled)
+        self.no_command = np.zeros(self.n_u)
+        self.step = self._step_function()
+
+    def reset(self) -> None:
+        """Empty the latency line."""
+        self.dstate[:] = 0
+
+    def _step_function(self):
+        """The step as a closure over this run's constants (locals, not attribute look-ups: the
+        Python around the kernel is a fifth of a QP step)."""
+        plan, sim = self, self.sim
+        model, data, fid, bending = sim.robot.model, sim.robot.data, sim.robot.fid_b, sim.robot.bending
+        packed, ints, size, off = self.plan, self.ints, self.size, self.off
+        u_dot = slice(int(off[U_DOT]), int(off[U_DOT + 1]))
+        nq, nb, four, sigma = self.nq, self.nb, self.nf == 4, self.sigma
+        python_path = sim.target.trajectory.code == PYTHON_PATH
+        no_target = np.zeros(3)  # p_tar argument when the kernel evaluates the path
+        no_noise = np.zeros((len(sim.target.corners), 2))
+        T_rigid, J_rigid = np.eye(4), np.zeros((6, 0))
+        scratch = np.zeros(1)
+        delay, dstate = self.delay, self.dstate
+        stamps = np.zeros(N_STAMPS, dtype=np.int64)
+        rate = ns_per_tick()
+        result = sim.controller.result
+        step = self.kernel
+        joint_jacobians, frame_placement, frame_jacobian = pin.computeJointJacobians, pin.updateFramePlacement, \
+            pin.getFrameJacobian
+        now, empty, nan, local = time.perf_counter_ns, np.empty, np.nan, pin.ReferenceFrame.LOCAL
+
+        def control_step(u: np.ndarray, t: float, s_prev: np.ndarray | None, clock: list | None = None, row=None,
+                         k: int = 0) -> Step:
+            """One control step at state u, time t [s]; with ``row`` (a row of the run's trace, step
+            number ``k >= 1``) its trace row too. ``clock``, when given, receives perf_counter_ns
+            stamps: start, after kinematics, RCM, features, and the end (the bench's phases)."""
+            start = now() if clock is not None else 0
+            joint_jacobians(model, data, u[:nq] if u.size > nq else u)
+            H = frame_placement(model, data, fid).homogeneous
+            J_pin = frame_jacobian(model, data, fid, local)
+            if bending is None:
+                T_ec, J_bend = T_rigid, J_rigid
+            else:
+                R_ec, p_ec, J_bend = bending.jacobian(u[nq : nq + nb])
+                T_ec = np.eye(4)
+                T_ec[:3, :3], T_ec[:3, 3] = R_ec, p_ec
+            ws = empty(size)
+            p_tar = sim.target.position(t) if python_path else no_target
+            noise = sim.pixel_noise(no_noise.shape[0]) if sigma > 0.0 else no_noise
+            prev = float(s_prev[3]) if four and s_prev is not None else nan
+            call = now() if clock is not None else 0
+            out = step(scratch if row is None else row, ws, packed, ints, H, J_pin, T_ec, J_bend, u, float(t),
+                       0 if row is None else k, p_tar, noise, prev, delay, dstate, stamps)
+            st = Step(plan, ws, u, out)
+            if not st.behind:
+                st.command = ws[u_dot]
+                st.result = result(st.command, out[2], out[3], out[4])
+            if clock is not None:
+                end = now()
+                s0, s1, s2, s3 = stamps[:4].tolist()
+                clock += (start, call + int((s1 - s0) * rate), call + int((s2 - s0) * rate))
+                if not st.behind:
+                    clock += (call + int((s3 - s0) * rate), end)
+            return st
+
+        return control_step
+
+
+class Step:
+    """One step's results, read from its workspace on demand: the kinematic state, the RCM terms,
+    the features, the control problem the law solved, the law's command and the controller's
+    result (whose ``u_dot`` is the command unless the controller replaced it)."""
+
+    __slots__ = ("plan", "ws", "u", "behind", "visible", "command", "result", "sigma_max", "finite", "lam_geo")
+
+    def __init__(self, plan: StepPlan, ws: np.ndarray, u: np.ndarray, out: tuple):
+        self.plan, self.ws, self.u, self.command, self.result = plan, ws, u, None, None
+        self.behind, self.visible, _, _, _, self.sigma_max, self.finite, self.lam_geo = out
+
+    def get(self, field: int, cols: int = 0) -> np.ndarray:
+        off = self.plan.off
+        a = self.ws[off[field] : off[field + 1]].copy()
+        return a.reshape(-1, cols) if cols else a
+
+    @property
+    def s(self):
+        return None if self.behind else self.get(S)
+
+    @property
+    def uv(self):
+        return None if self.behind else self.get(UV_MEAS, 2)
+
+    @property
+    def J_t(self):
+        return None if self.behind else self.get(J_T, self.plan.n_u)
+
+    @property
+    def p_tar(self):
+        return self.get(P_TAR)
+
+    @property
+    def verts(self):
+        return self.get(VERTS, 3)
+
+    @property
+    def Xc(self):
+        return self.get(XC, 3)
+
+    @property
+    def kin(self) -> KinematicState:
+        p = self.plan
+        return KinematicState(self.u[: p.nq], self.get(P_B), self.get(P_E), self.get(R_, 3), self.get(BJ, p.nq),
+                              self.get(EJ, p.nq), self.get(CJ, p.nq + p.nb), p.sim.robot.L_rod, self.get(P_C),
+                              self.get(R_C, 3))
+
+    @property
+    def terms(self) -> RcmTerms:
+        return RcmTerms(J=self.get(J_RCM, self.plan.n_u), v_des=self.get(V_RCM), p_rcm=self.get(P_RCM),
+                        lam=float(self.ws[self.plan.off[LAM]]))
+
+    @property
+    def problem(self) -> ControlProblem | None:
+        """The problem the law solved (over the active variables)."""
+        if self.behind:
+            return None
+        p = self.plan
+        sim, a = p.sim, p.active
+        return ControlProblem(self.get(J_T, p.n_u)[:, a], self.get(SDOT), self.get(J_RCM, p.n_u)[:, a],
+                              self.get(V_RCM), self.get(LB)[a], self.get(UB)[a], sim.W_u[a], sim.W_s, sim.W_rcm,
+                              self.get(J_S, 6), self.get(BJ, p.nq), sim.robot.L_rod, float(self.ws[p.off[LAM]]),
+                              self.get(U_PREF)[a])
