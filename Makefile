@@ -3,6 +3,7 @@ PYTHON ?= python3.11
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+PLUGIN := $(VENV)/.plugin-installed
 
 .PHONY: reproduce test venv calibrate clean
 
@@ -11,6 +12,11 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test,bench]'
 	touch $(STAMP)
+
+# the example plug-in (examples/plugin): installed for the tests, which cover it like a bundled method
+$(PLUGIN): examples/plugin/pyproject.toml $(STAMP)
+	$(BIN)/python -m pip install --quiet --no-deps -e examples/plugin
+	touch $(PLUGIN)
 
 venv: $(STAMP)
 
@@ -23,7 +29,7 @@ calibrate: $(STAMP)
 	$(BIN)/rcmbench calibrate --out src/rcmbench/data/scenes/paper.toml
 	for r in $(ROBOTS); do $(BIN)/rcmbench calibrate --robot $$r --out src/rcmbench/data/scenes/paper_$$r.toml || exit 1; done
 
-test: $(STAMP)
+test: $(STAMP) $(PLUGIN)
 	$(BIN)/python -m pytest -q
 
 clean:

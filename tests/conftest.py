@@ -15,6 +15,25 @@ STATIC_4DOF = {"kind": "static", "position": [-50.0, 525.0, 5.0]}
 STATIC_2DOF = {"kind": "static", "position": [-150.0, 625.0, 5.0]}
 
 
+def rcm_tables() -> dict[str, dict]:
+    """Every RCM variant to test: the paper's (and the VFI's) from ``RCM_VARIANTS``, a VFI with
+    insertion bounds, and each other registered model (a plug-in) with its ``example_options``."""
+    from rcmbench.registry import RCM_MODELS
+    from rcmbench.variants import RCM_VARIANTS
+
+    out = dict(RCM_VARIANTS)
+    out["RCM 4 (VFI, 2 mm, insertion bounds)"] = {"model": "vfi", "r_max": 2.0, "eta": 2.0, "lambda_min": 0.2,
+                                                  "lambda_max": 0.9}
+    seen = {t["model"] for t in out.values()}
+    for name in RCM_MODELS:
+        if name not in seen:
+            out[name] = {"model": name, **RCM_MODELS[name].example_options}
+    return out
+
+
+RCM_TABLES = rcm_tables()
+
+
 def default_scene_dict() -> dict:
     return load_scene(resolve_scene_path("default", None)).model_dump(mode="json")
 

@@ -33,9 +33,10 @@ def test_bench_runs_every_pair_and_writes_json(tmp_path):
 
 
 def test_pairs_cover_every_valid_model_controller_combination():
-    pairs = {(lbl, name) for lbl, name, _ in pair_scenarios()}
+    pairs = {(lbl, name) for lbl, name, _ in pair_scenarios() if name in CONTROLLERS.bundled}
     assert ("RCM 2 (0)", "ik") in pairs and ("RCM 2", "ik") not in pairs
-    assert len(pairs) == 9 * 5 + 1  # every variant with the five general laws, IK with RCM 2 (0)
+    # every paper variant with the five general laws, IK with RCM 2 (0), the VFI with QP 1-3
+    assert len(pairs) == 9 * 5 + 1 + 3
 
 
 def test_profile_option_prints_a_profile():

@@ -97,7 +97,8 @@ def test_unknown_trajectory_kind():
 
 def test_unknown_feature_set():
     p = problems(scenario_dict(features={"set": "6dof"}))
-    assert "features.set" in p and "'4dof' or '2dof'" in p["features.set"]
+    assert "features.set" in p and "unknown feature set '6dof'; allowed: " in p["features.set"]
+    assert "2dof" in p["features.set"] and "4dof" in p["features.set"]
 
 
 def test_ik_needs_open_loop_rcm2():

@@ -15,6 +15,7 @@ import pandas as pd
 from rcmbench.config import ScenarioConfig, load_scenario, validate_scenario
 from rcmbench.metrics import compute_metrics
 from rcmbench.outputs import check_output_folder, write_folder
+from rcmbench.registry import FEATURE_SETS
 from rcmbench.sim.simulator import Simulation, Termination
 
 
@@ -62,7 +63,7 @@ class Result:
             "units": {
                 "positions": "mm in {s}",
                 "joint angles": "rad",
-                "features": "px, px, mm, deg" if sc.features.set == "4dof" else "px, px",
+                "features": ", ".join(FEATURE_SETS[sc.features.set].units),
                 "time": "s",
                 "solve_us": "microseconds",
             },

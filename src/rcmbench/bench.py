@@ -27,7 +27,7 @@ from rcmbench.cases import bundled_cases
 from rcmbench.config import ConfigError, validate_scenario
 from rcmbench.registry import CONTROLLERS
 from rcmbench.sim.simulator import Simulation
-from rcmbench.variants import RCM_VARIANTS
+from rcmbench.variants import all_variants
 
 PHASES = ("kinematics", "rcm", "features", "solve")
 BENCH_ROBOTS = ("ur5", "panda")
@@ -69,7 +69,7 @@ def pair_scenarios(robot: str = "ur5") -> list[tuple[str, str, dict]]:
     """Every valid (RCM variant, controller) pair on Case 4 scenario 1 (the line), on that arm's paper scene."""
     base = _base_scenario(robot)
     out = []
-    for label, rcm in RCM_VARIANTS.items():
+    for label, rcm in all_variants().items():
         for name in CONTROLLERS:
             d = dict(base)
             d["rcm"] = dict(rcm)
@@ -267,8 +267,11 @@ def run_bench(steps: int = 2000, warmup: int = 200, progress=None, throughput_se
 
 
 def check_targets(r: dict) -> list[dict]:
-    """The targets with the measured value and whether each is met."""
-    pairs = r["pairs"]
+    """The targets with the measured value and whether each is met (the bundled methods' pairs: a
+    plug-in's figures are printed, not held to them)."""
+    from rcmbench.variants import RCM_VARIANTS
+
+    pairs = [p for p in r["pairs"] if p["controller"] in CONTROLLERS.bundled and p["rcm"] in RCM_VARIANTS]
     out = []
     ur5 = [p for p in pairs if p["robot"] == "ur5"]
     if ur5:

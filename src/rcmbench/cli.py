@@ -130,33 +130,41 @@ def run_cmd(
 def list_cmd() -> None:
     """List the registered RCM models, controllers, feature sets and bundled scenarios."""
     from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS
-    from rcmbench.variants import RCM_VARIANTS
+    from rcmbench.variants import all_variants
 
+    source = lambda reg, k: escape(f"plug-in ({reg.plugins[k]})") if k in reg.plugins else "rcmbench"  # noqa: E731
     t = Table(title="RCM models")
     t.add_column("name")
     t.add_column("model")
+    t.add_column("rows")
+    t.add_column("from")
     t.add_column("what")
     for k, cls in RCM_MODELS.items():
-        t.add_row(k, cls.label, (cls.__doc__ or cls.__module__).strip().splitlines()[0])
+        t.add_row(escape(k), escape(cls.label), "J u_dot <= v" if cls.inequality else "J u_dot = v", source(RCM_MODELS, k),
+                  escape((cls.__doc__ or cls.__module__).strip().splitlines()[0]))
     console.print(t)
-    t = Table(title="RCM variants used by the paper")
+    t = Table(title="RCM variants (the paper's, the VFI, plug-ins)")
     t.add_column("label")
-    t.add_column("[rcm] table")
-    for k, v in RCM_VARIANTS.items():
-        t.add_row(k, ", ".join(f"{a} = {b}" for a, b in v.items()))
+    t.add_column(escape("[rcm] table"))
+    for k, v in all_variants().items():
+        t.add_row(escape(k), escape(", ".join(f"{a} = {b}" for a, b in v.items())))
     console.print(t)
     t = Table(title="Controllers")
     t.add_column("name")
     t.add_column("label")
     t.add_column("honours bounds")
+    t.add_column("inequality rows")
+    t.add_column("from")
     for k, cls in CONTROLLERS.items():
-        t.add_row(k, cls.label, "yes" if cls.bounded else "no")
+        t.add_row(escape(k), escape(cls.label), "yes" if cls.bounded else "no", "yes" if cls.accepts_inequalities else "no",
+                  source(CONTROLLERS, k))
     console.print(t)
     t = Table(title="Feature sets")
     t.add_column("name")
-    t.add_column("features [units]")
+    t.add_column("features (units)")
+    t.add_column("from")
     for k, cls in FEATURE_SETS.items():
-        t.add_row(k, ", ".join(f"{n} [{u}]" for n, u in zip(cls.names, cls.units)))
+        t.add_row(escape(k), escape(", ".join(f"{n} [{u}]" for n, u in zip(cls.names, cls.units))), source(FEATURE_SETS, k))
     console.print(t)
     from rcmbench.robot_files import BUNDLED_ARMS, arm_spec
 
@@ -495,6 +503,8 @@ def matrix_cmd(
     workers: int = typer.Option(None, min=1, help="Local worker processes (default: all cores)."),
     scheduler: str = typer.Option(None, help="Dask scheduler address, e.g. tcp://HOST:8786."),
     restart: bool = typer.Option(False, "--restart", help="Discard the runs of a different matrix in OUT and start again."),
+    controller: list[str] = typer.Option(None, "--controller", help="Only these controllers (repeat the option)."),
+    rcm: list[str] = typer.Option(None, "--rcm", help="Only these RCM variants, by label (repeat the option)."),
 ) -> None:
     """Every valid RCM variant x controller pair on each motion: a tidy table and heatmaps."""
     from rcmbench.sweep.pipeline import matrix_config, prepare_folder, run_matrix
@@ -502,12 +512,13 @@ def matrix_cmd(
 
     names = [m.strip() for m in motions.split(",") if m.strip()]
     try:
-        specs = expand(matrix_config(names))
+        config = matrix_config(names, controllers=controller or None, variants=rcm or None)
+        specs = expand(config)
     except ConfigError as e:
         _fail_config(e)
     _checked(prepare_folder, out, specs, restart)
     res = _run_sweep_with_progress(len(specs), lambda tick: run_matrix(out, names, workers, scheduler, progress=tick,
-                                                                       specs=specs, restart=restart))
+                                                                       specs=specs, restart=restart, config=config))
     df = res["metrics"]
     console.print(f"{len(df)} runs, {int((df['status'] != 'completed').sum())} did not complete; wrote "
                   f"{out / 'metrics.parquet'} (+ .csv, .md) and {len(res['heatmaps']) // 2} heatmaps in {out / 'heatmaps'}")

@@ -277,7 +277,6 @@ Trajectory = Annotated[
 # --------------------------------------------------------------------------------------------
 # Task, RCM model, controller
 # --------------------------------------------------------------------------------------------
-FEATURE_DEFAULTS = {"4dof": (128.0, 128.0, 100.0, 70.0), "2dof": (128.0, 128.0)}
 
 
 class FeatureStep(_Strict):
@@ -294,15 +293,20 @@ class FeatureConfig(_Strict):
     the image); "desired": every vertex at Z* (a constant guess).
     """
 
-    set: Literal["4dof", "2dof"] = "4dof"
+    set: Name = "4dof"  # a feature set's name (rcmbench.registry.FEATURE_SETS)
     desired: tuple[Feature, ...] | None = Field(default=None, max_length=16)
     z_star: Num(gt=0.0, le=1e4) = 100.0  # desired depth Z* [mm]
     depth: Literal["true", "s3", "desired"] = "true"
     step: FeatureStep | None = None  # optional step change of the desired features
 
+    @field_validator("set")
+    @classmethod
+    def _known(cls, v: str) -> str:
+        return _registered("FEATURE_SETS", "feature set", v)
+
     @model_validator(mode="after")
     def _desired(self):
-        n = len(FEATURE_DEFAULTS[self.set])
+        n = self.n_features
         if self.desired is not None and len(self.desired) != n:
             raise ValueError(f"desired needs {n} values for feature set '{self.set}', got {len(self.desired)}")
         if self.step is not None and len(self.step.desired) != n:
@@ -311,10 +315,24 @@ class FeatureConfig(_Strict):
 
     @property
     def n_features(self) -> int:
-        return len(FEATURE_DEFAULTS[self.set])
+        return len(registry_module.FEATURE_SETS[self.set].names)
 
     def desired_values(self) -> tuple[float, ...]:
-        return self.desired if self.desired is not None else FEATURE_DEFAULTS[self.set]
+        return self.desired if self.desired is not None else tuple(registry_module.FEATURE_SETS[self.set].defaults)
+
+
+def _check_pair(model_name: str, controller_name: str) -> None:
+    """Refuse a controller the RCM model does not run with, saying why and which would."""
+    models, controllers = registry_module.RCM_MODELS, registry_module.CONTROLLERS
+    model, ctrl = models[model_name], controllers[controller_name]
+    if model.inequality and not ctrl.accepts_inequalities:
+        able = [k for k in controllers if controllers[k].accepts_inequalities]
+        raise ValueError(f"rcm model '{model_name}' gives inequality rows (J_rcm u_dot <= v); controller "
+                         f"'{controller_name}' takes equalities only; controllers that accept inequalities: "
+                         f"{', '.join(able) or 'none'}")
+    if model.controllers is not None and controller_name not in model.controllers:
+        raise ValueError(f"rcm model '{model_name}' runs with controllers {', '.join(sorted(model.controllers))} only, "
+                         f"not '{controller_name}'")
 
 
 def _registered(registry: str, what: str, name: str) -> str:
@@ -333,6 +351,12 @@ class RcmConfig(_Strict):
     n_rcm: Int = Field(default=2, ge=2, le=3)  # 2 (lateral rows) or 3 (and the axial row)
     closed_loop: Bool = False
     const_lambda: Bool = False  # RCM 3 only: hold lambda_3 at its initial value
+    # the VFI (``vfi``): safe radius about the trocar [mm], approach gain eta [1/s], insertion bounds on lambda_geo
+    r_max: Num(gt=0.0, le=1e3) | None = None
+    eta: Num(gt=0.0, le=1e3) | None = None
+    lambda_min: Num(ge=0.0, le=1.0) | None = None
+    lambda_max: Num(ge=0.0, le=1.0) | None = None
+    options: dict[Name, Float] = Field(default_factory=dict, max_length=64)  # a plug-in model's own numbers
 
     @field_validator("model")
     @classmethod
@@ -341,8 +365,17 @@ class RcmConfig(_Strict):
 
     @model_validator(mode="after")
     def _options(self):
-        registry_module.RCM_MODELS[self.model].check_options(self)
+        model = registry_module.RCM_MODELS[self.model]
+        for name in OPTIONAL_RCM_FIELDS:
+            value = getattr(self, name)
+            if value not in (None, {}) and name not in model.option_fields:
+                allowed = ", ".join(sorted(model.option_fields)) or "none of them"
+                raise ValueError(f"rcm.{name} does not apply to rcm model '{self.model}' (its options: {allowed})")
+        model.check_options(self)
         return self
+
+
+OPTIONAL_RCM_FIELDS = ("r_max", "eta", "lambda_min", "lambda_max", "options")  # read only by the models naming them
 
 
 Weight = Union[WeightValue, Annotated[tuple[WeightValue, ...], Field(min_length=1, max_length=64)]]
@@ -476,6 +509,10 @@ class ScenarioConfig(_Strict):
         _check_len("controller.weights.W_s", w.W_s, n_f)
         _check_len("controller.weights.W_rcm", w.W_rcm, n_rcm)
         CONTROLLERS[self.controller.name].check_scenario(self)
+        _check_pair(self.rcm.model, self.controller.name)
+        if self.controller.posture_gain and not CONTROLLERS[self.controller.name].serves_posture:
+            raise ValueError(f"controller.posture_gain: controller '{self.controller.name}' does not serve a posture "
+                             "task; leave it at 0")
         term = self.termination
         if term.min_insertion + term.min_outside >= self.scene.scope.L_rod:
             raise ValueError(f"termination.min_insertion + termination.min_outside ({term.min_insertion + term.min_outside:g} mm) "

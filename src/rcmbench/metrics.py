@@ -15,9 +15,21 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-FEATURE_UNITS = {"4dof": (("u", "px"), ("v", "px"), ("s3", "mm"), ("alpha", "deg")), "2dof": (("u", "px"), ("v", "px"))}
-MOVING_BAND = (2.0, 2.0, 1.0, 3.0)  # (px, px, mm, deg)
-STATIC_BAND = (1.0, 1.0, 1.0, 0.5)
+
+
+def feature_units(feature_set: str) -> tuple[tuple[str, str], ...]:
+    """(metric name, unit) of each feature of a registered set (``4dof``: u px, v px, s3 mm, alpha deg)."""
+    from rcmbench.registry import FEATURE_SETS
+
+    cls = FEATURE_SETS[feature_set]
+    return tuple(zip(cls.keys(), cls.units))
+
+
+def feature_band(feature_set: str, static: bool) -> tuple[float, ...]:
+    """The convergence band of each feature (SPEC section 8), in its unit."""
+    from rcmbench.registry import FEATURE_SETS
+
+    return tuple(FEATURE_SETS[feature_set].bands(static))
 
 
 def feature_errors(trace: pd.DataFrame, n: int) -> np.ndarray:
@@ -73,13 +85,13 @@ def compute_metrics(
     m["min_outside_mm"] = float(lam_geo.min() * L_rod)  # shaft outside the body, lambda_geo L_rod
     m["min_insertion_mm"] = float((1.0 - lam_geo.max()) * L_rod)  # shaft inside, (1 - lambda_geo) L_rod
 
-    names = FEATURE_UNITS[feature_set]
+    names = feature_units(feature_set)
     valid = trace.dropna(subset=[f"s{i}" for i in range(1, len(names) + 1)])
     err = feature_errors(valid, len(names))
     for i, (name, unit) in enumerate(names):
         m[f"initial_abs_feature_error_{name}_{unit}"] = float(err[0, i]) if len(err) else float("nan")
         m[f"final_abs_feature_error_{name}_{unit}"] = float(err[-1, i]) if len(err) else float("nan")
-    band = STATIC_BAND if static_target else MOVING_BAND
+    band = feature_band(feature_set, static_target)
     if len(err):
         within = err[-1] <= np.asarray(band)[: len(names)]
         if not static_target:

@@ -3,15 +3,53 @@
 Each entry is ``"module:Class"``, imported the first time its class is asked for: the config layer
 checks names and options through the registry without loading anything it does not use (and the
 model modules load light: their kernels compile on first call, :mod:`rcmbench.jit`). Adding an RCM
-model or a controller is one new module plus one line here; validation, the CLI's ``list``, the
-simulator and the registry-parametrised tests pick it up. An unknown name raises ``KeyError``
-naming what is allowed.
+model, a controller or a feature set is one new module plus one line here, or, from another
+installed package, an entry point in the group ``rcmbench.rcm_models``, ``rcmbench.controllers`` or
+``rcmbench.features`` (name = what users type, value = ``"module:Class"``). Validation, the CLI's
+``list``, the simulator, the matrix and the registry-parametrised tests pick it up. A class is
+checked when it is loaded (:func:`check_class`): one that misses a required part of its interface
+is refused with a message naming it. An unknown name raises ``KeyError`` naming what is allowed.
 """
 
 from __future__ import annotations
 
 from collections.abc import MutableMapping
 from importlib import import_module
+from importlib.metadata import entry_points
+
+GROUPS = {"RCM model": "rcmbench.rcm_models", "controller": "rcmbench.controllers", "feature set": "rcmbench.features"}
+# what a class of each kind must define (non-empty), besides deriving from its base class
+REQUIRED = {
+    "RCM model": ("rcmbench.rcm.base:RcmModel", ("label", "terms", "row_function")),
+    "controller": ("rcmbench.control.base:Controller", ("label", "law")),
+    "feature set": ("rcmbench.vision.features:FeatureSet", ("names", "units", "defaults", "features")),
+}
+
+
+class PluginError(TypeError):
+    """A registered class does not implement its interface."""
+
+
+def check_class(kind: str, name: str, cls) -> type:
+    """``cls`` if it implements the interface of ``kind``; else PluginError saying what is missing."""
+    base_path, required = REQUIRED[kind]
+    module, _, attr = base_path.partition(":")
+    base = getattr(import_module(module), attr)
+    if not (isinstance(cls, type) and issubclass(cls, base)):
+        raise PluginError(f"{kind} '{name}': {cls!r} is not a subclass of {base.__module__}.{base.__name__}")
+    missing = []
+    for a in required:
+        value = getattr(cls, a, None)
+        if a == "row_function" and value is base.row_function:
+            value = None
+        if value is None or (isinstance(value, (str, tuple)) and not value):
+            missing.append(a)
+    if kind == "feature set" and not missing and not len(cls.names) == len(cls.units) == len(cls.defaults):
+        missing.append("names, units and defaults of one length")
+    if missing:
+        raise PluginError(f"{kind} '{name}' ({cls.__module__}.{cls.__qualname__}) does not define: "
+                          f"{', '.join(missing)} (see {base.__module__}.{base.__name__})")
+    return cls
 
 
 class Registry(MutableMapping):
@@ -23,16 +61,32 @@ class Registry(MutableMapping):
         self.kind = kind
         self._paths = dict(entries)
         self._loaded: dict[str, type] = {}
+        self.bundled = frozenset(entries)
+        self.plugins: dict[str, str] = {}  # name -> the distribution that registered it
+        self._load_entry_points()
+
+    def _load_entry_points(self) -> None:
+        """Add the entry points of this kind's group (their names and paths only: nothing imported)."""
+        for ep in entry_points(group=GROUPS[self.kind]):
+            if ep.name in self.bundled:
+                continue  # a plug-in cannot replace a bundled method under its name
+            self._paths[ep.name] = ep.value
+            self.plugins[ep.name] = ep.dist.name if ep.dist is not None else "?"
 
     def __getitem__(self, name: str) -> type:
         if name not in self._paths:
             raise KeyError(f"unknown {self.kind} '{name}'; allowed: {', '.join(sorted(self._paths))}")
         if name not in self._loaded:
             module, _, attr = self._paths[name].partition(":")
-            self._loaded[name] = getattr(import_module(module), attr)
+            obj = import_module(module)
+            for part in attr.split("."):
+                obj = getattr(obj, part)
+            self._loaded[name] = check_class(self.kind, name, obj)
         return self._loaded[name]
 
     def __setitem__(self, name: str, target) -> None:
+        if not isinstance(target, str):
+            check_class(self.kind, name, target)
         self._paths[name] = target if isinstance(target, str) else f"{target.__module__}:{target.__qualname__}"
         self._loaded.pop(name, None)
         if not isinstance(target, str):
@@ -56,6 +110,7 @@ RCM_MODELS = Registry("RCM model", {
     "rcm1": "rcmbench.rcm.tangent_plane:TangentPlaneRcm",
     "rcm2": "rcmbench.rcm.shaft_projection:ShaftProjectionRcm",
     "rcm3": "rcmbench.rcm.virtual_joint:VirtualJointRcm",
+    "vfi": "rcmbench.rcm.vfi:VectorFieldInequality",
     "none": "rcmbench.rcm.free_camera:FreeCamera",
 })
 

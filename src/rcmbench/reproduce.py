@@ -40,6 +40,7 @@ class Reproduction:
     robot: str = "ur5"  # the arm of the main cases
     by_robot: dict = field(default_factory=dict)  # arm -> its claims (``--robot all``)
     posture: list = field(default_factory=list)  # rows of :func:`posture_study` (redundant arms)
+    vfi: object = None  # :class:`rcmbench.vfi_study.VfiStudy` (UR5 only)
     wall_time_s: float = 0.0
 
 
@@ -187,6 +188,29 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
             "middle of the joint ranges is the sum over the joints of |q - q_mid| at the end [rad]."))
         doc.add(Table(["arm", "run", "posture gain [1/s]", "termination", "peak d_pivot [mm]", "final feature errors",
                        "DeltaTheta'DeltaTheta [rad^2]", "distance to mid-range at T [rad]"], rep.posture))
+    if rep.vfi is not None:
+        from rcmbench.vfi_study import DT_STUDY, HEADER, effects, table_rows
+
+        doc.add(Heading("Beyond the paper: RCM 4, the vector-field inequality"))
+        doc.add(Paragraph(
+            "The VFI (`rcm.model = \"vfi\"`, Marinho et al. 2019) replaces the RCM equalities by one inequality on the "
+            "squared trocar-to-shaft distance D, `J_D u_dot <= eta (r_max^2 - D)` (scaled by 1/(2 r_max) to read in m/s), "
+            "so the shaft may move within r_max of the trocar. Runs of `cases/vfi.toml` (QP 2, eta = 1/s; QP 1 and QP 3 "
+            "at 1 mm on the line) beside closed-loop RCM 2 with the same controller, gains and scene, by this same "
+            "command; RMS errors over the whole run. Run folders: `vfi/<run>`."))
+        doc.add(Table(HEADER, table_rows(rep.vfi.rows)))
+        doc.add(Paragraph("What the freedom buys against RCM 2 (QP 2): " + "; ".join(effects(rep.vfi)) + "."))
+        worst = max(r["peak_over_r_max"] for r in rep.vfi.rows if r["model"] == "VFI")
+        dts = ", ".join(f"{r['peak_d_pivot_mm']:.2f} mm at dt = {r['dt_s']:g} s" for r in rep.vfi.dt_rows)
+        doc.add(Paragraph(
+            f"**The bound does not hold at the paper's control period** (peak d_pivot up to {worst:.1f} x r_max). The VFI "
+            "constrains the *rate* of D to first order: at the start the trocar lies on the shaft, D = 0, where the "
+            "gradient of the squared distance vanishes (J_D = 0), so the row allows any motion; the first steps move "
+            "the shaft off the trocar by what one period's commanded motion adds at second order, whatever r_max, and "
+            "eta then pulls it back at its rate. The overshoot shrinks with the control period (the line at 1 mm, "
+            f"QP 2: {dts}; dt values {', '.join(f'{d:g}' for d in DT_STUDY)} s), as a first-order constraint's "
+            "should. Every step's linearised row holds (tests/rcm/test_vfi.py)."))
+        doc.add(Table(HEADER, table_rows(rep.vfi.dt_rows)))
     doc.add(Heading("How runs end", 3))
     ended = [(k, r.termination) for k, r in rep.results.items() if r.termination.reason != "completed"]
     doc.add(Paragraph(
@@ -478,6 +502,10 @@ def _reproduce_into(out: Path, progress, cases: list[Case], replays: bool, scope
             [{"robot": arm, **c.as_json()} for arm, cl in rep.by_robot.items() for c in cl], indent=2) + "\n")
     rep.sensitivity = sensitivity(main) if arms[0] == "ur5" else []
     rep.posture = posture_study(cases_of)
+    if arms[0] == "ur5":
+        from rcmbench.vfi_study import vfi_study
+
+        rep.vfi = vfi_study(out, progress)
     rep.replays = write_replays(results, out) if replays else {}
     figs = make_figures(main + flex, results, out / "figures")
     rep.figures = [p for v in figs.values() for p, _ in v]

@@ -15,7 +15,21 @@ RCM_VARIANTS: dict[str, dict] = {
     "RCM 3": {"model": "rcm3", "n_rcm": 3, "closed_loop": True},
     "RCM 3 (N_rcm=2)": {"model": "rcm3", "n_rcm": 2, "closed_loop": True},
     "RCM 3 (Const. lambda)": {"model": "rcm3", "n_rcm": 3, "closed_loop": True, "const_lambda": True},
+    "RCM 4 (VFI, 1 mm)": {"model": "vfi", "r_max": 1.0, "eta": 1.0},
 }
+
+
+
+def all_variants() -> dict[str, dict]:
+    """:data:`RCM_VARIANTS`, and each RCM model registered by a plug-in under its name, with its
+    ``example_options`` (what the matrix, the bench and ``rcmbench list`` run)."""
+    from rcmbench.registry import RCM_MODELS
+
+    out = dict(RCM_VARIANTS)
+    for name in RCM_MODELS.plugins:
+        out[name] = {"model": name, **RCM_MODELS[name].example_options}
+    return out
+
 
 # (variant label, controller, feature set) for every run of Cases 1-5.
 PAPER_PAIRS: list[tuple[str, str, str]] = [

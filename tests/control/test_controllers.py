@@ -10,14 +10,7 @@ from rcmbench.variants import RCM_VARIANTS
 from tests.conftest import make_sim, random_configurations
 
 # The equalities each law enforces exactly when no bound is active.
-ENFORCED = {
-    "pi1": ("rcm", "task"),
-    "pi2": ("rcm", "task"),
-    "qp1": ("rcm", "task"),
-    "qp2": ("rcm",),
-    "qp3": (),  # soft by design: tested by its hierarchy below
-    "ik": ("rcm", "task"),
-}
+ENFORCED = {name: CONTROLLERS[name].enforces for name in CONTROLLERS}  # QP 3: soft by design, its hierarchy below
 # (variant, feature set) combinations where rows <= unknowns, so every equality can hold at once
 SQUARE_OR_WIDE = [
     ("RCM 2", "4dof"),

@@ -40,7 +40,7 @@ def test_on_a_six_joint_arm_with_six_rows_the_posture_changes_nothing():
     np.testing.assert_allclose(b[q].to_numpy(), a[q].to_numpy(), atol=1e-9)
 
 
-@pytest.mark.parametrize("controller", sorted(CONTROLLERS))
+@pytest.mark.parametrize("controller", sorted(k for k in CONTROLLERS if CONTROLLERS[k].serves_posture))
 def test_on_the_panda_the_posture_centres_the_joints_and_keeps_the_tasks(controller):
     runs = {}
     for gain in (0.0, 0.5):

@@ -1,4 +1,4 @@
-"""Every RCM variant's Jacobian against finite differences of the point it constrains."""
+"""Every RCM variant's Jacobian against finite differences of the quantity it constrains."""
 
 import numpy as np
 import pytest
@@ -7,50 +7,21 @@ from rcmbench.config import RcmConfig
 from rcmbench.rcm.base import pivot_distance, shaft_lambda
 from rcmbench.registry import RCM_MODELS
 from rcmbench.variants import RCM_VARIANTS
-from tests.conftest import central_difference, make_sim, random_configurations, rel_err
+from tests.conftest import RCM_TABLES, central_difference, make_sim, random_configurations, rel_err
 
 TOL = 1e-5
 
 
-def _constrained_point(sim, q0, terms0):
-    """The function of u whose derivative J_rcm must be, per model (lambda and frames frozen at q0)."""
-    cfg = sim.rcm.cfg
+def _constrained_point(sim, u0, terms0):
+    """The function of u whose derivative J_rcm must be: the model's own row function."""
     nq = sim.robot.nq
-    kin0 = sim.robot.kinematics(q0[:nq])
-    R0 = kin0.R
-    lam0 = terms0.lam
-    if cfg.model == "rcm1":
-        n = sim.rcm.plane_axes(kin0)
-
-        def f(u):
-            k = sim.robot.kinematics(u[:nq])
-            return n[:, :2].T @ (lam0 * k.p_e + (1 - lam0) * k.p_b)
-
-    elif cfg.model == "rcm2":
-
-        def f(u):
-            k = sim.robot.kinematics(u[:nq])
-            return (R0.T @ (k.p_b + lam0 * k.L_rod * k.z_b))[: cfg.n_rcm]
-
-    elif cfg.model == "rcm3":
-
-        def f(u):
-            k = sim.robot.kinematics(u[:nq])
-            lam = lam0 if cfg.const_lambda else u[nq]
-            p = k.p_b + lam * (k.p_e - k.p_b)
-            return p if cfg.n_rcm == 3 else (R0.T @ p)[:2]
-
-    else:
-
-        def f(u):
-            return np.zeros(0)
-
-    return f
+    f = sim.rcm.row_function(sim.robot.kinematics(u0[:nq]), terms0)
+    return lambda u: f(sim.robot.kinematics(u[:nq]), u[nq:])
 
 
-@pytest.mark.parametrize("label", sorted(RCM_VARIANTS))
+@pytest.mark.parametrize("label", sorted(RCM_TABLES))
 def test_J_rcm_matches_finite_differences(label):
-    sim = make_sim(rcm=RCM_VARIANTS[label])
+    sim = make_sim(rcm=RCM_TABLES[label])
     for q in random_configurations(sim, n=20, spread=0.4):
         u = np.concatenate((q, sim.rcm.initial_extra(sim.robot.kinematics(q)) + 0.01))
         terms = sim.rcm.evaluate(sim.robot.kinematics(q), u[6:])
@@ -95,6 +66,8 @@ def test_closed_loop_velocity_points_at_the_trocar(label):
     sim = make_sim(rcm=cfg)
     k = sim.robot.kinematics(sim.robot.q0 + 0.05)
     terms = sim.rcm.evaluate(k, sim.rcm.initial_extra(k))
+    if sim.rcm.inequality:  # its rows' bounds: tests/rcm/test_vfi.py
+        return
     if not cfg.get("closed_loop"):
         np.testing.assert_array_equal(terms.v_des, 0.0)
         return

@@ -100,7 +100,7 @@ def test_ik_with_a_flexible_scope_is_refused():
     with pytest.raises(rcmbench.ConfigError, match="assumes a rigid scope"):
         rcmbench.validate_scenario({"name": "x", "scene": FLEX.model_dump(), "T": 1.0, "trajectory": LINE,
                                     "rcm": {"model": "rcm2"}, "controller": {"name": "ik"}})
-    assert set(CONTROLLERS) - {"ik"} == {"pi1", "pi2", "qp1", "qp2", "qp3"}
+    assert CONTROLLERS.bundled - {"ik"} == {"pi1", "pi2", "qp1", "qp2", "qp3"}
 
 
 def test_flexible_trace_carries_the_bending_angles_and_the_camera_frame():

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from rcmbench.config import ConfigError, validate_scenario
+from rcmbench.jit import Kernel
 from rcmbench.control.laws import LAWS, law_name
 from rcmbench.rcm.kernels import TERMS, terms_name
 from rcmbench.registry import CONTROLLERS, RCM_MODELS
@@ -29,7 +30,8 @@ def _pairs():
 def _runs(d):
     a = Simulation(validate_scenario(d))
     b = Simulation(validate_scenario(d), compiled=False)
-    assert not isinstance(a.plan.kernel, FunctionType) and isinstance(b.plan.kernel, FunctionType)
+    compiled = all(isinstance(f, Kernel) for f in (type(a.rcm).terms, type(a.controller).law, type(a.features).features))
+    assert isinstance(a.plan.kernel, FunctionType) is not compiled and isinstance(b.plan.kernel, FunctionType)
     (ta, xa, ra), (tb, xb, rb) = a.run(), b.run()
     return ta, xa, ra, tb, xb, rb
 
@@ -130,8 +132,8 @@ def test_step_objects_match_the_parts_called_one_by_one():
 
 
 def test_every_registered_model_and_controller_has_a_compiled_kernel():
-    assert {terms_name(RCM_MODELS[k].__new__(RCM_MODELS[k])) for k in RCM_MODELS} == set(TERMS)
-    assert {law_name(CONTROLLERS[k]()) for k in CONTROLLERS} == set(LAWS)
+    assert {terms_name(RCM_MODELS[k].__new__(RCM_MODELS[k])) for k in RCM_MODELS.bundled} == set(TERMS)
+    assert {law_name(CONTROLLERS[k]()) for k in CONTROLLERS.bundled} == set(LAWS)
 
 
 @pytest.mark.parametrize("kind", ["latency", "flexible", "flexible_locked"])
@@ -147,7 +149,7 @@ def test_flexible_scopes_and_latency_take_the_compiled_step(kind):
     _assert_same(d)
 
 
-def _still_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref):
+def _still_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
     """A law in plain numpy: stand still."""
     return np.zeros(W_u.size), 0, -1, 0
 
@@ -171,15 +173,23 @@ def test_a_controller_with_a_plain_python_law_runs_through_the_same_step(monkeyp
     assert np.isfinite(buf.frame()["sigma_min"]).all()
 
 
-def test_a_controller_without_a_law_is_refused(monkeypatch):
+@pytest.mark.parametrize("kind, attr", [("controller", "law"), ("RCM model", "terms"), ("RCM model", "row_function"),
+                                        ("feature set", "features"), ("feature set", "defaults")])
+def test_a_class_missing_part_of_its_interface_is_refused_at_registration(kind, attr):
     from rcmbench.control.pseudoinverse import StackedPseudoinverse
+    from rcmbench.rcm.base import RcmModel
+    from rcmbench.rcm.shaft_projection import ShaftProjectionRcm
+    from rcmbench.registry import FEATURE_SETS, PluginError
+    from rcmbench.vision.features import Features4Dof
 
-    class Lawless(StackedPseudoinverse):
-        law = None
-
-    monkeypatch.setitem(CONTROLLERS, "pi1", Lawless)
-    with pytest.raises(TypeError, match="needs a terms function"):
-        Simulation(validate_scenario(scenario_dict(controller="pi1", T=0.5)))
+    registry, base = {"controller": (CONTROLLERS, StackedPseudoinverse), "RCM model": (RCM_MODELS, ShaftProjectionRcm),
+                      "feature set": (FEATURE_SETS, Features4Dof)}[kind]
+    broken = type("Broken", (base,), {attr: RcmModel.row_function if attr == "row_function" else None})
+    with pytest.raises(PluginError, match=f"{kind} 'broken'.*does not define: {attr}"):
+        registry["broken"] = broken
+    assert "broken" not in registry
+    with pytest.raises(PluginError, match="is not a subclass"):
+        registry["broken"] = dict
 
 
 def test_the_step_is_composed_per_pair_and_an_unknown_part_is_an_error():

@@ -9,9 +9,11 @@ import pandas as pd
 import pytest
 
 from rcmbench.config import ConfigError
+from rcmbench.registry import CONTROLLERS
 from rcmbench.sweep.execute import load_records, metrics_table, run_one
 from rcmbench.sweep.pipeline import matrix_config, rerun, run_matrix, run_sweep
 from rcmbench.sweep.spec import SweepConfig, expand, load_sweep, run_seed
+from rcmbench.variants import RCM_VARIANTS
 
 WALL_CLOCK = ["median_step_us"]
 
@@ -179,10 +181,11 @@ def _toml(d: dict) -> str:
 
 def test_matrix_covers_every_valid_pair_and_draws_heatmaps(tmp_path):
     c = matrix_config(("line",))
-    assert len(c.pairs) == 46
+    bundled = [p for p in c.pairs if p.controller in CONTROLLERS.bundled and p.rcm in RCM_VARIANTS]
+    assert len(bundled) == 49  # 9 paper variants x 5 general laws, IK with RCM 2 (0), the VFI with QP 1-3
     res = run_matrix(tmp_path, ("static_2dof",), workers=2, overrides={"T": 0.5})
     df = res["metrics"]
-    assert len(df) == 46 and set(df["motion"]) == {"static_2dof"}
+    assert len(df) == len(c.pairs) and set(df["motion"]) == {"static_2dof"}
     for stem in ("metrics.parquet", "metrics.csv", "metrics.md"):
         assert (tmp_path / stem).exists()
     names = {p.name for p in res["heatmaps"]}

@@ -21,6 +21,9 @@ class SolveStatus(str, Enum):
     FAILED = "failed"  # even the fallback failed; u_dot = 0 (the simulator stops the run)
 
 
+LEVEL_OK, LEVEL1_FAILED, LEVEL2_FAILED = 0, 1, 2  # outcome codes of the RCM-first hierarchy (QP 3, fallbacks)
+
+
 @dataclass
 class ControlProblem:
     """One step's data. Rows of ``J_t`` in (px, px, mm, deg)/s, of ``J_rcm`` in m/s."""
@@ -40,6 +43,7 @@ class ControlProblem:
     L_rod: float = 0.0  # [m]
     lam: float = 0.0  # current lambda = L_out / L_rod
     u_pref: np.ndarray | None = None  # (N_u,) preferred velocity of a posture task (None: none)
+    rcm_inequality: bool = False  # the RCM rows are J_rcm u_dot <= v_rcm_des (an inequality model)
 
     def preferred(self) -> np.ndarray:
         """The posture task's preferred velocity, zeros without one."""
@@ -86,20 +90,35 @@ _NONE_2D = np.zeros((0, 0))
 
 
 class Controller:
-    """Base class: ``solve(problem) -> ControlResult``. ``bounded`` controllers honour lb/ub.
+    """A velocity-level controller: from the task (``J_t``, ``s_dot_des``, weights), the RCM rows and
+    the box to ``u_dot`` and a status. A controller is one module: a subclass that sets ``label``,
+    ``law`` (the function below, as a ``staticmethod``; a compiled ``@kernel`` for speed, or plain
+    numpy) and, where it differs from the defaults, ``bounded`` (it honours lb/ub),
+    ``accepts_inequalities`` (it can run a model whose rows are ``J_rcm u_dot <= v``), ``enforces``
+    (the rows it meets exactly when no bound is active, tested), ``serves_posture`` (it serves
+    ``u_pref``; a posture task is refused otherwise),
+    ``check_scenario`` (refuse what it cannot run, before anything runs) and ``result``.
 
-    A controller's arithmetic is its ``law``: a compiled kernel with the one signature
-    ``law(J_t, J_rcm, s_dot_des, v_rcm_des, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lambda, u_pref)
-    -> (u_dot, exitflag, fallback_code, fallback_flag)``; ``u_pref`` is the preferred velocity of
-    the posture task (zeros without one), which every law serves last: in the null space of its
-    tasks (PI 1, PI 2, IK), or as the target of its effort term ``(u_dot - u_pref)' W_u (u_dot -
-    u_pref)`` (QPs). :meth:`result` turns the law's output into a :class:`ControlResult` (status
-    and note). The simulator's step calls the same law (:mod:`rcmbench.sim.step`).
+    ``law(J_t, J_rcm, s_dot_des, v_rcm_des, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lambda,
+    u_pref, rcm_inequality) -> (u_dot, exitflag, fallback_code, fallback_flag)``: rows of ``J_t`` in
+    (px, px, mm, deg)/s per unit of u_dot (rad/s, and 1/s for lambda_3), of ``J_rcm`` in m/s
+    (the model's units for an inequality model); weights are diagonals as vectors; ``J_s`` (N_f x 6)
+    maps the camera twist to s_dot, ``bJ_b`` is the body Jacobian of {b} over the joints, ``L_rod``
+    [m], ``lambda`` the model's. ``u_pref`` is the preferred velocity of the posture task (zeros
+    without one), which every bundled law serves last: in the null space of its tasks (PI 1, PI 2,
+    IK), or as the target of its effort term ``(u_dot - u_pref)' W_u (u_dot - u_pref)`` (QPs).
+    ``rcm_inequality`` says the RCM rows are ``<=`` (only passed true to controllers that accept
+    them). The last three outputs are the law's own codes; :meth:`result` turns them into a
+    :class:`ControlResult` (status and note). The simulator's step calls the law
+    (:mod:`rcmbench.sim.step`); :meth:`solve` calls it on a :class:`ControlProblem`.
     """
 
     label = ""
     bounded = False
-    law = None  # staticmethod(kernel) with the signature above
+    accepts_inequalities = False
+    enforces: tuple[str, ...] = ()  # rows the law meets exactly when no bound is active: "rcm", "task"
+    serves_posture = False  # the law serves u_pref (a scenario's controller.posture_gain > 0 needs it)
+    law = None  # staticmethod(function) with the signature above
 
     def __init__(self, **options):
         self.options = options
@@ -112,7 +131,7 @@ class Controller:
         J_s = _NONE_2D if p.J_s is None else p.J_s
         bJ_b = _NONE_2D if p.bJ_b is None else p.bJ_b
         return self.result(*self.law(p.J_t, p.J_rcm, p.sdot_des, p.v_rcm_des, p.lb, p.ub, p.W_u, p.W_s, p.W_rcm, J_s, bJ_b,
-                                     float(p.L_rod), float(p.lam), p.preferred()))
+                                     float(p.L_rod), float(p.lam), p.preferred(), bool(p.rcm_inequality)))
 
     def result(self, u_dot: np.ndarray, flag: int, code: int, fallback_flag: int) -> ControlResult:
         """The law's output as a result: by default the command, applied as is."""

@@ -17,7 +17,16 @@ from functools import lru_cache
 
 import numpy as np
 
-from rcmbench.control.base import Controller, ControlProblem, ControlResult, SolveStatus
+from rcmbench.control.base import (
+    LEVEL1_FAILED,
+    LEVEL2_FAILED,
+    LEVEL_OK,
+    Controller,
+    ControlProblem,
+    ControlResult,
+    SolveStatus,
+)
+from rcmbench.control.inequality import inequality_rcm_first
 from rcmbench.control.linalg import (
     add_diagonal,
     add_identity,
@@ -103,9 +112,6 @@ def task_level(J_rcm, J_t, sdot, W_s, W_u, lb, ub, u_rcm, u_pref):
     return N, null_space_arrays(H2, f2, N, lb, ub, u_rcm)
 
 
-LEVEL_OK, LEVEL1_FAILED, LEVEL2_FAILED = 0, 1, 2
-
-
 @kernel
 def rcm_first_solve(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub, u_pref):
     """Both levels: ``(u_dot, code, exitflag)`` with code LEVEL_OK, LEVEL1_FAILED (u_dot = 0) or
@@ -126,6 +132,7 @@ def rcm_first_solve(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub, u_pref):
     return u_rcm + np.dot(N, u_t), LEVEL_OK, flag
 
 
+
 def level_note(code: int, flag: int) -> str:
     """What went wrong in :func:`rcm_first_solve` (empty when both levels solved)."""
     if code == LEVEL1_FAILED:
@@ -143,14 +150,22 @@ def rcm_first(p: ControlProblem) -> tuple[np.ndarray | None, str]:
 
 
 @kernel
-def qp3_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref):
-    u, code, flag = rcm_first_solve(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub, u_pref)
+def qp3_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
+    """Both levels (:func:`rcm_first_solve`); inequality RCM rows: the same hierarchy with the rows'
+    least violation as level 1 (:func:`rcmbench.control.inequality.inequality_rcm_first`)."""
+    if rcm_ineq:
+        u, code, flag = inequality_rcm_first(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub, u_pref)
+    else:
+        u, code, flag = rcm_first_solve(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub, u_pref)
     return u, flag, code, flag
 
 
 class HierarchicalQp(Controller):
     label = "QP 3"
+    enforces = ()
+    serves_posture = True
     bounded = True
+    accepts_inequalities = True
     law = staticmethod(qp3_law)
 
     def result(self, u, flag, code, fb_flag):

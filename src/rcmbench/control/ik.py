@@ -54,12 +54,14 @@ def rcm_inverse_kinematics(J_s, bJ_b, sdot, lam, L_rod, u_pref):
 
 
 @kernel
-def ik_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref):
+def ik_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
     return rcm_inverse_kinematics(J_s, bJ_b, sdot, lam, L_rod, u_pref), 1, -1, 1
 
 
 class RcmInverseKinematics(Controller):
     label = "IK"
+    enforces = ("rcm", "task")
+    serves_posture = True
 
     @classmethod
     def check_scenario(cls, scenario) -> None:

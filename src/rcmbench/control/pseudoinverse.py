@@ -55,20 +55,24 @@ def null_space_pseudoinverse(J_t, J_rcm, sdot, v_rcm, u_pref):
 
 
 @kernel
-def pi1_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref):
+def pi1_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
     return stacked_pseudoinverse(J_t, J_rcm, sdot, v_rcm, u_pref), 1, -1, 1
 
 
 @kernel
-def pi2_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref):
+def pi2_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
     return null_space_pseudoinverse(J_t, J_rcm, sdot, v_rcm, u_pref), 1, -1, 1
 
 
 class StackedPseudoinverse(Controller):
     label = "PI 1"
+    enforces = ("rcm", "task")
+    serves_posture = True
     law = staticmethod(pi1_law)
 
 
 class NullSpacePseudoinverse(Controller):
     label = "PI 2"
+    enforces = ("rcm", "task")
+    serves_posture = True
     law = staticmethod(pi2_law)

@@ -17,6 +17,7 @@ import numpy as np
 
 from rcmbench.control.base import Controller, ControlResult, SolveStatus
 from rcmbench.control.hierarchical import fallback_outcome, rcm_first_solve
+from rcmbench.control.inequality import inequality_qp1, inequality_qp2
 from rcmbench.control.linalg import all_finite, any_nonzero, least_squares_terms, minus_weighted
 from rcmbench.control.qp_solver import daqp_rows, doubled_plus_diagonal, solve_qp
 from rcmbench.jit import inline_kernel, kernel
@@ -60,15 +61,19 @@ def solve_or_fall_back(arrays, m_eq, J_rcm, J_t, sdot, v_rcm, lb, ub, W_u, W_s, 
 
 
 @kernel
-def qp1_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref):
-    """QP 1, or its fallback (:func:`solve_or_fall_back`)."""
+def qp1_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
+    """QP 1, or its fallback (:func:`solve_or_fall_back`); inequality RCM rows: :func:`inequality_qp1`."""
+    if rcm_ineq:
+        return inequality_qp1(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, u_pref)
     return solve_or_fall_back(equality_qp(W_u, J_rcm, J_t, v_rcm, sdot, lb, ub, u_pref), J_rcm.shape[0] + J_t.shape[0],
                               J_rcm, J_t, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, u_pref)
 
 
 @kernel
-def qp2_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref):
-    """QP 2, or its fallback (:func:`solve_or_fall_back`)."""
+def qp2_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
+    """QP 2, or its fallback (:func:`solve_or_fall_back`); inequality RCM rows: :func:`inequality_qp2`."""
+    if rcm_ineq:
+        return inequality_qp2(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, u_pref)
     return solve_or_fall_back(task_cost_qp(W_u, W_s, J_rcm, J_t, v_rcm, sdot, lb, ub, u_pref), J_rcm.shape[0],
                               J_rcm, J_t, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, u_pref)
 
@@ -81,7 +86,10 @@ def _fallback(label: str, flag: int, code: int, fb_flag: int) -> tuple[SolveStat
 
 class EqualityQp(Controller):
     label = "QP 1"
+    enforces = ("rcm", "task")
+    serves_posture = True
     bounded = True
+    accepts_inequalities = True
     law = staticmethod(qp1_law)
 
     def result(self, u, flag, code, fb_flag):
@@ -93,4 +101,6 @@ class EqualityQp(Controller):
 
 class TaskCostQp(EqualityQp):
     label = "QP 2"
+    enforces = ("rcm",)
+    serves_posture = True
     law = staticmethod(qp2_law)

@@ -1,7 +1,9 @@
-"""The one interface every RCM formulation answers (SPEC section 5, paper Eq. (unified)).
+"""The interface every RCM formulation implements (SPEC section 5 and 10, paper Eq. (unified)).
 
-``J_rcm u_dot = v_rcm,des`` with N_rcm rows over the decision vector u (Theta, plus lambda_3 for
-RCM 3). Each model also says where it thinks the RCM point is (``p_rcm``) and its lambda.
+An RCM model gives, each step, rows over the decision vector u (Theta, plus its extra variables
+such as lambda_3 for RCM 3): equalities ``J_rcm u_dot = v_rcm,des`` (RCM 1-3), or, for a model
+with ``inequality = True``, inequalities ``J_rcm u_dot <= v_rcm,des`` (the VFI). It also says
+where it thinks the RCM point is (``p_rcm``) and its lambda.
 """
 
 from __future__ import annotations
@@ -18,21 +20,39 @@ from rcmbench.scene.state import KinematicState
 @dataclass
 class RcmTerms:
     J: np.ndarray  # (N_rcm, N_u)
-    v_des: np.ndarray  # (N_rcm,) [m/s]
+    v_des: np.ndarray  # (N_rcm,) [m/s] (an inequality model: the rows' upper bounds, in the rows' units)
     p_rcm: np.ndarray  # (3,) the model's RCM point in {s} [m]
     lam: float  # the model's lambda = L_out / L_rod
 
 
 class RcmModel:
-    """Base class. Subclasses set ``label`` and ``terms``, a compiled kernel with the one signature
-    ``terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lambda_3, p_tro, K_rcm, closed_loop, N_rcm, plane_rcm,
-    const_lambda) -> (J_rcm, v_rcm,des, p_rcm, lambda)`` (SI, Jacobians over the arm joints and the
-    extra variables); :meth:`evaluate` calls it, and so does the simulator's step
-    (:mod:`rcmbench.sim.step`)."""
+    """An RCM formulation. A model is one module: a subclass that sets
+
+    - ``label`` (its legend), ``terms`` (the function below, as a ``staticmethod``; a compiled
+      ``@kernel`` for speed, or plain numpy), and where it differs from the defaults:
+    - ``extra_variables`` (decision variables beyond the joints, with :meth:`initial_extra` and
+      :meth:`extra_bounds`), ``inequality`` (rows are ``<=``), ``rows(cfg)`` (N_rcm),
+      ``check_options(cfg)`` (refuse an invalid ``[rcm]`` table before anything runs),
+      ``parameters()`` (the float vector its ``terms`` reads), ``controllers`` (the controller names
+      it runs with; None: every controller that accepts its kind of rows), ``option_fields`` (the
+      optional ``[rcm]`` fields it reads: ``r_max``, ``eta``, ``lambda_min``, ``lambda_max``, and
+      ``options``, a table of a plug-in's own numbers; any other set field is refused).
+
+    ``terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lambda_3, p_tro, params) -> (J_rcm, v_rcm,des, p_rcm,
+    lambda)``: SI units; ``p_b``, ``p_e`` the shaft's ends and ``R`` its orientation in {s},
+    ``bJ_b``, ``eJ_e`` the body Jacobians ([omega; v]) of {b} and {e} over the arm's joints,
+    ``lambda_3`` the first extra variable (0 without), ``p_tro`` the trocar as the controller
+    believes it, ``params`` this model's :meth:`parameters`. ``J_rcm`` has one column per joint and
+    per extra variable. :meth:`evaluate` calls it; so does the simulator's step.
+    """
 
     label = ""
     extra_variables = 0  # decision variables beyond the joints (lambda_3 for RCM 3)
-    terms = None  # staticmethod(kernel) with the signature above
+    inequality = False  # rows are J u_dot <= v (True) or J u_dot = v (False)
+    controllers: frozenset[str] | None = None  # controller names this model runs with (None: any that fits)
+    option_fields: frozenset[str] = frozenset()  # the optional [rcm] fields it reads (config.OPTIONAL_RCM_FIELDS)
+    example_options: dict = {}  # a valid [rcm] table's other fields, for the registry-wide tests
+    terms = None  # staticmethod(function) with the signature above
 
     def __init__(self, cfg: RcmConfig, gain: float, p_tro: np.ndarray):
         self.cfg = cfg
@@ -49,7 +69,7 @@ class RcmModel:
         """N_rcm, the number of constraint rows."""
         return cfg.n_rcm
 
-    # ---- per step ---------------------------------------------------------------------------
+    # ---- per run and per step -------------------------------------------------------------
     def initial_extra(self, kin: KinematicState) -> np.ndarray:
         """Initial value of the extra decision variables."""
         return np.zeros(self.extra_variables)
@@ -57,15 +77,23 @@ class RcmModel:
     def extra_bounds(self, margin: float) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros(self.extra_variables), np.zeros(self.extra_variables)
 
-    def kernel_arguments(self) -> tuple:
-        """``(p_tro, K_rcm, closed_loop, N_rcm, plane_rcm, const_lambda)`` for :attr:`terms`."""
+    def parameters(self) -> np.ndarray:
+        """The float vector ``terms`` reads. The bundled RCM 1-3 share ``[K_rcm [1/s], closed loop,
+        N_rcm, plane is "rcm", constant lambda]`` (flags as 0/1)."""
         c = self.cfg
-        return self.p_tro, float(self.gain), bool(c.closed_loop), int(c.n_rcm), c.plane == "rcm", bool(c.const_lambda)
+        return np.array([self.gain, c.closed_loop, c.n_rcm, c.plane == "rcm", c.const_lambda], dtype=float)
 
     def evaluate(self, kin: KinematicState, extra: np.ndarray) -> RcmTerms:
         lam3 = float(extra[0]) if len(extra) else 0.0
-        J, v, p_rcm, lam = self.terms(kin.p_b, kin.p_e, kin.R, kin.bJ_b, kin.eJ_e, kin.L_rod, lam3, *self.kernel_arguments())
-        return RcmTerms(J=J, v_des=v, p_rcm=p_rcm, lam=lam)
+        J, v, p_rcm, lam = self.terms(kin.p_b, kin.p_e, kin.R, kin.bJ_b, kin.eJ_e, kin.L_rod, lam3, self.p_tro,
+                                      self.parameters())
+        return RcmTerms(J=np.asarray(J), v_des=np.asarray(v), p_rcm=np.asarray(p_rcm), lam=float(lam))
+
+    def row_function(self, kin0: KinematicState, terms0: RcmTerms):
+        """``f(kin, extra)``: the quantity whose rate the rows are, ``J_rcm u_dot = d f/dt`` at the state
+        of ``kin0`` (with what the model holds fixed over a step frozen there, e.g. lambda or the
+        frame {rcm}). The registry-wide tests compare ``J_rcm`` with its finite differences."""
+        raise NotImplementedError(f"{type(self).__name__}.row_function")
 
     def projection_lambda(self, kin: KinematicState) -> float:
         """lambda of the trocar's projection onto the shaft: z_b^T (p_tro - p_b) / L_rod."""

@@ -13,7 +13,7 @@ from rcmbench.rcm.base import RcmModel, _refuse
 
 
 @kernel
-def free_camera_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, gain, closed_loop, n_rcm, plane_rcm, const_lambda):
+def free_camera_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, params):
     """No rows; ``p_rcm`` is the trocar's projection onto the shaft, ``lambda = z_b'(p_tro - p_b)/L_rod``."""
     z_b = np.ascontiguousarray(R[:, 2])
     lam = np.dot(z_b, p_tro - p_b) / L_rod
@@ -33,3 +33,6 @@ class FreeCamera(RcmModel):
         return 0
 
     terms = staticmethod(free_camera_terms)
+
+    def row_function(self, kin0, terms0):
+        return lambda k, extra: np.zeros(0)

@@ -11,9 +11,10 @@ from __future__ import annotations
 from rcmbench.rcm.free_camera import free_camera_terms
 from rcmbench.rcm.shaft_projection import shaft_projection_terms
 from rcmbench.rcm.tangent_plane import tangent_plane_terms
+from rcmbench.rcm.vfi import vfi_terms
 from rcmbench.rcm.virtual_joint import virtual_joint_terms
 
-TERMS = {f.__name__: f for f in (tangent_plane_terms, shaft_projection_terms, virtual_joint_terms, free_camera_terms)}
+TERMS = {f.__name__: f for f in (tangent_plane_terms, shaft_projection_terms, virtual_joint_terms, vfi_terms, free_camera_terms)}
 
 
 def terms_name(model) -> str | None:

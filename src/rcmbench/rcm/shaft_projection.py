@@ -15,8 +15,9 @@ from rcmbench.rcm.base import RcmModel, _refuse
 
 
 @kernel
-def shaft_projection_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, gain, closed_loop, n_rcm, plane_rcm, const_lambda):
+def shaft_projection_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, params):
     """``(J_rcm, v_rcm,des, p_rcm, lambda_2)`` of RCM 2 (module docstring); SI units."""
+    gain, closed_loop, n_rcm = params[0], params[1] != 0.0, int(params[2])
     z_b = np.ascontiguousarray(R[:, 2])
     lam = np.dot(z_b, p_tro - p_b) / L_rod
     L_out = lam * L_rod
@@ -40,3 +41,7 @@ class ShaftProjectionRcm(RcmModel):
         _refuse(cfg.const_lambda, "rcm.const_lambda applies to rcm3 only; use n_rcm = 3 to hold lambda with rcm2")
 
     terms = staticmethod(shaft_projection_terms)
+
+    def row_function(self, kin0, terms0):
+        R0, lam0, n = kin0.R, terms0.lam, self.cfg.n_rcm
+        return lambda k, extra: (R0.T @ (k.p_b + lam0 * k.L_rod * k.z_b))[:n]

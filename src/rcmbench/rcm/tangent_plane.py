@@ -15,9 +15,10 @@ from rcmbench.rcm.base import RcmModel, _refuse
 
 
 @kernel
-def tangent_plane_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, gain, closed_loop, n_rcm, plane_rcm, const_lambda):
+def tangent_plane_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, params):
     """``(J_rcm, v_rcm,des = 0, p_rcm, lambda_1)`` of RCM 1; the plane axes ``n`` (columns) are those
     of {s} (plane "s") or of {rcm} = R (plane "rcm"); SI."""
+    plane_rcm = params[3] != 0.0
     n = R if plane_rcm else np.eye(3)
     nz = np.ascontiguousarray(n[:, 2])  # contiguous for BLAS: the same bits as numpy's strided view
     lam = np.dot(nz, p_b - p_tro) / np.dot(nz, p_b - p_e)
@@ -39,6 +40,10 @@ class TangentPlaneRcm(RcmModel):
         _refuse(cfg.n_rcm != 2, "rcm.n_rcm: rcm1 constrains the 2 in-plane directions; allowed: 2")
 
     terms = staticmethod(tangent_plane_terms)
+
+    def row_function(self, kin0, terms0):
+        n, lam0 = self.plane_axes(kin0), terms0.lam
+        return lambda k, extra: n[:, :2].T @ (lam0 * k.p_e + (1 - lam0) * k.p_b)
 
     def plane_axes(self, kin) -> np.ndarray:
         """Columns n_x, n_y, n_z of the tangent plane frame in {s}."""

@@ -16,8 +16,9 @@ from rcmbench.rcm.base import RcmModel, _refuse
 
 
 @kernel
-def virtual_joint_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam, p_tro, gain, closed_loop, n_rcm, plane_rcm, const_lambda):
+def virtual_joint_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam, p_tro, params):
     """``(J_rcm, v_rcm,des, p_rcm, lambda_3)`` of RCM 3 (module docstring); SI units."""
+    gain, closed_loop, n_rcm, const_lambda = params[0], params[1] != 0.0, int(params[2]), params[4] != 0.0
     J_b = np.dot(R, bJ_b[3:])
     J_e = np.dot(R, eJ_e[3:])
     n = J_b.shape[1]
@@ -51,3 +52,13 @@ class VirtualJointRcm(RcmModel):
         return np.array([margin]), np.array([1.0 - margin])
 
     terms = staticmethod(virtual_joint_terms)
+
+    def row_function(self, kin0, terms0):
+        R0, lam0, cfg = kin0.R, terms0.lam, self.cfg
+
+        def f(k, extra):
+            lam = lam0 if cfg.const_lambda else extra[0]
+            p = k.p_b + lam * (k.p_e - k.p_b)
+            return p if cfg.n_rcm == 3 else (R0.T @ p)[:2]
+
+        return f

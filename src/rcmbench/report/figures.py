@@ -22,10 +22,6 @@ from rcmbench.scene.robot import LaparoscopeRobot  # noqa: E402
 from rcmbench.vision.camera import PinholeCamera  # noqa: E402
 from rcmbench.vision.features import desired_image_polygon  # noqa: E402
 
-FEATURE_LABELS = {
-    "4dof": ("$u_c$ [px]", "$v_c$ [px]", "$s_3$ [mm]", r"$\alpha$ [deg]"),
-    "2dof": ("$u_c$ [px]", "$v_c$ [px]"),
-}
 AXES = (("ercm_rx", "$e_x$ [mm]"), ("ercm_ry", "$e_y$ [mm]"), ("ercm_rz", "$e_z$ [mm]"))
 UR5_A2, UR5_A3, UR5_D5 = -0.425, -0.39225, 0.09465  # [m] UR5 DH constants
 
@@ -82,7 +78,9 @@ def _min_span(ax, span: float = 0.1) -> None:
 
 def features_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path, feature_set: str) -> list[Path]:
     """Features vs time with the desired values (black dotted)."""
-    labels = FEATURE_LABELS[feature_set]
+    from rcmbench.registry import FEATURE_SETS
+
+    labels = FEATURE_SETS[feature_set].axis_labels()
     fig, axes = plt.subplots(len(labels), 1, figsize=(5.2, 1.55 * len(labels) + 0.8), sharex=True)
     for i, ylabel in enumerate(labels, start=1):
         ax = axes[i - 1]

@@ -26,24 +26,27 @@ result object). Trace recording is outside the four.
 
 from __future__ import annotations
 
+import hashlib
+import re
+import sys
 import time
-from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from rcmbench.clock import ns_per_tick, stamp
 from rcmbench.control.base import ControlProblem, command_bounds
-from rcmbench.control.laws import LAWS, law_name
+from rcmbench.control.laws import LAWS
 from rcmbench.jit import Kernel, kernel, specialize
 from rcmbench.rcm.base import RcmTerms
-from rcmbench.rcm.kernels import TERMS, terms_name
+from rcmbench.rcm.kernels import TERMS
 from rcmbench.scene.robot import rigid_scope_terms
 from rcmbench.scene.state import KinematicState
 from rcmbench.scene.target import PYTHON_PATH, path_position
 from rcmbench.sim.trace import COMMAND_SLOTS, POSE_SLOTS, TraceBuffer, record_command, record_pose
 from rcmbench.vision.camera import view
-from rcmbench.vision.features import polygon_alpha, polygon_features
+from rcmbench.vision.kernels import FEATURES
 
 # the workspace's parts: the step's results (u_dot last), laid out by :func:`layout`
 FIELDS = ("R", "p_b", "p_e", "p_c", "R_c", "bJ", "eJ", "cJ", "J_rcm", "v_rcm", "p_rcm", "lam", "p_tar", "verts", "Xc",
@@ -63,17 +66,16 @@ def layout(nq: int, nb: int, n_u: int, n_rcm: int, nf: int, n_vertices: int) -> 
 # scalar entries of ``ints``; then the workspace offsets (:func:`layout`), the plan's, the trace's
 # column offsets (:data:`~rcmbench.sim.trace.POSE_SLOTS`, :data:`~rcmbench.sim.trace.COMMAND_SLOTS`)
 # and the indices of the active decision variables (the controller's; locked bending left out)
-INTS = ("nq", "nb", "n_u", "nx", "nf", "n_rcm", "depth_code", "closed_loop", "plane_rcm", "const_lambda", "path_code",
-        "has_noise", "latency", "n_active")
-(NQ, NB, N_U, NX, NF, N_RCM, DEPTH_CODE, CLOSED_LOOP, PLANE_RCM, CONST_LAMBDA, PATH_CODE, HAS_NOISE, LATENCY,
- N_ACTIVE) = range(len(INTS))
-# the plan's float parts; SCALARS holds L_rod [m], dt [s], z* [m], a* [px^2], depth scale, K_rcm, step time [s],
-# the posture gain K_p [1/s], nanoseconds per clock tick
-PLAN = ("camera", "belief", "corners", "u_min", "u_max", "udot_max", "K_s", "W_u", "W_s", "W_rcm", "Ad_eb", "p_tro",
-        "p_tro_true", "path", "s_star", "s_step", "q_mid", "scalars")
-(CAMERA, BELIEF, CORNERS, U_MIN, U_MAX, UDOT_MAX, K_S, W_U, W_S, W_RCM, AD_EB, P_TRO, P_TRO_TRUE, PATH, S_STAR, S_STEP,
- Q_MID, SCALARS) = range(len(PLAN))
-L_ROD, DT, Z_STAR, A_STAR, DEPTH_SCALE, K_RCM, STEP_TIME, POSTURE, NS_PER_TICK = range(9)
+INTS = ("nq", "nb", "n_u", "nx", "nf", "path_code", "has_noise", "latency", "n_active", "rcm_inequality")
+NQ, NB, N_U, NX, NF, PATH_CODE, HAS_NOISE, LATENCY, N_ACTIVE, RCM_INEQUALITY = range(len(INTS))
+# the plan's float parts (``rcm_params``, ``feature_params``: the model's and the feature set's
+# ``parameters()``); SCALARS holds L_rod [m], dt [s], step time [s], the posture gain K_p [1/s],
+# nanoseconds per clock tick
+PLAN = ("camera", "corners", "u_min", "u_max", "udot_max", "K_s", "W_u", "W_s", "W_rcm", "Ad_eb", "p_tro",
+        "p_tro_true", "path", "s_star", "s_step", "q_mid", "rcm_params", "feature_params", "scalars")
+(CAMERA, CORNERS, U_MIN, U_MAX, UDOT_MAX, K_S, W_U, W_S, W_RCM, AD_EB, P_TRO, P_TRO_TRUE, PATH, S_STAR, S_STEP,
+ Q_MID, RCM_PARAMS, FEATURE_PARAMS, SCALARS) = range(len(PLAN))
+L_ROD, DT, STEP_TIME, POSTURE, NS_PER_TICK = range(5)
 N_STAMPS = 5  # entry, after kinematics, RCM, features, law
 N_POSE, N_CMD = len(POSE_SLOTS), len(COMMAND_SLOTS)
 
@@ -166,10 +168,10 @@ def _columns(A, idx):
     return out
 
 
-apply_terms = apply_law = None  # placeholders: :func:`pair_step` binds the pair's parts
+apply_terms = apply_law = apply_features = None  # placeholders: :func:`pair_step` binds the run's parts
 
 
-def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise, prev_alpha, delay, dstate, stamps):
+def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise, s_prev, delay, dstate, stamps):
     """One control step into ``ws``, and its trace row into ``row`` when ``k > 0`` (step number k);
     returns ``(behind, visible, exitflag, fallback
     code, its flag, sigma_max, finite, lambda_geo)``.
@@ -178,7 +180,7 @@ def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise
     (:func:`pair_step`). ``H``, ``J_pin``: pinocchio's pose and LOCAL Jacobian of {b}; ``T_ec``,
     ``J_bend`` the bending section's pose in {e} and body Jacobian (flexible scope); ``p_tar`` the
     target's position when its path is evaluated in Python; ``noise`` (n, 2) pixel noise [px];
-    ``prev_alpha`` the last step's alpha [deg] (NaN for none); ``delay``, ``dstate`` the latency
+    ``s_prev`` the last step's features (NaN for none); ``delay``, ``dstate`` the latency
     line (:func:`delayed`). ``stamps``: cycle-counter stamps (:data:`N_STAMPS`)."""
     a = len(INTS)
     off = ints[a : a + len(FIELDS) + 1]
@@ -189,7 +191,7 @@ def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise
     at_cmd = ints[a + N_POSE : a + N_POSE + N_CMD]
     active = ints[a + N_POSE + N_CMD : a + N_POSE + N_CMD + ints[N_ACTIVE]]
     sc = _get(plan, po, SCALARS)
-    nq, nb, n_u, nx, nf = ints[NQ], ints[NB], ints[N_U], ints[NX], ints[NF]
+    nq, nb, n_u, nx = ints[NQ], ints[NB], ints[N_U], ints[NX]
     stamp(stamps, 0)
     L_rod = sc[L_ROD]
     # kinematics: the shaft's frames, then the camera's (the tip of the bending section, if any)
@@ -209,8 +211,7 @@ def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise
     stamp(stamps, 1)
     # the RCM model's terms (over the arm's joints and its extra variables: no bending columns)
     J, v, p_rcm, lam = apply_terms(p_b, p_e, R, bJ, eJ, L_rod, u[nq + nb] if nx else 0.0, _get(plan, po, P_TRO),
-                                   sc[K_RCM], ints[CLOSED_LOOP] != 0, ints[N_RCM], ints[PLANE_RCM] != 0,
-                                   ints[CONST_LAMBDA] != 0)
+                                   _get(plan, po, RCM_PARAMS))
     J = np.ascontiguousarray(J)
     if nb:
         J = _insert_zero_columns(J, nq, nb)
@@ -239,11 +240,8 @@ def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise
                                   R, p_tar, verts)
         return True, False, 0, 0, 0, np.nan, True, lam_geo
     uv_meas = uv + noise if ints[HAS_NOISE] else uv
-    belief = _get(plan, po, BELIEF)
-    s, J_s, J_t, A, B = polygon_features(Xc, uv_meas, nf, sc[Z_STAR], sc[A_STAR], ints[DEPTH_CODE], sc[DEPTH_SCALE],
-                                         belief[0], belief[1], belief[2], belief[3], cJ)
-    if nf == 4:
-        s[3] = polygon_alpha(A, B, prev_alpha)
+    s, J_s, J_t = apply_features(Xc, uv_meas, s_prev, _get(plan, po, FEATURE_PARAMS), cJ)
+    s, J_s, J_t = np.ascontiguousarray(s), np.ascontiguousarray(J_s), np.ascontiguousarray(J_t)
     s_ctrl = s
     if ints[LATENCY]:  # the controller sees the features (and their J_s) of L steps ago
         s_ctrl, J_s = delayed(delay, dstate, s, J_s)
@@ -273,7 +271,7 @@ def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise
         J_t, J = _columns(J_t, active), _columns(J, active)
         lb, ub, W_u, u_pref = lb[active], ub[active], W_u[active], u_pref[active]
     u_dot, flag, code, fb_flag = apply_law(J_t, J, sdot, v, lb, ub, W_u, _get(plan, po, W_S), _get(plan, po, W_RCM),
-                                           J_s, bJ, L_rod, lam, u_pref)
+                                           J_s, bJ, L_rod, lam, u_pref, ints[RCM_INEQUALITY] != 0)
     stamp(stamps, 4)
     if active.size < n_u:
         full = np.zeros(n_u)
@@ -290,24 +288,49 @@ def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise
     return False, visible, int(flag), int(code), int(fb_flag), sigma_max, finite, lam_geo
 
 
-@lru_cache(maxsize=None)
-def _pair_kernel(terms: str, law: str) -> Kernel:
-    """:func:`step_into` composed with ``TERMS[terms]`` and ``LAWS[law]``, compiled for those only
-    and cached as ``step_into__<terms>__<law>``; unknown names: KeyError."""
-    return specialize(step_into, f"{terms}__{law}", apply_terms=TERMS[terms], apply_law=LAWS[law])
+_COMPOSED: dict[tuple, Kernel] = {}
 
 
-def pair_step(model, controller, compiled: bool = True):
-    """The step for an RCM model and a controller (instances): the compiled kernel of the pair when
-    both parts have compiled kernels (and ``compiled``), else :func:`step_into` run by Python with
-    their parts (a part in plain numpy: slower, same arithmetic)."""
-    terms, law = type(model).terms, type(controller).law
-    if terms is None or law is None:
-        raise TypeError(f"{type(model).__name__} needs a terms function and {type(controller).__name__} a law")
-    t_name, l_name = terms_name(model), law_name(controller)
-    if compiled and t_name is not None and l_name is not None:
-        return _pair_kernel(t_name, l_name).dispatcher
-    return specialize(step_into, "python", compiled=False, apply_terms=terms, apply_law=law)
+def _part_key(fn, bundled: dict) -> str | None:
+    """How a compiled part names the composed step: its name among the bundled ones, or, for a
+    plug-in's kernel, its module and name with a digest of its module's source (a changed plug-in
+    is a new name, never a stale cache); None for a part in plain Python."""
+    name = next((k for k, f in bundled.items() if f is fn), None)
+    if name is not None:
+        return name
+    if not isinstance(fn, Kernel):
+        return None
+    module = sys.modules.get(fn.py_func.__module__)
+    source = Path(getattr(module, "__file__", "") or "")
+    digest = hashlib.sha1(source.read_bytes() if source.is_file() else b"").hexdigest()[:10]
+    return re.sub(r"\W", "_", f"{fn.py_func.__module__}_{fn.py_func.__name__}_{digest}")
+
+
+def _pair_kernel(terms: str, law: str, features: str = "polygon_feature_set", parts: tuple | None = None) -> Kernel:
+    """:func:`step_into` composed with the terms kernel, the law and the feature set's function named
+    ``terms``, ``law``, ``features`` (bundled names, or ``parts`` given), compiled for those only and
+    cached as ``step_into__<terms>__<law>[__<features>]``; an unknown bundled name: KeyError."""
+    key = (terms, law, features)
+    if key not in _COMPOSED:
+        fns = parts or (TERMS[terms], LAWS[law], FEATURES[features])
+        suffix = f"{terms}__{law}" + ("" if features == "polygon_feature_set" else f"__{features}")
+        _COMPOSED[key] = specialize(step_into, suffix, apply_terms=fns[0], apply_law=fns[1], apply_features=fns[2])
+    return _COMPOSED[key]
+
+
+def pair_step(model, controller, features, compiled: bool = True):
+    """The step for an RCM model, a controller and a feature set (instances): one compiled kernel
+    when all three parts are compiled kernels (and ``compiled``), else :func:`step_into` run by Python
+    with their parts (a part in plain numpy: slower, same orchestration)."""
+    parts = (type(model).terms, type(controller).law, type(features).features)
+    for what, obj, part in (("terms", model, parts[0]), ("law", controller, parts[1]), ("features", features, parts[2])):
+        if part is None:
+            raise TypeError(f"{type(obj).__name__} needs a {what} function (see its base class)")
+    keys = (_part_key(parts[0], TERMS), _part_key(parts[1], LAWS), _part_key(parts[2], FEATURES))
+    if compiled and None not in keys:
+        return _pair_kernel(*keys, parts=parts).dispatcher
+    return specialize(step_into, "python", compiled=False, apply_terms=parts[0], apply_law=parts[1],
+                      apply_features=parts[2])
 
 
 class StepPlan:
@@ -322,26 +345,24 @@ class StepPlan:
         self.n_rcm = sim.W_rcm.size
         self.off = layout(self.nq, self.nb, self.n_u, self.n_rcm, self.nf, len(sim.target.corners))
         self.size = int(self.off[-1])
-        p_tro, gain, closed_loop, n_rcm, plane_rcm, const_lambda = sim.rcm.kernel_arguments()
         self.sigma = sim.perturbation.image_noise_px
-        c, b = sim.camera, sim.belief_camera
+        c = sim.camera
         step_time, s_step = (np.inf, sim.s_star) if sim.s_step is None else sim.s_step
         self.plan, plan_off = pack((
-            [c.fx, c.fy, c.cx, c.cy, float(c.width), float(c.height)], [b.fx, b.fy, b.cx, b.cy], sim.target.corners,
-            sim.u_min, sim.u_max, sim.udot_max, sim.K_s, sim.W_u, sim.W_s, sim.W_rcm, r.Ad_eb, p_tro, sim.p_tro,
-            path.params, sim.s_star, s_step, sim.q_mid,
-            [r.L_rod, sim.scenario.dt, f.z_star, f.a_star, f.depth_scale, gain, step_time, sim.posture_gain,
-             ns_per_tick()]))
+            [c.fx, c.fy, c.cx, c.cy, float(c.width), float(c.height)], sim.target.corners,
+            sim.u_min, sim.u_max, sim.udot_max, sim.K_s, sim.W_u, sim.W_s, sim.W_rcm, r.Ad_eb, sim.rcm.p_tro, sim.p_tro,
+            path.params, sim.s_star, s_step, sim.q_mid, sim.rcm.parameters(), f.parameters(),
+            [r.L_rod, sim.scenario.dt, step_time, sim.posture_gain, ns_per_tick()]))
         latency = sim.perturbation.latency_steps
         self.active = np.flatnonzero(sim.active).astype(np.int64)
-        scalars = (self.nq, self.nb, self.n_u, self.nx, self.nf, n_rcm, f.depth_code, closed_loop, plane_rcm,
-                   const_lambda, path.code, self.sigma > 0.0, latency, self.active.size)
+        scalars = (self.nq, self.nb, self.n_u, self.nx, self.nf, path.code, self.sigma > 0.0, latency,
+                   self.active.size, sim.rcm.inequality)
         trace = TraceBuffer(0, self.nq + self.nb, self.nf)  # the run's trace columns
         self.ints = np.concatenate((np.array(scalars, dtype=np.int64), self.off, plan_off, trace.offsets(POSE_SLOTS),
                                     trace.offsets(COMMAND_SLOTS), self.active))
         self.delay = np.zeros((latency + 1, 7 * self.nf))
         self.dstate = np.zeros(2, dtype=np.int64)
-        self.kernel = pair_step(sim.rcm, sim.controller, compiled)
+        self.kernel = pair_step(sim.rcm, sim.controller, sim.features, compiled)
         self.no_command = np.zeros(self.n_u)
         self.step = self._step_function()
 
@@ -356,7 +377,8 @@ class StepPlan:
         model, data, fid, bending = sim.robot.model, sim.robot.data, sim.robot.fid_b, sim.robot.bending
         packed, ints, size, off = self.plan, self.ints, self.size, self.off
         u_dot = slice(int(off[U_DOT]), int(off[U_DOT + 1]))
-        nq, nb, four, sigma = self.nq, self.nb, self.nf == 4, self.sigma
+        nq, nb, sigma = self.nq, self.nb, self.sigma
+        no_features = np.full(self.nf, np.nan)  # s_prev before the first step
         python_path = sim.target.trajectory.code == PYTHON_PATH
         no_target = np.zeros(3)  # p_tar argument when the kernel evaluates the path
         no_noise = np.zeros((len(sim.target.corners), 2))
@@ -369,7 +391,7 @@ class StepPlan:
         step = self.kernel
         joint_jacobians, frame_placement, frame_jacobian = pin.computeJointJacobians, pin.updateFramePlacement, \
             pin.getFrameJacobian
-        now, empty, nan, local = time.perf_counter_ns, np.empty, np.nan, pin.ReferenceFrame.LOCAL
+        now, empty, local = time.perf_counter_ns, np.empty, pin.ReferenceFrame.LOCAL
 
         def control_step(u: np.ndarray, t: float, s_prev: np.ndarray | None, clock: list | None = None, row=None,
                          k: int = 0) -> Step:
@@ -389,7 +411,7 @@ class StepPlan:
             ws = empty(size)
             p_tar = sim.target.position(t) if python_path else no_target
             noise = sim.pixel_noise(no_noise.shape[0]) if sigma > 0.0 else no_noise
-            prev = float(s_prev[3]) if four and s_prev is not None else nan
+            prev = no_features if s_prev is None else s_prev
             call = now() if clock is not None else 0
             out = step(scratch if row is None else row, ws, packed, ints, H, J_pin, T_ec, J_bend, u, float(t),
                        0 if row is None else k, p_tar, noise, prev, delay, dstate, stamps)
@@ -470,4 +492,4 @@ class Step:
         return ControlProblem(self.get(J_T, p.n_u)[:, a], self.get(SDOT), self.get(J_RCM, p.n_u)[:, a],
                               self.get(V_RCM), self.get(LB)[a], self.get(UB)[a], sim.W_u[a], sim.W_s, sim.W_rcm,
                               self.get(J_S, 6), self.get(BJ, p.nq), sim.robot.L_rod, float(self.ws[p.off[LAM]]),
-                              self.get(U_PREF)[a])
+                              self.get(U_PREF)[a], bool(sim.rcm.inequality))

@@ -17,7 +17,7 @@ from rcmbench.sweep.execute import execute, load_records, metrics_table, run_one
 from rcmbench.outputs import OutputError, check_output_folder, write_file, write_marker
 from rcmbench.sweep.spec import PairSpec, SweepConfig, expand, sweep_hash
 from rcmbench.sweep.summary import matrix_heatmaps, summarize, sweep_plots, write_tables
-from rcmbench.variants import RCM_VARIANTS
+from rcmbench.variants import all_variants
 
 MATRIX_MOTIONS = ("line", "helix", "static_2dof", "figure8", "step")
 
@@ -133,11 +133,22 @@ def run_sweep(cfg: SweepConfig, out: Path, workers: int | None = None, scheduler
     return result
 
 
-def matrix_config(motions=MATRIX_MOTIONS, name: str = "matrix", overrides: dict | None = None) -> SweepConfig:
-    """Every valid (RCM variant, controller) pair on each motion, nominal world, one repetition."""
+def matrix_config(motions=MATRIX_MOTIONS, name: str = "matrix", overrides: dict | None = None,
+                  controllers: list[str] | None = None, variants: list[str] | None = None) -> SweepConfig:
+    """Every valid (RCM variant, controller) pair on each motion, nominal world, one repetition
+    (only the ``controllers`` and RCM ``variants`` named, when given; plug-ins included)."""
+    known = all_variants()
+    for what, names, allowed in (("controller", controllers, list(CONTROLLERS)), ("rcm", variants, list(known))):
+        bad = [n for n in names or () if n not in allowed]
+        if bad:
+            raise ConfigError("matrix", [(what, f"unknown {what}(s) {bad}; allowed: {', '.join(allowed)}")])
     pairs = []
-    for label, rcm in RCM_VARIANTS.items():
+    for label, rcm in known.items():
+        if variants and label not in variants:
+            continue
         for ctrl in CONTROLLERS:
+            if controllers and ctrl not in controllers:
+                continue
             try:
                 validate_scenario(motion_scenario("line", rcm, ctrl))
             except ConfigError:
@@ -150,9 +161,9 @@ def matrix_config(motions=MATRIX_MOTIONS, name: str = "matrix", overrides: dict 
 
 
 def run_matrix(out: Path, motions=MATRIX_MOTIONS, workers: int | None = None, scheduler=None, progress=None,
-               overrides: dict | None = None, specs=None, restart: bool = False) -> dict:
-    res = run_sweep(matrix_config(motions, overrides=overrides), out, workers, scheduler, progress, plots=False, specs=specs,
-                    restart=restart)
+               overrides: dict | None = None, specs=None, restart: bool = False, config: SweepConfig | None = None) -> dict:
+    config = config or matrix_config(motions, overrides=overrides)
+    res = run_sweep(config, out, workers, scheduler, progress, plots=False, specs=specs, restart=restart)
     res["heatmaps"] = matrix_heatmaps(res["metrics"], Path(out) / "heatmaps", list(motions))
     return res
 

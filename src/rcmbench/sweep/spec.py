@@ -44,7 +44,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from rcmbench.cases import deep_merge
 from rcmbench.config import Bool, ConfigError, Float, Int, Name, PerturbationConfig, _format_errors, _read_toml
 from rcmbench.motions import MOTIONS, motion_scenario
-from rcmbench.variants import RCM_VARIANTS
+from rcmbench.variants import all_variants
 
 GRID_KEYS = tuple(PerturbationConfig.model_fields) + ("dt",)
 GRID_KEYS = tuple(k for k in GRID_KEYS if k != "trocar_offset_mm")
@@ -69,12 +69,12 @@ class PairSpec(BaseModel):
     @field_validator("rcm")
     @classmethod
     def _known_label(cls, v):
-        if isinstance(v, str) and v not in RCM_VARIANTS:
-            raise ValueError(f"unknown RCM variant '{v}'; allowed: {', '.join(RCM_VARIANTS)} or an [rcm] table")
+        if isinstance(v, str) and v not in all_variants():
+            raise ValueError(f"unknown RCM variant '{v}'; allowed: {', '.join(all_variants())} or an [rcm] table")
         return v
 
     def rcm_table(self) -> dict:
-        return dict(RCM_VARIANTS[self.rcm]) if isinstance(self.rcm, str) else dict(self.rcm)
+        return dict(all_variants()[self.rcm]) if isinstance(self.rcm, str) else dict(self.rcm)
 
     def name(self) -> str:
         if self.label:

@@ -128,11 +128,44 @@ def polygon_alpha(A, B, previous_deg):
     return unwrap_half_turn(_ALPHA_SCALE * np.arctan2(A, B), previous_deg)
 
 
+@kernel
+def polygon_feature_set(Xc, uv, s_prev, params, cJ_c):
+    """The bundled feature sets' function: :func:`polygon_features` and, for 4 features, alpha
+    unwrapped against ``s_prev[3]`` (NaN: none). ``params`` = :meth:`FeatureSet.parameters`."""
+    nf = int(params[0])
+    s, J_s, J_t, A, B = polygon_features(Xc, uv, nf, params[1], params[2], int(params[3]), params[4], params[5],
+                                         params[6], params[7], params[8], cJ_c)
+    if nf == 4:
+        s[3] = polygon_alpha(A, B, s_prev[3])
+    return s, J_s, J_t
+
+
 class FeatureSet:
-    """A stack of image features of the target polygon: value and camera-twist Jacobian."""
+    """A stack of image features of the target polygon: value and Jacobian. A feature set is one
+    module: a subclass that sets
+
+    - ``names`` and ``units`` (one each per feature: the trace's ``s1..sN`` columns, the plots and
+      the summary tables follow them), ``defaults`` (the desired values when a scenario gives none),
+      ``features`` (the function below, as a ``staticmethod``; a compiled ``@kernel`` for speed, or
+      plain numpy), and where it differs from the defaults: ``metric_names`` (the metric keys'
+      names, default ``names``), ``labels`` (axis labels), ``moving_band`` / ``static_band`` (the
+      convergence bands in the features' units, SPEC section 8), ``parameters()``.
+
+    ``features(Xc, uv, s_prev, params, cJ_c) -> (s, J_s, J_t)``: the target's vertices in the
+    camera frame ``Xc`` (n, 3) [m] and their pixels ``uv`` (n, 2) [px, measured: noise included];
+    ``s_prev`` the last step's features (NaN before the first); ``params`` this set's
+    :meth:`parameters`; ``cJ_c`` the camera's body Jacobian (6 x N, twist ``[omega; v]``). ``J_s``
+    (n_f x 6) maps the camera twist to ``s_dot`` and ``J_t = J_s cJ_c``.
+    """
 
     names: tuple[str, ...] = ()
     units: tuple[str, ...] = ()
+    defaults: tuple[float, ...] = ()
+    metric_names: tuple[str, ...] | None = None
+    labels: tuple[str, ...] | None = None
+    moving_band: tuple[float, ...] | None = None  # per feature, in its unit (None: 2 of each unit)
+    static_band: tuple[float, ...] | None = None  # (None: 1 of each unit)
+    features = None  # staticmethod(function) with the signature above
 
     def __init__(self, camera: PinholeCamera, target_area: float, z_star: float, depth: str = "true",
                  depth_scale: float = 1.0):
@@ -149,21 +182,37 @@ class FeatureSet:
     def n(self) -> int:
         return len(self.names)
 
+    @classmethod
+    def keys(cls) -> tuple[str, ...]:
+        return cls.metric_names or cls.names
+
+    @classmethod
+    def axis_labels(cls) -> tuple[str, ...]:
+        return cls.labels or tuple(f"{n} [{u}]" for n, u in zip(cls.names, cls.units))
+
+    @classmethod
+    def bands(cls, static: bool) -> tuple[float, ...]:
+        band = cls.static_band if static else cls.moving_band
+        return band if band is not None else (1.0 if static else 2.0,) * len(cls.names)
+
+    def parameters(self) -> np.ndarray:
+        """The float vector ``features`` reads; the bundled sets: ``[n_f, Z* [m], a* [px^2], depth
+        code, depth scale, fx, fy, cx, cy]`` (fx.. of the controller's camera model)."""
+        c = self.camera
+        return np.array([self.n, self.z_star, self.a_star, self.depth_code, self.depth_scale, c.fx, c.fy, c.cx, c.cy],
+                        dtype=float)
+
     def evaluate(self, Xc: np.ndarray, uv: np.ndarray, previous: np.ndarray | None = None):
         """Value ``s`` (n,) and ``J_s`` (n, 6) for vertices at camera coordinates Xc [m], pixels uv."""
         s, J_s, _ = self.evaluate_task(Xc, uv, previous, _NO_JOINTS)
         return s, J_s
 
     def evaluate_task(self, Xc: np.ndarray, uv: np.ndarray, previous: np.ndarray | None, cJ_c: np.ndarray):
-        """``(s, J_s, J_t = J_s cJ_c)`` in one compiled call (:func:`polygon_features`)."""
-        s, J_s, J_t, A, B = polygon_features(
-            np.ascontiguousarray(Xc, dtype=float), np.ascontiguousarray(uv, dtype=float), self.n, self.z_star,
-            self.a_star, self.depth_code, self.depth_scale, self.camera.fx, self.camera.fy, self.camera.cx,
-            self.camera.cy, cJ_c,
-        )
-        if self.n == 4:
-            s[3] = polygon_alpha(A, B, np.nan if previous is None else float(previous[3]))
-        return s, J_s, J_t
+        """``(s, J_s, J_t = J_s cJ_c)``: :attr:`features` on this set's parameters."""
+        prev = np.full(self.n, np.nan) if previous is None else np.asarray(previous, dtype=float)
+        s, J_s, J_t = self.features(np.ascontiguousarray(Xc, dtype=float), np.ascontiguousarray(uv, dtype=float), prev,
+                                    self.parameters(), np.ascontiguousarray(cJ_c, dtype=float))
+        return np.asarray(s), np.asarray(J_s), np.asarray(J_t)
 
 
 _NO_JOINTS = np.zeros((6, 0))
@@ -174,6 +223,12 @@ class Features4Dof(FeatureSet):
 
     names = ("u_c", "v_c", "s3", "alpha")
     units = ("px", "px", "mm", "deg")
+    defaults = (128.0, 128.0, 100.0, 70.0)
+    metric_names = ("u", "v", "s3", "alpha")
+    labels = ("$u_c$ [px]", "$v_c$ [px]", "$s_3$ [mm]", r"$\alpha$ [deg]")
+    moving_band = (2.0, 2.0, 1.0, 3.0)
+    static_band = (1.0, 1.0, 1.0, 0.5)
+    features = staticmethod(polygon_feature_set)
 
 
 class Features2Dof(FeatureSet):
@@ -181,3 +236,9 @@ class Features2Dof(FeatureSet):
 
     names = ("u_c", "v_c")
     units = ("px", "px")
+    defaults = (128.0, 128.0)
+    metric_names = ("u", "v")
+    labels = ("$u_c$ [px]", "$v_c$ [px]")
+    moving_band = (2.0, 2.0)
+    static_band = (1.0, 1.0)
+    features = staticmethod(polygon_feature_set)

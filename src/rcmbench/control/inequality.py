@@ -1,0 +1,96 @@
+"""QP 1-3 with inequality RCM rows ``J_rcm u_dot <= h`` (a model with ``inequality = True``: the VFI).
+
+- QP 1: ``min (u_dot - u_pref)' W_u (u_dot - u_pref)`` s.t. ``J_t u_dot = s_dot_des``,
+  ``J_rcm u_dot <= h``, bounds.
+- QP 2: ``min ||J_t u_dot - s_dot_des||^2_{W_s} + (u_dot - u_pref)' W_u (u_dot - u_pref)`` s.t.
+  ``J_rcm u_dot <= h``, bounds.
+- QP 3, and the fallback of QP 1 and QP 2 when theirs is infeasible, the same hierarchy as for
+  equalities (the RCM before the task): level 1, the rows' least violation,
+  ``min w' W_rcm w + (u_dot - u_pref)' W_u (u_dot - u_pref)`` over ``(u_dot, w)``, ``w >= 0``, s.t.
+  ``J_rcm u_dot - w <= h``, bounds -> ``w*``; level 2, QP 2 with the rows ``J_rcm u_dot <= h + w*``
+  (feasible: level 1's ``u_dot`` satisfies them). ``w* = 0`` whenever the rows can hold.
+
+Returns follow the equality laws: ``(u_dot, exitflag, fallback code, its flag)`` and
+``(u_dot, level code, exitflag)`` for the hierarchy (codes of :mod:`rcmbench.control.base`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rcmbench.control.base import LEVEL1_FAILED, LEVEL2_FAILED, LEVEL_OK
+from rcmbench.control.linalg import all_finite, any_nonzero, least_squares_terms, minus_weighted
+from rcmbench.control.qp_solver import daqp_rows, doubled_plus_diagonal, solve_qp
+from rcmbench.jit import kernel
+
+
+@kernel
+def task_qp_under_rows(J_t, sdot, J_rcm, h, lb, ub, W_u, W_s, u_pref):
+    """QP 2 with the rows ``J_rcm u_dot <= h``: ``(u_dot, exitflag)`` (NaN when daqp fails)."""
+    H, f = least_squares_terms(J_t, sdot, W_s)
+    if any_nonzero(u_pref):
+        f = minus_weighted(f, W_u, u_pref)
+    n = W_u.size
+    A, upper, lower = daqp_rows(lb, ub, J_rcm, np.full(h.size, -np.inf), h, np.empty((0, n)), np.empty(0), np.empty(0))
+    return solve_qp(doubled_plus_diagonal(H, W_u), f, A, upper, lower, 0)
+
+
+@kernel
+def inequality_rcm_first(J_rcm, J_t, sdot, h, W_rcm, W_s, W_u, lb, ub, u_pref):
+    """The two levels (module docstring): ``(u_dot, code, exitflag)``; code LEVEL_OK,
+    LEVEL1_FAILED (u_dot = 0) or LEVEL2_FAILED (u_dot = level 1's)."""
+    n, m = W_u.size, J_rcm.shape[0]
+    w = np.zeros(m)
+    u1 = np.zeros(n)
+    if m:
+        H2 = np.zeros((n + m, n + m))
+        f = np.zeros(n + m)
+        lo, hi = np.empty(n + m), np.empty(n + m)
+        A = np.zeros((m, n + m))
+        for i in range(n):
+            H2[i, i] = 2.0 * W_u[i]
+            f[i] = -2.0 * W_u[i] * u_pref[i]
+            lo[i], hi[i] = lb[i], ub[i]
+        for j in range(m):
+            H2[n + j, n + j] = 2.0 * W_rcm[j]
+            lo[n + j], hi[n + j] = 0.0, np.inf
+            for i in range(n):
+                A[j, i] = J_rcm[j, i]
+            A[j, n + j] = -1.0
+        A, upper, lower = daqp_rows(lo, hi, A, np.full(m, -np.inf), h, np.empty((0, n + m)), np.empty(0), np.empty(0))
+        x, flag = solve_qp(H2, f, A, upper, lower, 0)
+        if not all_finite(x):
+            return np.zeros(n), LEVEL1_FAILED, flag
+        u1 = x[:n].copy()
+        for j in range(m):
+            w[j] = max(x[n + j], 0.0)
+    u, flag = task_qp_under_rows(J_t, sdot, J_rcm, h + w, lb, ub, W_u, W_s, u_pref)
+    if not all_finite(u):
+        return u1, LEVEL2_FAILED, flag
+    return u, LEVEL_OK, flag
+
+
+@kernel
+def inequality_qp1(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, W_rcm, u_pref):
+    """QP 1 with inequality rows, or the hierarchy: ``(u_dot, exitflag, fallback code, its flag)``."""
+    n = W_u.size
+    H2 = np.zeros((n, n))
+    for i in range(n):
+        H2[i, i] = 2.0 * W_u[i]
+    f = minus_weighted(np.zeros(n), W_u, u_pref)
+    A, upper, lower = daqp_rows(lb, ub, J_t, sdot, sdot, J_rcm, np.full(h.size, -np.inf), h)
+    u, flag = solve_qp(H2, f, A, upper, lower, J_t.shape[0])
+    if all_finite(u):
+        return u, flag, -1, flag
+    u, code, fb_flag = inequality_rcm_first(J_rcm, J_t, sdot, h, W_rcm, W_s, W_u, lb, ub, u_pref)
+    return u, flag, code, fb_flag
+
+
+@kernel
+def inequality_qp2(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, W_rcm, u_pref):
+    """QP 2 with inequality rows, or the hierarchy: ``(u_dot, exitflag, fallback code, its flag)``."""
+    u, flag = task_qp_under_rows(J_t, sdot, J_rcm, h, lb, ub, W_u, W_s, u_pref)
+    if all_finite(u):
+        return u, flag, -1, flag
+    u, code, fb_flag = inequality_rcm_first(J_rcm, J_t, sdot, h, W_rcm, W_s, W_u, lb, ub, u_pref)
+    return u, flag, code, fb_flag
