@@ -7,10 +7,11 @@ PLUGIN := $(VENV)/.plugin-installed
 
 .PHONY: reproduce test venv calibrate clean
 
-$(STAMP): pyproject.toml
+# the exact versions of the reported numbers (constraints.txt); pyproject.toml declares lower bounds only
+$(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test,bench]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test,bench,dask,video]'
 	touch $(STAMP)
 
 # the example plug-in (examples/plugin): installed for the tests, which cover it like a bundled method

@@ -131,3 +131,15 @@ def test_visibility():
 def test_intrinsics_from_view_angle():
     assert np.isclose(CAM.fx, 128.0 / np.tan(np.radians(96.3) / 2))
     assert CAM.cx == CAM.cy == 128.0
+
+
+@pytest.mark.parametrize("feature_set", sorted(FEATURE_SETS))
+@pytest.mark.parametrize("controller", ["qp1", "pi1"])
+def test_every_feature_set_converges_on_a_static_target(feature_set, controller):
+    """Its desired values (the set's defaults) are reached within its static band by a bundled QP and PI."""
+    import rcmbench
+    from tests.conftest import STATIC_2DOF, STATIC_4DOF, scenario_dict
+
+    target = STATIC_2DOF if len(FEATURE_SETS[feature_set].names) <= 2 else STATIC_4DOF
+    r = rcmbench.run(scenario_dict(features=feature_set, controller=controller, trajectory=target, T=10.0))
+    assert r.termination.reason == "completed" and r.metrics["features_converged"], r.metrics

@@ -85,6 +85,11 @@ def write_animation(run_dir: Path, out: Path, fps: float = 10.0, stride: int = 1
     kind = out.suffix.lower()
     if kind not in ANIMATION_SUFFIXES:
         raise ValueError(f"unknown animation format '{out.suffix}'; allowed: {', '.join(ANIMATION_SUFFIXES)}")
+    if kind == ".mp4":
+        try:
+            import imageio_ffmpeg  # noqa: F401 - the ffmpeg binary imageio writes MP4 with
+        except ImportError:
+            raise ValueError("MP4 needs the video extra: pip install 'rcmbench[video]' (GIF works without it)") from None
     n = 0
 
     def write(path: Path) -> None:
