@@ -174,3 +174,12 @@ def test_the_flexible_scope_is_refused_on_an_arm_without_its_scene(tmp_path):
 
     res = CliRunner().invoke(app, ["reproduce", "--robot", "panda", "--scope", "flexible", "--out", str(tmp_path / "r")])
     assert res.exit_code == 2 and "paper_flexible" in res.output and not (tmp_path / "r").exists()
+
+
+def test_the_progress_bar_counts_runs_and_ends_at_its_total(reproduction):
+    """One tick per run, whatever its outcome (runs that stop early included), the VFI study's too."""
+    from rcmbench.vfi_study import study_size
+
+    _, output = reproduction
+    n = sum(len(c.scenarios) for c in bundled_cases()) + study_size()
+    assert f"{n}/{n} runs" in output

@@ -5,34 +5,68 @@ Exit codes: 0 success, 1 a run did not complete (``run`` only), 2 invalid input.
 
 from __future__ import annotations
 
+import os
+import sys
 import time
 from pathlib import Path
 
 import typer
 from rich.console import Console
-from rich.markup import escape
+from rich.text import Text
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.measure import Measurement
 from rich.table import Table
 
 from rcmbench.config import ConfigError, bundled_names, load_scenario
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, help="Benchmark for RCM-constrained visual servoing.")
-console = Console()
-if not console.is_terminal:  # logs and CI: wide enough for the summary table
-    console = Console(width=220)
-err_console = Console(stderr=True, width=None if Console(stderr=True).is_terminal else 180)
+app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
+                  help="Benchmark for RCM-constrained visual servoing.")
+# every text the CLI prints goes through these two consoles, which read no markup: square brackets
+# ([mm], [rcm], rcmbench[bench]) print as they are; colour is given as a style, never inline
+console = Console(markup=False, highlight=False)
+if not console.is_terminal and "COLUMNS" not in os.environ:  # logs and CI: wide enough for the summary table
+    console = Console(width=220, markup=False, highlight=False)
+err_console = Console(stderr=True, width=None if Console(stderr=True).is_terminal else 180, markup=False, highlight=False)
+
+
+def _show(table: Table) -> None:
+    """Print a table whole: as it is when it fits the terminal; else its columns wrap, and a table
+    whose cells would still have to break inside words is stacked instead (one block per row, a
+    line per column: nothing dropped, nothing truncated)."""
+    for col in table.columns:
+        col.no_wrap = False
+        col.overflow = "fold"
+    natural = Measurement.get(console, console.options.update(max_width=100_000), table).maximum
+    if natural <= console.width or not _too_narrow(table):
+        console.print(table)
+        return
+    cells = [list(col.cells) for col in table.columns]
+    for i in range(table.row_count):
+        block = Table(title=table.title if i == 0 else None, show_header=False, box=None, padding=(0, 1))
+        block.add_column(style="bold", overflow="fold")
+        block.add_column(overflow="fold")
+        for col, column_cells in zip(table.columns, cells):
+            block.add_row(str(col.header), column_cells[i])
+        console.print(block)
+        console.print()
+
+
+def _too_narrow(table: Table) -> bool:
+    """Whether wrapping ``table`` to the terminal leaves a column narrower than its longest word."""
+    longest = max((len(w) for col in table.columns for w in str(col.header).split()), default=0)
+    return len(table.columns) * (longest + 3) > console.width
 
 
 def _fail_config(e: ConfigError) -> None:
-    err_console.print(f"[bold red]error:[/] {escape(e.source)}: invalid configuration", highlight=False)
+    err_console.print(Text.assemble(("error:", "bold red"), f" {e.source}: invalid configuration"))
     for field, msg in e.problems:
-        err_console.print(f"  [bold]{escape(field)}[/]: {escape(msg)}", markup=True, highlight=False)
+        err_console.print(Text.assemble("  ", (field, "bold"), f": {msg}"))
     raise typer.Exit(code=2)
 
 
 def _fail(message: str) -> None:
     """One line on stderr, exit code 2: input the command refuses before it runs."""
-    err_console.print(f"[bold red]error:[/] {escape(str(message))}", highlight=False, soft_wrap=True)
+    err_console.print(Text.assemble(("error:", "bold red"), f" {message}"), soft_wrap=True)
     raise typer.Exit(code=2)
 
 
@@ -47,9 +81,10 @@ def _checked(check, *args, **kwargs):
         _fail(str(e))
 
 
-def _progress() -> Progress:
+def _progress(unit: str = "steps") -> Progress:
+    """A bar counting ``unit`` (what it says it counts: steps of a run, runs, rounds)."""
     return Progress(
-        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("steps"), TimeElapsedColumn(),
+        TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(), TextColumn(unit), TimeElapsedColumn(),
         console=console, transient=False,
     )
 
@@ -58,11 +93,11 @@ def _run_with_progress(scenario, progress: Progress, label: str):
     from rcmbench.api import run
 
     # until the first step is done: the first run after an install (or a kernel change) compiles here
-    task = progress.add_task(escape(f"{label}: starting (the first run after an install compiles the control step, "
-                                    "once; cached afterwards)"), total=None)
+    task = progress.add_task(f"{label}: starting (the first run after an install compiles the control step, "
+                                    "once; cached afterwards)", total=None)
 
     def tick(k: int, K: int) -> None:
-        progress.update(task, completed=k, total=K, description=escape(label))
+        progress.update(task, completed=k, total=K, description=label)
 
     result = run(scenario, progress=tick)
     progress.update(task, completed=result.metrics["steps"])
@@ -88,7 +123,7 @@ def summary_table(results, title: str = "Summary (RCM errors in {rcm}: x, y late
     table = Table(title=title, show_lines=False)
     for name, _ in SUMMARY_COLUMNS:
         wide = name == "final feature error"
-        table.add_column(escape(name), justify="left" if name in ("case", "run", "termination") or wide else "right", no_wrap=not wide)
+        table.add_column(name, justify="left" if name in ("case", "run", "termination") or wide else "right", no_wrap=not wide)
     for r in results:
         m = r.metrics
         feat = ", ".join(
@@ -119,10 +154,10 @@ def run_cmd(
     with _progress() as progress:
         result = _run_with_progress(sc, progress, sc.name)
     result.write(out)
-    console.print(summary_table([result]))
+    _show(summary_table([result]))
     console.print(f"wrote {out / 'trace.parquet'} and {out / 'run.json'}")
     if result.termination.reason != "completed":
-        console.print(f"[yellow]run stopped early: {result.termination.reason} ({result.termination.detail})[/]")
+        console.print(f"run stopped early: {result.termination.reason} ({result.termination.detail})", style="yellow")
         raise typer.Exit(code=1)
 
 
@@ -132,7 +167,7 @@ def list_cmd() -> None:
     from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS
     from rcmbench.variants import all_variants
 
-    source = lambda reg, k: escape(f"plug-in ({reg.plugins[k]})") if k in reg.plugins else "rcmbench"  # noqa: E731
+    source = lambda reg, k: f"plug-in ({reg.plugins[k]})" if k in reg.plugins else "rcmbench"  # noqa: E731
     t = Table(title="RCM models")
     t.add_column("name")
     t.add_column("model")
@@ -140,15 +175,15 @@ def list_cmd() -> None:
     t.add_column("from")
     t.add_column("what")
     for k, cls in RCM_MODELS.items():
-        t.add_row(escape(k), escape(cls.label), "J u_dot <= v" if cls.inequality else "J u_dot = v", source(RCM_MODELS, k),
-                  escape((cls.__doc__ or cls.__module__).strip().splitlines()[0]))
-    console.print(t)
+        t.add_row(k, cls.label, "J u_dot <= v" if cls.inequality else "J u_dot = v", source(RCM_MODELS, k),
+                  (cls.__doc__ or sys.modules[cls.__module__].__doc__ or cls.__module__).strip().splitlines()[0])
+    _show(t)
     t = Table(title="RCM variants (the paper's, the VFI, plug-ins)")
     t.add_column("label")
-    t.add_column(escape("[rcm] table"))
+    t.add_column("[rcm] table")
     for k, v in all_variants().items():
-        t.add_row(escape(k), escape(", ".join(f"{a} = {b}" for a, b in v.items())))
-    console.print(t)
+        t.add_row(k, ", ".join(f"{a} = {b}" for a, b in v.items()))
+    _show(t)
     t = Table(title="Controllers")
     t.add_column("name")
     t.add_column("label")
@@ -156,16 +191,16 @@ def list_cmd() -> None:
     t.add_column("inequality rows")
     t.add_column("from")
     for k, cls in CONTROLLERS.items():
-        t.add_row(escape(k), escape(cls.label), "yes" if cls.bounded else "no", "yes" if cls.accepts_inequalities else "no",
+        t.add_row(k, cls.label, "yes" if cls.bounded else "no", "yes" if cls.accepts_inequalities else "no",
                   source(CONTROLLERS, k))
-    console.print(t)
+    _show(t)
     t = Table(title="Feature sets")
     t.add_column("name")
     t.add_column("features (units)")
     t.add_column("from")
     for k, cls in FEATURE_SETS.items():
-        t.add_row(escape(k), escape(", ".join(f"{n} [{u}]" for n, u in zip(cls.names, cls.units))), source(FEATURE_SETS, k))
-    console.print(t)
+        t.add_row(k, ", ".join(f"{n} [{u}]" for n, u in zip(cls.names, cls.units)), source(FEATURE_SETS, k))
+    _show(t)
     from rcmbench.robot_files import BUNDLED_ARMS, arm_spec
 
     t = Table(title="Bundled arms (robot.model; or model = \"urdf\" with urdf and flange)")
@@ -175,7 +210,7 @@ def list_cmd() -> None:
         spec = arm_spec(k)
         t.add_row(k, arm.label, str(spec.n_joints), spec.flange, ", ".join(spec.locked) or "none",
                   "paper" if k == "ur5" else f"paper_{k}")
-    console.print(t)
+    _show(t)
     t = Table(title="Bundled scenes, scenarios, cases and sweeps")
     t.add_column("kind")
     t.add_column("name")
@@ -188,7 +223,7 @@ def list_cmd() -> None:
             t.add_row("case", n)
     for n in bundled_names("sweeps"):
         t.add_row("sweep", n)
-    console.print(t)
+    _show(t)
     from rcmbench.motions import MOTIONS
 
     console.print("motions (matrix, sweeps): " + ", ".join(MOTIONS))
@@ -223,26 +258,26 @@ def reproduce_cmd(
     except ConfigError as e:
         _fail_config(e)
     arms = len(BUNDLED_ARMS) if robot == "all" else 1
-    total = sum(len(c.scenarios) for c in cases) * (arms + (1 if scope == "flexible" else 0))
-    with _progress() as progress:
-        task = progress.add_task("runs", total=total)
-        seen: set[str] = set()
+    from rcmbench.vfi_study import study_size
 
-        def tick(name: str, k: int, K: int) -> None:
-            if k == K and name not in seen:
-                seen.add(name)
-                progress.update(task, completed=len(seen), description=f"runs ({name})")
+    total = sum(len(c.scenarios) for c in cases) * (arms + (1 if scope == "flexible" else 0))
+    total += study_size() if robot in ("ur5", "all") else 0
+    with _progress("runs") as progress:
+        task = progress.add_task("reproduce", total=total)
+
+        def tick(name: str) -> None:  # after each run, whatever its outcome
+            progress.update(task, advance=1, description=f"reproduce ({name})")
 
         rep = reproduce(out, progress=tick, cases=cases, replays=replays, scope=scope, robot=robot)
-    console.print(summary_table(list(rep.results.values()), title="Runs (RCM errors in {rcm}: x, y lateral, z axial)"))
+    _show(summary_table(list(rep.results.values()), title="Runs (RCM errors in {rcm}: x, y lateral, z axial)"))
     claims = Table(title="Claims against the paper")
     for col in ("id", "criterion", "measured", "pass"):
         claims.add_column(col, overflow="fold")
     for c in rep.claims:
-        claims.add_row(c.id, escape(c.criterion), escape(c.measured), "[green]PASS[/]" if c.passed else "[red]FAIL[/]")
-    console.print(claims)
+        claims.add_row(c.id, c.criterion, c.measured, Text("PASS", style="green") if c.passed else Text("FAIL", style="red"))
+    _show(claims)
     for key, err in rep.errors.items():
-        console.print(f"[red]run {key[0]}/{key[1]} failed: {escape(err)}[/]")
+        console.print(f"run {key[0]}/{key[1]} failed: {err}", style="red")
     n_pass = sum(c.passed for c in rep.claims)
     console.print(
         f"{n_pass}/{len(rep.claims)} claims reproduced; wrote {len(rep.results)} runs, {len(rep.figures)} figures, "
@@ -289,7 +324,7 @@ def calibrate_cmd(
         f"optimiser: cost {info['cost']:.3g}, {info['nfev']} evaluations",
     ]
     for ln in lines:
-        console.print(escape(ln), highlight=False)
+        console.print(ln, highlight=False)
     console.print(f"calibrated in {time.perf_counter() - start:.1f} s")
     ok = all(c.ok for c in ic["checks"]) and plausible(ic)
     if out is not None:
@@ -310,7 +345,7 @@ def calibrate_cmd(
                 "are where the rigid scene has them at t = 0.")))
             console.print(f"wrote {flex}")
     if not ok:
-        console.print("[red]calibration does not meet the stated initial conditions or is implausible[/]")
+        console.print("calibration does not meet the stated initial conditions or is implausible", style="red")
         raise typer.Exit(code=1)
 
 
@@ -357,10 +392,10 @@ def design_search_cmd(
         fh.close()
     t = Table(title="Best candidates")
     for col in ("L_rod [mm]", "base x [mm]", "base y [mm]", "q0 [deg]", "claims", "failing"):
-        t.add_column(escape(col))
+        t.add_column(col)
     for r in rows[:top]:
         t.add_row(f"{r['L_rod_mm']:g}", f"{r['base_x_mm']:g}", f"{r['base_y_mm']:g}", str(r["q0_deg"]), str(r["passed"]), ", ".join(r["failed"]))
-    console.print(t)
+    _show(t)
 
 
 @app.command("bench")
@@ -394,8 +429,8 @@ def bench_cmd(
             _fail(f"--profile: {e}")
         return
 
-    with _progress() as progress:
-        task = progress.add_task("timing rounds", total=None)
+    with _progress("rounds") as progress:
+        task = progress.add_task("bench", total=None)
         r = run_bench(steps, warmup, progress=lambda k, K: progress.update(task, completed=k, total=K),
                       throughput_seconds=throughput_seconds, robots=tuple(dict.fromkeys(robots)), first_run=first_run)
     t = Table(title=f"One control step, {steps} steps per pair (microseconds, median unless marked)")
@@ -403,22 +438,23 @@ def bench_cmd(
         t.add_column(col, justify="left" if col in ("arm", "RCM variant", "controller") else "right")
     for p in r["pairs"]:
         ratio = "" if p["ratio_to_pink"] is None else f"{p['ratio_to_pink']:.2f}"
-        t.add_row(p["robot"], escape(p["rcm"]), p["controller"],
+        t.add_row(p["robot"], p["rcm"], p["controller"],
                   *(f"{p[k]:.1f}" for k in ("median_us", "p99_us", "kinematics_us", "rcm_us", "features_us", "solve_us")), ratio)
-    console.print(t)
+    _show(t)
     for robot in r["robots"]:
         pk = (r["pink"] or {}).get(robot)
         if pk:
             console.print(f"pink.solve_ik on the {robot} (one frame task, daqp): median {pk['median_us']:.1f} us, "
                           f"p99 {pk['p99_us']:.1f} us")
         else:
-            console.print(escape("pink is not installed (pip install 'rcmbench[bench]'): no reference timing"))
+            console.print("pink is not installed (pip install 'rcmbench[bench]'): no reference timing")
     console.print(f"Case 1 run (101 steps, tracing on): {r['case1_run_ms']:.2f} ms; throughput on one core: "
                   + ", ".join(f"{tp:.0f} control steps/s ({robot})" for robot, tp in r["throughput_steps_per_s_per_core"].items()))
     if r["first_run_s"] is not None:
         console.print(f"first run of line_qp1_rcm2 in a new process with an empty kernel cache: {r['first_run_s']:.1f} s")
     for tg in r["targets"]:
-        console.print(f"{'[green]met[/]' if tg['met'] else '[red]not met[/]'}  {escape(tg['target'])}: {tg['measured']:.2f}")
+        console.print(Text.assemble(("met" if tg["met"] else "not met", "green" if tg["met"] else "red"),
+                                    f"  {tg['target']}: {tg['measured']:.2f}"))
     write_file(json_out, json.dumps(json_safe(r), indent=2) + "\n")
     console.print(f"wrote {json_out}")
 
@@ -426,13 +462,13 @@ def bench_cmd(
 def _sweep_progress():
     from rich.progress import TimeRemainingColumn
 
-    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("runs"),
+    return Progress(TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(), TextColumn("runs"),
                     TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=console)
 
 
-def _run_sweep_with_progress(total_specs, fn, already_done: int = 0):
+def _run_sweep_with_progress(total_specs, fn, already_done: int = 0, label: str = "sweep"):
     with _sweep_progress() as progress:
-        task = progress.add_task("sweep", total=total_specs, completed=already_done)
+        task = progress.add_task(label, total=total_specs, completed=already_done)
         failures = []
 
         def tick(rec):
@@ -446,14 +482,14 @@ def _run_sweep_with_progress(total_specs, fn, already_done: int = 0):
         try:
             res = fn(tick)
         except KeyboardInterrupt:
-            console.print("[yellow]interrupted: finished runs are saved; run the same command to resume[/]")
+            console.print("interrupted: finished runs are saved; run the same command to resume", style="yellow")
             raise typer.Exit(code=130)
         except (OutputError, SchedulerError) as e:
             progress.stop()
             _fail(str(e))
     for rec in failures:
-        console.print(f"[red]run {escape(rec['run_id'])} {'raised' if rec['status'] == 'error' else 'lost'}: "
-                      f"{escape(rec['error'])}[/]")
+        console.print(f"run {rec['run_id']} {'raised' if rec['status'] == 'error' else 'lost'}: {rec['error']}",
+                      style="red")
     return res
 
 
@@ -483,10 +519,10 @@ def sweep_cmd(
     if rerun_id:
         r = _checked(rerun, out, rerun_id, specs)
         _checked(r.write, out / "rerun" / rerun_id)
-        console.print(summary_table([r]))
+        _show(summary_table([r]))
         return
     _checked(prepare_folder, out, specs, restart)
-    console.print(f"{escape(cfg.name)}: {len(specs)} runs ({len(cfg.motions)} motions x {len(cfg.pairs)} pairs x "
+    console.print(f"{cfg.name}: {len(specs)} runs ({len(cfg.motions)} motions x {len(cfg.pairs)} pairs x "
                   f"{cfg.grid_size()} grid points x {cfg.repetitions} repetitions)")
     done = 0 if restart else len(specs) - len(pending(specs, out))
     res = _run_sweep_with_progress(len(specs), lambda tick: run_sweep(cfg, out, workers, scheduler, progress=tick, specs=specs,
@@ -518,7 +554,8 @@ def matrix_cmd(
         _fail_config(e)
     _checked(prepare_folder, out, specs, restart)
     res = _run_sweep_with_progress(len(specs), lambda tick: run_matrix(out, names, workers, scheduler, progress=tick,
-                                                                       specs=specs, restart=restart, config=config))
+                                                                       specs=specs, restart=restart, config=config),
+                                   label="matrix")
     df = res["metrics"]
     console.print(f"{len(df)} runs, {int((df['status'] != 'completed').sum())} did not complete; wrote "
                   f"{out / 'metrics.parquet'} (+ .csv, .md) and {len(res['heatmaps']) // 2} heatmaps in {out / 'heatmaps'}")
@@ -533,11 +570,11 @@ def throughput_cmd(
 
     t = Table(title="Throughput (whole runs of the line, every RCM variant x controller, tracing on)")
     for col in ("workers", "runs", "wall [s]", "runs/s", "control steps/s", "steps/s per worker"):
-        t.add_column(escape(col), justify="right")
+        t.add_column(col, justify="right")
     for row in measure(runs):
         t.add_row(str(row["workers"]), str(row["runs"]), f"{row['wall_s']:.2f}", f"{row['runs_per_s']:.1f}",
                   f"{row['steps_per_s']:.0f}", f"{row['steps_per_s'] / row['workers']:.0f}")
-    console.print(t)
+    _show(t)
 
 
 @app.command("export")

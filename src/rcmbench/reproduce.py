@@ -45,13 +45,14 @@ class Reproduction:
 
 
 def run_cases(cases: list[Case], out: Path, progress=None):
+    """Run every case's runs into ``out``; ``progress(name)`` after each run, whatever its outcome."""
     results, errors, rows = {}, {}, []
     for case in cases:
         for name, sc in case.scenarios.items():
             run_dir = out / case.id / name
             status = ""
             try:
-                r = run(sc, progress=(lambda k, K, _n=f"{case.id}/{name}": progress(_n, k, K)) if progress else None)
+                r = run(sc)
                 r.write(run_dir)
                 results[(case.id, name)] = r
                 status = r.termination.reason
@@ -60,6 +61,8 @@ def run_cases(cases: list[Case], out: Path, progress=None):
                 status = f"error: {errors[(case.id, name)]}"
             rows.append({"case": case.id, "run": name, "path": f"{case.id}/{name}", "rcm": sc.rcm.model,
                          "controller": sc.controller.name, "status": status})
+            if progress is not None:
+                progress(f"{case.id}/{name}")
     return results, errors, rows
 
 

@@ -45,20 +45,30 @@ def _row(name: str, sc, r) -> dict:
 
 
 def vfi_study(out: Path | None = None, progress=None) -> VfiStudy:
-    """Run the study; with ``out``, each run's folder goes to ``out/vfi/<run>``."""
+    """Run the study; with ``out``, each run's folder goes to ``out/vfi/<run>``; ``progress(name)``
+    after each run (:func:`study_size` of them)."""
     case = load_case(bundled_dir("cases") / "vfi.toml")
     study = VfiStudy()
     for name, sc in case.scenarios.items():
-        r = run(sc, progress=(lambda k, K, _n=f"vfi/{name}": progress(_n, k, K)) if progress else None)
+        r = run(sc)
         if out is not None:
             r.write(Path(out) / "vfi" / name)
         study.rows.append(_row(name, sc, r))
+        if progress is not None:
+            progress(f"vfi/{name}")
     base = case.scenarios["line_vfi_1p0"].model_dump()
     for dt in DT_STUDY:
         d = dict(base, dt=dt, name=f"line_vfi_1p0_dt{dt:g}")
         sc = validate_scenario(d)
         study.dt_rows.append(_row(d["name"], sc, run(sc)))
+        if progress is not None:
+            progress(f"vfi/{d['name']}")
     return study
+
+
+def study_size() -> int:
+    """How many runs :func:`vfi_study` makes."""
+    return len(load_case(bundled_dir("cases") / "vfi.toml").scenarios) + len(DT_STUDY)
 
 
 def effects(study: VfiStudy) -> list[str]:
