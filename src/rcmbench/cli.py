@@ -575,6 +575,9 @@ def throughput_cmd(
         t.add_row(str(row["workers"]), str(row["runs"]), f"{row['wall_s']:.2f}", f"{row['runs_per_s']:.1f}",
                   f"{row['steps_per_s']:.0f}", f"{row['steps_per_s'] / row['workers']:.0f}")
     _show(t)
+    console.print("These are whole sweep runs (validating the scenario, building the simulation, the loop, the "
+                  "metrics and the record) per second of wall time; `rcmbench bench` reports control steps/s of the "
+                  "loop alone, on simulations already built (trace in memory), hence its larger figure.")
 
 
 @app.command("export")

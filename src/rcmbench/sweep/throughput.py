@@ -12,7 +12,11 @@ from rcmbench.sweep.spec import expand
 
 
 def _specs(n: int):
-    specs = expand(matrix_config(("line",)))
+    """The bundled methods' pairs on the line (a plug-in's plain-numpy law would set the pace instead)."""
+    from rcmbench.registry import CONTROLLERS
+    from rcmbench.variants import RCM_VARIANTS
+
+    specs = expand(matrix_config(("line",), controllers=sorted(CONTROLLERS.bundled), variants=list(RCM_VARIANTS)))
     return [specs[i % len(specs)] for i in range(n)]
 
 
