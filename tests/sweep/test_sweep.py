@@ -235,3 +235,19 @@ def test_every_grid_key_has_an_axis_label_with_its_unit():
 
     assert set(GRID_KEYS) == set(GRID_LABELS)
     assert all("[" in v and "]" in v for v in GRID_LABELS.values())
+
+
+def test_heatmaps_share_one_colour_scale_per_metric():
+    from matplotlib.colors import LogNorm
+
+    from rcmbench.sweep.summary import HEATMAPS, heatmap_norm
+
+    d = heatmap_norm("peak_d_pivot_mm", np.array([0.01, 0.3, 25.0, np.nan]))
+    assert isinstance(d, LogNorm) and (d.vmin, d.vmax) == (0.01, 25.0)
+    f = heatmap_norm("failed", np.zeros(5))  # all completed: still 0-1, so zero stays white
+    assert (f.vmin, f.vmax) == (0.0, 1.0) and f(0.0) == 0.0
+    e = heatmap_norm("final_feature_error", np.array([0.5, 0.52]))  # a 4 % spread is not the whole range
+    assert (e.vmin, e.vmax) == (0.0, 1.0)
+    t = heatmap_norm("median_step_us", np.array([10.0, 10.4]))
+    assert (t.vmin, t.vmax) == (0.0, 10.4)
+    assert all("[" not in label and "(" in label for label, _ in HEATMAPS.values())  # units in words

@@ -121,12 +121,34 @@ def sweep_plots(summary: pd.DataFrame, out: Path) -> list[Path]:
     return paths
 
 
-HEATMAPS = {
-    "peak_d_pivot_mm": ("peak d_pivot [mm]", "viridis"),
-    "final_feature_error": ("final feature error [x band]", "magma"),
+HEATMAPS = {  # metric -> (colour-bar label, units in words, colour map)
+    "peak_d_pivot_mm": ("peak pivot distance d_pivot (millimetres, log scale)", "viridis"),
+    "final_feature_error": ("final feature error (multiples of the convergence band; 1 = at the band)", "magma"),
     "failed": ("failed (1) or completed (0)", "Reds"),
-    "median_step_us": ("median control step [us]", "cividis"),
+    "median_step_us": ("median control step (microseconds)", "cividis"),
 }
+
+
+def heatmap_norm(metric: str, values: np.ndarray):
+    """One colour scale for a metric over every panel: log for the pivot distance (which spans
+    decades), 0-1 for failed (0 white), linear from 0 otherwise (so a few per cent of spread stays a
+    few per cent of colour; the feature error's scale reaches at least 1, the band)."""
+    from matplotlib.colors import LogNorm, Normalize
+
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if metric == "failed":
+        return Normalize(0.0, 1.0)
+    if metric == "peak_d_pivot_mm":
+        pos = v[v > 0]
+        lo = max(float(pos.min()) if pos.size else 1e-3, 1e-3)
+        return LogNorm(lo, max(float(pos.max()) if pos.size else 1.0, lo * 10))
+    if not v.size:
+        return Normalize(0.0, 1.0)
+    hi = float(v.max())
+    if metric == "final_feature_error":
+        hi = max(hi, 1.0)
+    return Normalize(0.0, hi if hi > 0 else 1.0)
 
 
 def feature_error_score(df: pd.DataFrame) -> pd.Series:
@@ -159,25 +181,27 @@ def matrix_heatmaps(df: pd.DataFrame, out: Path, motions: list[str] | None = Non
     for metric, (label, cmap) in HEATMAPS.items():
         if metric not in df:
             continue
+        norm = heatmap_norm(metric, df.loc[df["motion"].isin(motions), metric].to_numpy(dtype=float))
         fig, axes = plt.subplots(1, len(motions), figsize=(3.2 * len(motions) + 1.5, 0.38 * len(rows) + 1.8), squeeze=False)
+        im = None
         for ax, motion in zip(axes[0], motions):
             sub = df[df["motion"] == motion]
             M = np.full((len(rows), len(cols)), np.nan)
             for _, r in sub.iterrows():
                 M[rows.index(r["rcm_variant"]), cols.index(r["controller"])] = r[metric]
-            shown = np.log10(np.maximum(M, 1e-3)) if metric == "peak_d_pivot_mm" else M
-            im = ax.imshow(shown, cmap=cmap, aspect="auto")
+            shown = np.where(M > 0, M, np.nan) if metric == "peak_d_pivot_mm" else M
+            im = ax.imshow(shown, cmap=cmap, norm=norm, aspect="auto")
             for i in range(len(rows)):
                 for j in range(len(cols)):
                     if np.isfinite(M[i, j]):
-                        ax.text(j, i, _short(M[i, j]), ha="center", va="center", fontsize=6,
-                                color="white" if metric != "failed" or M[i, j] < 0.5 else "black")
-            ax.set_xticks(range(len(cols)), [c.upper() for c in cols], fontsize=7)
+                        light = norm(M[i, j]) > 0.6 if metric != "failed" else M[i, j] < 0.5
+                        ax.text(j, i, _short(M[i, j]), ha="center", va="center", fontsize=5.5,
+                                color="black" if light else "white")
+            ax.set_xticks(range(len(cols)), [c.upper() for c in cols], fontsize=7, rotation=45, ha="right")
             ax.set_yticks(range(len(rows)), rows if ax is axes[0, 0] else [""] * len(rows), fontsize=7)
             ax.set_title(motion, fontsize=9)
-            fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02,
-                         label=("log10 " if metric == "peak_d_pivot_mm" else "") + label)
         fig.suptitle(f"Which model with which controller: {label}", fontsize=10)
-        fig.tight_layout()
+        fig.tight_layout(rect=(0, 0, 0.9, 1))
+        fig.colorbar(im, ax=list(axes[0]), fraction=0.03, pad=0.02, label=label)  # one scale for every panel
         paths += save(fig, out / f"heatmap_{metric}")
     return paths
