@@ -7,8 +7,8 @@ import pytest
 
 from rcmbench.config import ConfigError, validate_scenario
 from rcmbench.jit import Kernel
-from rcmbench.control.laws import LAWS, law_name
-from rcmbench.rcm.kernels import TERMS, terms_name
+from rcmbench.control.laws import LAWS
+from rcmbench.rcm.kernels import TERMS
 from rcmbench.registry import CONTROLLERS, RCM_MODELS
 from rcmbench.sim.simulator import Simulation
 from rcmbench.variants import RCM_VARIANTS
@@ -132,8 +132,10 @@ def test_step_objects_match_the_parts_called_one_by_one():
 
 
 def test_every_registered_model_and_controller_has_a_compiled_kernel():
-    assert {terms_name(RCM_MODELS[k].__new__(RCM_MODELS[k])) for k in RCM_MODELS.bundled} == set(TERMS)
-    assert {law_name(CONTROLLERS[k]()) for k in CONTROLLERS.bundled} == set(LAWS)
+    from rcmbench.sim.step import _part_key
+
+    assert {_part_key(RCM_MODELS[k].terms, TERMS) for k in RCM_MODELS.bundled} == set(TERMS)
+    assert {_part_key(CONTROLLERS[k].law, LAWS) for k in CONTROLLERS.bundled} == set(LAWS)
 
 
 @pytest.mark.parametrize("kind", ["latency", "flexible", "flexible_locked"])

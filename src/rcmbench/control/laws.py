@@ -15,8 +15,3 @@ from rcmbench.control.qp import qp1_law, qp2_law
 
 LAWS = {f.__name__: f for f in (pi1_law, pi2_law, qp1_law, qp2_law, qp3_law, ik_law)}
 
-
-def law_name(controller) -> str | None:
-    """The name of ``controller``'s law in :data:`LAWS`, or None when it has no compiled law here."""
-    law = getattr(type(controller), "law", None)
-    return next((k for k, f in LAWS.items() if f is law), None)

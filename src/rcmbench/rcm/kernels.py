@@ -16,8 +16,3 @@ from rcmbench.rcm.virtual_joint import virtual_joint_terms
 
 TERMS = {f.__name__: f for f in (tangent_plane_terms, shaft_projection_terms, virtual_joint_terms, vfi_terms, free_camera_terms)}
 
-
-def terms_name(model) -> str | None:
-    """The name of ``model``'s terms kernel in :data:`TERMS`, or None when it has none here."""
-    terms = getattr(type(model), "terms", None)
-    return next((k for k, f in TERMS.items() if f is terms), None)
