@@ -62,6 +62,30 @@ def rigid_scope_terms(H, J_pin, L_rod, Ad_eb):
     return R, p_b, p_e, bJ, np.dot(Ad_eb, bJ)
 
 
+@kernel
+def bent_camera(R, p_e, eJ_e, T_ec, J_bend):
+    """The camera at the tip of a bending section whose pose in {e} is ``T_ec`` (4x4) and body
+    Jacobian ``J_bend`` (6 x n_bend): ``(R_c = R eR_c, p_c = p_e + R ep_c, cJ_c = [Ad(T_ec^-1) eJ_e,
+    J_bend])`` with ``Ad(T^-1) = [[R', 0], [-R'[p]x, R']]`` (twists ``[omega; v]``)."""
+    Rt = np.ascontiguousarray(T_ec[:3, :3].T)
+    p = T_ec[:3, 3]
+    Ad = np.zeros((6, 6))
+    for i in range(3):
+        for j in range(3):
+            Ad[i, j] = Rt[i, j]
+            Ad[3 + i, 3 + j] = Rt[i, j]
+    S = np.zeros((3, 3))  # [p]x
+    S[0, 1], S[0, 2], S[1, 2] = -p[2], p[1], -p[0]
+    S[1, 0], S[2, 0], S[2, 1] = p[2], -p[1], p[0]
+    Ad[3:, :3] = -np.dot(Rt, S)
+    n, nb = eJ_e.shape[1], J_bend.shape[1]
+    cJ = np.empty((6, n + nb))
+    cJ[:, :n] = np.dot(Ad, eJ_e)
+    cJ[:, n:] = J_bend
+    return np.dot(R, np.ascontiguousarray(T_ec[:3, :3])), p_e + np.dot(R, np.ascontiguousarray(p)), cJ
+
+
+
 class LaparoscopeRobot:
     """An arm with a straight laparoscope; one forward-kinematics pass per :meth:`kinematics`."""
 
@@ -115,18 +139,16 @@ class LaparoscopeRobot:
         R, p_b, p_e, bJ_b, eJ_e = rigid_scope_terms(H, J_pin, self.L_rod, self.Ad_eb)
         if self.bending is None:
             p_c, R_c, cJ_c = p_e, R, eJ_e
-        else:
-            # {c} = {e} * T_ec(bend): camera twist = Ad(T_ec^-1) eV_e + J_bend bend_dot
-            R_ec, p_ec, J_bend = self.bending.jacobian(bend)
-            Rt = R_ec.T
-            Ad = np.zeros((6, 6))
-            Ad[:3, :3] = Rt
-            Ad[3:, 3:] = Rt
-            Ad[3:, :3] = -Rt @ skew(p_ec)
-            cJ_c = np.hstack((Ad @ eJ_e, J_bend))
-            R_c = R @ R_ec
-            p_c = p_e + R @ p_ec
+        else:  # {c} = {e} * T_ec(bend): camera twist = Ad(T_ec^-1) eV_e + J_bend bend_dot
+            R_c, p_c, cJ_c = bent_camera(R, p_e, eJ_e, *self.bending_terms(bend))
         return KinematicState(q, p_b, p_e, R, bJ_b, eJ_e, cJ_c, self.L_rod, p_c, R_c)
+
+    def bending_terms(self, bend: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The bending section's pose in {e} as a 4x4 ``T_ec`` and its body Jacobian (6 x n_bend)."""
+        R_ec, p_ec, J_bend = self.bending.jacobian(bend)
+        T_ec = np.eye(4)
+        T_ec[:3, :3], T_ec[:3, 3] = R_ec, p_ec
+        return T_ec, J_bend
 
     def joint_positions(self, q: np.ndarray) -> np.ndarray:
         """Positions [m] in {s} of the base, every joint origin and the flange: a polyline of the arm."""

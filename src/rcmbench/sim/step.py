@@ -41,7 +41,7 @@ from rcmbench.control.laws import LAWS
 from rcmbench.jit import Kernel, kernel, specialize
 from rcmbench.rcm.base import RcmTerms
 from rcmbench.rcm.kernels import TERMS
-from rcmbench.scene.robot import rigid_scope_terms
+from rcmbench.scene.robot import bent_camera, rigid_scope_terms
 from rcmbench.scene.state import KinematicState
 from rcmbench.scene.target import PYTHON_PATH, path_position
 from rcmbench.sim.trace import COMMAND_SLOTS, POSE_SLOTS, TraceBuffer, record_command, record_pose
@@ -115,29 +115,6 @@ def _insert_zero_columns(J, at, k):
         for j in range(cols):
             out[i, j if j < at else j + k] = J[i, j]
     return out
-
-
-@kernel
-def bent_camera(R, p_e, eJ_e, T_ec, J_bend):
-    """The camera at the tip of a bending section whose pose in {e} is ``T_ec`` (4x4) and body
-    Jacobian ``J_bend`` (6 x n_bend): ``(R_c = R eR_c, p_c = p_e + R ep_c, cJ_c = [Ad(T_ec^-1) eJ_e,
-    J_bend])`` with ``Ad(T^-1) = [[R', 0], [-R'[p]x, R']]`` (twists ``[omega; v]``)."""
-    Rt = np.ascontiguousarray(T_ec[:3, :3].T)
-    p = T_ec[:3, 3]
-    Ad = np.zeros((6, 6))
-    for i in range(3):
-        for j in range(3):
-            Ad[i, j] = Rt[i, j]
-            Ad[3 + i, 3 + j] = Rt[i, j]
-    S = np.zeros((3, 3))  # [p]x
-    S[0, 1], S[0, 2], S[1, 2] = -p[2], p[1], -p[0]
-    S[1, 0], S[2, 0], S[2, 1] = p[2], -p[1], p[0]
-    Ad[3:, :3] = -np.dot(Rt, S)
-    n, nb = eJ_e.shape[1], J_bend.shape[1]
-    cJ = np.empty((6, n + nb))
-    cJ[:, :n] = np.dot(Ad, eJ_e)
-    cJ[:, n:] = J_bend
-    return np.dot(R, np.ascontiguousarray(T_ec[:3, :3])), p_e + np.dot(R, np.ascontiguousarray(p)), cJ
 
 
 @kernel
@@ -375,6 +352,7 @@ class StepPlan:
         Python around the kernel is a fifth of a QP step)."""
         plan, sim = self, self.sim
         model, data, fid, bending = sim.robot.model, sim.robot.data, sim.robot.fid_b, sim.robot.bending
+        bending_terms = sim.robot.bending_terms
         packed, ints, size, off = self.plan, self.ints, self.size, self.off
         u_dot = slice(int(off[U_DOT]), int(off[U_DOT + 1]))
         nq, nb, sigma = self.nq, self.nb, self.sigma
@@ -402,12 +380,7 @@ class StepPlan:
             joint_jacobians(model, data, u[:nq] if u.size > nq else u)
             H = frame_placement(model, data, fid).homogeneous
             J_pin = frame_jacobian(model, data, fid, local)
-            if bending is None:
-                T_ec, J_bend = T_rigid, J_rigid
-            else:
-                R_ec, p_ec, J_bend = bending.jacobian(u[nq : nq + nb])
-                T_ec = np.eye(4)
-                T_ec[:3, :3], T_ec[:3, 3] = R_ec, p_ec
+            T_ec, J_bend = (T_rigid, J_rigid) if bending is None else bending_terms(u[nq : nq + nb])
             ws = empty(size)
             p_tar = sim.target.position(t) if python_path else no_target
             noise = sim.pixel_noise(no_noise.shape[0]) if sigma > 0.0 else no_noise
