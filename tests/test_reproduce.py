@@ -109,8 +109,9 @@ def test_report_is_complete_and_the_html_self_contained(reproduction, claims):
     assert "wall time" in output and "claims reproduced" in output
     links = re.findall(r"\]\(([^)]+\.png)\)", md)
     assert len(links) == len(EXPECTED_FIGURES)
-    for link in links:
-        assert (out / link).exists(), link  # relative to the report's folder
+    for link in re.findall(r"\]\(([^)]+)\)", md) + re.findall(r"href=\"([^\"]+)\"", html):
+        assert (out / link).exists(), link  # every link relative to the report's folder, so it works from any install
+    assert "<div class='wide'><table>" in html  # wide tables scroll inside the page instead of running past it
 
 
 @pytest.mark.parametrize(

@@ -234,7 +234,8 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
         f"at yaw {sc.target.yaw:.4f} deg, q0 = {[round(q, 3) for q in sc.robot.q0]} deg. Fitted by `rcmbench calibrate"
         + ("` (scipy least squares) from `paper_design.toml`" if sc.robot.model == "ur5" else
            f" --robot {sc.robot.model}` (its q0 fitted to the UR5 paper scene's camera pose) from `paper_design_{sc.robot.model}.toml`")
-        + "; the design choices are explained in docs/scene.md."))
+        + "; the sensitivity section below measures what the unstated choices change (the design search behind them "
+        "is written up in docs/scene.md of the rcmbench source repository, which a pip install does not carry)."))
     doc.add(Table(["stated initial condition", "paper", "this scene", "residual", "tolerance", "ok"],
                   [[c.name, f"{c.stated:g} {c.unit}", f"{c.measured:.4f} {c.unit}", f"{c.residual:+.4f}", f"{c.tolerance:g}",
                     "yes" if c.ok else "NO"] for c in ic["checks"]]))

@@ -251,3 +251,15 @@ def test_heatmaps_share_one_colour_scale_per_metric():
     t = heatmap_norm("median_step_us", np.array([10.0, 10.4]))
     assert (t.vmin, t.vmax) == (0.0, 10.4)
     assert all("[" not in label and "(" in label for label, _ in HEATMAPS.values())  # units in words
+
+
+def test_heatmap_cells_are_labelled_only_where_the_value_fits():
+    import matplotlib.pyplot as plt
+
+    from rcmbench.sweep.summary import _labels_fit
+
+    M = np.array([[0.123, 25.0], [3.5, np.nan]])
+    fig, ax = plt.subplots(figsize=(4, 3))
+    assert _labels_fit(ax, M)  # two by two cells on a 4 x 3 inch panel
+    assert not _labels_fit(ax, np.full((60, 60), 0.123))  # 60 x 60 cells: ~4 pt each, too small
+    plt.close(fig)

@@ -70,7 +70,8 @@ class Document:
             "<!DOCTYPE html><html><head><meta charset='utf-8'>",
             f"<title>{html.escape(self.title)}</title>",
             "<style>body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
-            "table{border-collapse:collapse;margin:1em 0;font-size:0.9em}td,th{border:1px solid #ccc;padding:4px 8px;"
+            ".wide{overflow-x:auto;max-width:100%}table{border-collapse:collapse;margin:1em 0;font-size:0.9em}"
+            "td{overflow-wrap:anywhere}td,th{border:1px solid #ccc;padding:4px 8px;"
             "vertical-align:top}th{background:#f3f3f3}tr.pass td:last-child{background:#dff5df}"
             "tr.fail td:last-child{background:#f9d6d6}figure{margin:1.5em 0}img{max-width:100%}"
             "figcaption{font-size:0.9em;color:#555}code{background:#f3f3f3;padding:0 3px}</style></head><body>",
@@ -82,11 +83,11 @@ class Document:
             elif isinstance(b, Paragraph):
                 parts.append(f"<p>{_inline(b.text)}</p>")
             elif isinstance(b, Table):
-                parts.append("<table><tr>" + "".join(f"<th>{_inline(h)}</th>" for h in b.header) + "</tr>")
+                parts.append("<div class='wide'><table><tr>" + "".join(f"<th>{_inline(h)}</th>" for h in b.header) + "</tr>")
                 for i, row in enumerate(b.rows):
                     cls = f" class='{b.row_class[i]}'" if i < len(b.row_class) and b.row_class[i] else ""
                     parts.append(f"<tr{cls}>" + "".join(f"<td>{_inline(c)}</td>" for c in row) + "</tr>")
-                parts.append("</table>")
+                parts.append("</table></div>")
             elif isinstance(b, Figure):
                 p = Path(b.path).resolve()
                 data = base64.b64encode(p.read_bytes()).decode("ascii")

@@ -14,6 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 from rcmbench.cases import Case  # noqa: E402
@@ -37,9 +38,53 @@ def save(fig, path: Path) -> list[Path]:
     return out
 
 
+MARKERS = ("o", "s", "^", "v", "D", "P", "X", "*")
+N_MARKS = 8  # markers per curve
+
+
 def _style(case: Case, run: str) -> dict:
     s = case.run_spec(run)
     return {"color": s.style.color, "linestyle": s.style.linestyle, "label": s.label, "linewidth": 1.4}
+
+
+def _plot_runs(ax, case: Case, traces: dict[str, pd.DataFrame], col: str, rows=None) -> None:
+    """One curve per run with its case style, and markers staggered along t (run i of n starts at
+    i/n of the marker spacing), so curves that coincide still show every run."""
+    n = len(traces)
+    for i, (name, tr) in enumerate(traces.items()):
+        w = tr if rows is None else tr[rows(tr)]
+        step = max(len(w) // N_MARKS, 1)
+        ax.plot(w["t"], w[col], marker=MARKERS[i % len(MARKERS)], markersize=3.5, markerfacecolor="none",
+                markevery=(i * step // n, step), **_style(case, name))
+
+
+def coinciding_runs(traces: dict[str, pd.DataFrame], cols: list[str], rel: float = 0.005) -> list[tuple[str, str]]:
+    """Pairs of runs whose curves are indistinguishable in every given column: the largest difference
+    is below ``rel`` of that column's range over all runs."""
+    names = list(traces)
+    pairs = []
+    for a in range(len(names)):
+        for b in range(a + 1, len(names)):
+            ta, tb = traces[names[a]], traces[names[b]]
+            if len(ta) != len(tb):
+                continue
+            same = True
+            for col in cols:
+                span = max(np.nanmax(np.abs(tr[col].to_numpy())) for tr in traces.values()) or 1.0
+                if np.nanmax(np.abs(ta[col].to_numpy() - tb[col].to_numpy())) > rel * span:
+                    same = False
+                    break
+            if same:
+                pairs.append((names[a], names[b]))
+    return pairs
+
+
+def _note_coinciding(fig, case: Case, traces: dict[str, pd.DataFrame], cols: list[str]) -> None:
+    pairs = coinciding_runs(traces, cols)
+    if pairs:
+        text = "; ".join(f"{case.run_spec(a).label} and {case.run_spec(b).label}" for a, b in pairs)
+        fig.text(0.01, 0.0, f"Coinciding curves (within 0.5 % of the range): {text}; the staggered markers show each.",
+                 fontsize=7, color="0.3", ha="left", va="top", wrap=True)
 
 
 def rcm_error_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path, zoom: tuple[float, float] | None = None,
@@ -48,11 +93,10 @@ def rcm_error_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path, zo
     ncol = 2 if zoom else 1
     fig, axes = plt.subplots(3, ncol, figsize=(7.0 if zoom else 5.2, 6.2), sharex="col", squeeze=False)
     for r, (col, ylabel) in enumerate(AXES):
-        for name, tr in traces.items():
-            axes[r, 0].plot(tr["t"], tr[col], **_style(case, name))
-            if zoom and name in zoom_runs:
-                w = tr[(tr["t"] >= zoom[0]) & (tr["t"] <= zoom[1])]
-                axes[r, 1].plot(w["t"], w[col], **_style(case, name))
+        _plot_runs(axes[r, 0], case, traces, col)
+        if zoom:
+            _plot_runs(axes[r, 1], case, {n: tr for n, tr in traces.items() if n in zoom_runs}, col,
+                       rows=lambda tr: (tr["t"] >= zoom[0]) & (tr["t"] <= zoom[1]))
         axes[r, 0].set_ylabel(ylabel)
         axes[r, 0].grid(alpha=0.3)
         _min_span(axes[r, 0])
@@ -65,6 +109,7 @@ def rcm_error_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path, zo
     axes[0, 0].legend(fontsize=8, loc="best")
     fig.suptitle(f"{case.spec.title}: RCM error in {{rcm}}", fontsize=10)
     fig.tight_layout()
+    _note_coinciding(fig, case, traces, [c for c, _ in AXES])
     return save(fig, path)
 
 
@@ -84,8 +129,7 @@ def features_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path, fea
     fig, axes = plt.subplots(len(labels), 1, figsize=(5.2, 1.55 * len(labels) + 0.8), sharex=True)
     for i, ylabel in enumerate(labels, start=1):
         ax = axes[i - 1]
-        for name, tr in traces.items():
-            ax.plot(tr["t"], tr[f"s{i}"], **_style(case, name))
+        _plot_runs(ax, case, traces, f"s{i}")
         first = next(iter(traces.values()))
         ax.plot(first["t"], first[f"sd{i}"], color="black", linestyle=":", linewidth=1.0, label="desired")
         ax.set_ylabel(ylabel)
@@ -97,19 +141,20 @@ def features_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path, fea
     axes[0].legend(fontsize=8, loc="best")
     fig.suptitle(f"{case.spec.title}: visual features", fontsize=10)
     fig.tight_layout()
+    _note_coinciding(fig, case, traces, [f"s{i}" for i in range(1, len(labels) + 1)])
     return save(fig, path)
 
 
 def lambda_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path) -> list[Path]:
     fig, ax = plt.subplots(figsize=(5.2, 2.8))
-    for name, tr in traces.items():
-        ax.plot(tr["t"], tr["lam"], **_style(case, name))
+    _plot_runs(ax, case, traces, "lam")
     ax.set_xlabel("t [s]")
     ax.set_ylabel(r"$\lambda = L_{out}/L_{rod}$ [-]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(f"{case.spec.title}: $\\lambda$ vs time", fontsize=10)
     fig.tight_layout()
+    _note_coinciding(fig, case, traces, ["lam"])
     return save(fig, path)
 
 
@@ -178,9 +223,12 @@ def scene_axes(ax, points_mm: np.ndarray, margin: float) -> None:
     ax.set_xlim(mid[0] - span, mid[0] + span)
     ax.set_ylim(mid[1] - span, mid[1] + span)
     ax.set_zlim(max(0.0, mid[2] - span), mid[2] + span)
-    ax.set_xlabel("x [mm]")
-    ax.set_ylabel("y [mm]")
-    ax.set_zlabel("z [mm]")
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):  # few ticks, small: 3-D tick labels crowd at an angle
+        axis.set_major_locator(MaxNLocator(4))
+    ax.tick_params(labelsize=7)
+    ax.set_xlabel("x [mm]", labelpad=2)
+    ax.set_ylabel("y [mm]", labelpad=2)
+    ax.set_zlabel("z [mm]", labelpad=2)
 
 
 def _row_at(trace: pd.DataFrame, t: float) -> pd.Series:

@@ -167,6 +167,20 @@ def _short(v: float) -> str:
     return f"{v:.0f}" if abs(v) >= 10 else f"{v:.2g}"
 
 
+LABEL_PT = 5.5  # cell label font size [pt]
+
+
+def _labels_fit(ax, M: np.ndarray) -> bool:
+    """Whether every cell of the panel is wide and tall enough for its value at LABEL_PT
+    (a character is about 0.6 em wide, a line 1.2 em tall)."""
+    box = ax.get_window_extent()
+    dpi = ax.figure.dpi
+    cell_w = box.width * 72.0 / dpi / M.shape[1]
+    cell_h = box.height * 72.0 / dpi / M.shape[0]
+    widest = max((len(_short(v)) for v in M[np.isfinite(M)]), default=0)
+    return cell_w >= 0.6 * LABEL_PT * widest + 2.0 and cell_h >= 1.2 * LABEL_PT
+
+
 def matrix_heatmaps(df: pd.DataFrame, out: Path, motions: list[str] | None = None) -> list[Path]:
     """Rows = RCM variants, columns = controllers, one panel per motion, one figure per metric."""
     df = df.copy()
@@ -183,7 +197,7 @@ def matrix_heatmaps(df: pd.DataFrame, out: Path, motions: list[str] | None = Non
             continue
         norm = heatmap_norm(metric, df.loc[df["motion"].isin(motions), metric].to_numpy(dtype=float))
         fig, axes = plt.subplots(1, len(motions), figsize=(3.2 * len(motions) + 1.5, 0.38 * len(rows) + 1.8), squeeze=False)
-        im = None
+        im, panels = None, []
         for ax, motion in zip(axes[0], motions):
             sub = df[df["motion"] == motion]
             M = np.full((len(rows), len(cols)), np.nan)
@@ -191,17 +205,20 @@ def matrix_heatmaps(df: pd.DataFrame, out: Path, motions: list[str] | None = Non
                 M[rows.index(r["rcm_variant"]), cols.index(r["controller"])] = r[metric]
             shown = np.where(M > 0, M, np.nan) if metric == "peak_d_pivot_mm" else M
             im = ax.imshow(shown, cmap=cmap, norm=norm, aspect="auto")
-            for i in range(len(rows)):
-                for j in range(len(cols)):
-                    if np.isfinite(M[i, j]):
-                        light = norm(M[i, j]) > 0.6 if metric != "failed" else M[i, j] < 0.5
-                        ax.text(j, i, _short(M[i, j]), ha="center", va="center", fontsize=5.5,
-                                color="black" if light else "white")
+            panels.append((ax, M))
             ax.set_xticks(range(len(cols)), [c.upper() for c in cols], fontsize=7, rotation=45, ha="right")
             ax.set_yticks(range(len(rows)), rows if ax is axes[0, 0] else [""] * len(rows), fontsize=7)
             ax.set_title(motion, fontsize=9)
-        fig.suptitle(f"Which model with which controller: {label}", fontsize=10)
+        title = fig.suptitle(f"Which model with which controller: {label}", fontsize=10)
         fig.tight_layout(rect=(0, 0, 0.9, 1))
+        labelled = all(_labels_fit(ax, M) for ax, M in panels)
+        for ax, M in panels if labelled else ():
+            for i, j in zip(*np.nonzero(np.isfinite(M))):
+                light = norm(M[i, j]) > 0.6 if metric != "failed" else M[i, j] < 0.5
+                ax.text(j, i, _short(M[i, j]), ha="center", va="center", fontsize=LABEL_PT,
+                        color="black" if light else "white")
+        if not labelled:
+            title.set_text(title.get_text() + "\n(cells too small to label: the values are in summary.csv)")
         fig.colorbar(im, ax=list(axes[0]), fraction=0.03, pad=0.02, label=label)  # one scale for every panel
         paths += save(fig, out / f"heatmap_{metric}")
     return paths
