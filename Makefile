@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 PLUGIN := $(VENV)/.plugin-installed
 
-.PHONY: reproduce test venv calibrate clean
+.PHONY: reproduce test test-wheel venv calibrate clean
 
 # the exact versions of the reported numbers (constraints.txt); pyproject.toml declares lower bounds only
 $(STAMP): pyproject.toml constraints.txt
@@ -33,5 +33,16 @@ calibrate: $(STAMP)
 test: $(STAMP) $(PLUGIN)
 	$(BIN)/python -m pytest -q
 
+# the suite against a built wheel installed in its own venv (not the editable tree): what `pip install` gives
+WHEEL_VENV := .venv-wheel
+test-wheel: $(STAMP)
+	rm -rf build/dist $(WHEEL_VENV)
+	$(BIN)/python -m pip wheel --quiet --no-deps --wheel-dir build/dist . examples/plugin
+	$(PYTHON) -m venv $(WHEEL_VENV)
+	$(WHEEL_VENV)/bin/python -m pip install --quiet -c constraints.txt "$$(ls build/dist/rcmbench-*.whl)[test,bench,dask,video]"
+	$(WHEEL_VENV)/bin/python -m pip install --quiet --no-deps build/dist/rcmbench_example_plugin-*.whl
+	$(WHEEL_VENV)/bin/python -c "import rcmbench; assert 'site-packages' in rcmbench.__file__, rcmbench.__file__; print('testing', rcmbench.__file__)"
+	$(WHEEL_VENV)/bin/python -m pytest -q -p no:cacheprovider
+
 clean:
-	rm -rf $(VENV) results .pytest_cache
+	rm -rf $(VENV) $(WHEEL_VENV) results .pytest_cache
