@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 PLUGIN := $(VENV)/.plugin-installed
 
-.PHONY: reproduce test test-wheel venv calibrate clean
+.PHONY: reproduce test test-wheel browser venv calibrate clean
 
 # the exact versions of the reported numbers (constraints.txt); pyproject.toml declares lower bounds only
 $(STAMP): pyproject.toml constraints.txt
@@ -30,12 +30,16 @@ calibrate: $(STAMP)
 	$(BIN)/rcmbench calibrate --out src/rcmbench/data/scenes/paper.toml
 	for r in $(ROBOTS); do $(BIN)/rcmbench calibrate --robot $$r --out src/rcmbench/data/scenes/paper_$$r.toml || exit 1; done
 
-test: $(STAMP) $(PLUGIN)
+# the browser tests' Chromium and ChromeDriver, from Debian (skipped with a message where that is impossible)
+browser:
+	.ci/install-browser
+
+test: $(STAMP) $(PLUGIN) browser
 	$(BIN)/python -m pytest -q
 
 # the suite against a built wheel installed in its own venv (not the editable tree): what `pip install` gives
 WHEEL_VENV := .venv-wheel
-test-wheel: $(STAMP)
+test-wheel: $(STAMP) browser
 	rm -rf build/dist $(WHEEL_VENV)
 	$(BIN)/python -m pip wheel --quiet --no-deps --wheel-dir build/dist . examples/plugin
 	$(PYTHON) -m venv $(WHEEL_VENV)

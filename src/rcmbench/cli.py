@@ -583,17 +583,17 @@ def throughput_cmd(
 @app.command("export")
 def export_cmd(
     run_dirs: list[Path] = typer.Argument(..., help="Run folder(s) with trace.parquet and run.json (several: overlaid)."),
-    html: Path = typer.Option(None, "--html", help="Write a self-contained HTML replay (plays offline)."),
-    gif: Path = typer.Option(None, "--gif", help="Write a GIF of the 3-D view beside the camera image (first run)."),
-    mp4: Path = typer.Option(None, "--mp4", help="Write an MP4 of the same (first run)."),
-    fps: float = typer.Option(10.0, min=0.1, help="Animation frames per second."),
+    html: Path = typer.Option(None, "--html", help="Write the replay as one HTML file that plays offline (viser's page with the scene inside)."),
+    gif: Path = typer.Option(None, "--gif", help="Write a GIF of the replay's 3-D view beside the camera image (first run)."),
+    mp4: Path = typer.Option(None, "--mp4", help="Write an MP4 of the same (first run; needs the video extra)."),
+    fps: float = typer.Option(10.0, min=0.1, help="Animation frames per simulated second (and per second of playback)."),
     stride: int = typer.Option(1, min=1, help="Use every n-th step."),
 ) -> None:
-    """Export a run as an HTML replay and/or a GIF / MP4 animation."""
+    """Export runs as an offline HTML replay and/or a GIF / MP4 rendered from the same scene."""
     from rcmbench.outputs import check_output_file
     from rcmbench.results import read_run
-    from rcmbench.viewer.animate import ANIMATION_SUFFIXES, write_animation
-    from rcmbench.viewer.replay import export_html
+    from rcmbench.viewer.animate import ANIMATION_SUFFIXES
+    from rcmbench.viewer.browser import BrowserMissing, find_browser
 
     if not (html or gif or mp4):
         _fail("give at least one of --html, --gif, --mp4")
@@ -604,34 +604,61 @@ def export_cmd(
             _checked(check_output_file, target)
             if suffix != ".html" and target.suffix.lower() not in ANIMATION_SUFFIXES:
                 _fail(f"{target}: an animation file ends in {' or '.join(ANIMATION_SUFFIXES)}")
-    if html:
-        p = export_html(run_dirs, html, stride=stride)
-        console.print(f"wrote {p} ({p.stat().st_size / 1e6:.2f} MB)")
-    for out in (gif, mp4):
-        if out:
-            n = write_animation(run_dirs[0], out, fps=fps, stride=stride)
-            console.print(f"wrote {out} ({n} frames at {fps:g} fps)")
+    animations = [o for o in (gif, mp4) if o]
+    if animations:
+        try:
+            find_browser()
+        except BrowserMissing as e:
+            _fail(str(e))
+        if mp4:
+            try:
+                import imageio_ffmpeg  # noqa: F401
+            except ImportError:
+                _fail("MP4 needs the video extra: pip install 'rcmbench[video]' (GIF works without it)")
+    from rcmbench.viewer.animate import write_animations
+    from rcmbench.viewer.replay import export_html
+
+    with _progress("frames") as progress:
+        if html:
+            task = progress.add_task(f"export {html.name}", total=None)
+            p = export_html(run_dirs, html, stride=stride, progress=lambda n, N: progress.update(task, completed=n, total=N))
+            progress.console.print(f"wrote {p} ({p.stat().st_size / 1e6:.2f} MB)")
+        if animations:
+            names = " + ".join(o.name for o in animations)
+            task = progress.add_task(f"render {names}: starting headless Chromium", total=None)
+            n = write_animations(run_dirs[0], animations, fps=fps, stride=stride,
+                                 progress=lambda n, N: progress.update(task, completed=n, total=N, description=f"render {names}"))
+            for out in animations:
+                progress.console.print(f"wrote {out} ({n} frames at {fps:g} fps)")
 
 
 @app.command("view")
 def view_cmd(
-    run_dirs: list[Path] = typer.Argument(..., help="Run folder(s); several are overlaid and switchable."),
+    run_dirs: list[Path] = typer.Argument(..., help="Run folder(s); several are overlaid in their own colours."),
     port: int = typer.Option(8765, help="Port on 127.0.0.1 (0: any free port)."),
     browser: bool = typer.Option(True, "--browser/--no-browser", help="Open the default browser."),
+    stride: int = typer.Option(1, min=1, help="Use every n-th step."),
 ) -> None:
-    """Serve the replay live on localhost (reload the page to see re-run folders)."""
+    """Replay recorded runs in the browser: timeline, overlaid runs, camera image and plots (viser)."""
+    import time
     import webbrowser
 
-    from rcmbench.viewer.server import ReplayServer
+    from rcmbench.results import read_run
+    from rcmbench.viewer.replay import Replay
+    from rcmbench.viewer.server import start_server, stop_server, url_of
 
-    server = _checked(ReplayServer, run_dirs, port=port).start()
-    console.print(f"serving {len(run_dirs)} run(s) at {server.url}  (Ctrl-C to stop)")
+    for d in run_dirs:
+        _checked(read_run, d)
+    server = start_server(port)
+    Replay(server, run_dirs, stride=stride)
+    console.print(f"serving {len(run_dirs)} run(s) at {url_of(server)}  (Ctrl-C to stop)")
     if browser:
-        webbrowser.open(server.url)
+        webbrowser.open(url_of(server))
     try:
-        server.thread.join()
+        while True:
+            time.sleep(3600)
     except KeyboardInterrupt:
-        server.stop()
+        stop_server(server)
 
 
 def main() -> None:  # pragma: no cover - console entry point

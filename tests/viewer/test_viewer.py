@@ -1,58 +1,31 @@
-"""The replay in a real browser (headless Chromium), the animations, and the live viewer."""
+"""The replay, its offline export and the animations, in a real browser (Debian's headless Chromium
+through selenium; `make test` installs it with .ci/install-browser)."""
 
-import json
-import re
-import shutil
-import subprocess
-import tempfile
-from pathlib import Path
+import os
+import time
 
 import numpy as np
 import pytest
-from PIL import Image
 from typer.testing import CliRunner
 
 import rcmbench
 from rcmbench.cli import app
-from rcmbench.viewer.animate import write_animation
-from rcmbench.viewer.replay import export_html
-from rcmbench.viewer.server import ReplayServer
-from tests.conftest import LINE, scenario_dict
 from rcmbench.variants import RCM_VARIANTS
-
-WINDOW = (1300, 760)
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+from rcmbench.viewer.animate import write_animation, write_animations
+from rcmbench.viewer.browser import BrowserMissing, Chromium, find_browser
+from rcmbench.viewer.replay import Replay, export_html
+from rcmbench.viewer.server import start_server, stop_server, url_of
+from tests.conftest import LINE, scenario_dict
 
 
 @pytest.fixture(scope="session")
-def chromium() -> str:
-    """Debian's chromium, installed here when missing (the tests' setup, as CI runs them)."""
-    exe = shutil.which("chromium")
-    if exe is None:
-        subprocess.run(["apt-get", "update", "-qq"], check=False, capture_output=True)
-        subprocess.run(["apt-get", "install", "-y", "-qq", "chromium"], check=True, capture_output=True)
-        exe = shutil.which("chromium")
-    assert exe, "chromium could not be installed"
-    return exe
-
-
-def browse(chromium: str, url: str, *extra: str) -> subprocess.CompletedProcess:
-    with tempfile.TemporaryDirectory() as profile:
-        return subprocess.run([chromium, *FLAGS, f"--user-data-dir={profile}", f"--window-size={WINDOW[0]},{WINDOW[1]}",
-                               "--virtual-time-budget=5000", *extra, url], capture_output=True, text=True, timeout=120)
-
-
-def state(chromium: str, url: str) -> dict:
-    dom = browse(chromium, url, "--dump-dom").stdout
-    m = re.search(r'<pre id="state">([^<]*)</pre>', dom)
-    assert m, dom[:500]
-    return json.loads(m.group(1).replace("&quot;", '"'))
-
-
-def screenshot(chromium: str, url: str, path: Path) -> np.ndarray:
-    browse(chromium, url, f"--screenshot={path}")
-    return np.asarray(Image.open(path).convert("RGB")).astype(int)
+def have_browser():
+    try:
+        find_browser()
+    except BrowserMissing as e:
+        if os.environ.get("RCMBENCH_REQUIRE_BROWSER"):
+            pytest.fail(f"no browser for the browser tests: {e}")
+        pytest.skip(str(e))
 
 
 @pytest.fixture(scope="module")
@@ -63,86 +36,142 @@ def runs(tmp_path_factory):
     return [a.write(out / "s_plane"), b.write(out / "rcm_plane")]
 
 
-def robot_region(st: dict) -> tuple[slice, slice]:
-    b, c = st["robot_bbox"], st["canvas"]
-    x0, x1 = int(c["left"] + b["x0"]) + 1, int(c["left"] + b["x1"]) - 1
-    y0, y1 = int(c["top"] + b["y0"]) + 1, int(c["top"] + b["y1"]) - 1
-    return slice(y0, y1), slice(x0, x1)
+def _client(server, timeout=30.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if server.get_clients():
+            return next(iter(server.get_clients().values()))
+        time.sleep(0.05)
+    raise AssertionError("the browser did not connect")
 
 
-def test_exported_replay_shows_the_robot_and_it_moves(chromium, runs, tmp_path):
-    html = export_html(runs[:1], tmp_path / "replay.html")
-    text = html.read_text()
-    assert "http://" not in text and "https://" not in text  # nothing fetched from a network
-    assert html.stat().st_size < 5e6
-    url0, url1 = f"file://{html}#t=0", f"file://{html}#t=3"
-    s0, s1 = state(chromium, url0), state(chromium, url1)
-    assert s0["frame"] == 0 and s1["frame"] == 30
-    img0, img1 = screenshot(chromium, url0, tmp_path / "t0.png"), screenshot(chromium, url1, tmp_path / "t1.png")
-    assert img0.shape[:2] == (WINDOW[1], WINDOW[0])
-    ys, xs = robot_region(s0)
-    region = img0[ys, xs]
-    not_background = np.any(np.abs(region - 255) > 30, axis=2)  # the 3-D canvas is white
-    assert not_background.mean() > 0.2, not_background.mean()
-    # a later position of the timeline: the robot is drawn elsewhere
-    assert s0["robot_bbox"] != s1["robot_bbox"]
-    yu = slice(min(ys.start, robot_region(s1)[0].start), max(ys.stop, robot_region(s1)[0].stop))
-    xu = slice(min(xs.start, robot_region(s1)[1].start), max(xs.stop, robot_region(s1)[1].stop))
-    moved = np.any(np.abs(img0[yu, xu] - img1[yu, xu]) > 30, axis=2)
-    assert moved.mean() > 0.01, moved.mean()
+def _drawn(img: np.ndarray) -> float:
+    """Fraction of pixels that are not the white background."""
+    return float(np.any(np.abs(img[:, :, :3].astype(int) - 255) > 40, axis=2).mean())
 
 
-def test_several_runs_are_overlaid_and_switchable(chromium, runs, tmp_path):
-    html = export_html(runs, tmp_path / "both.html")
-    dom = browse(chromium, f"file://{html}#t=1", "--dump-dom").stdout
-    assert dom.count('type="checkbox"') == 2  # one visibility toggle per run, created by the script
-    assert "/s_plane" in dom and "/rcm_plane" in dom
-    assert dom.count("<option") >= 2 + 5  # two runs in the selector (plus the speed options)
+def _wait_for(driver, script: str, timeout: float = 30.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = driver.execute_script(script)
+        if value:
+            return value
+        time.sleep(0.2)
+    raise AssertionError(f"timed out waiting for: {script}")
 
 
-def test_gif_and_mp4_have_the_expected_frames_and_size(runs, tmp_path):
+def test_live_replay_draws_the_arm_and_the_timeline_moves_it(have_browser, runs):
+    server = start_server(0)
+    try:
+        replay = Replay(server, runs[:1])
+        with Chromium((1280, 800)) as b:
+            b.driver.get(url_of(server))
+            client = _client(server)
+            replay.seek(0.0)
+            img0 = client.get_render(300, 400, timeout=30)
+            replay.seek(3.0)
+            img1 = client.get_render(300, 400, timeout=30)
+            assert replay.time.value == pytest.approx(3.0)
+            body = _wait_for(b.driver, "return document.body.innerText.includes('Timeline') && document.body.innerText")
+            assert "t [s]" in body and "camera image [px]" in body and "d_pivot" in body
+        assert _drawn(img0) > 0.01  # meshes, shaft, target in view
+        assert np.abs(img0.astype(int) - img1.astype(int)).max(axis=2).__gt__(40).mean() > 0.001  # the arm moved
+    finally:
+        stop_server(server)
+
+
+def test_several_runs_are_overlaid_with_a_legend_and_toggles(have_browser, runs):
+    server = start_server(0)
+    try:
+        replay = Replay(server, runs)
+        assert len(replay.scenes) == 2 and len(replay.visible) == 2
+        with Chromium((1280, 800)) as b:
+            b.driver.get(url_of(server))
+            body = _wait_for(b.driver, "return document.body.innerText.includes('rcm_plane') && document.body.innerText")
+            assert "s_plane" in body and "show" in body
+        replay.visible[1].value = False
+        replay._set_visible(1, False)
+        assert not replay.scenes[1].shaft.visible and replay.scenes[0].shaft.visible
+    finally:
+        stop_server(server)
+
+
+def test_the_page_fits_from_1024_px_wide(have_browser, runs):
+    server = start_server(0)
+    try:
+        Replay(server, runs[:1])
+        with Chromium((1024, 700)) as b:
+            b.driver.get(url_of(server))
+            _wait_for(b.driver, "return document.body.innerText.includes('Timeline')")
+            width = b.driver.execute_script("return document.documentElement.scrollWidth")
+            canvas = b.driver.execute_script(
+                "const c = document.querySelector('canvas').getBoundingClientRect(); return [c.left, c.right, c.width];")
+        assert width <= 1024 and canvas[1] <= 1024 and canvas[2] > 300
+    finally:
+        stop_server(server)
+
+
+def test_exported_replay_plays_offline_from_the_file_system(have_browser, runs, tmp_path):
+    html = export_html(runs, tmp_path / "replay.html")
+    assert html.stat().st_size < 8e6
+    with Chromium((1000, 700)) as b:
+        b.driver.get(f"file://{html}")
+        _wait_for(b.driver, "return document.querySelector('canvas') !== null")
+        time.sleep(2.0)
+        shot = np.frombuffer(b.driver.get_screenshot_as_png(), np.uint8)
+        fetched = b.driver.execute_script(
+            "return performance.getEntriesByType('resource').map(e => e.name)"
+            ".filter(n => !n.startsWith('data:') && !n.startsWith('blob:') && !n.startsWith('file:'))")
+    assert fetched == []  # nothing from a network
+    from PIL import Image
+    import io
+
+    img = np.asarray(Image.open(io.BytesIO(shot.tobytes())).convert("RGB"))
+    assert _drawn(img) > 0.02
+
+
+def test_gif_and_mp4_are_rendered_from_the_scene_with_the_meshes(have_browser, runs, tmp_path):
     import imageio.v3 as iio
 
-    n_gif = write_animation(runs[0], tmp_path / "run.gif", fps=10, stride=3)
-    assert n_gif == 11  # 31 steps, every third
+    n = write_animations(runs[0], [tmp_path / "run.gif", tmp_path / "run.mp4"], fps=10, stride=3)
+    assert n == 11  # 31 steps, every third
     gif = iio.imread(tmp_path / "run.gif", index=None)
-    assert gif.shape[0] == 11 and gif.shape[1:3] == (400, 800)
-    n_mp4 = write_animation(runs[0], tmp_path / "run.mp4", fps=10, stride=3)
-    assert n_mp4 == 11
+    assert gif.shape[0] == 11 and gif.shape[1:3] == (422, 800)
     frames = list(iio.imiter(tmp_path / "run.mp4", plugin="FFMPEG"))
-    assert len(frames) == 11 and frames[0].shape[:2] == (400, 800)
+    assert len(frames) == 11 and frames[0].shape[:2] == (422, 800)
+    view = gif[5][22:, :400, :3].astype(int)
+    grey = (np.abs(view - view.mean(axis=2, keepdims=True)).max(axis=2) < 12) & (view.mean(axis=2) < 225) & (view.mean(axis=2) > 60)
+    assert grey.mean() > 0.01  # the arm's shaded grey meshes, not a stick figure
+    cam = gif[5][22:, 400:, :3].astype(int)
+    assert (np.abs(cam - [46, 160, 67]).max(axis=2) < 40).mean() > 0.002  # the target in the camera image
 
 
-def test_live_viewer_serves_on_localhost_and_a_browser_connects(chromium, runs):
-    server = ReplayServer(runs, port=0).start()
-    try:
-        assert server.url.startswith("http://127.0.0.1:")
-        st = state(chromium, server.url + "#t=2")
-        assert st["frame"] == 20
-        assert "/" in server.requests
-    finally:
-        server.stop()
-
-
-def test_export_cli(runs, tmp_path):
-    res = CliRunner().invoke(app, ["export", str(runs[0]), "--html", str(tmp_path / "r.html"), "--gif", str(tmp_path / "r.gif"), "--stride", "10"])
+def test_export_cli_shows_progress_and_refuses_bad_folders(have_browser, runs, tmp_path):
+    res = CliRunner().invoke(app, ["export", str(runs[0]), "--html", str(tmp_path / "r.html"), "--gif", str(tmp_path / "r.gif"),
+                                   "--stride", "10"])
     assert res.exit_code == 0, res.output
     assert (tmp_path / "r.html").exists() and (tmp_path / "r.gif").exists()
+    assert "frames" in res.output and "wrote" in res.output
     bad = CliRunner().invoke(app, ["export", str(tmp_path), "--html", str(tmp_path / "x.html")])
     assert bad.exit_code == 2 and "not a run folder" in bad.output
 
 
-def test_flexible_runs_draw_the_bent_section(chromium, tmp_path):
+def test_flexible_runs_draw_the_bent_section(have_browser, tmp_path):
     from rcmbench.config import load_scene, resolve_scene_path
-    from rcmbench.viewer.replay import run_payload
+    from rcmbench.viewer.replay import RecordedRun
 
     flex = load_scene(resolve_scene_path("paper_flexible", None)).model_dump()
     r = rcmbench.run({"name": "flex", "scene": flex, "T": 2.0, "trajectory": {"kind": "static", "position": [-150.0, 625.0, 5.0]},
                       "features": {"set": "2dof"}, "rcm": RCM_VARIANTS["RCM 2"], "controller": {"name": "qp1"}})
     run_dir = r.write(tmp_path / "flex")
-    payload = run_payload(run_dir)
-    assert payload["bend"] is not None and payload["bend_n"] == 9
-    html = export_html([run_dir], tmp_path / "flex.html")
-    st = state(chromium, f"file://{html}#t=2")
-    assert st["frame"] == 20
+    run = RecordedRun.load(run_dir)
+    assert run.bend is not None and run.bend.shape[1] == 9
+    server = start_server(0)
+    try:
+        replay = Replay(server, [run_dir])
+        assert replay.scenes[0].bend is not None
+        replay.seek(2.0)
+        assert replay.scenes[0].bend.points.shape == (8, 2, 3)
+    finally:
+        stop_server(server)
     assert write_animation(run_dir, tmp_path / "flex.gif", stride=5) == 5

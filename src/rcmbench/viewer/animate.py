@@ -1,104 +1,121 @@
-"""GIF / MP4 of a run: the 3-D view (links, shaft, trocar, RCM point, target) beside the camera image.
+"""GIF / MP4 of a run, rendered from the replay's own scene: viser's WebGL renderer in headless
+Chromium draws the 3-D view (meshes, shaft, trocar, RCM point, target, camera frustum), and the
+camera image beside it is the same drawing the replay shows (:mod:`rcmbench.viewer.camera_image`).
 
-Frames are drawn with matplotlib (Agg) and written by imageio; MP4 uses the ffmpeg binary that
-the imageio-ffmpeg wheel ships, so no system ffmpeg is needed.
+imageio writes the frames; MP4 uses the ffmpeg binary of the imageio-ffmpeg wheel (the video extra).
 """
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
-import imageio.v2 as imageio
-import matplotlib
+import numpy as np
+from PIL import Image, ImageDraw
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from rcmbench.config import validate_scene  # noqa: E402
-from rcmbench.outputs import write_with  # noqa: E402
-from rcmbench.report.figures import scene_axes  # noqa: E402
-from rcmbench.scene.robot import LaparoscopeRobot  # noqa: E402
-from rcmbench.viewer.replay import bent_section, load_run  # noqa: E402
-
-
-def frames(run_dir: Path, stride: int = 1, size: tuple[int, int] = (800, 400)):
-    """Yield RGB frames (H, W, 3) uint8, one per ``stride`` trace steps."""
-    tr, info = load_run(run_dir)
-    robot = LaparoscopeRobot(validate_scene(info["scene"]))
-    cam = info["camera"]
-    dpi = 100
-    fig = plt.figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
-    im = fig.add_subplot(1, 2, 2)
-    rows = tr.iloc[::stride]
-    pts = []
-    for _, r in rows.iterrows():
-        q = np.array([r[f"q{i}"] for i in range(1, robot.nq + 1)])
-        pts.append(robot.joint_positions(q) * 1e3)
-    allp = np.vstack(pts + [tr[[f"v{n}_{a}" for a in "xyz"]].to_numpy() for n in range(1, 5)])
-    (links,) = ax.plot([], [], [], color="0.35", lw=3, marker="o", ms=3)
-    (shaft,) = ax.plot([], [], [], color="black", lw=2)
-    (tro,) = ax.plot([], [], [], "o", color="red", ms=7)
-    (rcm,) = ax.plot([], [], [], "o", color="blue", ms=3)
-    (tgt,) = ax.plot([], [], [], color="green", lw=2)
-    (bend_line,) = ax.plot([], [], [], color="#7a3db8", lw=3)
-    bend = bent_section(robot, tr)
-    bend = None if bend is None else bend[::stride]
-    scene_axes(ax, allp, margin=30.0)
-    im.set_xlim(0, cam["width"])
-    im.set_ylim(cam["height"], 0)
-    im.set_aspect("equal")
-    im.set_facecolor("0.12")
-    im.set_xlabel("u [px]")
-    im.set_ylabel("v [px]")
-    (poly,) = im.fill([0], [0], color="green")
-    (cen,) = im.plot([], [], "+", color="yellow", ms=10)
-    title = fig.suptitle("")
-    for k, ((_, r), p) in enumerate(zip(rows.iterrows(), pts)):
-        if bend is not None:
-            bend_line.set_data_3d(*bend[k].T)
-        pb = np.array([r[f"pb_{a}"] for a in "xyz"])
-        pe = np.array([r[f"pe_{a}"] for a in "xyz"])
-        links.set_data_3d(*np.vstack((p, pb)).T)
-        shaft.set_data_3d(*np.vstack((pb, pe)).T)
-        tro.set_data_3d([r["ptro_x"]], [r["ptro_y"]], [r["ptro_z"]])
-        rcm.set_data_3d([r["prcm_x"]], [r["prcm_y"]], [r["prcm_z"]])
-        v = np.array([[r[f"v{n}_{a}"] for a in "xyz"] for n in (1, 2, 3, 4, 1)])
-        tgt.set_data_3d(*v.T)
-        uv = np.array([[r[f"img{n}_u"], r[f"img{n}_v"]] for n in range(1, 5)])
-        if np.all(np.isfinite(uv)):
-            poly.set_xy(uv)
-            cen.set_data([uv[:, 0].mean()], [uv[:, 1].mean()])
-        title.set_text(f"{info['case']}/{info['run']}  t = {r['t']:.1f} s  d_pivot = {r['d_pivot']:.2f} mm")
-        fig.canvas.draw()
-        yield np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()
-    plt.close(fig)
-
+from rcmbench.outputs import write_with
+from rcmbench.viewer.browser import Chromium
+from rcmbench.viewer.replay import RecordedRun, run_placement
+from rcmbench.viewer.scene import RunScene, configure, look_at_pose
+from rcmbench.viewer.server import start_server, stop_server, url_of
 
 ANIMATION_SUFFIXES = (".gif", ".mp4")
+TITLE_PX = 22  # title strip height [px]
+FOV_DEG = 45.0  # vertical field of view of the 3-D view [deg]
 
 
-def write_animation(run_dir: Path, out: Path, fps: float = 10.0, stride: int = 1, size=(800, 400)) -> int:
-    """Write a .gif or .mp4 (by suffix); returns the number of frames."""
-    out = Path(out)
-    kind = out.suffix.lower()
-    if kind not in ANIMATION_SUFFIXES:
-        raise ValueError(f"unknown animation format '{out.suffix}'; allowed: {', '.join(ANIMATION_SUFFIXES)}")
-    if kind == ".mp4":
-        try:
-            import imageio_ffmpeg  # noqa: F401 - the ffmpeg binary imageio writes MP4 with
-        except ImportError:
-            raise ValueError("MP4 needs the video extra: pip install 'rcmbench[video]' (GIF works without it)") from None
-    n = 0
+def frame_times(run: RecordedRun, fps: float, stride: int) -> np.ndarray:
+    """Times [s] of the frames: every ``stride``-th step, or ``fps`` frames per simulated second if
+    that is coarser (a 60 s run at 10 fps is 600 frames, whatever its dt)."""
+    t = run.t[::stride]
+    if len(t) > 1 and fps > 0:
+        every = max(int(round(1.0 / (fps * float(np.median(np.diff(t)))))), 1)
+        t = t[::every]
+    return t
+
+
+def compose(view: np.ndarray, image: np.ndarray, title: str) -> np.ndarray:
+    """The 3-D view and the camera image side by side under a title line (RGB uint8)."""
+    h = view.shape[0]
+    cam = np.asarray(Image.fromarray(image).resize((h, h), Image.NEAREST))
+    canvas = Image.new("RGB", (view.shape[1] + h, h + TITLE_PX), (255, 255, 255))
+    canvas.paste(Image.fromarray(view[:, :, :3]), (0, TITLE_PX))
+    canvas.paste(Image.fromarray(cam), (view.shape[1], TITLE_PX))
+    ImageDraw.Draw(canvas).text((6, 5), title, fill=(20, 20, 20))
+    return np.asarray(canvas)
+
+
+def render_frames(run_dir: Path, fps: float = 10.0, stride: int = 1, size: tuple[int, int] = (800, 400), progress=None):
+    """Yield RGB frames (size[1] + TITLE_PX, size[0], 3): the 3-D view (width size[0] - size[1])
+    beside the camera image (size[1] square)."""
+    run = RecordedRun.load(Path(run_dir))
+    times = frame_times(run, fps, stride)
+    vw, vh = size[0] - size[1], size[1]
+    server = start_server()
+    try:
+        configure(server)
+        scene = RunScene(server.scene, run.robot, run.info["camera"])
+        scene.show(run.view(0), None if run.bend is None else run.bend[0], image=False)
+        with Chromium((vw + 40, vh + 200)) as browser:
+            browser.driver.get(url_of(server))
+            client = _first_client(server)
+            position, look = run_placement(run)
+            pose = dict(position=position, wxyz=look_at_pose(position, look), fov=np.radians(FOV_DEG))
+            for n, t in enumerate(times):
+                k = run.index_at(t)
+                v = run.view(k)
+                with server.atomic():
+                    scene.show(v, None if run.bend is None else run.bend[k], image=False)
+                img = client.get_render(vh, vw, transport_format="jpeg", timeout=30.0, **pose)
+                r = run.trace.iloc[k]
+                title = f"{run.name}  t = {r['t']:.1f} s  d_pivot = {r['d_pivot']:.2f} mm"
+                yield compose(img, v.image, title)
+                if progress:
+                    progress(n + 1, len(times))
+    finally:
+        stop_server(server)
+
+
+def _first_client(server, timeout: float = 30.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        clients = server.get_clients()
+        if clients:
+            return next(iter(clients.values()))
+        time.sleep(0.05)
+    raise RuntimeError(f"the headless browser did not connect to {url_of(server)} within {timeout:g} s")
+
+
+def write_animations(run_dir: Path, outs: list[Path], fps: float = 10.0, stride: int = 1, size=(800, 400), progress=None) -> int:
+    """Write one or more .gif/.mp4 files (by suffix) from one rendering; returns the number of frames."""
+    outs = [Path(o) for o in outs]
+    for out in outs:
+        if out.suffix.lower() not in ANIMATION_SUFFIXES:
+            raise ValueError(f"unknown animation format '{out.suffix}'; allowed: {', '.join(ANIMATION_SUFFIXES)}")
+        if out.suffix.lower() == ".mp4":
+            try:
+                import imageio_ffmpeg  # noqa: F401 - the ffmpeg binary imageio writes MP4 with
+            except ImportError:
+                raise ValueError("MP4 needs the video extra: pip install 'rcmbench[video]'") from None
+    frames = list(render_frames(run_dir, fps, stride, size, progress))
+    for out in outs:
+        _write(out, frames, fps)
+    return len(frames)
+
+
+def _write(out: Path, frames: list[np.ndarray], fps: float) -> None:
+    import imageio.v2 as imageio
 
     def write(path: Path) -> None:
-        nonlocal n
-        opts = dict(mode="I", duration=1.0 / fps, loop=0) if kind == ".gif" else dict(fps=fps, codec="libx264", macro_block_size=8)
+        gif = out.suffix.lower() == ".gif"
+        opts = dict(mode="I", duration=1.0 / fps, loop=0) if gif else dict(fps=fps, codec="libx264", macro_block_size=2)
         with imageio.get_writer(path, **opts) as w:
-            for f in frames(run_dir, stride, size):
+            for f in frames:
                 w.append_data(f)
-                n += 1
 
     write_with(out, write)  # atomically: a reader never sees half an animation
-    return n
+
+
+def write_animation(run_dir: Path, out: Path, fps: float = 10.0, stride: int = 1, size=(800, 400), progress=None) -> int:
+    """One .gif or .mp4 (by suffix); returns the number of frames."""
+    return write_animations(run_dir, [out], fps, stride, size, progress)
