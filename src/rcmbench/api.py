@@ -16,7 +16,7 @@ from rcmbench.config import ScenarioConfig, load_scenario, validate_scenario
 from rcmbench.metrics import compute_metrics
 from rcmbench.outputs import check_output_folder, write_folder
 from rcmbench.registry import FEATURE_SETS
-from rcmbench.sim.simulator import Simulation, Termination
+from rcmbench.sim.simulator import RunStats, Simulation, Termination
 
 
 @dataclass
@@ -59,6 +59,7 @@ class Result:
             "trocar_mm": self.info.get("trocar_mm"),
             "metrics": self.metrics,
             "termination": {"reason": self.termination.reason, "t": self.termination.t, "detail": self.termination.detail},
+            **({"events": self.info["events"]} if "events" in self.info else {}),
             "versions": versions(),
             "units": {
                 "positions": "mm in {s}",
@@ -122,13 +123,9 @@ def as_scenario(scenario) -> ScenarioConfig:
     return load_scenario(scenario)
 
 
-def run(scenario, progress=None) -> Result:
-    """Run one scenario (model, mapping, name or path) and return its :class:`Result`."""
-    sc = as_scenario(scenario)
-    sim = Simulation(sc)
-    buf, term, stats = sim.run(progress)
-    trace = buf.frame()
-    metrics = compute_metrics(
+def run_metrics(sc: ScenarioConfig, trace: pd.DataFrame, term: Termination, stats: RunStats, n_arm: int) -> dict:
+    """The metrics of a run's trace (:func:`rcmbench.metrics.compute_metrics`)."""
+    return compute_metrics(
         trace,
         sc.features.set,
         termination=(term.reason, term.t),
@@ -136,8 +133,17 @@ def run(scenario, progress=None) -> Result:
         sigma_max=stats.sigma_max,
         static_target=sc.trajectory.kind == "static",
         step_us=stats.step_us,
-        n_arm=sim.robot.nq,
+        n_arm=n_arm,
     )
+
+
+def run(scenario, progress=None) -> Result:
+    """Run one scenario (model, mapping, name or path) and return its :class:`Result`."""
+    sc = as_scenario(scenario)
+    sim = Simulation(sc)
+    buf, term, stats = sim.run(progress)
+    trace = buf.frame()
+    metrics = run_metrics(sc, trace, term, stats, sim.robot.nq)
     return Result(
         scenario=sc,
         trace=trace,

@@ -17,7 +17,7 @@ from rcmbench.config import ScenarioConfig
 from rcmbench.control.base import SolveStatus, velocity_bounds
 from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS
 from rcmbench.scene.robot import LaparoscopeRobot
-from rcmbench.scene.target import Target, make_trajectory
+from rcmbench.scene.target import Target, Trajectory, make_trajectory
 from rcmbench.sim.safety import TrocarWatch
 from rcmbench.sim.step import Step, StepPlan
 from rcmbench.sim.trace import TraceBuffer
@@ -32,6 +32,20 @@ class RunStats:
     fallback_steps: int
     sigma_max: np.ndarray  # largest singular value of [J_t; J_rcm] per logged step
     step_us: np.ndarray  # wall time of each control step [us]
+
+
+@dataclass
+class Advance:
+    """What one step of the loop leaves: the next state, and the termination if the run ends here
+    (``early``: ended before the command, by the trocar watch or a target behind the camera)."""
+
+    u: np.ndarray
+    s: np.ndarray | None
+    lost: int  # consecutive steps with the target out of view
+    status: object  # the controller's SolveStatus (None when ended early)
+    sigma_max: float
+    end: "Termination | None" = None
+    early: bool = False
 
 
 @dataclass
@@ -58,12 +72,13 @@ def _diag(value, n: int) -> np.ndarray:
 class Simulation:
     """Everything built once from a validated scenario; :meth:`run` executes the loop."""
 
-    def __init__(self, scenario: ScenarioConfig, compiled: bool = True):
-        """``compiled=False``: the step run by Python around the compiled parts (:class:`StepPlan`)."""
+    def __init__(self, scenario: ScenarioConfig, compiled: bool = True, path: Trajectory | None = None):
+        """``compiled=False``: the step run by Python around the compiled parts (:class:`StepPlan`);
+        ``path``: the target's path instead of the scenario's trajectory (the playground's)."""
         self.scenario = sc = scenario
         self.robot = LaparoscopeRobot(sc.scene)
         self.camera = PinholeCamera(sc.scene.camera)
-        self.target = Target(sc.scene.target, make_trajectory(sc.trajectory, sc.T))
+        self.target = Target(sc.scene.target, path if path is not None else make_trajectory(sc.trajectory, sc.T))
         fcfg, pert = sc.features, sc.perturbation
         self.perturbation = pert
         trocar_rng, self._noise_seed = np.random.SeedSequence(sc.seed).spawn(2)
@@ -120,6 +135,8 @@ class Simulation:
             self.active[nq : nq + nb] = False
         self.locked = not self.active.all()
         self.watch = TrocarWatch(sc.termination, sc.scene.scope.L_rod)
+        self._nq_trace = nq + nb  # the trace's q columns: arm joints, then bending angles
+        self._index = TraceBuffer(0, self._nq_trace, nf).index
         self.plan = StepPlan(self, compiled)
         self.control_step = self.plan.step  # one control step (:mod:`rcmbench.sim.step`)
         self.reset()
@@ -150,13 +167,43 @@ class Simulation:
         """``max(-udot_max, (u_min - u)/dt) <= u_dot <= min(udot_max, (u_max - u)/dt)``."""
         return velocity_bounds(u, self.u_min, self.u_max, self.udot_max, self.scenario.dt)
 
+    def advance(self, u: np.ndarray, t: float, s_prev, row: np.ndarray, k: int, lost: int, clock: list | None = None) -> Advance:
+        """One step of the loop at state ``u``, time ``t`` [s]: the control step (trace row ``k`` into
+        ``row``), then the checks that end a run, in the order SPEC section 2 gives them."""
+        index = self._index
+        st: Step = self.control_step(u, t, s_prev, clock, row, k)
+        lost_rcm = self.watch.check(st.lam_geo, row[index["d_pivot"]])
+        if lost_rcm:
+            return Advance(u, s_prev, lost, None, st.sigma_max, Termination("rcm_lost", t, lost_rcm), early=True)
+        if st.behind:
+            row[index["visible"]] = 0.0
+            return Advance(u, s_prev, lost, None, st.sigma_max,
+                           Termination("target_behind_camera", t, "a target vertex is behind the camera"), early=True)
+        res, finite = st.result, st.finite
+        status = res.status
+        row[index["solver_ok"]] = 1.0 if status is SolveStatus.OK else 0.0
+        if res.u_dot is not st.command:  # the controller replaced the law's command (a failed step's zero)
+            nq, nf, i_dq, i_s = self._nq_trace, self.features.n, index["dq1"], index["s1"]
+            row[i_dq : i_dq + nq] = res.u_dot[:nq]
+            if self.n_u > nq:
+                row[index["dlam"]] = res.u_dot[nq]
+            finite = bool(np.isfinite(res.u_dot).all() and np.isfinite(row[i_s : i_s + nf]).all())
+        end = None
+        if not finite:
+            end = Termination("non_finite", t, "non-finite control or features")
+        elif status is SolveStatus.FAILED:
+            end = Termination("solver_breakdown", t, res.note)
+        else:
+            lost = 0 if st.visible else lost + 1
+            if lost >= self.scenario.termination.max_lost_steps:
+                end = Termination("target_lost", t, f"target out of view for {lost} steps")
+        return Advance(u + res.u_dot * self.scenario.dt, st.s, lost, status, st.sigma_max, end)
+
     def run(self, progress=None) -> "tuple[TraceBuffer, Termination, RunStats]":
         """Run the loop; ``progress(k, K)`` is called after each step when given."""
-        sc, nf, dt = self.scenario, self.features.n, self.scenario.dt
-        nq = self.robot.nq + self.nb  # the trace's q columns: arm joints, then bending angles
-        buf = TraceBuffer(self.n_steps, nq, nf)
+        dt = self.scenario.dt
+        buf = TraceBuffer(self.n_steps, self._nq_trace, self.features.n)
         D = buf.data
-        i_ok, i_dq, i_s = buf.index["solver_ok"], buf.index["dq1"], buf.index["s1"]
         self.reset()
         u = self.u0.copy()
         s_prev = None
@@ -166,49 +213,22 @@ class Simulation:
         step_us = np.full(self.n_steps, np.nan)
         term = Termination("completed", (self.n_steps - 1) * dt)
         clock: list[int] = []
-        max_lost = sc.termination.max_lost_steps
-        i_pivot = buf.index["d_pivot"]
-        step = self.control_step
+        advance, FALLBACK = self.advance, SolveStatus.FALLBACK
         for i in range(self.n_steps):
-            t = i * dt
-            row = D[i]
             clock.clear()
-            st: Step = step(u, t, s_prev, clock, row, i + 1)
+            a = advance(u, i * dt, s_prev, D[i], i + 1, lost, clock)
             buf.rows = i + 1
-            sigma_max[i], finite = st.sigma_max, st.finite
-            lost_rcm = self.watch.check(st.lam_geo, row[i_pivot])
-            if lost_rcm:
-                term = Termination("rcm_lost", t, lost_rcm)
+            sigma_max[i] = a.sigma_max
+            if a.early:
+                term = a.end
                 break
-            if st.behind:
-                row[buf.index["visible"]] = 0.0
-                term = Termination("target_behind_camera", t, "a target vertex is behind the camera")
-                break
-            res = st.result
-            status = res.status
-            row[i_ok] = 1.0 if status is SolveStatus.OK else 0.0
-            if res.u_dot is not st.command:  # the controller replaced the law's command (a failed step's zero)
-                row[i_dq : i_dq + nq] = res.u_dot[:nq]
-                if self.n_u > nq:
-                    row[buf.index["dlam"]] = res.u_dot[nq]
-                finite = bool(np.isfinite(res.u_dot).all() and np.isfinite(row[i_s : i_s + nf]).all())
-            s_prev = st.s
-            udot = res.u_dot
             step_us[i] = (clock[-1] - clock[0]) * 1e-3
             if progress is not None:
                 progress(i + 1, self.n_steps)
-            if status is SolveStatus.FALLBACK:
+            if a.status is FALLBACK:
                 fallbacks += 1
-            if not finite:
-                term = Termination("non_finite", t, "non-finite control or features")
+            if a.end is not None:
+                term = a.end
                 break
-            if status is SolveStatus.FAILED:
-                term = Termination("solver_breakdown", t, res.note)
-                break
-            lost = 0 if st.visible else lost + 1
-            if lost >= max_lost:
-                term = Termination("target_lost", t, f"target out of view for {lost} steps")
-                break
-            if i + 1 < self.n_steps:
-                u = u + udot * dt
+            u, s_prev, lost = a.u, a.s, a.lost
         return buf, term, RunStats(fallbacks, sigma_max[: buf.rows], step_us[: buf.rows])
