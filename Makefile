@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 PLUGIN := $(VENV)/.plugin-installed
 
-.PHONY: reproduce test test-wheel browser venv calibrate clean
+.PHONY: reproduce test test-wheel browser pictures venv calibrate clean
 
 # the exact versions of the reported numbers (constraints.txt); pyproject.toml declares lower bounds only
 $(STAMP): pyproject.toml constraints.txt
@@ -36,6 +36,10 @@ browser:
 
 test: $(STAMP) $(PLUGIN) browser
 	$(BIN)/python -m pytest -q
+
+# the README's picture (docs/images/readme.png): a replay frame beside a report figure, both made afresh
+pictures: $(STAMP) browser
+	$(BIN)/python docs/make_pictures.py
 
 # the suite against a built wheel installed in its own venv (not the editable tree): what `pip install` gives
 WHEEL_VENV := .venv-wheel

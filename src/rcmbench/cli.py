@@ -661,6 +661,57 @@ def view_cmd(
         stop_server(server)
 
 
+def _play_scenario(scenario: str | None, robot: str | None):
+    """The playground's starting scenario: a file or bundled name, else the paper's line with RCM 2 and
+    QP 1; ``robot`` puts it on that arm's calibrated paper scene."""
+    from rcmbench.api import as_scenario
+    from rcmbench.config import load_scene, resolve_scene_path, validate_scenario
+    from rcmbench.motions import motion_scenario
+    from rcmbench.robot_files import BUNDLED_ARMS
+    from rcmbench.variants import RCM_VARIANTS
+
+    if robot is not None and robot not in BUNDLED_ARMS:
+        raise ConfigError("--robot", [("robot", f"unknown arm '{robot}'; allowed: {', '.join(BUNDLED_ARMS)}")])
+    d = (as_scenario(scenario).model_dump(mode="json") if scenario
+         else motion_scenario("line", RCM_VARIANTS["RCM 2"], "qp1", name="playground", case="playground"))
+    if robot is not None and robot != "ur5":
+        d["scene"] = load_scene(resolve_scene_path(f"paper_{robot}", None)).model_dump(mode="json")
+    return validate_scenario(d, source=scenario or "playground")
+
+
+@app.command("play")
+def play_cmd(
+    scenario: str = typer.Argument(None, help="Scenario to start from (bundled name or TOML file); default: the "
+                                              "paper's line, RCM 2 with QP 1, on the calibrated paper scene."),
+    robot: str = typer.Option(None, "--robot", help="Start on this bundled arm's paper scene (ur5, ur10, panda, xarm7)."),
+    port: int = typer.Option(8080, help="Port on 127.0.0.1 (0: any free port)."),
+    browser: bool = typer.Option(True, "--browser/--no-browser", help="Open the default browser."),
+    out: Path = typer.Option(Path("playground"), "--out", help="Folder for saved recordings (run folders session001, ...)."),
+) -> None:
+    """Drive a live simulation in the browser: drag the target, switch methods, perturb, record."""
+    import time
+    import webbrowser
+
+    from rcmbench.viewer.playground import Playground
+    from rcmbench.viewer.server import start_server, stop_server, url_of
+
+    try:
+        sc = _play_scenario(scenario, robot)
+    except ConfigError as e:
+        _fail_config(e)
+    console.print("starting the simulation (the first run after an install compiles the control step, once) ...")
+    server = start_server(port)
+    Playground(server, sc, out=out)
+    console.print(f"playground at {url_of(server)}  (recordings go to {out}; Ctrl-C to stop)")
+    if browser:
+        webbrowser.open(url_of(server))
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        stop_server(server)
+
+
 def main() -> None:  # pragma: no cover - console entry point
     app()
 

@@ -1,7 +1,6 @@
 """The replay, its offline export and the animations, in a real browser (Debian's headless Chromium
 through selenium; `make test` installs it with .ci/install-browser)."""
 
-import os
 import time
 
 import numpy as np
@@ -12,20 +11,11 @@ import rcmbench
 from rcmbench.cli import app
 from rcmbench.variants import RCM_VARIANTS
 from rcmbench.viewer.animate import write_animation, write_animations
-from rcmbench.viewer.browser import BrowserMissing, Chromium, find_browser
+from rcmbench.viewer.browser import Chromium
 from rcmbench.viewer.replay import Replay, export_html
 from rcmbench.viewer.server import start_server, stop_server, url_of
 from tests.conftest import LINE, scenario_dict
-
-
-@pytest.fixture(scope="session")
-def have_browser():
-    try:
-        find_browser()
-    except BrowserMissing as e:
-        if os.environ.get("RCMBENCH_REQUIRE_BROWSER"):
-            pytest.fail(f"no browser for the browser tests: {e}")
-        pytest.skip(str(e))
+from tests.viewer.browsing import client_of, drawn, wait_for
 
 
 @pytest.fixture(scope="module")
@@ -36,45 +26,21 @@ def runs(tmp_path_factory):
     return [a.write(out / "s_plane"), b.write(out / "rcm_plane")]
 
 
-def _client(server, timeout=30.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if server.get_clients():
-            return next(iter(server.get_clients().values()))
-        time.sleep(0.05)
-    raise AssertionError("the browser did not connect")
-
-
-def _drawn(img: np.ndarray) -> float:
-    """Fraction of pixels that are not the white background."""
-    return float(np.any(np.abs(img[:, :, :3].astype(int) - 255) > 40, axis=2).mean())
-
-
-def _wait_for(driver, script: str, timeout: float = 30.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        value = driver.execute_script(script)
-        if value:
-            return value
-        time.sleep(0.2)
-    raise AssertionError(f"timed out waiting for: {script}")
-
-
 def test_live_replay_draws_the_arm_and_the_timeline_moves_it(have_browser, runs):
     server = start_server(0)
     try:
         replay = Replay(server, runs[:1])
         with Chromium((1280, 800)) as b:
             b.driver.get(url_of(server))
-            client = _client(server)
+            client = client_of(server)
             replay.seek(0.0)
             img0 = client.get_render(300, 400, timeout=30)
             replay.seek(3.0)
             img1 = client.get_render(300, 400, timeout=30)
             assert replay.time.value == pytest.approx(3.0)
-            body = _wait_for(b.driver, "return document.body.innerText.includes('Timeline') && document.body.innerText")
+            body = wait_for(b.driver, "return document.body.innerText.includes('Timeline') && document.body.innerText")
             assert "t [s]" in body and "camera image [px]" in body and "d_pivot" in body
-        assert _drawn(img0) > 0.01  # meshes, shaft, target in view
+        assert drawn(img0) > 0.01  # meshes, shaft, target in view
         assert np.abs(img0.astype(int) - img1.astype(int)).max(axis=2).__gt__(40).mean() > 0.001  # the arm moved
     finally:
         stop_server(server)
@@ -87,7 +53,7 @@ def test_several_runs_are_overlaid_with_a_legend_and_toggles(have_browser, runs)
         assert len(replay.scenes) == 2 and len(replay.visible) == 2
         with Chromium((1280, 800)) as b:
             b.driver.get(url_of(server))
-            body = _wait_for(b.driver, "return document.body.innerText.includes('rcm_plane') && document.body.innerText")
+            body = wait_for(b.driver, "return document.body.innerText.includes('rcm_plane') && document.body.innerText")
             assert "s_plane" in body and "show" in body
         replay.visible[1].value = False
         replay._set_visible(1, False)
@@ -102,7 +68,7 @@ def test_the_page_fits_from_1024_px_wide(have_browser, runs):
         Replay(server, runs[:1])
         with Chromium((1024, 700)) as b:
             b.driver.get(url_of(server))
-            _wait_for(b.driver, "return document.body.innerText.includes('Timeline')")
+            wait_for(b.driver, "return document.body.innerText.includes('Timeline')")
             width = b.driver.execute_script("return document.documentElement.scrollWidth")
             canvas = b.driver.execute_script(
                 "const c = document.querySelector('canvas').getBoundingClientRect(); return [c.left, c.right, c.width];")
@@ -116,7 +82,7 @@ def test_exported_replay_plays_offline_from_the_file_system(have_browser, runs, 
     assert html.stat().st_size < 8e6
     with Chromium((1000, 700)) as b:
         b.driver.get(f"file://{html}")
-        _wait_for(b.driver, "return document.querySelector('canvas') !== null")
+        wait_for(b.driver, "return document.querySelector('canvas') !== null")
         time.sleep(2.0)
         shot = np.frombuffer(b.driver.get_screenshot_as_png(), np.uint8)
         fetched = b.driver.execute_script(
@@ -127,7 +93,7 @@ def test_exported_replay_plays_offline_from_the_file_system(have_browser, runs, 
     import io
 
     img = np.asarray(Image.open(io.BytesIO(shot.tobytes())).convert("RGB"))
-    assert _drawn(img) > 0.02
+    assert drawn(img) > 0.02
 
 
 def test_gif_and_mp4_are_rendered_from_the_scene_with_the_meshes(have_browser, runs, tmp_path):

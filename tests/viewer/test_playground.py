@@ -1,0 +1,122 @@
+"""`rcmbench play` in a real browser: the live scene, switching, perturbing, the banner, recording."""
+
+import time
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from rcmbench.cli import _play_scenario, app
+from rcmbench.results import read_run
+from rcmbench.viewer.browser import Chromium
+from rcmbench.viewer.playground import MOTION_NAMES, Playground, motion_table
+from rcmbench.viewer.server import start_server, stop_server, url_of
+from tests.viewer.browsing import client_of, drawn, wait_for
+
+
+@pytest.fixture
+def playground(tmp_path):
+    server = start_server(0)
+    pg = Playground(server, _play_scenario(None, None), out=tmp_path / "rec")
+    yield pg
+    pg.stop()
+    stop_server(server)
+
+
+def _until(check, timeout=20.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if check():
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def test_the_live_scene_runs_and_the_panel_has_every_control(have_browser, playground):
+    pg = playground
+    with Chromium((1280, 900)) as b:
+        b.driver.get(url_of(pg.server))
+        client = client_of(pg.server)
+        body = wait_for(b.driver, "return document.body.innerText.includes('Perturb') && document.body.innerText")
+        for text in ("Method", "RCM model", "controller", "feature set", "Gains and limits", "K_s [1/s]", "Target",
+                     "motion", "trocar registration error x [mm]", "image noise [px]", "latency [steps]", "Record",
+                     "camera image [px]", "plot window [s]"):
+            assert text in body, text
+        t0 = pg.live.t
+        assert _until(lambda: pg.live.t > t0 + 0.5)  # real time: a simulated second per second
+        img0 = client.get_render(300, 400, timeout=30)
+        pg.speed.value = "10x"
+        pg.play_motion("figure8")
+        assert _until(lambda: pg.live.t > t0 + 8.0)
+        img1 = client.get_render(300, 400, timeout=30)
+        b.driver.save_screenshot(str(pg.out.parent / "playground.png"))
+    x = pg.plots[2].data[0]  # d_pivot over the plot window
+    assert x.size > 20 and x[-1] - x[0] <= pg.window.value + 1e-9
+    assert drawn(img0) > 0.01
+    assert (np.abs(img0.astype(int) - img1.astype(int)).max(axis=2) > 40).mean() > 0.001  # the arm followed
+
+
+def test_switching_perturbing_and_refusals(playground):
+    pg = playground
+    pg.paused = True
+    q = pg.live.u[:6].copy()
+    pg.rcm.value = "RCM 3"  # the dropdown's callback switches
+    assert pg.live.scenario.rcm.model == "rcm3" and np.array_equal(pg.live.u[:6], q)
+    pg.rcm.value = "RCM 4 (VFI, 1 mm)"
+    assert pg.live.scenario.rcm.model == "vfi"
+    assert "pi1" in pg.refused.content and "refused" in pg.refused.content
+    pg.controller.value = "pi1"  # refused: the running pair stays, the dropdown shows it again
+    assert pg.live.scenario.controller.name == "qp1" and pg.controller.value == "qp1"
+    assert "not applied" in pg.message
+    pg.noise.value = 1.5
+    pg.latency.value = 3
+    pg.registration[0].value = 2.0
+    p = pg.live.scenario.perturbation
+    assert (p.image_noise_px, p.latency_steps, p.trocar_offset_mm[0]) == (1.5, 3, 2.0)
+    pg.K_s.value = 3.0
+    assert np.allclose(pg.live.scenario.controller.gains.K_s, 3.0)
+    kinds = [e.kind for e in pg.live.events]
+    assert kinds.count("switch") == 2 and "perturbation" in kinds and "gains" in kinds
+
+
+def test_a_run_that_ends_shows_a_banner_and_reset_goes_on(have_browser, playground):
+    pg = playground
+    with Chromium((1280, 900)) as b:
+        b.driver.get(url_of(pg.server))
+        client_of(pg.server)
+        far = (np.asarray(pg.live.sim.p_tro) * 1e3 + [0.0, 0.0, 400.0]).tolist()
+        pg.apply("trocar", {"scene": {"trocar": {"position": far, "lambda0": None}}})
+        assert _until(lambda: pg.live.ended)
+        assert _until(lambda: "run ended: rcm_lost" in pg.message)
+        text = wait_for(b.driver, "return document.body.innerText.includes('rcm_lost') && document.body.innerText")
+        assert "Reset" in text
+        pg.reset()
+        assert not pg.live.ended and _until(lambda: pg.live.t > 0.3)
+
+
+def test_a_recording_is_saved_as_a_run_folder_the_readers_accept(have_browser, playground, tmp_path):
+    pg = playground
+    pg.paused = True
+    pg.toggle_record()
+    for _ in range(12):
+        pg.step_once()
+    pg.drag_target(np.array([-60.0, 540.0, 5.0]))
+    for _ in range(8):
+        pg.step_once()
+    pg.toggle_record()
+    folder = pg.save()
+    run = read_run(folder)
+    assert len(run.trace) == 20 and [e["kind"] for e in run.info["events"]] == ["record", "target"]
+    res = CliRunner().invoke(app, ["export", str(folder), "--html", str(tmp_path / "s.html")])
+    assert res.exit_code == 0, res.output
+
+
+def test_every_motion_is_a_valid_trajectory():
+    for name in MOTION_NAMES:
+        table, duration = motion_table(name, np.array([-50.0, 525.0, 5.0]))
+        assert table["kind"] in {"static", "line", "helix", "figure8", "waypoints"} and duration > 0
+
+
+def test_play_refuses_an_unknown_arm_before_starting():
+    res = CliRunner().invoke(app, ["play", "--robot", "nope", "--no-browser"])
+    assert res.exit_code == 2 and "unknown arm 'nope'" in res.output
