@@ -1,5 +1,6 @@
 """Every reader of results accepts every run folder the project writes, and refuses anything else in one line."""
 
+import http.client
 import json
 import shutil
 
@@ -12,7 +13,7 @@ from rcmbench.cli import app
 from rcmbench.results import RunFolderError, read_run
 from rcmbench.sweep.pipeline import run_sweep
 from rcmbench.sweep.spec import PairSpec, SweepConfig
-from rcmbench.viewer.server import start_server, stop_server, url_of
+from rcmbench.viewer.server import guard_of, start_server, stop_server, url_of
 
 runner = CliRunner()
 
@@ -103,13 +104,30 @@ def test_a_folder_that_is_no_run_at_all_is_refused(tmp_path):
     assert res.exit_code == 2 and "run.json" in res.output
 
 
-def test_the_viewer_binds_the_loopback_address_only(folders):
+def _get(port: int, host: str, **headers) -> int:
+    c = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
+    c.request("GET", "/", headers={"Host": host, **headers})
+    r = c.getresponse()
+    r.read()
+    return r.status
+
+
+def test_the_viewer_binds_the_loopback_address_only_and_refuses_a_foreign_host(folders):
     from rcmbench.viewer.replay import Replay
 
     server = start_server(0)
     try:
         Replay(server, [folders["single"]])
-        assert server.get_host() == "127.0.0.1" and url_of(server).startswith("http://127.0.0.1:")
+        guard = guard_of(server)
+        assert server.get_host() == "127.0.0.1" and url_of(server) == f"http://127.0.0.1:{guard.port}/"
+        for host in (f"127.0.0.1:{guard.port}", f"localhost:{guard.port}"):
+            assert _get(guard.port, host) == 200
+        for host in ("evil.example", f"evil.example:{guard.port}", f"127.0.0.1:{guard.port + 1}", ""):
+            assert _get(guard.port, host) == 403  # a page that rebinds its DNS name to 127.0.0.1
+        ws = {"Connection": "Upgrade", "Upgrade": "websocket", "Sec-WebSocket-Version": "13",
+              "Sec-WebSocket-Key": "dGhlIHNhbXBsZSBub25jZQ=="}
+        assert _get(guard.port, f"127.0.0.1:{guard.port}", Origin="http://evil.example", **ws) == 403  # another site's socket
+        assert len(guard.refused) == 5
     finally:
         stop_server(server)
 

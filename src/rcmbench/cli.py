@@ -638,6 +638,8 @@ def view_cmd(
     port: int = typer.Option(8765, help="Port on 127.0.0.1 (0: any free port)."),
     browser: bool = typer.Option(True, "--browser/--no-browser", help="Open the default browser."),
     stride: int = typer.Option(1, min=1, help="Use every n-th step."),
+    at: float = typer.Option(0.0, "--at", min=0.0, help="Open the timeline at this time [s] (viser's page cannot "
+                                                           "read a #t= from its URL)."),
 ) -> None:
     """Replay recorded runs in the browser: timeline, overlaid runs, camera image and plots (viser)."""
     import time
@@ -650,7 +652,7 @@ def view_cmd(
     for d in run_dirs:
         _checked(read_run, d)
     server = start_server(port)
-    Replay(server, run_dirs, stride=stride)
+    Replay(server, run_dirs, stride=stride, at=at)
     console.print(f"serving {len(run_dirs)} run(s) at {url_of(server)}  (Ctrl-C to stop)")
     if browser:
         webbrowser.open(url_of(server))

@@ -120,3 +120,35 @@ def test_every_motion_is_a_valid_trajectory():
 def test_play_refuses_an_unknown_arm_before_starting():
     res = CliRunner().invoke(app, ["play", "--robot", "nope", "--no-browser"])
     assert res.exit_code == 2 and "unknown arm 'nope'" in res.output
+
+
+def test_a_dragged_target_is_followed_back_to_the_desired_features(playground):
+    pg = playground
+    pg.paused = True
+    for _ in range(30):
+        pg.step_once()  # settled on the held target
+    pg.drag_target(np.asarray(pg.live.path.position(pg.live.t)) * 1e3 + [30.0, 0.0, 0.0])
+    pg.step_once()
+    row = pg.live.last_row()
+    after_drag = np.hypot(row["s1"] - row["sd1"], row["s2"] - row["sd2"])  # centroid from the desired one [px]
+    for _ in range(40):
+        pg.step_once()
+    row = pg.live.last_row()
+    later = np.hypot(row["s1"] - row["sd1"], row["s2"] - row["sd2"])
+    assert after_drag > 10.0 and later < 0.3 * after_drag
+
+
+def test_switching_the_controller_in_the_page_switches_the_server(have_browser, playground):
+    from selenium.webdriver.common.by import By
+
+    pg = playground
+    with Chromium((1280, 1400)) as b:
+        b.driver.get(url_of(pg.server))
+        wait_for(b.driver, "return document.body.innerText.includes('controller')")
+        boxes = [e for e in b.driver.find_elements(By.CSS_SELECTOR, "input") if e.get_attribute("value") == "qp1"]
+        assert boxes, "no controller dropdown showing qp1"
+        boxes[0].click()
+        option = wait_for(b.driver, "return [...document.querySelectorAll('[role=option]')].find(o => o.innerText.trim() == 'qp3')")
+        option.click()
+        assert _until(lambda: pg.live.scenario.controller.name == "qp3")
+    assert pg.live.events[-1].kind == "switch" and "qp3" in pg.live.events[-1].detail

@@ -141,3 +141,21 @@ def test_flexible_runs_draw_the_bent_section(have_browser, tmp_path):
     finally:
         stop_server(server)
     assert write_animation(run_dir, tmp_path / "flex.gif", stride=5) == 5
+
+
+def test_the_replay_opens_at_the_time_asked_for(runs):
+    import pinocchio as pin
+
+    server = start_server(0)
+    try:
+        replay = Replay(server, runs[:1], at=2.0)
+        assert replay.t == pytest.approx(2.0) and replay.time.value == pytest.approx(2.0)
+        row = replay.runs[0].trace.iloc[replay.k[0]]
+        assert row["t"] == pytest.approx(2.0)
+        pe = np.array([row["pe_x"], row["pe_y"], row["pe_z"]]) * 1e-3
+        pb = np.array([row["pb_x"], row["pb_y"], row["pb_z"]]) * 1e-3
+        np.testing.assert_allclose(replay.scenes[0].shaft.position, 0.5 * (pb + pe), atol=1e-9)  # the scene shows t = 2 s
+        R = pin.Quaternion(*replay.scenes[0].shaft.wxyz).toRotationMatrix()
+        np.testing.assert_allclose(R[:, 2], (pe - pb) / np.linalg.norm(pe - pb), atol=1e-6)
+    finally:
+        stop_server(server)

@@ -7,6 +7,7 @@ imageio writes the frames; MP4 uses the ffmpeg binary of the imageio-ffmpeg whee
 
 from __future__ import annotations
 
+import contextlib
 import time
 from pathlib import Path
 
@@ -97,23 +98,33 @@ def write_animations(run_dir: Path, outs: list[Path], fps: float = 10.0, stride:
                 import imageio_ffmpeg  # noqa: F401 - the ffmpeg binary imageio writes MP4 with
             except ImportError:
                 raise ValueError("MP4 needs the video extra: pip install 'rcmbench[video]'") from None
-    frames = list(render_frames(run_dir, fps, stride, size, progress))
-    for out in outs:
-        _write(out, frames, fps)
-    return len(frames)
+    n = 0
+
+    def stream(paths: list[Path]) -> None:  # every frame into every file as it is rendered
+        nonlocal n
+        import imageio.v2 as imageio
+
+        with contextlib.ExitStack() as stack:
+            writers = [stack.enter_context(imageio.get_writer(p, **_options(p, fps))) for p in paths]
+            for frame in render_frames(run_dir, fps, stride, size, progress):
+                for w in writers:
+                    w.append_data(frame)
+                n += 1
+
+    def nest(i: int, paths: list[Path]) -> None:  # each file written atomically (a temporary, then renamed)
+        if i == len(outs):
+            stream(paths)
+        else:
+            write_with(outs[i], lambda p: nest(i + 1, [*paths, p]))
+
+    nest(0, [])
+    return n
 
 
-def _write(out: Path, frames: list[np.ndarray], fps: float) -> None:
-    import imageio.v2 as imageio
-
-    def write(path: Path) -> None:
-        gif = out.suffix.lower() == ".gif"
-        opts = dict(mode="I", duration=1.0 / fps, loop=0) if gif else dict(fps=fps, codec="libx264", macro_block_size=2)
-        with imageio.get_writer(path, **opts) as w:
-            for f in frames:
-                w.append_data(f)
-
-    write_with(out, write)  # atomically: a reader never sees half an animation
+def _options(path: Path, fps: float) -> dict:
+    if path.suffix.lower() == ".gif":
+        return dict(mode="I", duration=1.0 / fps, loop=0)
+    return dict(fps=fps, codec="libx264", macro_block_size=2)
 
 
 def write_animation(run_dir: Path, out: Path, fps: float = 10.0, stride: int = 1, size=(800, 400), progress=None) -> int:

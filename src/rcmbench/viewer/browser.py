@@ -7,10 +7,13 @@ from __future__ import annotations
 import shutil
 import tempfile
 
-FLAGS = ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+FLAGS = ("--headless=new", "--no-sandbox", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",
          "--disable-renderer-backgrounding", "--disable-background-timer-throttling",
-         "--disable-backgrounding-occluded-windows", "--enable-unsafe-swiftshader", "--hide-scrollbars")
+         "--disable-backgrounding-occluded-windows", "--hide-scrollbars",
+         # WebGL on Mesa's llvmpipe through ANGLE's EGL back end (2.5x faster than SwiftShader here);
+         # SwiftShader where Mesa's EGL is missing
+         "--use-gl=angle", "--use-angle=gl-egl", "--ignore-gpu-blocklist", "--enable-unsafe-swiftshader")
 
 
 class BrowserMissing(RuntimeError):

@@ -146,9 +146,10 @@ def add_plots(gui, trace: pd.DataFrame, units: dict, x_range: tuple[float, float
 
 
 class Replay:
-    """Runs on a live viser server with a timeline; ``seek``/``play`` drive it from Python too."""
+    """Runs on a live viser server with a timeline, opened at ``at`` [s]; ``seek``/``toggle`` drive it
+    from Python too."""
 
-    def __init__(self, server, run_dirs: list[Path], stride: int = 1):
+    def __init__(self, server, run_dirs: list[Path], stride: int = 1, at: float = 0.0):
         self.server = server
         configure(server)
         self.runs = [RecordedRun.load(Path(d), stride) for d in run_dirs]
@@ -188,7 +189,7 @@ class Replay:
         self._moving_slider = False
         self.t = 0.0
         self.k = [0] * len(self.runs)
-        self.seek(0.0)
+        self.seek(at)
         self._thread = threading.Thread(target=self._loop, daemon=True)
         self._thread.start()
 
