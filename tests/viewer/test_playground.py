@@ -75,6 +75,8 @@ def test_switching_perturbing_and_refusals(playground):
     assert (p.image_noise_px, p.latency_steps, p.trocar_offset_mm[0]) == (1.5, 3, 2.0)
     pg.K_s.value = 3.0
     assert np.allclose(pg.live.scenario.controller.gains.K_s, 3.0)
+    pg.weights["W_u"].value = -2.0
+    assert pg.live.scenario.controller.weights.W_u == pytest.approx(1e-2)
     kinds = [e.kind for e in pg.live.events]
     assert kinds.count("switch") == 2 and "perturbation" in kinds and "gains" in kinds
 
@@ -152,3 +154,15 @@ def test_switching_the_controller_in_the_page_switches_the_server(have_browser, 
         option.click()
         assert _until(lambda: pg.live.scenario.controller.name == "qp3")
     assert pg.live.events[-1].kind == "switch" and "qp3" in pg.live.events[-1].detail
+
+
+def test_the_playground_page_fits_from_1024_px_wide(have_browser, playground):
+    pg = playground
+    with Chromium((1024, 700)) as b:
+        b.driver.get(url_of(pg.server))
+        body = wait_for(b.driver, "return document.body.innerText.includes('Perturb') && document.body.innerText")
+        width = b.driver.execute_script("return document.documentElement.scrollWidth")
+        canvas = b.driver.execute_script("const c = document.querySelector('canvas').getBoundingClientRect(); return [c.right, c.width];")
+    for panel in ("Run", "Method", "Gains and limits", "Target", "Perturb"):
+        assert panel in body, panel
+    assert width <= 1024 and canvas[0] <= 1024 and canvas[1] > 300

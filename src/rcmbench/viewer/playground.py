@@ -135,6 +135,13 @@ class Playground:
                                         initial_value=float(vmax if vmax is not None else 180.0))
             self.r_max = gui.add_slider("VFI r_max [mm]", min=0.1, max=10.0, step=0.1, initial_value=float(sc.rcm.r_max or 1.0))
             self.eta = gui.add_slider("VFI eta [1/s]", min=0.1, max=10.0, step=0.1, initial_value=float(sc.rcm.eta or 1.0))
+            w = sc.controller.weights
+            self.weights = {name: gui.add_slider(f"log10 {name} [{unit}]", min=lo, max=hi, step=0.1,
+                                                 initial_value=round(float(np.log10(np.mean(getattr(w, name)))), 1))
+                            for name, unit, lo, hi in (("W_u", "-", -6.0, 0.0), ("W_s", "-", -3.0, 3.0), ("W_rcm", "-", 0.0, 8.0))}
+        for h in self.weights.values():
+            h.on_update(lambda _: self.apply("gains", {"controller": {"weights": {
+                name: float(10.0 ** h.value) for name, h in self.weights.items()}}}))
         for h in (self.K_s, self.K_rcm):
             h.on_update(lambda _: self.apply("gains", {"controller": {"gains": {"K_s": self.K_s.value, "K_rcm": self.K_rcm.value}}}))
         self.v_max.on_update(lambda _: self.apply("limits", {"limits": {"joint_velocity": self.v_max.value}}))
