@@ -642,18 +642,25 @@ def view_cmd(
                                                            "read a #t= from its URL)."),
 ) -> None:
     """Replay recorded runs in the browser: timeline, overlaid runs, camera image and plots (viser)."""
-    import time
-    import webbrowser
-
     from rcmbench.results import read_run
     from rcmbench.viewer.replay import Replay
-    from rcmbench.viewer.server import start_server, stop_server, url_of
+    from rcmbench.viewer.server import start_server, url_of
 
     for d in run_dirs:
         _checked(read_run, d)
     server = start_server(port)
     Replay(server, run_dirs, stride=stride, at=at)
-    console.print(f"serving {len(run_dirs)} run(s) at {url_of(server)}  (Ctrl-C to stop)")
+    _serve(server, f"serving {len(run_dirs)} run(s) at {url_of(server)}  (Ctrl-C to stop)", browser)
+
+
+def _serve(server, line: str, browser: bool) -> None:
+    """Print ``line``, open the page if asked, and serve until Ctrl-C."""
+    import time
+    import webbrowser
+
+    from rcmbench.viewer.server import stop_server, url_of
+
+    console.print(line)
     if browser:
         webbrowser.open(url_of(server))
     try:
@@ -691,11 +698,8 @@ def play_cmd(
     out: Path = typer.Option(Path("playground"), "--out", help="Folder for saved recordings (run folders session001, ...)."),
 ) -> None:
     """Drive a live simulation in the browser: drag the target, switch methods, perturb, record."""
-    import time
-    import webbrowser
-
     from rcmbench.viewer.playground import Playground
-    from rcmbench.viewer.server import start_server, stop_server, url_of
+    from rcmbench.viewer.server import start_server, url_of
 
     try:
         sc = _play_scenario(scenario, robot)
@@ -704,14 +708,7 @@ def play_cmd(
     console.print("starting the simulation (the first run after an install compiles the control step, once) ...")
     server = start_server(port)
     Playground(server, sc, out=out)
-    console.print(f"playground at {url_of(server)}  (recordings go to {out}; Ctrl-C to stop)")
-    if browser:
-        webbrowser.open(url_of(server))
-    try:
-        while True:
-            time.sleep(3600)
-    except KeyboardInterrupt:
-        stop_server(server)
+    _serve(server, f"playground at {url_of(server)}  (recordings go to {out}; Ctrl-C to stop)", browser)
 
 
 def main() -> None:  # pragma: no cover - console entry point
