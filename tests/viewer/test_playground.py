@@ -166,3 +166,43 @@ def test_the_playground_page_fits_from_1024_px_wide(have_browser, playground):
     for panel in ("Run", "Method", "Gains and limits", "Target", "Perturb"):
         assert panel in body, panel
     assert width <= 1024 and canvas[0] <= 1024 and canvas[1] > 300
+
+
+def test_dragging_the_gizmo_in_the_page_moves_the_target_and_the_camera_follows(have_browser, playground):
+    import pinocchio as pin
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+
+    pg = playground
+    pg.paused = True
+    for _ in range(30):
+        pg.step_once()
+    with Chromium((1280, 900)) as b:
+        b.driver.get(url_of(pg.server))
+        cam = client_of(pg.server).camera
+        wait_for(b.driver, "return document.body.innerText.includes('Perturb')")
+        time.sleep(1.0)
+        canvas = b.driver.find_element(By.CSS_SELECTOR, "canvas")
+        W, H = b.driver.execute_script("const r = arguments[0].getBoundingClientRect(); return [r.width, r.height];", canvas)
+        R, f = pin.Quaternion(*cam.wxyz).toRotationMatrix(), (H / 2) / np.tan(cam.fov / 2)
+
+        def pixel(p):  # where the page draws p [m] (viser's camera: OpenCV axes)
+            x = R.T @ (np.asarray(p) - cam.position)
+            return np.array([f * x[0] / x[2] + W / 2, f * x[1] / x[2] + H / 2])
+
+        p0 = np.asarray(pg.gizmo.position)
+        grab, further = pixel(p0 + [0.04, 0.0, 0.0]), pixel(p0 + [0.06, 0.0, 0.0])  # on the gizmo's x arrow
+        step = (further - grab) / np.linalg.norm(further - grab) * 6.0
+        chain = ActionChains(b.driver).move_to_element_with_offset(canvas, grab[0] - W / 2, grab[1] - H / 2).click_and_hold()
+        for _ in range(3):
+            chain = chain.move_by_offset(step[0], step[1])
+        chain.release().perform()
+        assert _until(lambda: pg.live.path.hold[0] > p0[0] + 0.005)  # moved along x, by the page
+    assert "target" in [e.kind for e in pg.live.events]
+    pg.step_once()
+    row = pg.live.last_row()
+    moved = np.hypot(row["s1"] - row["sd1"], row["s2"] - row["sd2"])
+    for _ in range(40):
+        pg.step_once()
+    row = pg.live.last_row()
+    assert moved > 2.0 and np.hypot(row["s1"] - row["sd1"], row["s2"] - row["sd2"]) < 0.3 * moved
