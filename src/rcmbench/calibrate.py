@@ -240,16 +240,17 @@ def straight_down_branches(design: SceneConfig, camera_mm=(-110.9, 585.4, 144.25
     return found
 
 
-def score_scene(scene: SceneConfig, cases=None) -> list:
-    """Run every bundled case (or ``cases``) on ``scene`` and return the evaluated claims."""
+def score_scene(scene: SceneConfig, cases=None, overrides: dict | None = None) -> list:
+    """Run every bundled case (or ``cases``) on ``scene``, each scenario with ``overrides`` (a partial
+    scenario mapping) merged in, and return the evaluated claims."""
     from rcmbench.api import run
-    from rcmbench.cases import bundled_cases
+    from rcmbench.cases import bundled_cases, deep_merge
     from rcmbench.report.claims import RunView, evaluate_claims
 
     views = {}
     for case in bundled_cases() if cases is None else cases:
         for name, sc in case.scenarios.items():
-            d = sc.model_dump()
+            d = deep_merge(sc.model_dump(), overrides or {})
             d["scene"] = scene.model_dump()
             r = run(d)
             views[(case.id, name)] = RunView(r.metrics, r.trace)

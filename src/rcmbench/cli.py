@@ -236,6 +236,8 @@ def reproduce_cmd(
     scope: str = typer.Option("rigid", help="rigid: the paper's cases; flexible: also every case on the flexible scope."),
     robot: str = typer.Option("ur5", "--robot", help="The arm (ur5, ur10, panda, xarm7), or all: every arm and a "
                                                      "cross-robot table of the claims."),
+    robustness: Path = typer.Option(Path("robustness"), "--robustness", help="A folder of rcmbench robustness: its "
+                                    "claims_robustness.csv, when there, becomes the report's robustness section."),
 ) -> None:
     """Re-run every case study of the paper; write runs, figures, claims.json and the report."""
     from rcmbench.cases import bundled_cases
@@ -268,7 +270,7 @@ def reproduce_cmd(
         def tick(name: str) -> None:  # after each run, whatever its outcome
             progress.update(task, advance=1, description=f"reproduce ({name})")
 
-        rep = reproduce(out, progress=tick, cases=cases, replays=replays, scope=scope, robot=robot)
+        rep = reproduce(out, progress=tick, cases=cases, replays=replays, scope=scope, robot=robot, robustness=robustness)
     _show(summary_table(list(rep.results.values()), title="Runs (RCM errors in {rcm}: x, y lateral, z axial)"))
     claims = Table(title="Claims against the paper")
     for col in ("id", "criterion", "measured", "pass"):
@@ -459,15 +461,15 @@ def bench_cmd(
     console.print(f"wrote {json_out}")
 
 
-def _sweep_progress():
+def _sweep_progress(unit: str = "runs"):
     from rich.progress import TimeRemainingColumn
 
-    return Progress(TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(), TextColumn("runs"),
+    return Progress(TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(), TextColumn(unit),
                     TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=console)
 
 
-def _run_sweep_with_progress(total_specs, fn, already_done: int = 0, label: str = "sweep"):
-    with _sweep_progress() as progress:
+def _run_sweep_with_progress(total_specs, fn, already_done: int = 0, label: str = "sweep", unit: str = "runs"):
+    with _sweep_progress(unit) as progress:
         task = progress.add_task(label, total=total_specs, completed=already_done)
         failures = []
 
@@ -559,6 +561,53 @@ def matrix_cmd(
     df = res["metrics"]
     console.print(f"{len(df)} runs, {int((df['status'] != 'completed').sum())} did not complete; wrote "
                   f"{out / 'metrics.parquet'} (+ .csv, .md) and {len(res['heatmaps']) // 2} heatmaps in {out / 'heatmaps'}")
+
+
+@app.command("robustness")
+def robustness_cmd(
+    out: Path = typer.Option(Path("robustness"), "--out", help="Output folder (re-running resumes)."),
+    samples: int = typer.Option(2000, "--samples", min=1, max=1_000_000, help="Set-ups in the Sobol design."),
+    seed: int = typer.Option(0, min=0, help="Seed of the scrambled Sobol design."),
+    robot: str = typer.Option("ur5", "--robot", help="The arm (ur5, ur10, panda, xarm7): its paper design scene."),
+    space: Path = typer.Option(None, "--space", help="A space file (default: the bundled paper_space.toml)."),
+    cases: list[str] = typer.Option(None, "--case", help="Run only these cases (repeat; default: all six)."),
+    workers: int = typer.Option(None, min=1, help="Local worker processes (default: all cores)."),
+    scheduler: str = typer.Option(None, help="Dask scheduler address, e.g. tcp://HOST:8786."),
+    restart: bool = typer.Option(False, "--restart", help="Discard the samples of a different design in OUT."),
+) -> None:
+    """Which of the paper's claims hold over the space of its unstated parameters (a Sobol design)."""
+    from rcmbench.robot_files import BUNDLED_ARMS
+    from rcmbench.robustness.pipeline import ALL_CASES, run_robustness, specs_for
+    from rcmbench.sweep.execute import pending
+
+    if robot not in BUNDLED_ARMS:
+        _fail(f"--robot: unknown arm '{robot}'; allowed: {', '.join(BUNDLED_ARMS)}")
+    chosen = tuple(cases) if cases else ALL_CASES
+    unknown = [c for c in chosen if c not in ALL_CASES]
+    if unknown:
+        _fail(f"--case: unknown case {', '.join(unknown)}; allowed: {', '.join(ALL_CASES)}")
+    try:
+        specs = specs_for(samples, seed, space, robot, chosen)
+    except ConfigError as e:
+        _fail_config(e)
+    except ValueError as e:  # a space file that does not validate
+        _fail(f"{space}: {e}")
+    done = 0 if restart else len(specs) - len(pending(specs, out))
+    command = " ".join(["rcmbench robustness", f"--samples {samples}", f"--seed {seed}", f"--robot {robot}"]
+                       + [f"--case {c}" for c in (cases or [])] + ([f"--space {space}"] if space else []))
+    res = _run_sweep_with_progress(len(specs), lambda tick: run_robustness(
+        out, samples, seed, space, robot, chosen, workers, scheduler, progress=tick, restart=restart, command=command),
+        done, label="robustness", unit="samples")
+    console.print(f"{res['counts']['finished']} samples done now, {res['counts']['skipped']} already done; by status: "
+                  + ", ".join(f"{k} {v}" for k, v in res["statuses"].items()))
+    table = Table(title="Claims over the design (95 % Wilson intervals)")
+    for h in ("claim", "holds [%]", "95 % interval [%]", "samples", "decisive parameters"):
+        table.add_column(h)
+    for _, r in res["claims"].iterrows():
+        table.add_row(r["claim"], f"{100 * r['holds_fraction']:.1f}", f"{100 * r['ci95_low']:.1f}-{100 * r['ci95_high']:.1f}",
+                      str(r["samples"]), r["decisive_parameters"])
+    _show(table)
+    console.print(f"wrote {out / 'claims_robustness.csv'}, {out / 'samples.parquet'}, {out / 'figures'}")
 
 
 @app.command("throughput")

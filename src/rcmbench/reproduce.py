@@ -9,6 +9,7 @@ and the reproduction goes on; claims that need it then fail, saying so.
 from __future__ import annotations
 
 import json
+import shutil
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -41,6 +42,7 @@ class Reproduction:
     by_robot: dict = field(default_factory=dict)  # arm -> its claims (``--robot all``)
     posture: list = field(default_factory=list)  # rows of :func:`posture_study` (redundant arms)
     vfi: object = None  # :class:`rcmbench.vfi_study.VfiStudy` (UR5 only)
+    robustness: dict | None = None  # :func:`read_robustness` of a robustness folder, when one was given
     wall_time_s: float = 0.0
 
 
@@ -168,6 +170,8 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
         doc.add(Table(["question", "run", "variant", "measured"],
                       [[r.question, r.run, r.variant, r.measured] for r in rep.sensitivity]))
 
+    if rep.robustness is not None:
+        add_robustness(doc, rep.robustness)
     if len(rep.by_robot) > 1:
         from rcmbench.robot_files import BUNDLED_ARMS
 
@@ -430,6 +434,37 @@ def explanations(sens: list[SensitivityRow]) -> dict[str, str]:
     }
 
 
+def read_robustness(folder: Path) -> dict | None:
+    """The latest ``rcmbench robustness`` results in ``folder`` (its claims table and how it was made), or
+    None when there are none."""
+    folder = Path(folder)
+    if not (folder / "claims_robustness.csv").is_file() or not (folder / "robustness.json").is_file():
+        return None
+    return {"claims": pd.read_csv(folder / "claims_robustness.csv"),
+            "meta": json.loads((folder / "robustness.json").read_text()),
+            "figure": folder / "figures" / "claims_hold_fraction.png"}
+
+
+def add_robustness(doc: Document, rob: dict) -> None:
+    """The report's robustness section: each claim's hold fraction over the design, its decisive
+    parameters, and how the design was made."""
+    meta, claims = rob["meta"], rob["claims"]
+    statuses = ", ".join(f"{k} {v}" for k, v in meta.get("statuses", {}).items())
+    doc.add(Heading("Robustness: the claims over the space of unstated set-ups"))
+    doc.add(Paragraph(
+        f"Made by `{meta.get('command') or 'rcmbench robustness'}`: a scrambled Sobol design of {meta['samples']} set-ups "
+        f"(seed {meta['seed']}, arm {meta['robot']}, cases {', '.join(meta['cases'])}) over the space of "
+        f"{meta['space']}, each calibrated to the paper's stated initial conditions and scored with the claims above "
+        f"(samples by outcome: {statuses}; {'complete' if meta.get('complete') else 'INCOMPLETE: resume the command'}). "
+        "Hold fractions with 95 % Wilson intervals; the decisive parameters are the two with the largest first-order "
+        "index S (the pass rate's variance explained by the parameter alone)."))
+    doc.add(Table(["claim", "holds [%]", "95 % interval [%]", "samples", "decisive parameters"],
+                  [[r.claim, f"{100 * r.holds_fraction:.1f}", f"{100 * r.ci95_low:.1f}-{100 * r.ci95_high:.1f}",
+                    str(r.samples), r.decisive_parameters] for r in claims.itertuples()]))
+    if rob.get("figure") is not None and Path(rob["figure"]).is_file():
+        doc.add(Figure(rob["figure"], "The claims' hold fractions over the design (95 % intervals)."))
+
+
 def write_replays(results, out: Path) -> dict[tuple[str, str], Path]:
     """Each run's self-contained replay.html, beside its trace."""
     from rcmbench.viewer.replay import export_html
@@ -443,11 +478,12 @@ def is_reproduction(folder: Path) -> bool:
 
 
 def reproduce(out: Path, progress=None, cases: list[Case] | None = None, replays: bool = True,
-              scope: str = "rigid", robot: str = "ur5") -> Reproduction:
+              scope: str = "rigid", robot: str = "ur5", robustness: Path | None = None) -> Reproduction:
     """The paper's cases on the rigid scope; with ``scope="flexible"`` also on the flexible scope.
 
     ``robot``: the arm (its calibrated ``paper_<robot>`` scene; ``ur5`` is the paper scene), or
     ``"all"``: every bundled arm, the UR5's cases as the main ones and a cross-robot table of claims.
+    ``robustness``: a folder ``rcmbench robustness`` wrote; its results become a section of the report.
 
     ``out`` is refreshed whole: everything is written into a temporary sibling that then replaces
     it (:func:`rcmbench.outputs.write_folder`), so a reader never sees runs, figures and report of
@@ -464,7 +500,8 @@ def reproduce(out: Path, progress=None, cases: list[Case] | None = None, replays
     check_output_folder(out, "reproduce", refresh=True, also_ours=is_reproduction)
     start = time.perf_counter()
     cases = cases if cases is not None else bundled_cases()
-    rep = write_folder(out, lambda tmp: _reproduce_into(tmp, progress, cases, replays, scope, start, robot),
+    rob = read_robustness(robustness) if robustness is not None else None
+    rep = write_folder(out, lambda tmp: _reproduce_into(tmp, progress, cases, replays, scope, start, robot, rob),
                        command="reproduce")
     moved = lambda p: out / Path(p).relative_to(rep.out)  # noqa: E731 - paths in the temporary folder, now in out
     rep.figures = [moved(p) for p in rep.figures]
@@ -474,7 +511,7 @@ def reproduce(out: Path, progress=None, cases: list[Case] | None = None, replays
 
 
 def _reproduce_into(out: Path, progress, cases: list[Case], replays: bool, scope: str, start: float,
-                    robot: str = "ur5") -> Reproduction:
+                    robot: str = "ur5", robustness: dict | None = None) -> Reproduction:
     from rcmbench.cases import flexible_cases
     from rcmbench.robot_files import BUNDLED_ARMS
 
@@ -513,6 +550,12 @@ def _reproduce_into(out: Path, progress, cases: list[Case], replays: bool, scope
     rep.replays = write_replays(results, out) if replays else {}
     figs = make_figures(main + flex, results, out / "figures")
     rep.figures = [p for v in figs.values() for p, _ in v]
+    if robustness is not None:  # its figure copied beside the others, so the report's links stay inside out
+        rep.robustness = dict(robustness)
+        if Path(robustness["figure"]).is_file():
+            rep.robustness["figure"] = out / "figures" / "robustness_hold_fraction.png"
+            shutil.copyfile(robustness["figure"], rep.robustness["figure"])
+            rep.figures.append(rep.robustness["figure"])
     ic = initial_conditions(next(iter(main[0].scenarios.values())).scene)
     rep.wall_time_s = time.perf_counter() - start
     build_report(rep, main + flex, figs, ic).write(out / "report.md", out / "report.html")

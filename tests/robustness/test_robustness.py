@@ -1,0 +1,128 @@
+"""A small robustness design: deterministic, resumable, the same on Dask, failures counted, and
+scored by the report's own claim code."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from rcmbench.report.claims import CLAIM_IDS
+from rcmbench.robustness import sample as sample_module
+from rcmbench.robustness.pipeline import run_robustness, specs_for
+from rcmbench.robustness.sample import run_sample
+from rcmbench.robustness.space import design, load_space
+from rcmbench.robustness.summary import first_order, wilson
+
+CASES = ("case1", "case3")
+N = 16
+
+
+def _table(out):
+    df = pd.read_parquet(out / "samples.parquet")
+    return df.drop(columns=["wall_s"])
+
+
+@pytest.fixture(scope="module")
+def local(tmp_path_factory):
+    out = tmp_path_factory.mktemp("rob") / "local"
+    res = run_robustness(out, samples=N, seed=7, cases=CASES, workers=2)
+    return out, res
+
+
+def test_the_design_is_seeded_and_inside_the_space():
+    space = load_space()
+    a, b, c = design(space, 32, seed=1), design(space, 32, seed=1), design(space, 32, seed=2)
+    pd.testing.assert_frame_equal(a, b)
+    assert not a.equals(c)
+    for k, (lo, hi) in space.parameters.items():
+        assert a[k].between(lo, hi).all(), k
+    assert a["ik_branch"].dtype.kind == "i"
+
+
+def test_a_small_design_scores_the_claims_of_its_cases(local):
+    out, res = local
+    assert res["complete"] and sum(res["statuses"].values()) == N
+    claims = pd.read_csv(out / "claims_robustness.csv")
+    assert set(claims["claim"]) == {"C1.1", "C1.2", "C1.3", "C3.1", "C3.2"}  # the claims of Cases 1 and 3
+    assert ((claims["ci95_low"] <= claims["holds_fraction"]) & (claims["holds_fraction"] <= claims["ci95_high"])).all()
+    assert (claims["samples"] == res["statuses"].get("scored", 0)).all()
+    meta = json.loads((out / "robustness.json").read_text())
+    assert meta["samples"] == N and meta["seed"] == 7 and meta["cases"] == list(CASES)
+    for name in ("claims_hold_fraction", "claims_sensitivity", "claims_partial_dependence"):
+        assert (out / "figures" / f"{name}.png").stat().st_size > 5000
+
+
+def test_the_scoring_is_the_reports_own(local, monkeypatch):
+    """One sample scored again through the report's claim code gives the same passes and numbers."""
+    from rcmbench.calibrate import score_scene
+
+    out, _ = local
+    df = _table(out)
+    row = df[df["status"] == "scored"].iloc[0]
+    spec = [s for s in specs_for(N, 7, cases=CASES) if s.run_id == row["sample"]][0]
+    captured = {}
+    real = sample_module.score_scene
+
+    def spy(scene, cases, overrides):
+        captured.update(scene=scene, cases=cases, overrides=overrides)
+        return real(scene, cases, overrides)
+
+    monkeypatch.setattr(sample_module, "score_scene", spy)
+    rec = run_sample(spec)
+    again = {c.id: c for c in score_scene(captured["scene"], captured["cases"], captured["overrides"])}
+    for cid, c in rec["claims"].items():
+        assert c["pass"] == again[cid].passed and c["measured"] == again[cid].measured
+        assert float(row[f"{cid} pass"]) == float(c["pass"])
+
+
+def test_resuming_after_an_interruption_gives_the_same_table(local, tmp_path):
+    out, _ = local
+    part = tmp_path / "resumed"
+    first = run_robustness(part, samples=N, seed=7, cases=CASES, workers=1, max_runs=5)
+    assert first["counts"]["finished"] == 5 and not first["complete"]
+    again = run_robustness(part, samples=N, seed=7, cases=CASES, workers=2)
+    assert again["counts"] == {"total": N, "skipped": 5, "finished": N - 5}
+    pd.testing.assert_frame_equal(_table(part), _table(out))
+
+
+def test_dask_gives_the_same_table(local, tmp_path):
+    from dask.distributed import Client, LocalCluster
+
+    out, _ = local
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, Client(cluster) as client:
+        run_robustness(tmp_path / "dask", samples=N, seed=7, cases=CASES, scheduler=client)
+    pd.testing.assert_frame_equal(_table(tmp_path / "dask"), _table(out))
+
+
+def test_samples_that_cannot_be_calibrated_are_counted(tmp_path):
+    space = tmp_path / "far.toml"
+    space.write_text('design = "paper_design"\n[parameters]\nbase_x = [-3000.0, -2500.0]\nbase_y = [900.0, 900.0]\n')
+    res = run_robustness(tmp_path / "far", samples=4, seed=0, space_path=space, cases=("case1",), workers=1)
+    assert res["statuses"] == {"no_branch": 4}  # 2.5 m away: the arm cannot reach the stated camera pose
+    df = _table(tmp_path / "far")
+    assert len(df) == 4 and df[[f"{c} pass" for c in CLAIM_IDS]].isna().all().all()
+    assert res["claims"].empty
+
+
+def test_the_interval_and_the_index():
+    lo, hi = wilson(8, 10)
+    assert lo == pytest.approx(0.4902, abs=1e-3) and hi == pytest.approx(0.9433, abs=1e-3)
+    x = pd.Series(np.linspace(0, 1, 200), name="L_rod [mm]")
+    assert first_order(x, pd.Series((x > 0.5).astype(float))) > 0.9  # decided by x
+    rng = np.random.default_rng(0)
+    assert first_order(x, pd.Series(rng.integers(0, 2, 200).astype(float))) < 0.1  # unrelated
+
+
+def test_the_report_adds_the_robustness_section(local, tmp_path):
+    from rcmbench.cases import bundled_cases
+    from rcmbench.reproduce import reproduce
+
+    out, _ = local
+    cases = [c for c in bundled_cases() if c.id == "case1"]
+    rep = reproduce(tmp_path / "rep", cases=cases, replays=False, robustness=out)
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "Robustness: the claims over the space of unstated set-ups" in md
+    assert f"a scrambled Sobol design of {N} set-ups (seed 7" in md and "| C1.3 |" in md
+    assert (tmp_path / "rep" / "figures" / "robustness_hold_fraction.png").is_file()
+    assert rep.robustness is not None
