@@ -14,7 +14,7 @@ from rcmbench.robustness.sample import run_sample
 from rcmbench.robustness.space import design, load_space
 from rcmbench.robustness.summary import first_order, wilson
 
-CASES = ("case1", "case3")
+CASES = ("case1", "case2")
 N = 16
 
 
@@ -44,7 +44,7 @@ def test_a_small_design_scores_the_claims_of_its_cases(local):
     out, res = local
     assert res["complete"] and sum(res["statuses"].values()) == N
     claims = pd.read_csv(out / "claims_robustness.csv")
-    assert set(claims["claim"]) == {"C1.1", "C1.2", "C1.3", "C3.1", "C3.2"}  # the claims of Cases 1 and 3
+    assert set(claims["claim"]) == {"C1.1", "C1.2", "C1.3", "C2.1", "C2.2", "C2.3"}  # the claims of Cases 1 and 2
     assert ((claims["ci95_low"] <= claims["holds_fraction"]) & (claims["holds_fraction"] <= claims["ci95_high"])).all()
     assert (claims["samples"] == res["statuses"].get("scored", 0)).all()
     meta = json.loads((out / "robustness.json").read_text())
