@@ -8,6 +8,7 @@ and the controllers' shared settings.
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -61,7 +62,9 @@ def design(space: Space, n: int, seed: int) -> pd.DataFrame:
     from scipy.stats import qmc
 
     names = list(space.parameters)
-    u = qmc.Sobol(d=len(names), scramble=True, seed=seed).random(n)
+    with warnings.catch_warnings():  # the first n points; n a power of two keeps the sequence's balance (scipy says so)
+        warnings.filterwarnings("ignore", message="The balance properties of Sobol")
+        u = qmc.Sobol(d=len(names), scramble=True, seed=seed).random(n)
     lo = np.array([space.parameters[k][0] for k in names])
     hi = np.array([space.parameters[k][1] for k in names])
     x = lo + u * (hi - lo)
