@@ -99,7 +99,7 @@ class LiveRun:
         self.events = [Event(0.0, "start", self.pair_label())]
 
     def _new_buffer(self) -> None:
-        self.buf = TraceBuffer(1024, self.sim._nq_trace, self.sim.features.n)
+        self.buf = TraceBuffer(1024, self.sim.n_trace_q, self.sim.features.n)
         self.extra = np.full((1024, 3), np.nan)  # per row: sigma_max, fallback (0/1), step [us]
 
     def pair_label(self) -> str:
@@ -179,7 +179,7 @@ class LiveRun:
     def _carry(self, new: ScenarioConfig) -> None:
         old_sim, u_old = self.sim, self.u
         sim = Simulation(new, path=self.path)
-        n_joint = old_sim._nq_trace
+        n_joint = old_sim.n_trace_q
         u = sim.u0.copy()
         u[:n_joint] = u_old[:n_joint]
         if sim.rcm.extra_variables:

@@ -135,8 +135,8 @@ class Simulation:
             self.active[nq : nq + nb] = False
         self.locked = not self.active.all()
         self.watch = TrocarWatch(sc.termination, sc.scene.scope.L_rod)
-        self._nq_trace = nq + nb  # the trace's q columns: arm joints, then bending angles
-        self._index = TraceBuffer(0, self._nq_trace, nf).index
+        self.n_trace_q = nq + nb  # the trace's q columns: arm joints, then bending angles
+        self._index = TraceBuffer(0, self.n_trace_q, nf).index
         self.plan = StepPlan(self, compiled)
         self.control_step = self.plan.step  # one control step (:mod:`rcmbench.sim.step`)
         self.reset()
@@ -183,7 +183,7 @@ class Simulation:
         status = res.status
         row[index["solver_ok"]] = 1.0 if status is SolveStatus.OK else 0.0
         if res.u_dot is not st.command:  # the controller replaced the law's command (a failed step's zero)
-            nq, nf, i_dq, i_s = self._nq_trace, self.features.n, index["dq1"], index["s1"]
+            nq, nf, i_dq, i_s = self.n_trace_q, self.features.n, index["dq1"], index["s1"]
             row[i_dq : i_dq + nq] = res.u_dot[:nq]
             if self.n_u > nq:
                 row[index["dlam"]] = res.u_dot[nq]
@@ -202,7 +202,7 @@ class Simulation:
     def run(self, progress=None) -> "tuple[TraceBuffer, Termination, RunStats]":
         """Run the loop; ``progress(k, K)`` is called after each step when given."""
         dt = self.scenario.dt
-        buf = TraceBuffer(self.n_steps, self._nq_trace, self.features.n)
+        buf = TraceBuffer(self.n_steps, self.n_trace_q, self.features.n)
         D = buf.data
         self.reset()
         u = self.u0.copy()
