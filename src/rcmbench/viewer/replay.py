@@ -9,6 +9,7 @@ inside: it opens from the file system with nothing fetched).
 
 from __future__ import annotations
 
+import functools
 import threading
 import time
 from dataclasses import dataclass
@@ -74,6 +75,17 @@ class RecordedRun:
 
     def view(self, k: int):
         return view_of(self.trace.iloc[k], self.robot, self.info["camera"], self.desired_poly)
+
+    @functools.cached_property
+    def plots(self):
+        """:func:`plot_columns` of the whole trace, computed once."""
+        return plot_columns(self.trace, self.info.get("units") or {})
+
+
+def run_scenes(server, runs: list[RecordedRun]) -> list[RunScene]:
+    """One :class:`RunScene` per run, each in its colour (arms tinted when there are several)."""
+    return [RunScene(server.scene, r.robot, r.info["camera"], prefix=f"/run{i}", color=PALETTE[i % len(PALETTE)],
+                     tint_arm=len(runs) > 1) for i, r in enumerate(runs)]
 
 
 def camera_placement(base: np.ndarray, ptro: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -153,9 +165,7 @@ class Replay:
         self.server = server
         configure(server)
         self.runs = [RecordedRun.load(Path(d), stride) for d in run_dirs]
-        many = len(self.runs) > 1
-        self.scenes = [RunScene(server.scene, r.robot, r.info["camera"], prefix=f"/run{i}", color=PALETTE[i % len(PALETTE)],
-                                tint_arm=many) for i, r in enumerate(self.runs)]
+        self.scenes = run_scenes(server, self.runs)
         place_camera(server.initial_camera, run_placement(self.runs[0]))
         self.T = max(float(r.t[-1]) for r in self.runs)
         self.dt = min(float(np.median(np.diff(r.t))) if len(r.t) > 1 else 0.1 for r in self.runs)
@@ -237,9 +247,7 @@ class Replay:
             last = now
 
     def _set_visible(self, i: int, on: bool) -> None:
-        sc = self.scenes[i]
-        for h in [*sc.links, sc.shaft, sc.trocar, sc.rcm, sc.target, sc.frustum] + ([sc.bend] if sc.bend else []):
-            h.visible = on
+        self.scenes[i].set_visible(on)
 
     def _draw_plots(self, force: bool = False) -> None:
         now = time.perf_counter()
@@ -248,8 +256,7 @@ class Replay:
         self._last_plot = now
         i = [r.name for r in self.runs].index(self.selected.value)
         k = self.k[i] + 1
-        run = self.runs[i]
-        for plot, (_, x, _, ys) in zip(self.plots, plot_columns(run.trace, run.info.get("units") or {})):
+        for plot, (_, x, _, ys) in zip(self.plots, self.runs[i].plots):
             plot.data = (x[:k], *[y[:k] for y in ys])
 
 
@@ -260,9 +267,7 @@ def export_html(run_dirs: list[Path], out: Path, stride: int = 1, progress=None)
     server = start_server()
     try:
         configure(server)
-        many = len(runs) > 1
-        scenes = [RunScene(server.scene, r.robot, r.info["camera"], prefix=f"/run{i}", color=PALETTE[i % len(PALETTE)],
-                           tint_arm=many) for i, r in enumerate(runs)]
+        scenes = run_scenes(server, runs)
         place_camera(server.initial_camera, run_placement(runs[0]))
         rec = server.get_scene_serializer()
         times = np.unique(np.concatenate([r.t for r in runs]))

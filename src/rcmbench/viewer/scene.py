@@ -129,6 +129,10 @@ class RunScene:
         self.frustum = scene.add_camera_frustum(f"{prefix}/camera", fov=2.0 * np.arctan(h / (2.0 * fy)), aspect=w / h,
                                                 scale=0.05, color=color, format="jpeg", thickness=0.0015)
 
+    def set_visible(self, on: bool) -> None:
+        for h in [*self.links, self.shaft, self.trocar, self.rcm, self.target, self.frustum] + ([self.bend] if self.bend else []):
+            h.visible = on
+
     def show(self, v: View, bend_points: np.ndarray | None = None, image: bool = True) -> None:
         """Move every object to ``v`` (call inside ``server.atomic()`` to update them as one)."""
         for handle, M in zip(self.links, self.meshes.poses(v.q)):
