@@ -14,7 +14,7 @@ from pathlib import Path
 
 from rcmbench.outputs import write_file, write_marker
 from rcmbench.robustness.sample import run_sample, sample_spec
-from rcmbench.robustness.space import design, load_space
+from rcmbench.robustness.space import INTEGER, design, load_space
 from rcmbench.robustness.summary import claims_table, figures, samples_table, status_counts
 from rcmbench.sweep.execute import execute, load_records
 from rcmbench.sweep.pipeline import prepare_folder, sweep_lock
@@ -27,7 +27,7 @@ def specs_for(n: int, seed: int, space_path=None, robot: str = "ur5", cases=ALL_
     space = load_space(space_path)
     design_name = space.design if robot == "ur5" else f"{space.design}_{robot}"
     points = design(space, n, seed)
-    return [sample_spec(i, {k: (int(v) if k == "ik_branch" else float(v)) for k, v in row.items()}, seed, design_name,
+    return [sample_spec(i, {k: (int(v) if k in INTEGER else float(v)) for k, v in row.items()}, seed, design_name,
                         tuple(cases)) for i, row in enumerate(points.to_dict("records"))]
 
 

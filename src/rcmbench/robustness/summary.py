@@ -128,7 +128,7 @@ def figures(df: pd.DataFrame, claims: pd.DataFrame, out: Path) -> list[Path]:
     fig, axes = plt.subplots(len(claims), 2, figsize=(7.0, 1.6 * len(claims) + 0.6), squeeze=False)
     for row, (_, c) in zip(axes, claims.iterrows()):
         y = df[f"{c['claim']} pass"]
-        for ax, p in zip(row, [s.split(" (S")[0] for s in c["decisive_parameters"].split("; ")]):
+        for ax, p in zip(row, sorted(params, key=lambda q: c[f"S {q}"], reverse=True)[:2]):
             ok = y.notna()
             xs, ys = df.loc[ok, p], y[ok]
             g = pd.DataFrame({"x": xs, "y": ys, "b": _bins(xs)}).groupby("b")

@@ -15,12 +15,12 @@ time it was chosen (then held at its end).
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from rcmbench.cases import deep_merge
 from rcmbench.config import ConfigError, ScenarioConfig, validate_scenario
 from rcmbench.control.base import SolveStatus
 from rcmbench.scene.target import PYTHON_PATH, Trajectory, make_trajectory
@@ -63,16 +63,6 @@ class Event:
         return {"t": self.t, "kind": self.kind, "detail": self.detail}
 
 
-def _merge(base: dict, changes: dict) -> dict:
-    out = copy.deepcopy(base)
-    for key, value in changes.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = _merge(out[key], value)
-        else:
-            out[key] = copy.deepcopy(value)
-    return out
-
-
 @dataclass
 class LiveRun:
     """One live session. ``step()`` advances it; ``change()`` alters its scenario mid-run."""
@@ -82,10 +72,13 @@ class LiveRun:
     events: list[Event] = field(default_factory=list)
 
     def __post_init__(self):
-        sc = self.scenario
-        self.path = LivePath(make_trajectory(sc.trajectory, sc.T).position(0.0))
-        self.initial = sc
-        self._start(sc)
+        self.initial = self.scenario
+        self.path = LivePath(self._start_position())
+        self._start(self.scenario)
+
+    def _start_position(self) -> np.ndarray:
+        """Where the initial scenario's target is at t = 0 [m]."""
+        return make_trajectory(self.initial.trajectory, self.initial.T).position(0.0)
 
     # -- state --------------------------------------------------------------------------------
     def _start(self, sc: ScenarioConfig) -> None:
@@ -168,7 +161,7 @@ class LiveRun:
         data = self.scenario.model_dump(mode="json")
         for key in replace:
             data.pop(key, None)
-        data = _merge(data, changes)
+        data = deep_merge(data, changes)
         new = validate_scenario(data, source="playground")
         if new.features.set != self.scenario.features.set and self.recording:
             raise ConfigError("playground", [("features.set", "cannot change the feature set while recording (the "
@@ -211,7 +204,7 @@ class LiveRun:
         events = self.events
         kept = {k: getattr(self.scenario, k) for k in ("rcm", "controller", "features", "limits")}
         sc = self.initial.model_copy(update=kept)
-        self.path.hold_at(make_trajectory(self.initial.trajectory, self.initial.T).position(0.0))
+        self.path.hold_at(self._start_position())
         self._start(sc)
         self.events = events + [Event(0.0, "reset", self.pair_label())]
 

@@ -65,8 +65,9 @@ class RecordedRun:
         name = f"{info.get('case') or ''}/{info.get('run') or Path(run_dir).name}".strip("/")
         return cls(name, tr, info, robot, desired_polygon_of(info, tr), bent_section(robot, tr))
 
-    @property
+    @functools.cached_property
     def t(self) -> np.ndarray:
+        """The trace's times [s] (read once: every seek and export frame looks them up)."""
         return self.trace["t"].to_numpy(dtype=float)
 
     def index_at(self, t: float) -> int:

@@ -32,17 +32,19 @@ def _xyz(row: pd.Series, name: str) -> np.ndarray:
     return np.array([row[f"{name}_x"], row[f"{name}_y"], row[f"{name}_z"]], dtype=float) * MM
 
 
+def _wxyz(q: pin.Quaternion) -> np.ndarray:
+    x, y, z, w = q.normalized().coeffs()  # pinocchio stores (x, y, z, w); viser takes (w, x, y, z)
+    return np.array([w, x, y, z])
+
+
 def wxyz(R: np.ndarray) -> np.ndarray:
     """The unit quaternion (w, x, y, z) of a rotation matrix."""
-    x, y, z, w = pin.Quaternion(np.asarray(R, dtype=float)).normalized().coeffs()
-    return np.array([w, x, y, z])
+    return _wxyz(pin.Quaternion(np.asarray(R, dtype=float)))
 
 
 def z_to(direction: np.ndarray) -> np.ndarray:
     """(w, x, y, z) of the rotation taking the z axis to ``direction``."""
-    q = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), np.asarray(direction, dtype=float))
-    x, y, z, w = q.normalized().coeffs()
-    return np.array([w, x, y, z])
+    return _wxyz(pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), np.asarray(direction, dtype=float)))
 
 
 def look_at_pose(position: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0)) -> np.ndarray:
