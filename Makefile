@@ -11,7 +11,7 @@ PLUGIN := $(VENV)/.plugin-installed
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test,bench,dask,video]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test,bench,dask,video,search]'
 	touch $(STAMP)
 
 # the example plug-in (examples/plugin): installed for the tests, which cover it like a bundled method
@@ -47,7 +47,7 @@ test-wheel: $(STAMP) browser
 	rm -rf build/dist $(WHEEL_VENV)
 	$(BIN)/python -m pip wheel --quiet --no-deps --wheel-dir build/dist . examples/plugin
 	$(PYTHON) -m venv $(WHEEL_VENV)
-	$(WHEEL_VENV)/bin/python -m pip install --quiet -c constraints.txt "$$(ls build/dist/rcmbench-*.whl)[test,bench,dask,video]"
+	$(WHEEL_VENV)/bin/python -m pip install --quiet -c constraints.txt "$$(ls build/dist/rcmbench-*.whl)[test,bench,dask,video,search]"
 	$(WHEEL_VENV)/bin/python -m pip install --quiet --no-deps build/dist/rcmbench_example_plugin-*.whl
 	$(WHEEL_VENV)/bin/python -c "import rcmbench; assert 'site-packages' in rcmbench.__file__, rcmbench.__file__; print('testing', rcmbench.__file__)"
 	$(WHEEL_VENV)/bin/python -m pytest -q -p no:cacheprovider

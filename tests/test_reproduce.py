@@ -73,8 +73,9 @@ def test_run_json_is_strict_json(reproduction):
 def test_claims_json_has_every_claim_with_its_fields(claims):
     assert list(claims) == CLAIM_IDS
     for c in claims.values():
-        assert set(c) == {"id", "claim", "paper", "measured", "criterion", "pass"}
+        assert set(c) == {"id", "claim", "paper", "measured", "criterion", "pass", "margin"}
         assert isinstance(c["pass"], bool) and c["measured"] and c["criterion"]
+        assert (c["margin"] >= 0.0 if c["pass"] else c["margin"] <= 0.0), c  # the margin's sign is the verdict
 
 
 EXPECTED_FIGURES = [

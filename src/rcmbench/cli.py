@@ -273,10 +273,11 @@ def reproduce_cmd(
         rep = reproduce(out, progress=tick, cases=cases, replays=replays, scope=scope, robot=robot, robustness=robustness)
     _show(summary_table(list(rep.results.values()), title="Runs (RCM errors in {rcm}: x, y lateral, z axial)"))
     claims = Table(title="Claims against the paper")
-    for col in ("id", "criterion", "measured", "pass"):
+    for col in ("id", "criterion", "measured", "margin [%]", "pass"):
         claims.add_column(col, overflow="fold")
     for c in rep.claims:
-        claims.add_row(c.id, c.criterion, c.measured, Text("PASS", style="green") if c.passed else Text("FAIL", style="red"))
+        claims.add_row(c.id, c.criterion, c.measured, f"{100 * c.margin:+.1f}",
+                       Text("PASS", style="green") if c.passed else Text("FAIL", style="red"))
     _show(claims)
     for key, err in rep.errors.items():
         console.print(f"run {key[0]}/{key[1]} failed: {err}", style="red")
@@ -608,6 +609,65 @@ def robustness_cmd(
                       str(r["samples"]), r["decisive_parameters"])
     _show(table)
     console.print(f"wrote {out / 'claims_robustness.csv'}, {out / 'samples.parquet'}, {out / 'figures'}")
+
+
+@app.command("best-setup")
+def best_setup_cmd(
+    out: Path = typer.Option(Path("robustness/best"), "--out", help="Output folder (re-running resumes or extends)."),
+    trials: int = typer.Option(400, "--trials", min=1, max=100_000, help="Set-ups to try in all."),
+    seed: int = typer.Option(0, min=0, help="Seed of the TPE sampler."),
+    batch: int = typer.Option(8, "--batch", min=1, max=1000, help="Trials asked at once (they run in parallel)."),
+    start_from: Path = typer.Option(Path("robustness"), "--from", help="A folder of rcmbench robustness: its best "
+                                    "samples are the first trials (skipped when it has none)."),
+    n_start: int = typer.Option(16, "--start", min=0, help="How many of those samples."),
+    robot: str = typer.Option("ur5", "--robot", help="The arm (ur5, ur10, panda, xarm7): its paper design scene."),
+    space: Path = typer.Option(None, "--space", help="A space file (default: the bundled paper_space.toml)."),
+    workers: int = typer.Option(None, min=1, help="Local worker processes (default: all cores)."),
+    scheduler: str = typer.Option(None, help="Dask scheduler address, e.g. tcp://HOST:8786."),
+    restart: bool = typer.Option(False, "--restart", help="Discard the trials of a different search in OUT."),
+) -> None:
+    """Search the space of unstated parameters for the set-up with the most claims and the widest margins (TPE)."""
+    from rcmbench.robot_files import BUNDLED_ARMS
+    from rcmbench.robustness.best import run_search
+    from rcmbench.robustness.space import load_space
+
+    if robot not in BUNDLED_ARMS:
+        _fail(f"--robot: unknown arm '{robot}'; allowed: {', '.join(BUNDLED_ARMS)}")
+    try:
+        load_space(space)
+    except ConfigError as e:
+        _fail_config(e)
+    except ValueError as e:  # a space file that does not validate
+        _fail(f"{space}: {e}")
+    command = " ".join(["rcmbench best-setup", f"--trials {trials}", f"--seed {seed}", f"--batch {batch}",
+                        f"--from {start_from}", f"--start {n_start}", f"--robot {robot}"] + ([f"--space {space}"] if space else []))
+    res = _run_sweep_with_progress(trials, lambda tick: run_search(
+        out, trials, seed, batch, space, robot, start_from=start_from, n_start=n_start, workers=workers,
+        scheduler=scheduler, progress=tick, restart=restart, command=command), label="best-setup", unit="trials")
+    console.print(f"{res['counts']['finished']} trials done now; by status: "
+                  + ", ".join(f"{k} {v}" for k, v in res["statuses"].items()))
+    best = res.get("best")
+    if best is None:
+        console.print("no trial could be calibrated and scored", style="red")
+        raise typer.Exit(code=1)
+    console.print(f"best: trial {best['trial']}, {best['claims_passed']} of {len(best['claims'])} claims, score "
+                  f"{best['score']:.3f}; failing: {', '.join(best['failing']) or 'none'}")
+    table = Table(title="The best set-up's claims")
+    for h in ("claim", "pass", "margin [%]", "measured"):
+        table.add_column(h, overflow="fold")
+    for cid, c in best["claims"].items():
+        table.add_row(cid, "PASS" if c["pass"] else "FAIL", f"{100 * c['margin']:+.1f}", c["measured"])
+    _show(table)
+    if res["conflicts"]:
+        table = Table(title="Claims the best set-up fails, and the claims they rarely hold with")
+        for h in ("claim", "with", "together [%]", "parameter", "where it holds", "where the other holds"):
+            table.add_column(h, overflow="fold")
+        for r in res["conflicts"]:
+            table.add_row(r["claim"], r["other"], f"{100 * r['together_fraction']:.0f}", r["parameter"],
+                          f"{r['claim_mean']:.4g}", f"{r['other_mean']:.4g}")
+        _show(table)
+    console.print(f"wrote {out / 'best.json'}, {out / 'best_scene.toml'}, {out / 'trials.parquet'}, "
+                  f"{out / 'conflicts.csv'}, {out / 'figures'}")
 
 
 @app.command("throughput")

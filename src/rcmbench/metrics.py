@@ -7,7 +7,9 @@ lateral, z axial).
 "Converged" follows SPEC section 8: on a moving target, at T every feature error is at most half
 its initial value or within the band (2 px, 2 px, 1 mm, 3 deg); on a static target every error
 is within (1 px, 1 px, 1 mm, 0.5 deg). The convergence time is the first time after which every
-error stays within the band until the end.
+error stays within the band until the end. Its margin, ``features_convergence_margin``, is the
+smallest over the features of the larger of (band - e_T) / band and, on a moving target,
+(e_0 / 2 - e_T) / (e_0 / 2): dimensionless, >= 0 exactly when converged (-1 for a run that stops).
 """
 
 from __future__ import annotations
@@ -93,12 +95,19 @@ def compute_metrics(
         m[f"final_abs_feature_error_{name}_{unit}"] = float(err[-1, i]) if len(err) else float("nan")
     band = feature_band(feature_set, static_target)
     if len(err):
-        within = err[-1] <= np.asarray(band)[: len(names)]
+        b = np.asarray(band)[: len(names)]
+        within = err[-1] <= b
+        margin = (b - err[-1]) / b
         if not static_target:
             within |= err[-1] <= 0.5 * err[0]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                halved = np.where(err[0] > 0.0, (0.5 * err[0] - err[-1]) / (0.5 * err[0]), -np.inf)
+            margin = np.maximum(margin, halved)
         m["features_converged"] = bool(np.all(within)) and reason == "completed"
+        m["features_convergence_margin"] = float(np.min(margin)) if reason == "completed" else -1.0
     else:
         m["features_converged"] = False
+        m["features_convergence_margin"] = -1.0
     m["convergence_time_s"] = convergence_time(valid["t"].to_numpy(), err, band) if len(err) else float("nan")
 
     q = trace[[c for c in trace.columns if c.startswith("q") and c[1:].isdigit()]].to_numpy()

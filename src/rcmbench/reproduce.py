@@ -157,8 +157,12 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
         "`rcmbench reproduce` in this folder; claims that do not reproduce are shown failing with the measurements. "
         f"Wall time of the whole reproduction, figures included: {rep.wall_time_s:.1f} s."))
     doc.add(Heading("Claims"))
-    doc.add(Table(["id", "claim", "paper", "measured", "criterion", "pass"],
-                  [[c.id, c.claim, c.paper, c.measured, c.criterion, "PASS" if c.passed else "FAIL"] for c in rep.claims],
+    doc.add(Paragraph("Margin: how far the measured numbers are from the criterion's thresholds, relative to each "
+                      "threshold (the smallest over an \"and\", the largest over an \"or\", a yes/no condition "
+                      "counting +/-100 %); a claim holds exactly when its margin is not negative."))
+    doc.add(Table(["id", "claim", "paper", "measured", "criterion", "margin [%]", "pass"],
+                  [[c.id, c.claim, c.paper, c.measured, c.criterion, f"{100 * c.margin:+.1f}", "PASS" if c.passed else "FAIL"]
+                   for c in rep.claims],
                   ["pass" if c.passed else "fail" for c in rep.claims]))
     why = explanations(rep.sensitivity)
     for c in rep.claims:
@@ -171,7 +175,7 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
                       [[r.question, r.run, r.variant, r.measured] for r in rep.sensitivity]))
 
     if rep.robustness is not None:
-        add_robustness(doc, rep.robustness)
+        add_robustness(doc, rep.robustness, passed)
     if len(rep.by_robot) > 1:
         from rcmbench.robot_files import BUNDLED_ARMS
 
@@ -440,12 +444,14 @@ def read_robustness(folder: Path) -> dict | None:
     folder = Path(folder)
     if not (folder / "claims_robustness.csv").is_file() or not (folder / "robustness.json").is_file():
         return None
+    best = folder / "best" / "best.json"
     return {"claims": pd.read_csv(folder / "claims_robustness.csv"),
             "meta": json.loads((folder / "robustness.json").read_text()),
-            "figure": folder / "figures" / "claims_hold_fraction.png"}
+            "figure": folder / "figures" / "claims_hold_fraction.png",
+            "best": json.loads(best.read_text()) if best.is_file() else None}
 
 
-def add_robustness(doc: Document, rob: dict) -> None:
+def add_robustness(doc: Document, rob: dict, paper_passed: int | None = None) -> None:
     """The report's robustness section: each claim's hold fraction over the design, its decisive
     parameters, and how the design was made."""
     meta, claims = rob["meta"], rob["claims"]
@@ -463,6 +469,36 @@ def add_robustness(doc: Document, rob: dict) -> None:
                     str(r.samples), r.decisive_parameters] for r in claims.itertuples()]))
     if rob.get("figure") is not None and Path(rob["figure"]).is_file():
         doc.add(Figure(rob["figure"], "The claims' hold fractions over the design (95 % intervals)."))
+    if rob.get("best"):
+        add_best_setup(doc, rob["best"], paper_passed)
+
+
+def add_best_setup(doc: Document, info: dict, paper_passed: int | None) -> None:
+    """What ``rcmbench best-setup`` found: the set-up with the most claims, and the claims that conflict."""
+    doc.add(Heading("The best set-up found in that space", 3))
+    best = info.get("best")
+    if best is None:
+        doc.add(Paragraph(f"`{info.get('command') or 'rcmbench best-setup'}` scored no set-up."))
+        return
+    params = ", ".join(f"{k} {v:.4g}" for k, v in best["parameters"].items())
+    versus = "" if paper_passed is None else (
+        f" The paper scene above reproduces {paper_passed}; "
+        + ("the best set-up reproduces more, and should become the paper scene (see docs/scene.md)."
+           if best["claims_passed"] > paper_passed else "no set-up found reproduces more."))
+    doc.add(Paragraph(
+        f"Made by `{info.get('command') or 'rcmbench best-setup'}` ({info['trials']} trials, TPE seed {info['seed']}, "
+        f"{'complete' if info.get('complete') else 'INCOMPLETE: resume the command'}): the most claims first, then the "
+        f"widest mean margin. Best: trial {best['trial']}, {best['claims_passed']} of {len(best['claims'])} claims "
+        f"(failing: {', '.join(best['failing']) or 'none'}), with {params}.{versus}"))
+    if info.get("conflicts"):
+        doc.add(Paragraph(
+            f"Each claim the best set-up fails, with the claims it holds with least often over "
+            f"{info.get('conflicts_over', 'the')} scored set-ups (the design and the trials), and the parameter that "
+            "separates them most (its mean where each claim holds)."))
+        doc.add(Table(["claim", "with", "together [%]", "parameter", "mean where the claim holds",
+                       "mean where the other holds"],
+                      [[r["claim"], r["other"], f"{100 * r['together_fraction']:.0f}", r["parameter"],
+                        f"{r['claim_mean']:.4g}", f"{r['other_mean']:.4g}"] for r in info["conflicts"]]))
 
 
 def write_replays(results, out: Path) -> dict[tuple[str, str], Path]:

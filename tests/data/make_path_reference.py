@@ -13,21 +13,24 @@ from pathlib import Path
 import pandas as pd
 
 import rcmbench
-from rcmbench.config import load_scene, resolve_scene_path
+from rcmbench.config import load_scene
 from rcmbench.variants import RCM_VARIANTS
 
 LINE = {"kind": "line", "start": [-50.0, 525.0, 5.0], "end": [50.0, 525.0, 5.0]}
 HELIX = {"kind": "helix"}
 
 
+HERE = Path(__file__).parent  # the scenes these runs were recorded on (the paper scenes of that time), pinned
+
+
 def _flex(locked: bool = False) -> dict:
-    d = load_scene(resolve_scene_path("paper_flexible", None)).model_dump(mode="json")
+    d = load_scene(HERE / "reference_scene_flexible.toml").model_dump(mode="json")
     d["scope"]["bending_locked"] = locked
     return d
 
 
 def _paper() -> dict:
-    return load_scene(resolve_scene_path("paper", None)).model_dump(mode="json")
+    return load_scene(HERE / "reference_scene.toml").model_dump(mode="json")
 
 
 def scenarios() -> dict[str, dict]:

@@ -11,7 +11,8 @@ from pathlib import Path
 import pandas as pd
 
 import rcmbench
-from rcmbench.cases import bundled_cases
+from rcmbench.cases import bundled_cases, deep_merge
+from rcmbench.config import load_scene
 
 # every controller and every RCM model appears at least once
 RUNS = [
@@ -24,11 +25,25 @@ COLUMNS = (
 )
 
 
+# the scene and shared settings the reference was recorded with (the paper scene and data/cases/common.toml
+# of that time), pinned so that a later choice of paper scene leaves the check against the reference intact
+SCENE = Path(__file__).with_name("reference_scene.toml")
+SETTINGS = {"controller": {"gains": {"K_s": 2.0, "K_rcm": 5.0}, "weights": {"W_u": 1e-3, "W_s": 1.0, "W_rcm": 1e4}},
+            "limits": {"joint_velocity": 30.0}}
+
+
+def scenario(cid: str, name: str) -> dict:
+    """A bundled case's run on the reference's scene and settings."""
+    sc = {c.id: c for c in bundled_cases()}[cid].scenarios[name]
+    d = deep_merge(sc.model_dump(), SETTINGS)
+    d["scene"] = load_scene(SCENE).model_dump()
+    return d
+
+
 def reference_frame() -> pd.DataFrame:
-    cases = {c.id: c for c in bundled_cases()}
     frames = []
     for cid, name in RUNS:
-        tr = rcmbench.run(cases[cid].scenarios[name]).trace
+        tr = rcmbench.run(scenario(cid, name)).trace
         cols = [c for c in COLUMNS if c in tr.columns]
         f = tr[["k", "t"] + cols].copy()
         f.insert(0, "run", f"{cid}/{name}")

@@ -73,6 +73,7 @@ def test_the_scoring_is_the_reports_own(local, monkeypatch):
     again = {c.id: c for c in score_scene(captured["scene"], captured["cases"], captured["overrides"])}
     for cid, c in rec["claims"].items():
         assert c["pass"] == again[cid].passed and c["measured"] == again[cid].measured
+        assert c["margin"] == again[cid].margin and row[f"{cid} margin"] == c["margin"]
         assert float(row[f"{cid} pass"]) == float(c["pass"])
 
 
@@ -126,3 +127,12 @@ def test_the_report_adds_the_robustness_section(local, tmp_path):
     assert f"a scrambled Sobol design of {N} set-ups (seed 7" in md and "| C1.3 |" in md
     assert (tmp_path / "rep" / "figures" / "robustness_hold_fraction.png").is_file()
     assert rep.robustness is not None
+
+
+def test_restart_discards_the_samples_of_another_design(tmp_path):
+    out = tmp_path / "restarted"
+    run_robustness(out, samples=2, seed=7, cases=("case1",), workers=1)
+    again = run_robustness(out, samples=2, seed=8, cases=("case1",), workers=1, restart=True)
+    assert again["counts"]["finished"] == 2  # nothing of seed 7 is taken for seed 8's samples
+    want = design(load_space(), 2, seed=8)
+    np.testing.assert_allclose(_table(out)["base_x [mm]"], want["base_x"])

@@ -14,8 +14,7 @@ import pandas as pd
 import pytest
 
 import rcmbench
-from rcmbench.cases import bundled_cases
-from tests.data.make_reference import RUNS, reference_frame
+from tests.data.make_reference import RUNS, reference_frame, scenario
 
 REFERENCE = Path(__file__).parents[1] / "data" / "reference_traces.parquet"
 TOLERANCE = [  # (column pattern, absolute tolerance in the column's unit)
@@ -72,7 +71,7 @@ def test_trace_matches_the_reference(frames, run):
 def test_a_real_change_is_far_outside_the_tolerances(frames):
     ref = frames[0]
     ref = ref[ref["run"] == "case4a/qp2"].drop(columns="run").reset_index(drop=True)
-    d = {c.id: c for c in bundled_cases()}["case4a"].scenarios["qp2"].model_dump()
+    d = scenario("case4a", "qp2")
     d["controller"]["gains"]["K_s"] = d["controller"]["gains"]["K_s"] * (1 + 1e-6)  # one part in a million
     tr = rcmbench.run(d).trace[list(ref.columns)]
     assert max(violations(ref, tr).values()) > 100.0

@@ -17,17 +17,21 @@ from rcmbench.robustness.sample import run_sample, sample_spec
 from rcmbench.robustness.space import INTEGER, design, load_space
 from rcmbench.robustness.summary import claims_table, figures, samples_table, status_counts
 from rcmbench.sweep.execute import execute, load_records
-from rcmbench.sweep.pipeline import prepare_folder, sweep_lock
+from rcmbench.sweep.pipeline import enter_folder, prepare_folder, sweep_lock
 from rcmbench.sweep.spec import sweep_hash
 
 ALL_CASES = ("case1", "case2", "case3", "case4a", "case4b", "case5")
 
 
+def design_name(space, robot: str) -> str:
+    """The design scene of ``space`` for ``robot`` (``paper_design``, ``paper_design_panda``, ...)."""
+    return space.design if robot == "ur5" else f"{space.design}_{robot}"
+
+
 def specs_for(n: int, seed: int, space_path=None, robot: str = "ur5", cases=ALL_CASES) -> list:
     space = load_space(space_path)
-    design_name = space.design if robot == "ur5" else f"{space.design}_{robot}"
     points = design(space, n, seed)
-    return [sample_spec(i, {k: (int(v) if k in INTEGER else float(v)) for k, v in row.items()}, seed, design_name,
+    return [sample_spec(i, {k: (int(v) if k in INTEGER else float(v)) for k, v in row.items()}, seed, design_name(space, robot),
                         tuple(cases)) for i, row in enumerate(points.to_dict("records"))]
 
 
@@ -38,7 +42,7 @@ def run_robustness(out: Path, samples: int = 2000, seed: int = 0, space_path=Non
     specs = specs_for(samples, seed, space_path, robot, cases)
     digest = prepare_folder(out, specs, restart)
     with sweep_lock(out):
-        prepare_folder(out, specs, restart, digest)
+        enter_folder(out, specs, restart, digest)
         meta = {"hash": sweep_hash(specs), "runs": len(specs), "robustness": {
             "samples": samples, "seed": seed, "robot": robot, "cases": list(cases),
             "space": str(space_path or "paper_space (bundled)"), "command": command}}

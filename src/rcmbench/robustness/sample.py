@@ -34,35 +34,40 @@ def _cases(ids):
     return [c for c in bundled_cases() if c.id in set(ids)]
 
 
-def run_sample(spec: RunSpec) -> dict:
-    """Calibrate, run and score one sample; never raises (an exception is recorded as ``error``)."""
+def calibrated(design_name: str, point: dict):
+    """The scene a sample describes, calibrated: (status, scene, overrides, residuals); the scene is
+    None unless the status is ``scored`` (then it meets the stated initial conditions)."""
     from rcmbench.config import load_scene, resolve_scene_path
 
+    design = load_scene(resolve_scene_path(design_name, None))
+    scene, overrides = apply(design, point)
+    branches = straight_down_branches(scene)
+    if not branches:
+        return "no_branch", None, overrides, {}
+    q = branches[int(point.get("ik_branch", 0)) % len(branches)]
+    d = scene.model_dump()
+    d["robot"]["q0"] = tuple(float(v) for v in rad_to_deg(q))
+    scene, fit = calibrate(type(scene).model_validate(d))
+    ic = initial_conditions(scene)
+    residuals = {c.name: c.residual for c in ic["checks"]} | {"fit_cost": fit["cost"]}
+    if not all(c.ok for c in ic["checks"]):
+        return "not_calibrated", None, overrides, residuals
+    if not plausible(ic):
+        return "implausible", None, overrides, residuals
+    return "scored", scene, overrides, residuals
+
+
+def run_sample(spec: RunSpec) -> dict:
+    """Calibrate, run and score one sample; never raises (an exception is recorded as ``error``)."""
     t0 = time.perf_counter()
     rec = {"run_id": spec.run_id, "motion": spec.motion, "pair": spec.pair, "point": spec.point,
            "repetition": 0, "seed": spec.seed, "scenario": spec.scenario, "status": "error", "error": None,
            "residuals": {}, "claims": {}, "metrics": {}}
     try:
-        design = load_scene(resolve_scene_path(spec.scenario["design"], None))
-        scene, overrides = apply(design, spec.point)
-        branches = straight_down_branches(scene)
-        if not branches:
-            rec["status"] = "no_branch"
-            return rec
-        q = branches[int(spec.point.get("ik_branch", 0)) % len(branches)]
-        d = scene.model_dump()
-        d["robot"]["q0"] = tuple(float(v) for v in rad_to_deg(q))
-        scene, fit = calibrate(type(scene).model_validate(d))
-        ic = initial_conditions(scene)
-        rec["residuals"] = {c.name: c.residual for c in ic["checks"]} | {"fit_cost": fit["cost"]}
-        if not all(c.ok for c in ic["checks"]):
-            rec["status"] = "not_calibrated"
-            return rec
-        if not plausible(ic):
-            rec["status"] = "implausible"
-            return rec
-        rec["claims"] = score(scene, overrides, _cases(spec.scenario["cases"]))
-        rec["status"] = "scored"
+        status, scene, overrides, rec["residuals"] = calibrated(spec.scenario["design"], spec.point)
+        if status == "scored":
+            rec["claims"] = score(scene, overrides, _cases(spec.scenario["cases"]))
+        rec["status"] = status
     except Exception as e:  # recorded, never fatal to the design
         rec["error"] = "".join(traceback.format_exception_only(type(e), e)).strip()
     finally:
@@ -71,9 +76,9 @@ def run_sample(spec: RunSpec) -> dict:
 
 
 def score(scene, overrides: dict, cases) -> dict:
-    """Every claim whose runs are among ``cases``: {id: {"pass", "measured"}} (the report's criteria)."""
-    return {c.id: {"pass": bool(c.passed), "measured": c.measured}
+    """Every claim whose runs are among ``cases``: {id: {"pass", "measured", "margin"}} (the report's criteria)."""
+    return {c.id: {"pass": bool(c.passed), "measured": c.measured, "margin": float(c.margin)}
             for c in score_scene(scene, cases, overrides) if c.criterion != "run missing"}
 
 
-__all__ = ["STATUSES", "run_sample", "sample_spec", "score"]
+__all__ = ["STATUSES", "calibrated", "run_sample", "sample_spec", "score"]

@@ -35,7 +35,7 @@ Z95 = 1.959963984540054
 
 def samples_table(records: list[dict]) -> pd.DataFrame:
     """One row per sample: id, status, parameters, calibration residuals, each claim's pass (NaN where
-    not scored) and measured text."""
+    not scored), measured text and margin (:mod:`rcmbench.report.claims`)."""
     rows = []
     for r in records:
         row = {"sample": r["run_id"], "status": r["status"], "error": r.get("error"), "wall_s": r.get("wall_s")}
@@ -45,6 +45,7 @@ def samples_table(records: list[dict]) -> pd.DataFrame:
             c = (r.get("claims") or {}).get(cid)
             row[f"{cid} pass"] = np.nan if c is None else float(c["pass"])
             row[f"{cid} measured"] = None if c is None else c["measured"]
+            row[f"{cid} margin"] = np.nan if c is None else float(c.get("margin", np.nan))
         rows.append(row)
     return pd.DataFrame(rows).sort_values("sample").reset_index(drop=True)
 

@@ -123,11 +123,13 @@ def execute(
     progress: Callable[[dict], None] | None = None,
     max_runs: int | None = None,
     run_fn: Callable[[RunSpec], dict] = run_one,
+    runner: "Runner | None" = None,
 ) -> dict:
     """Run every pending spec; returns counts. ``max_runs`` stops after that many (for tests).
 
     ``workers``: processes of the local pool (default: all cores; 1 runs in this process).
     ``scheduler``: a Dask scheduler address (``tcp://host:8786``) or a ``dask.distributed.Client``.
+    ``runner``: a :func:`runner` kept open across calls (its workers stay up between batches).
     """
     out = Path(out)
     todo = pending(specs, out)
@@ -143,14 +145,39 @@ def execute(
         if progress:
             progress(record)
 
-    if scheduler is not None:
-        _execute_dask(todo, scheduler, run_fn, take)
-    elif (workers or os.cpu_count() or 1) == 1:
+    if runner is not None:
+        runner.run(todo, run_fn, take)
+    else:
+        with open_runner(workers, scheduler) as r:
+            r.run(todo, run_fn, take)
+    return {"total": len(specs), "skipped": skipped, "finished": finished}
+
+
+class Runner:
+    """Runs specs and hands each record to ``take`` as it finishes (in this process, on a local pool,
+    or on Dask)."""
+
+    def run(self, todo: list[RunSpec], run_fn: Callable[[RunSpec], dict], take: Callable[[dict], None]) -> None:
         for spec in todo:
             take(run_fn(spec))
+
+    def close(self) -> None:
+        pass
+
+
+@contextlib.contextmanager
+def open_runner(workers: int | None = None, scheduler=None):
+    """The runner for ``workers`` local processes or a Dask ``scheduler``, closed on exit."""
+    if scheduler is not None:
+        r: Runner = DaskRunner(scheduler)
+    elif (workers or os.cpu_count() or 1) == 1:
+        r = Runner()
     else:
-        _execute_pool(todo, workers or os.cpu_count() or 1, run_fn, take)
-    return {"total": len(specs), "skipped": skipped, "finished": finished}
+        r = PoolRunner(workers or os.cpu_count() or 1)
+    try:
+        yield r
+    finally:
+        r.close()
 
 
 def _exit_with_parent(parent: int) -> None:
@@ -169,41 +196,54 @@ def _worker() -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=1, initializer=_exit_with_parent, initargs=(os.getpid(),))
 
 
-def _execute_pool(todo, workers, run_fn, take) -> None:
-    if not todo:
-        return
-    queue = deque(todo)
-    # the first run in this process: it compiles the kernels once and caches them for the workers
-    take(run_fn(queue.popleft()))
-    pool = [_worker() for _ in range(min(workers, len(queue)))]
-    running: dict = {}  # future -> (worker index, spec)
+class PoolRunner(Runner):
+    """Local worker processes, one executor each (kept between calls of :meth:`run`)."""
 
-    def submit(i: int) -> None:
-        if queue:
-            spec = queue.popleft()
-            running[pool[i].submit(run_fn, spec)] = (i, spec)
+    def __init__(self, workers: int):
+        self.workers = workers
+        self.pool: list[ProcessPoolExecutor] = []
 
-    try:
-        for i in range(len(pool)):
-            submit(i)
-        while running:
-            done, _ = wait(running, return_when=FIRST_COMPLETED)
-            for fut in done:
-                i, spec = running.pop(fut)
-                try:
-                    record = fut.result()
-                except BrokenProcessPool:
-                    record = failed_record(spec, "worker_died", "the worker process died during this run (killed or "
-                                                                "crashed); it runs again when the sweep is resumed")
-                    pool[i].shutdown(wait=False, cancel_futures=True)
-                    pool[i] = _worker()
-                except Exception as e:  # e.g. a record that cannot be pickled back
-                    record = failed_record(spec, "error", "".join(traceback.format_exception_only(type(e), e)).strip())
-                take(record)
+    def run(self, todo, run_fn, take) -> None:
+        if not todo:
+            return
+        queue = deque(todo)
+        if not self.pool:  # the first run in this process: it compiles the kernels once and caches them for the workers
+            take(run_fn(queue.popleft()))
+            self.pool = [_worker() for _ in range(self.workers)]
+        pool = self.pool
+        running: dict = {}  # future -> (worker index, spec)
+
+        def submit(i: int) -> None:
+            if queue:
+                spec = queue.popleft()
+                running[pool[i].submit(run_fn, spec)] = (i, spec)
+
+        try:
+            for i in range(len(pool)):
                 submit(i)
-    finally:
-        for ex in pool:
+            while running:
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    i, spec = running.pop(fut)
+                    try:
+                        record = fut.result()
+                    except BrokenProcessPool:
+                        record = failed_record(spec, "worker_died", "the worker process died during this run (killed or "
+                                                                    "crashed); it runs again when the sweep is resumed")
+                        pool[i].shutdown(wait=False, cancel_futures=True)
+                        pool[i] = _worker()
+                    except Exception as e:  # e.g. a record that cannot be pickled back
+                        record = failed_record(spec, "error", "".join(traceback.format_exception_only(type(e), e)).strip())
+                    take(record)
+                    submit(i)
+        except BaseException:
+            self.close()
+            raise
+
+    def close(self) -> None:
+        for ex in self.pool:
             ex.shutdown(wait=False, cancel_futures=True)
+        self.pool = []
 
 
 def connect(scheduler):
@@ -219,12 +259,17 @@ def connect(scheduler):
                              f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else 'no answer'})") from None
 
 
-def _execute_dask(todo, scheduler, run_fn, take) -> None:
-    from dask.distributed import as_completed as dask_completed
+class DaskRunner(Runner):
+    """The tasks of a Dask cluster (a client connected once, closed with the runner unless it was given)."""
 
-    client = connect(scheduler)
-    try:
-        futures = client.map(run_fn, todo, pure=False)
+    def __init__(self, scheduler):
+        self.scheduler = scheduler
+        self.client = connect(scheduler)
+
+    def run(self, todo, run_fn, take) -> None:
+        from dask.distributed import as_completed as dask_completed
+
+        futures = self.client.map(run_fn, todo, pure=False)
         spec_of = {f.key: s for f, s in zip(futures, todo)}
         for fut in dask_completed(futures):
             try:
@@ -233,10 +278,11 @@ def _execute_dask(todo, scheduler, run_fn, take) -> None:
                 record = failed_record(spec_of[fut.key], "worker_died", f"lost on the cluster ({type(e).__name__}: {e}); "
                                                                         "it runs again when the sweep is resumed")
             take(record)
-    finally:
-        if client is not scheduler:
+
+    def close(self) -> None:
+        if self.client is not self.scheduler:
             with contextlib.suppress(Exception):
-                client.close()
+                self.client.close()
 
 
 def load_records(out: Path, ids: Iterable[str] | None = None) -> list[dict]:
@@ -260,4 +306,4 @@ def metrics_table(records: Iterable[dict]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-__all__ = ["execute", "run_one", "persist", "load_records", "metrics_table", "pending", "SchedulerError"]
+__all__ = ["Runner", "SchedulerError", "execute", "load_records", "metrics_table", "open_runner", "pending", "persist", "run_one"]

@@ -97,6 +97,14 @@ def sweep_lock(out: Path):
         fh.close()
 
 
+def enter_folder(out: Path, specs: list, restart: bool, digest: str) -> None:
+    """Inside :func:`sweep_lock`: check ``out`` again, now that no other sweep can write there, and
+    discard what another sweep wrote there (``restart``)."""
+    prepare_folder(out, specs, restart, digest)
+    if _saved_hash(out) not in (None, digest):
+        _discard(out)
+
+
 def run_sweep(cfg: SweepConfig, out: Path, workers: int | None = None, scheduler=None, progress=None,
               max_runs: int | None = None, run_fn=run_one, plots: bool = True, specs=None, restart: bool = False) -> dict:
     """``specs``: ``expand(cfg)`` when the caller has it already (every scenario validated once).
@@ -106,9 +114,7 @@ def run_sweep(cfg: SweepConfig, out: Path, workers: int | None = None, scheduler
     specs = expand(cfg) if specs is None else specs
     digest = prepare_folder(out, specs, restart)
     with sweep_lock(out):
-        prepare_folder(out, specs, restart, digest)  # again, now that no other sweep can write here
-        if _saved_hash(out) not in (None, digest):
-            _discard(out)
+        enter_folder(out, specs, restart, digest)
         write_file(out / "sweep.json", json.dumps({"hash": digest, "runs": len(specs), "sweep": cfg.model_dump(mode="json")},
                                                   indent=2) + "\n")
         write_marker(out, "sweep")
