@@ -1,3 +1,5 @@
+import tomllib
+
 import pytest
 
 from rcmbench.cases import bundled_cases, deep_merge, load_case
@@ -61,7 +63,8 @@ rcm = { model = "rcm2" }
 
 def test_a_case_file_loads_with_the_common_table(tmp_path):
     case = load_case(_write_case(tmp_path, GOOD))
-    assert case.scenarios["a"].controller.gains.K_s == 2.0
+    common = tomllib.loads((bundled_dir("cases") / "common.toml").read_text())
+    assert case.scenarios["a"].controller.gains.K_s == common["controller"]["gains"]["K_s"]
 
 
 def test_bad_key_in_a_run_is_named(tmp_path):

@@ -15,8 +15,7 @@ from rcmbench.report.claims import CLAIM_IDS
 # Claims this reproduction measures as not holding, each with the measured reason (see the report).
 # xfail(strict=True): if one starts to hold, the suite says so and this list must be updated.
 KNOWN_FAILING = {
-    "C4.1": "IK's open-loop drift at the shared gain K_s = 2 is 1.6 mm (> 1 mm); smaller gains lose C4.4",
-    "C5.2": "the calibrated base pose slides the scope inward (lambda 0.66 -> 0.61); base at the origin retracts",
+    "C5.2": "the paper scene's base pose slides the scope inward (lambda 0.66 -> 0.60); base at the origin retracts",
     "C5.4": "same mechanism as C5.2 for RCM 3",
 }
 

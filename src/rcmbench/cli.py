@@ -5,6 +5,7 @@ Exit codes: 0 success, 1 a run did not complete (``run`` only), 2 invalid input.
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import sys
 import time
@@ -633,6 +634,8 @@ def best_setup_cmd(
 
     if robot not in BUNDLED_ARMS:
         _fail(f"--robot: unknown arm '{robot}'; allowed: {', '.join(BUNDLED_ARMS)}")
+    if importlib.util.find_spec("optuna") is None:
+        _fail("best-setup needs Optuna: pip install 'rcmbench[search]'")
     try:
         load_space(space)
     except ConfigError as e:
@@ -641,9 +644,12 @@ def best_setup_cmd(
         _fail(f"{space}: {e}")
     command = " ".join(["rcmbench best-setup", f"--trials {trials}", f"--seed {seed}", f"--batch {batch}",
                         f"--from {start_from}", f"--start {n_start}", f"--robot {robot}"] + ([f"--space {space}"] if space else []))
+    from rcmbench.robustness.best import trials_done
+
     res = _run_sweep_with_progress(trials, lambda tick: run_search(
         out, trials, seed, batch, space, robot, start_from=start_from, n_start=n_start, workers=workers,
-        scheduler=scheduler, progress=tick, restart=restart, command=command), label="best-setup", unit="trials")
+        scheduler=scheduler, progress=tick, restart=restart, command=command),
+        0 if restart else trials_done(out, trials), label="best-setup", unit="trials")
     console.print(f"{res['counts']['finished']} trials done now; by status: "
                   + ", ".join(f"{k} {v}" for k, v in res["statuses"].items()))
     best = res.get("best")

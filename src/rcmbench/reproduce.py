@@ -329,7 +329,9 @@ def SINGULARITY_TEXT(rep: Reproduction) -> str:
     fac = f.iloc[i]
     pi = rep.results.get(("case4b", "pi1"))
     ik = rep.results.get(("case4b", "ik"))
-    fail = lambda x: "no results" if x is None else f"{x.termination.reason} at {x.termination.t:.1f} s"  # noqa: E731
+    fail = lambda x: "no results" if x is None else (  # noqa: E731
+        f"{x.termination.reason} at {x.termination.t:.1f} s, peak d_pivot {x.metrics['peak_d_pivot_mm']:.1f} mm"
+        + ("" if x.metrics["always_visible"] else ", the target out of view"))
     return (
         f"Along QP 1 the smallest singular value of [J_t; J_rcm] reaches {tr['sigma_min'].iloc[i]:.2e} at "
         f"t = {tr['t'].iloc[i]:.1f} s. There the elbow factor |sin q3| is {fac['elbow']:.2f} and the wrist factor "
@@ -337,8 +339,8 @@ def SINGULARITY_TEXT(rep: Reproduction) -> str:
         f"{fac['shoulder_mm']:.1f} mm: the arm passes near its shoulder singularity (the wrist centre crossing the "
         f"surface over the base axis), with L_in = {fac['L_in_mm']:.0f} mm, far from 0. PI 1 ({fail(pi)}) and IK "
         f"({fail(ik)}) invert the near-singular Jacobian without bounds: their joint steps grow without limit "
-        "(q1 swings), the shaft leaves the trocar and the target leaves the view. QP 1 is bounded by the 30 deg/s "
-        f"joint velocity box; where its equalities become infeasible it falls back to the RCM-first hierarchy "
+        "(q1 swings) and the shaft moves off the trocar. QP 1 is bounded by the "
+        f"{r.scenario.limits.joint_velocity or r.scenario.scene.robot.joint_velocity_limit:g} deg/s joint velocity box; where its equalities become infeasible it falls back to the RCM-first hierarchy "
         f"({r.metrics['fallback_steps']} steps), which keeps the pivot (peak d_pivot "
         f"{r.metrics['peak_d_pivot_mm']:.2f} mm) while the visual error fluctuates, then recovers."
     )
@@ -432,7 +434,7 @@ def explanations(sens: list[SensitivityRow]) -> dict[str, str]:
         "C5.2": "With the axial row free, the shaft slides in or out along the minimum-norm joint motion of this arm "
                 "at this configuration, which the unstated base pose decides. Measured lambda change for RCM 2 "
                 f"(N_rcm = 2): {slide_text('case5/rcm2_n2')}. The paper's retraction appears with the arm "
-                "base at the origin; the calibrated base, chosen for the helix, slides the scope inward.",
+                "base at the origin; the paper scene's base (chosen by `rcmbench best-setup`) slides the scope inward.",
         "C5.4": "Same mechanism as C5.2 for the free virtual joint. Measured lambda change for RCM 3: "
                 f"{slide_text('case5/rcm3_free')}.",
     }

@@ -142,3 +142,12 @@ def test_the_report_says_what_the_search_found(search, tmp_path):
     b = res["best"]
     assert f"Best: trial {b['trial']}, {b['claims_passed']} of {len(b['claims'])} claims" in md
     assert f"({TRIALS} trials, TPE seed 3" in md
+
+
+def test_without_optuna_the_command_says_which_extra_to_install(tmp_path, monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "optuna" else real(name, *a))
+    r = CliRunner().invoke(app, ["best-setup", "--out", str(tmp_path / "x")])
+    assert r.exit_code == 2 and "rcmbench[search]" in r.output

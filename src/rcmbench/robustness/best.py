@@ -29,7 +29,7 @@ import pandas as pd
 from rcmbench.outputs import write_file, write_marker
 from rcmbench.report.claims import CLAIM_IDS
 from rcmbench.robustness.pipeline import ALL_CASES, _parquet, design_name
-from rcmbench.robustness.sample import calibrated, run_sample, sample_spec
+from rcmbench.robustness.sample import calibrated, run_sample, sample_id, sample_spec
 from rcmbench.robustness.space import INTEGER, PARAMETERS, load_space
 from rcmbench.robustness.summary import parameter_columns, samples_table
 from rcmbench.sweep.execute import execute, load_records, open_runner
@@ -103,6 +103,14 @@ def start_points(folder: Path | None, space, n: int) -> list[dict]:
     return [_point(space, {k: row[c] for k, c in cols.items()}) for _, row in top.iterrows()]
 
 
+def trials_done(out: Path, trials: int) -> int:
+    """How many of the first ``trials`` trials ``out`` holds already."""
+    from rcmbench.sweep.execute import done_ids
+
+    wanted = {sample_id(i) for i in range(trials)}
+    return len(wanted & set(done_ids(Path(out)))) if Path(out).is_dir() else 0
+
+
 def _digest(meta: dict) -> str:
     return hashlib.sha256(json.dumps(meta, sort_keys=True).encode()).hexdigest()[:16]
 
@@ -134,7 +142,7 @@ def run_search(out: Path, trials: int = 200, seed: int = 0, batch: int = 8, spac
             for b in range((trials + batch - 1) // batch):
                 first = b * batch
                 done = {r["run_id"]: r for r in load_records(out)}
-                history = [done[f"s{i:05d}"] for i in range(first) if f"s{i:05d}" in done]
+                history = [done[sample_id(i)] for i in range(first) if sample_id(i) in done]
                 queued = starts[first:first + batch]
                 points = queued + (ask_batch(space, seed, b, history, batch - len(queued)) if len(queued) < batch else [])
                 specs = [sample_spec(first + j, p, seed, name, tuple(cases)) for j, p in enumerate(points)
@@ -148,7 +156,7 @@ def run_search(out: Path, trials: int = 200, seed: int = 0, batch: int = 8, spac
 
 def summarize(out: Path, trials: int, name: str, ident: dict, command: str, counts: dict, design: Path | None) -> dict:
     """The tables, best set-up, conflicts (over the trials and the robustness ``design``'s samples) and figure."""
-    records = load_records(out, [f"s{i:05d}" for i in range(trials)])
+    records = load_records(out, [sample_id(i) for i in range(trials)])
     df = samples_table(records)
     scores = {r["run_id"]: record_score(r) for r in records}
     df.insert(2, "score", df["sample"].map(scores))

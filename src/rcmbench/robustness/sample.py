@@ -22,9 +22,14 @@ from rcmbench.units import rad_to_deg
 STATUSES = ("scored", "no_branch", "not_calibrated", "implausible", "error")
 
 
+def sample_id(index: int) -> str:
+    """The run id of sample (or trial) ``index``: s00000, s00001, ..."""
+    return f"s{index:05d}"
+
+
 def sample_spec(index: int, point: dict, seed: int, design: str, cases: tuple[str, ...]) -> RunSpec:
     """The sweep machinery's description of one sample (``point``: its parameters)."""
-    return RunSpec(run_id=f"s{index:05d}", motion="paper cases", pair=",".join(cases), point=point, repetition=0,
+    return RunSpec(run_id=sample_id(index), motion="paper cases", pair=",".join(cases), point=point, repetition=0,
                    seed=seed, scenario={"design": design, "cases": list(cases), "parameters": dict(point)})
 
 
@@ -81,4 +86,4 @@ def score(scene, overrides: dict, cases) -> dict:
             for c in score_scene(scene, cases, overrides) if c.criterion != "run missing"}
 
 
-__all__ = ["STATUSES", "calibrated", "run_sample", "sample_spec", "score"]
+__all__ = ["STATUSES", "calibrated", "run_sample", "sample_id", "sample_spec", "score"]
