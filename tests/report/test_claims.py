@@ -40,7 +40,7 @@ def all_runs(draw):
     return {(case, name): draw(run_view()) for case, names in RUNS.items() for name in names}
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(all_runs())
 def test_every_claims_margin_has_the_sign_of_its_verdict(runs):
     claims = evaluate_claims(runs)

@@ -76,6 +76,16 @@ def test_the_trials_do_not_depend_on_workers_or_on_an_interruption(search, tmp_p
     pd.testing.assert_frame_equal(_table(part), _table(out))
 
 
+def test_a_search_on_dask_asks_and_scores_the_same_trials(search, tmp_path):
+    from dask.distributed import Client, LocalCluster
+
+    out, _ = search
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        run_search(tmp_path / "dask", trials=TRIALS, seed=3, batch=BATCH, cases=CASES, scheduler=client)
+    pd.testing.assert_frame_equal(_table(tmp_path / "dask"), _table(out))
+
+
 def test_another_seed_asks_other_trials_and_needs_restart_in_the_same_folder(search, tmp_path):
     out, _ = search
     with pytest.raises(SweepFolderError, match="restart"):

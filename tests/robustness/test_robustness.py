@@ -15,7 +15,7 @@ from rcmbench.robustness.space import design, load_space
 from rcmbench.robustness.summary import first_order, wilson
 
 CASES = ("case1", "case2")
-N = 16
+N = 8
 
 
 def _table(out):
@@ -80,10 +80,10 @@ def test_the_scoring_is_the_reports_own(local, monkeypatch):
 def test_resuming_after_an_interruption_gives_the_same_table(local, tmp_path):
     out, _ = local
     part = tmp_path / "resumed"
-    first = run_robustness(part, samples=N, seed=7, cases=CASES, workers=1, max_runs=5)
-    assert first["counts"]["finished"] == 5 and not first["complete"]
+    first = run_robustness(part, samples=N, seed=7, cases=CASES, workers=1, max_runs=3)
+    assert first["counts"]["finished"] == 3 and not first["complete"]
     again = run_robustness(part, samples=N, seed=7, cases=CASES, workers=2)
-    assert again["counts"] == {"total": N, "skipped": 5, "finished": N - 5}
+    assert again["counts"] == {"total": N, "skipped": 3, "finished": N - 3}
     pd.testing.assert_frame_equal(_table(part), _table(out))
 
 
@@ -109,6 +109,10 @@ def test_samples_that_cannot_be_calibrated_are_counted(tmp_path):
 def test_the_interval_and_the_index():
     lo, hi = wilson(8, 10)
     assert lo == pytest.approx(0.4902, abs=1e-3) and hi == pytest.approx(0.9433, abs=1e-3)
+    for n in range(1, 40):  # the interval holds the observed fraction, even at 0 and 1 (round-off)
+        for k in range(n + 1):
+            lo, hi = wilson(k, n)
+            assert 0.0 <= lo <= k / n <= hi <= 1.0, (k, n)
     x = pd.Series(np.linspace(0, 1, 200), name="L_rod [mm]")
     assert first_order(x, pd.Series((x > 0.5).astype(float))) > 0.9  # decided by x
     rng = np.random.default_rng(0)

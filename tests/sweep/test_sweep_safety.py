@@ -120,7 +120,10 @@ def test_rerun_accepts_only_ids_of_this_sweep(tmp_path):
     assert res.exit_code == 0 and (out / "rerun" / rid / "trace.parquet").exists()
 
 
-def test_an_unreachable_scheduler_is_a_clean_error(tmp_path):
+def test_an_unreachable_scheduler_is_a_clean_error(tmp_path, monkeypatch):
+    from rcmbench.sweep import execute as execute_module
+
+    monkeypatch.setattr(execute_module, "SCHEDULER_TIMEOUT_S", 1.0)  # the refusal is the same, sooner
     t0 = time.perf_counter()
     with pytest.raises(SchedulerError, match="cannot reach the Dask scheduler"):
         run_sweep(cfg(), tmp_path / "a", scheduler="tcp://127.0.0.1:9", plots=False)

@@ -58,7 +58,7 @@ def wilson(k: int, n: int) -> tuple[float, float]:
     den = 1 + Z95**2 / n
     mid = (p + Z95**2 / (2 * n)) / den
     half = Z95 * np.sqrt(p * (1 - p) / n + Z95**2 / (4 * n * n)) / den
-    return (max(0.0, mid - half), min(1.0, mid + half))
+    return (max(0.0, min(p, mid - half)), min(1.0, max(p, mid + half)))  # round-off must not put p outside
 
 
 def parameter_columns(df: pd.DataFrame) -> list[str]:
