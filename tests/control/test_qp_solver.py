@@ -22,6 +22,17 @@ def test_a_daqp_of_unknown_layout_is_refused_before_any_call(monkeypatch):
         qp_solver._daqp_function("daqp_quadprog", 3)
 
 
+def test_a_daqp_of_unknown_layout_is_refused_when_the_solver_module_is_imported():
+    import subprocess
+    import sys
+
+    code = ("import importlib.metadata as m; real = m.version\n"
+            "m.version = lambda name: '0.12.0' if name == 'daqp' else real(name)\n"
+            "import rcmbench.control.qp_solver\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and "DaqpVersionError" in r.stderr and "daqp 0.12.0 is installed" in r.stderr
+
+
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 9), m_eq=st.integers(0, 4), m_in=st.integers(0, 4),
        tight=st.booleans())
 @settings(max_examples=300, deadline=None)

@@ -28,7 +28,7 @@ from rcmbench.control.linalg import all_finite
 from rcmbench.jit import inline_kernel, kernel, lazy_global
 
 EQUALITY = 5
-DAQP_LAYOUTS = ("0.11.",)  # daqp releases whose C structs have the layout below (checked before use)
+DAQP_LAYOUTS = ("0.11.",)  # daqp releases whose C structs have the layout below (checked at import)
 SETTINGS_BYTES = 256  # more than sizeof(DAQPSettings) (160 in 0.11); filled by daqp itself
 
 
@@ -44,6 +44,9 @@ def check_daqp_version() -> str:
             f"daqp {v} is installed; rcmbench's compiled QP calls know the C structs of daqp "
             f"{', '.join(x + 'x' for x in DAQP_LAYOUTS)} only (pip install 'daqp>=0.11,<0.12')")
     return v
+
+
+DAQP_VERSION = check_daqp_version()  # at import (metadata only, daqp itself is not loaded): another layout is refused here
 
 
 def _daqp_function(name: str, n_args: int):
