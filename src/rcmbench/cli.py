@@ -301,10 +301,8 @@ def calibrate_cmd(
     from rcmbench.calibrate import calibrate, calibrate_arm, initial_conditions, plausible, residual_lines, scene_toml
     from rcmbench.config import load_scene, resolve_scene_path
     from rcmbench.outputs import check_output_file, write_file
-    from rcmbench.robot_files import BUNDLED_ARMS
 
-    if robot not in BUNDLED_ARMS:
-        _fail(f"--robot: unknown arm '{robot}'; allowed: {', '.join(BUNDLED_ARMS)}")
+    _check_arm(robot)
     default = "paper_design" if robot == "ur5" else f"paper_design_{robot}"
     try:
         design_cfg = load_scene(design if design is not None else resolve_scene_path(default, None))
@@ -351,6 +349,14 @@ def calibrate_cmd(
     if not ok:
         console.print("calibration does not meet the stated initial conditions or is implausible", style="red")
         raise typer.Exit(code=1)
+
+
+def _check_arm(robot: str) -> None:
+    """--robot names a bundled arm, or the command stops with exit code 2."""
+    from rcmbench.robot_files import BUNDLED_ARMS
+
+    if robot not in BUNDLED_ARMS:
+        _fail(f"--robot: unknown arm '{robot}'; allowed: {', '.join(BUNDLED_ARMS)}")
 
 
 def _floats(text: str) -> list[float]:
@@ -578,12 +584,10 @@ def robustness_cmd(
     restart: bool = typer.Option(False, "--restart", help="Discard the samples of a different design in OUT."),
 ) -> None:
     """Which of the paper's claims hold over the space of its unstated parameters (a Sobol design)."""
-    from rcmbench.robot_files import BUNDLED_ARMS
     from rcmbench.robustness.pipeline import ALL_CASES, run_robustness, specs_for
     from rcmbench.sweep.execute import pending
 
-    if robot not in BUNDLED_ARMS:
-        _fail(f"--robot: unknown arm '{robot}'; allowed: {', '.join(BUNDLED_ARMS)}")
+    _check_arm(robot)
     chosen = tuple(cases) if cases else ALL_CASES
     unknown = [c for c in chosen if c not in ALL_CASES]
     if unknown:
@@ -628,12 +632,10 @@ def best_setup_cmd(
     restart: bool = typer.Option(False, "--restart", help="Discard the trials of a different search in OUT."),
 ) -> None:
     """Search the space of unstated parameters for the set-up with the most claims and the widest margins (TPE)."""
-    from rcmbench.robot_files import BUNDLED_ARMS
     from rcmbench.robustness.best import run_search
     from rcmbench.robustness.space import load_space
 
-    if robot not in BUNDLED_ARMS:
-        _fail(f"--robot: unknown arm '{robot}'; allowed: {', '.join(BUNDLED_ARMS)}")
+    _check_arm(robot)
     if importlib.util.find_spec("optuna") is None:
         _fail("best-setup needs Optuna: pip install 'rcmbench[search]'")
     try:

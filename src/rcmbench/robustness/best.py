@@ -26,9 +26,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from rcmbench.outputs import write_file, write_marker
+from rcmbench.outputs import write_file, write_marker, write_with
 from rcmbench.report.claims import CLAIM_IDS
-from rcmbench.robustness.pipeline import ALL_CASES, _parquet, design_name
+from rcmbench.robustness.pipeline import ALL_CASES, design_name
 from rcmbench.robustness.sample import calibrated, run_sample, sample_id, sample_spec
 from rcmbench.robustness.space import INTEGER, PARAMETERS, load_space
 from rcmbench.robustness.summary import parameter_columns, samples_table
@@ -161,7 +161,7 @@ def summarize(out: Path, trials: int, name: str, ident: dict, command: str, coun
     scores = {r["run_id"]: record_score(r) for r in records}
     df.insert(2, "score", df["sample"].map(scores))
     df.insert(3, "claims passed", df[[f"{c} pass" for c in CLAIM_IDS]].sum(axis=1, min_count=1))
-    write_file(out / "trials.parquet", _parquet(df))
+    write_with(out / "trials.parquet", lambda p: df.to_parquet(p, index=False))
     best = min(records, key=lambda r: (-record_score(r), r["run_id"]), default=None)  # ties: the earliest
     info = {"command": command, "trials": trials, "seed": ident["seed"], "batch": ident["batch"], "robot": ident["robot"],
             "cases": ident["cases"], "complete": len(records) == trials,

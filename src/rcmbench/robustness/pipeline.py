@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from rcmbench.outputs import write_file, write_marker
+from rcmbench.outputs import write_file, write_marker, write_with
 from rcmbench.robustness.sample import run_sample, sample_spec
 from rcmbench.robustness.space import INTEGER, design, load_space
 from rcmbench.robustness.summary import claims_table, figures, samples_table, status_counts
@@ -54,18 +54,10 @@ def run_robustness(out: Path, samples: int = 2000, seed: int = 0, space_path=Non
         df = samples_table(records)
         claims = claims_table(df)
         statuses = status_counts(df)
-        write_file(out / "samples.parquet", _parquet(df))
+        write_with(out / "samples.parquet", lambda p: df.to_parquet(p, index=False))
         write_file(out / "claims_robustness.csv", claims.to_csv(index=False))
         write_file(out / "robustness.json", json.dumps({**meta["robustness"], "statuses": statuses,
                                                          "complete": len(records) == len(specs)}, indent=2) + "\n")
         paths = figures(df, claims, out / "figures")
     return {"counts": counts, "samples": df, "claims": claims, "statuses": statuses, "figures": paths,
             "complete": len(records) == len(specs)}
-
-
-def _parquet(df) -> bytes:
-    import io
-
-    buf = io.BytesIO()
-    df.to_parquet(buf, index=False)
-    return buf.getvalue()
