@@ -34,10 +34,12 @@ calibrate: $(STAMP)
 browser:
 	.ci/install-browser
 
-# the suite on TEST_WORKERS processes (pytest-xdist; a test file stays on one worker, its fixtures built once)
+# the suite on TEST_WORKERS processes (pytest-xdist; a test file stays on one worker, its fixtures built once),
+# after every bundled pair's control step is compiled once on as many processes (cached: seconds when nothing changed)
 TEST_WORKERS ?= 2
 
 test: $(STAMP) $(PLUGIN) browser
+	$(BIN)/rcmbench compile --jobs $(TEST_WORKERS)
 	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 # the README's picture (docs/images/readme.png): a replay frame beside a report figure, both made afresh
@@ -53,6 +55,7 @@ test-wheel: $(STAMP) browser
 	$(WHEEL_VENV)/bin/python -m pip install --quiet -c constraints.txt "$$(ls build/dist/rcmbench-*.whl)[test,bench,dask,video,search]"
 	$(WHEEL_VENV)/bin/python -m pip install --quiet --no-deps build/dist/rcmbench_example_plugin-*.whl
 	$(WHEEL_VENV)/bin/python -c "import rcmbench; assert 'site-packages' in rcmbench.__file__, rcmbench.__file__; print('testing', rcmbench.__file__)"
+	$(WHEEL_VENV)/bin/rcmbench compile --jobs $(TEST_WORKERS)
 	$(WHEEL_VENV)/bin/python -m pytest -q -p no:cacheprovider -n $(TEST_WORKERS) --dist loadfile
 
 clean:

@@ -55,7 +55,8 @@ class StepTiming:
     ratio_to_pink: float | None = None
 
 
-def _base_scenario(robot: str = "ur5"):
+def line_scenario(robot: str = "ur5") -> dict:
+    """Case 4 scenario 1 (the line) with QP 1 on that arm's paper scene, as a scenario mapping."""
     case = {c.id: c for c in bundled_cases()}["case4a"]
     d = case.scenarios["qp1"].model_dump()
     if robot != "ur5":
@@ -67,7 +68,7 @@ def _base_scenario(robot: str = "ur5"):
 
 def pair_scenarios(robot: str = "ur5") -> list[tuple[str, str, dict]]:
     """Every valid (RCM variant, controller) pair on Case 4 scenario 1 (the line), on that arm's paper scene."""
-    base = _base_scenario(robot)
+    base = line_scenario(robot)
     out = []
     for label, rcm in all_variants().items():
         for name in CONTROLLERS:

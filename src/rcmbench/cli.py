@@ -469,6 +469,25 @@ def bench_cmd(
     console.print(f"wrote {json_out}")
 
 
+@app.command("compile")
+def compile_cmd(
+    jobs: int = typer.Option(max(1, os.cpu_count() or 1), min=1, max=64,
+                             help="Processes compiling at once (after the first step, compiled here)."),
+) -> None:
+    """Compile the control step of every bundled (RCM model, controller) pair ahead of its first run.
+
+    Each run compiles its pair's step on first use and caches it; this does all of them once, in
+    parallel, so later runs (a sweep, the matrix, the test suite) start at once."""
+    from rcmbench.precompile import compile_pairs
+
+    with _progress("steps compiled") as progress:
+        task = progress.add_task("compile", total=None)
+        t0 = time.perf_counter()
+        done = compile_pairs(jobs, progress=lambda k, K: progress.update(task, completed=k, total=K))
+    console.print(f"{len(done)} compiled steps ready in the kernel cache ({time.perf_counter() - t0:.1f} s with {jobs} "
+                  f"process(es); slowest {max((s for _, s in done), default=0.0):.1f} s)")
+
+
 def _sweep_progress(unit: str = "runs"):
     from rich.progress import TimeRemainingColumn
 
