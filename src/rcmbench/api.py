@@ -15,7 +15,7 @@ import pandas as pd
 from rcmbench.config import ScenarioConfig, load_scenario, validate_scenario
 from rcmbench.metrics import compute_metrics
 from rcmbench.outputs import check_output_folder, write_folder
-from rcmbench.registry import FEATURE_SETS
+from rcmbench.registry import FEATURE_SETS, RCM_MODELS
 from rcmbench.sim.simulator import RunStats, Simulation, Termination
 
 
@@ -41,6 +41,9 @@ class Result:
                 "n_rcm": sc.rcm.n_rcm,
                 "closed_loop": sc.rcm.closed_loop,
                 "const_lambda": sc.rcm.const_lambda,
+                # the model's own options as configured (the VFI's r_max [mm], eta [1/s], lambda bounds;
+                # null: the model's default or no bound)
+                **{k: getattr(sc.rcm, k) for k in sorted(RCM_MODELS[sc.rcm.model].option_fields)},
             },
             "controller": {
                 "name": sc.controller.name,

@@ -64,3 +64,11 @@ def test_the_overshoot_past_r_max_shrinks_with_the_control_period():
         d = scenario_dict(rcm={"model": "vfi", "r_max": 1.0}, controller="qp2", trajectory=LINE, T=1.0, dt=dt)
         peaks.append(rcmbench.run(d).metrics["peak_d_pivot_mm"])
     assert peaks[1] < 0.5 * peaks[0]
+
+
+def test_run_json_records_the_vfi_options(tmp_path):
+    d = scenario_dict(rcm={"model": "vfi", "r_max": 1.5}, controller="qp1", trajectory=LINE, T=0.3)
+    rec = rcmbench.run(d).run_record()["rcm"]
+    assert rec["model"] == "vfi" and rec["r_max"] == 1.5
+    assert rec["eta"] is None and rec["lambda_min"] is None and rec["lambda_max"] is None  # defaults / no bound
+    assert {"plane", "n_rcm", "closed_loop", "const_lambda"} <= set(rec)
