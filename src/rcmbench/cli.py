@@ -785,8 +785,11 @@ def view_cmd(
     for d in run_dirs:
         _checked(read_run, d)
     server = start_server(port)
-    Replay(server, run_dirs, stride=stride, at=at)
-    _serve(server, f"serving {len(run_dirs)} run(s) at {url_of(server)}  (Ctrl-C to stop)", browser)
+    replay = Replay(server, run_dirs, stride=stride, at=at)
+    try:
+        _serve(server, f"serving {len(run_dirs)} run(s) at {url_of(server)}  (Ctrl-C to stop)", browser)
+    finally:
+        replay.close()
 
 
 def _serve(server, line: str, browser: bool) -> None:

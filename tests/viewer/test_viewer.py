@@ -46,6 +46,24 @@ def test_live_replay_draws_the_arm_and_the_timeline_moves_it(have_browser, runs)
         stop_server(server)
 
 
+def test_play_runs_the_timeline_and_close_stops_its_thread(runs):
+    server = start_server(0)
+    try:
+        replay = Replay(server, runs[:1])
+        replay.toggle()
+        end = time.monotonic() + 10.0
+        while replay.t < 0.3 and time.monotonic() < end:
+            time.sleep(0.05)
+        assert replay.playing and replay.t >= 0.3  # the thread advanced the timeline in real time
+        replay.close()
+        assert not replay._thread.is_alive()
+        t = replay.t
+        time.sleep(0.2)
+        assert replay.t == t  # nothing moves it any more
+    finally:
+        stop_server(server)
+
+
 def test_several_runs_are_overlaid_with_a_legend_and_toggles(have_browser, runs):
     server = start_server(0)
     try:

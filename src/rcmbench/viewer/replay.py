@@ -201,8 +201,14 @@ class Replay:
         self.t = 0.0
         self.k = [0] * len(self.runs)
         self.seek(at)
+        self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, daemon=True)
         self._thread.start()
+
+    def close(self) -> None:
+        """Stop the timeline's thread (the server is the caller's to stop)."""
+        self._stop.set()
+        self._thread.join(timeout=5.0)
 
     # -- timeline -------------------------------------------------------------------------------
     def seek(self, t: float, from_slider: bool = False) -> None:
@@ -236,8 +242,7 @@ class Replay:
 
     def _loop(self) -> None:
         last = time.perf_counter()
-        while True:
-            time.sleep(1 / 30)
+        while not self._stop.wait(1 / 30):
             now = time.perf_counter()
             if self.playing:
                 t = self.t + (now - last) * float(self.speed.value.rstrip("x"))
