@@ -5,12 +5,13 @@ import time
 
 import numpy as np
 import pytest
+from PIL import Image
 from typer.testing import CliRunner
 
 import rcmbench
 from rcmbench.cli import app
 from rcmbench.variants import RCM_VARIANTS
-from rcmbench.viewer.animate import write_animation, write_animations
+from rcmbench.viewer.animate import GifWriter, write_animation, write_animations
 from rcmbench.viewer.browser import Chromium
 from rcmbench.viewer.replay import Replay, export_html
 from rcmbench.viewer.server import start_server, stop_server, url_of
@@ -121,6 +122,8 @@ def test_gif_and_mp4_are_rendered_from_the_scene_with_the_meshes(have_browser, r
     assert n == 11  # 31 steps, every third
     gif = iio.imread(tmp_path / "run.gif", index=None)
     assert gif.shape[0] == 11 and gif.shape[1:3] == (422, 800)
+    with Image.open(tmp_path / "run.gif") as im:
+        assert im.info["duration"] == 100 and im.info["loop"] == 0  # 10 frames per second, looping
     frames = list(iio.imiter(tmp_path / "run.mp4", plugin="FFMPEG"))
     assert len(frames) == 11 and frames[0].shape[:2] == (422, 800)
     view = gif[5][22:, :400, :3].astype(int)
@@ -128,6 +131,24 @@ def test_gif_and_mp4_are_rendered_from_the_scene_with_the_meshes(have_browser, r
     assert grey.mean() > 0.01  # the arm's shaded grey meshes, not a stick figure
     cam = gif[5][22:, 400:, :3].astype(int)
     assert (np.abs(cam - [46, 160, 67]).max(axis=2) < 40).mean() > 0.002  # the target in the camera image
+
+
+def test_the_gif_writer_keeps_every_frame_and_its_rate(tmp_path):
+    rng = np.random.default_rng(0)
+    colours = rng.integers(0, 256, size=(4, 3), dtype=np.uint8)
+    frames = [colours[rng.integers(0, 4, size=(30, 40))] for _ in range(5)]
+    with GifWriter(tmp_path / "a.gif", fps=4) as w:
+        for f in frames:
+            w.append_data(f)
+    with Image.open(tmp_path / "a.gif") as im:
+        assert im.n_frames == 5 and im.info["duration"] == 250 and im.info["loop"] == 0
+        for k, f in enumerate(frames):  # four colours fit any palette: every pixel comes back exactly
+            im.seek(k)
+            np.testing.assert_array_equal(np.asarray(im.convert("RGB")), f)
+    with pytest.raises(RuntimeError), GifWriter(tmp_path / "b.gif", fps=4) as w:
+        w.append_data(frames[0])
+        raise RuntimeError("rendering failed")
+    assert not (tmp_path / "b.gif").exists()
 
 
 def test_export_cli_shows_progress_and_refuses_bad_folders(have_browser, runs, tmp_path):

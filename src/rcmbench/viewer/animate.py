@@ -2,13 +2,17 @@
 Chromium draws the 3-D view (meshes, shaft, trocar, RCM point, target, camera frustum), and the
 camera image beside it is the same drawing the replay shows (:mod:`rcmbench.viewer.camera_image`).
 
-imageio writes the frames; MP4 uses the ffmpeg binary of the imageio-ffmpeg wheel (the video extra).
+Frames go to every file as they are rendered. A GIF's frames are converted to their adaptive
+256-colour palettes on a worker thread while the browser renders the next ones (the conversion
+Pillow's GIF writer would otherwise do for all of them at the end) and Pillow writes them on close;
+MP4 goes through imageio with the ffmpeg binary of the imageio-ffmpeg wheel (the video extra).
 """
 
 from __future__ import annotations
 
 import contextlib
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -105,7 +109,9 @@ def write_animations(run_dir: Path, outs: list[Path], fps: float = 10.0, stride:
         import imageio.v2 as imageio
 
         with contextlib.ExitStack() as stack:
-            writers = [stack.enter_context(imageio.get_writer(p, **_options(p, fps))) for p in paths]
+            writers = [stack.enter_context(GifWriter(p, fps) if p.suffix.lower() == ".gif"
+                                           else imageio.get_writer(p, fps=fps, codec="libx264", macro_block_size=2))
+                       for p in paths]
             for frame in render_frames(run_dir, fps, stride, size, progress):
                 for w in writers:
                     w.append_data(frame)
@@ -121,10 +127,40 @@ def write_animations(run_dir: Path, outs: list[Path], fps: float = 10.0, stride:
     return n
 
 
-def _options(path: Path, fps: float) -> dict:
-    if path.suffix.lower() == ".gif":
-        return dict(mode="I", duration=1.0 / fps, loop=0)
-    return dict(fps=fps, codec="libx264", macro_block_size=2)
+class GifWriter:
+    """A looping GIF at ``fps``: each appended RGB frame is converted to its adaptive palette on a
+    worker thread as it comes; :meth:`close` writes them all (frame duration 1000/fps ms)."""
+
+    def __init__(self, path: Path, fps: float):
+        self.path, self.fps = Path(path), fps
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="gif-palette")
+        self._frames = []
+
+    def append_data(self, frame: np.ndarray) -> None:
+        self._frames.append(self._pool.submit(_to_palette, np.ascontiguousarray(frame)))
+
+    def close(self) -> None:
+        try:
+            frames = [f.result() for f in self._frames]
+        finally:
+            self._pool.shutdown(cancel_futures=True)
+        if frames:
+            frames[0].save(self.path, format="GIF", save_all=True, append_images=frames[1:],
+                           duration=round(1000.0 / self.fps), loop=0)
+
+    def __enter__(self) -> "GifWriter":
+        return self
+
+    def __exit__(self, kind, *_) -> None:
+        if kind is None:
+            self.close()
+        else:  # rendering failed: nothing to write (the caller's temporary is removed)
+            self._pool.shutdown(cancel_futures=True)
+
+
+def _to_palette(frame: np.ndarray) -> Image.Image:
+    """An RGB frame as a palette image of up to 256 colours (Pillow's adaptive palette)."""
+    return Image.fromarray(frame[:, :, :3]).convert("P", palette=Image.Palette.ADAPTIVE)
 
 
 def write_animation(run_dir: Path, out: Path, fps: float = 10.0, stride: int = 1, size=(800, 400), progress=None) -> int:
