@@ -16,7 +16,6 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 
-
 def compiled_pairs() -> list[tuple[str, dict]]:
     """(names, scenario) of each distinct compiled step among the valid (RCM variant, controller)
     pairs: variants of one model share its terms kernel, hence the step (``names`` lists them); a
