@@ -651,7 +651,7 @@ def best_setup_cmd(
     restart: bool = typer.Option(False, "--restart", help="Discard the trials of a different search in OUT."),
 ) -> None:
     """Search the space of unstated parameters for the set-up with the most claims and the widest margins (TPE)."""
-    from rcmbench.robustness.best import run_search
+    from rcmbench.robustness.best import run_search, trials_done
     from rcmbench.robustness.space import load_space
 
     _check_arm(robot)
@@ -665,8 +665,6 @@ def best_setup_cmd(
         _fail(f"{space}: {e}")
     command = " ".join(["rcmbench best-setup", f"--trials {trials}", f"--seed {seed}", f"--batch {batch}",
                         f"--from {start_from}", f"--start {n_start}", f"--robot {robot}"] + ([f"--space {space}"] if space else []))
-    from rcmbench.robustness.best import trials_done
-
     res = _run_sweep_with_progress(trials, lambda tick: run_search(
         out, trials, seed, batch, space, robot, start_from=start_from, n_start=n_start, workers=workers,
         scheduler=scheduler, progress=tick, restart=restart, command=command),

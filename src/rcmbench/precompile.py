@@ -22,8 +22,8 @@ def compiled_pairs() -> list[tuple[str, dict]]:
     pair with a part in plain numpy (a plug-in's) runs by Python and has nothing to compile."""
     from rcmbench.bench import line_scenario, pair_scenarios
     from rcmbench.config import ConfigError, validate_scenario
-    from rcmbench.jit import Kernel
     from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS
+    from rcmbench.sim.step import step_keys, step_parts
 
     candidates = pair_scenarios()
     base = line_scenario()
@@ -36,9 +36,9 @@ def compiled_pairs() -> list[tuple[str, dict]]:
                 continue
     steps: dict[tuple, tuple[list[str], dict]] = {}
     for label, name, d in candidates:
-        parts = (RCM_MODELS[d["rcm"]["model"]].terms, CONTROLLERS[name].law, FEATURE_SETS[d["features"]["set"]].features)
-        if all(isinstance(p, Kernel) for p in parts):
-            steps.setdefault(parts, ([], d))[0].append(f"{label} / {name}")
+        keys = step_keys(step_parts(RCM_MODELS[d["rcm"]["model"]], CONTROLLERS[name], FEATURE_SETS[d["features"]["set"]]))
+        if None not in keys:  # the step is one compiled kernel, named by its parts' keys
+            steps.setdefault(keys, ([], d))[0].append(f"{label} / {name}")
     return [(", ".join(names), d) for names, d in steps.values()]
 
 

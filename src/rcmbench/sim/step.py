@@ -295,15 +295,26 @@ def _pair_kernel(terms: str, law: str, features: str = "polygon_feature_set", pa
     return _COMPOSED[key]
 
 
+def step_parts(model_cls, controller_cls, features_cls) -> tuple:
+    """The (terms, law, features) functions a pair's step composes, from the three classes."""
+    return model_cls.terms, controller_cls.law, features_cls.features
+
+
+def step_keys(parts: tuple) -> tuple:
+    """How the composed step names each part (:func:`_part_key`); a None means that part runs in plain
+    Python, so the step is not compiled as one kernel."""
+    return _part_key(parts[0], TERMS), _part_key(parts[1], LAWS), _part_key(parts[2], FEATURES)
+
+
 def pair_step(model, controller, features, compiled: bool = True):
     """The step for an RCM model, a controller and a feature set (instances): one compiled kernel
     when all three parts are compiled kernels (and ``compiled``), else :func:`step_into` run by Python
     with their parts (a part in plain numpy: slower, same orchestration)."""
-    parts = (type(model).terms, type(controller).law, type(features).features)
+    parts = step_parts(type(model), type(controller), type(features))
     for what, obj, part in (("terms", model, parts[0]), ("law", controller, parts[1]), ("features", features, parts[2])):
         if part is None:
             raise TypeError(f"{type(obj).__name__} needs a {what} function (see its base class)")
-    keys = (_part_key(parts[0], TERMS), _part_key(parts[1], LAWS), _part_key(parts[2], FEATURES))
+    keys = step_keys(parts)
     if compiled and None not in keys:
         return _pair_kernel(*keys, parts=parts).dispatcher
     return specialize(step_into, "python", compiled=False, apply_terms=parts[0], apply_law=parts[1],
