@@ -2,7 +2,12 @@
 Chromium draws the 3-D view (meshes, shaft, trocar, RCM point, target, camera frustum), and the
 camera image beside it is the same drawing the replay shows (:mod:`rcmbench.viewer.camera_image`).
 
-Frames go to every file as they are rendered. A GIF's frames are converted to their adaptive
+The browser's window is small (:data:`WINDOW`): a capture renders at its own size, but the page
+also redraws its own canvas, at the window's size, several times while a capture settles; and
+WebGL draws without multisampling (:data:`EXPORT_FLAGS`), which Mesa's llvmpipe pays for per pixel
+(docs/performance.md has the figures).
+
+Frames go to every file as they are rendered. A GIF's frames are converted to their own
 256-colour palettes on a worker thread while the browser renders the next ones (the conversion
 Pillow's GIF writer would otherwise do for all of them at the end) and Pillow writes them on close;
 MP4 goes through imageio with the ffmpeg binary of the imageio-ffmpeg wheel (the video extra).
@@ -27,6 +32,8 @@ from rcmbench.viewer.server import start_server, stop_server, url_of
 ANIMATION_SUFFIXES = (".gif", ".mp4")
 TITLE_PX = 22  # title strip height [px]
 FOV_DEG = 45.0  # vertical field of view of the 3-D view [deg]
+WINDOW = (240, 240)  # the headless browser's window [px]: small redraws cheaply (100 x 100 stalled captures here)
+EXPORT_FLAGS = ("--webgl-antialiasing-mode=none",)  # no multisampling: the edges llvmpipe would average
 
 
 def frame_times(run: RecordedRun, fps: float, stride: int) -> np.ndarray:
@@ -61,7 +68,7 @@ def render_frames(run_dir: Path, fps: float = 10.0, stride: int = 1, size: tuple
         configure(server)
         scene = RunScene(server.scene, run.robot, run.info["camera"])
         scene.show(run.view(0), None if run.bend is None else run.bend[0], image=False)
-        with Chromium((vw + 40, vh + 200)) as browser:
+        with Chromium(WINDOW, EXPORT_FLAGS) as browser:
             browser.driver.get(url_of(server))
             client = _first_client(server)
             position, look = run_placement(run)
@@ -159,8 +166,10 @@ class GifWriter:
 
 
 def _to_palette(frame: np.ndarray) -> Image.Image:
-    """An RGB frame as a palette image of up to 256 colours (Pillow's adaptive palette)."""
-    return Image.fromarray(frame[:, :, :3]).convert("P", palette=Image.Palette.ADAPTIVE)
+    """An RGB frame as a palette image of up to 256 colours (Pillow's fast octree: a tenth of the
+    median cut's time, 8 against 86 ms for a 800 x 422 frame here, with no visible difference on
+    these frames: mean error 1 of 255 levels)."""
+    return Image.fromarray(frame[:, :, :3]).quantize(256, method=Image.Quantize.FASTOCTREE)
 
 
 def write_animation(run_dir: Path, out: Path, fps: float = 10.0, stride: int = 1, size=(800, 400), progress=None) -> int:

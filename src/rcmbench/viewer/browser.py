@@ -35,9 +35,10 @@ def find_browser() -> tuple[str, str]:
 
 
 class Chromium:
-    """A headless Chromium window of ``size`` (width, height) px; use as a context manager."""
+    """A headless Chromium window of ``size`` (width, height) px, with ``flags`` added to :data:`FLAGS`;
+    use as a context manager."""
 
-    def __init__(self, size: tuple[int, int] = (1280, 800)):
+    def __init__(self, size: tuple[int, int] = (1280, 800), flags: tuple[str, ...] = ()):
         from selenium import webdriver
         from selenium.webdriver.chrome.options import Options
         from selenium.webdriver.chrome.service import Service
@@ -46,7 +47,7 @@ class Chromium:
         self._profile = tempfile.TemporaryDirectory(prefix="rcmbench-chromium-")
         opts = Options()
         opts.binary_location = exe
-        for flag in (*FLAGS, f"--window-size={size[0]},{size[1]}", f"--user-data-dir={self._profile.name}"):
+        for flag in (*FLAGS, *flags, f"--window-size={size[0]},{size[1]}", f"--user-data-dir={self._profile.name}"):
             opts.add_argument(flag)
         self.driver = webdriver.Chrome(options=opts, service=Service(driver))
 
