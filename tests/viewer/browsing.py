@@ -27,3 +27,18 @@ def wait_for(driver, script: str, timeout: float = 30.0):
             return value
         time.sleep(0.2)
     raise AssertionError(f"timed out waiting for: {script}")
+
+
+def screenshot_when_drawn(driver, fraction: float, timeout: float = 30.0) -> np.ndarray:
+    """The page's screenshot (RGB) once more than ``fraction`` of it is drawn (:func:`drawn`), or the
+    last one taken when ``timeout`` [s] passes (the caller's assertion then says by how much)."""
+    import io
+
+    from PIL import Image
+
+    end = time.monotonic() + timeout
+    while True:
+        img = np.asarray(Image.open(io.BytesIO(driver.get_screenshot_as_png())).convert("RGB"))
+        if drawn(img) > fraction or time.monotonic() > end:
+            return img
+        time.sleep(0.5)

@@ -16,7 +16,7 @@ from rcmbench.viewer.browser import Chromium
 from rcmbench.viewer.replay import Replay, export_html
 from rcmbench.viewer.server import start_server, stop_server, url_of
 from tests.conftest import LINE, scenario_dict
-from tests.viewer.browsing import client_of, drawn, wait_for
+from tests.viewer.browsing import client_of, drawn, screenshot_when_drawn, wait_for
 
 
 @pytest.fixture(scope="module")
@@ -102,16 +102,11 @@ def test_exported_replay_plays_offline_from_the_file_system(have_browser, runs, 
     with Chromium((1000, 700)) as b:
         b.driver.get(f"file://{html}")
         wait_for(b.driver, "return document.querySelector('canvas') !== null")
-        time.sleep(2.0)
-        shot = np.frombuffer(b.driver.get_screenshot_as_png(), np.uint8)
+        img = screenshot_when_drawn(b.driver, 0.02)  # the meshes arrive from the page's own data, in a while
         fetched = b.driver.execute_script(
             "return performance.getEntriesByType('resource').map(e => e.name)"
             ".filter(n => !n.startsWith('data:') && !n.startsWith('blob:') && !n.startsWith('file:'))")
     assert fetched == []  # nothing from a network
-    from PIL import Image
-    import io
-
-    img = np.asarray(Image.open(io.BytesIO(shot.tobytes())).convert("RGB"))
     assert drawn(img) > 0.02
 
 
