@@ -84,13 +84,15 @@ def pair_scenarios(robot: str = "ur5") -> list[tuple[str, str, dict]]:
 
 
 def visited_states(sim: Simulation) -> list[tuple[np.ndarray, float, np.ndarray | None]]:
-    """(u, t, s_prev) along the scenario's own run: the configurations the step is timed on."""
+    """(u, t, s_prev) along the scenario's own run: the configurations the step is timed on, as
+    writeable C-ordered arrays like the run's own (pandas gives read-only, column-ordered ones: the
+    step kernel would compile again for them)."""
     buf, _, _ = sim.run()
     tr = buf.frame()
     nq, nf = sim.robot.nq, sim.features.n
-    q = tr[[f"q{i}" for i in range(1, nq + 1)]].to_numpy()
-    lam = tr["lam"].to_numpy()
-    s = tr[[f"s{i}" for i in range(1, nf + 1)]].to_numpy()
+    q = np.array(tr[[f"q{i}" for i in range(1, nq + 1)]], dtype=float, order="C")
+    lam = tr["lam"].to_numpy(dtype=float)
+    s = np.array(tr[[f"s{i}" for i in range(1, nf + 1)]], dtype=float, order="C")
     states = []
     for k in range(len(tr)):
         u = np.concatenate((q[k], lam[k : k + 1])) if sim.n_u > nq else q[k].copy()
