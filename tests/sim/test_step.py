@@ -127,8 +127,13 @@ def test_step_objects_match_the_parts_called_one_by_one():
     s, J_s, J_t = sim.features.evaluate_task(Xc, uv, None, kin.cJ_c)
     np.testing.assert_allclose(st.s, s, atol=1e-12)
     np.testing.assert_allclose(st.problem.J_s, J_s, atol=1e-12)
-    res = sim.controller.solve(st.problem)
+    problem = st.problem
+    assert not problem.J_t.flags.c_contiguous  # numpy's fancy indexing of the active columns
+    res = sim.controller.solve(problem)
     np.testing.assert_allclose(st.result.u_dot, res.u_dot, atol=1e-12)
+    # solve passes the step's array types (writeable, C-ordered): the law compiled inside the step serves
+    arrays = [a for sig in sim.controller.law.dispatcher.signatures for a in sig if hasattr(a, "layout")]
+    assert arrays and all(a.layout == "C" and a.mutable for a in arrays)
 
 
 def test_every_registered_model_and_controller_has_a_compiled_kernel():

@@ -89,6 +89,12 @@ def command_bounds(u, u_min, u_max, udot_max, dt, K_s, s, s_des):
 _NONE_2D = np.zeros((0, 0))
 
 
+def _step_array(a) -> np.ndarray:
+    """``a`` as a writeable C-ordered float64 array (itself when it is one)."""
+    a = np.ascontiguousarray(a, dtype=float)
+    return a if a.flags.writeable else a.copy()
+
+
 class Controller:
     """A velocity-level controller: from the task (``J_t``, ``s_dot_des``, weights), the RCM rows and
     the box to ``u_dot`` and a status. A controller is one module: a subclass that sets ``label``,
@@ -128,10 +134,14 @@ class Controller:
         """Raise ValueError naming the field when this controller cannot run ``scenario``."""
 
     def solve(self, p: ControlProblem) -> ControlResult:
+        """The law on ``p``, its arrays passed as the step passes them (writeable, C-ordered float64:
+        a column-ordered ``J_t`` from numpy's fancy indexing would compile the law a second time)."""
+        c = _step_array
         J_s = _NONE_2D if p.J_s is None else p.J_s
         bJ_b = _NONE_2D if p.bJ_b is None else p.bJ_b
-        return self.result(*self.law(p.J_t, p.J_rcm, p.sdot_des, p.v_rcm_des, p.lb, p.ub, p.W_u, p.W_s, p.W_rcm, J_s, bJ_b,
-                                     float(p.L_rod), float(p.lam), p.preferred(), bool(p.rcm_inequality)))
+        return self.result(*self.law(c(p.J_t), c(p.J_rcm), c(p.sdot_des), c(p.v_rcm_des), c(p.lb), c(p.ub), c(p.W_u),
+                                     c(p.W_s), c(p.W_rcm), c(J_s), c(bJ_b), float(p.L_rod), float(p.lam),
+                                     c(p.preferred()), bool(p.rcm_inequality)))
 
     def result(self, u_dot: np.ndarray, flag: int, code: int, fallback_flag: int) -> ControlResult:
         """The law's output as a result: by default the command, applied as is."""
