@@ -77,4 +77,3 @@ def compile_pairs(jobs: int = 1, progress=None) -> list[tuple[str, float]]:
                 if progress:
                     progress(len(seconds), len(pairs))
     return [(pairs[i][0], seconds[i]) for i in range(len(pairs))]
-

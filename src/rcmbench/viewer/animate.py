@@ -135,8 +135,9 @@ def write_animations(run_dir: Path, outs: list[Path], fps: float = 10.0, stride:
 
 
 class GifWriter:
-    """A looping GIF at ``fps``: each appended RGB frame is converted to its adaptive palette on a
-    worker thread as it comes; :meth:`close` writes them all (frame duration 1000/fps ms)."""
+    """A looping GIF at ``fps``: each appended RGB frame is converted to its own palette
+    (:func:`_to_palette`) on a worker thread as it comes; :meth:`close` writes them all (frame
+    duration 1000/fps ms)."""
 
     def __init__(self, path: Path, fps: float):
         self.path, self.fps = Path(path), fps
