@@ -651,7 +651,7 @@ def best_setup_cmd(
     restart: bool = typer.Option(False, "--restart", help="Discard the trials of a different search in OUT."),
 ) -> None:
     """Search the space of unstated parameters for the set-up with the most claims and the widest margins (TPE)."""
-    from rcmbench.robustness.best import run_search, trials_done
+    from rcmbench.robustness.best import RETRIES, run_search, trials_done
     from rcmbench.robustness.space import load_space
 
     _check_arm(robot)
@@ -671,6 +671,10 @@ def best_setup_cmd(
         0 if restart else trials_done(out, trials), label="best-setup", unit="trials")
     console.print(f"{res['counts']['finished']} trials done now; by status: "
                   + ", ".join(f"{k} {v}" for k, v in res["statuses"].items()))
+    if res["stopped_at"]:
+        console.print(f"the search stopped: the workers of trial(s) {', '.join(res['stopped_at'])} died "
+                      f"{1 + RETRIES} times, and the next trials are asked from every earlier score; run the "
+                      "same command to resume", style="red")
     best = res.get("best")
     if best is None:
         console.print("no trial could be calibrated and scored", style="red")

@@ -14,7 +14,8 @@ from rcmbench.calibrate import initial_conditions
 from rcmbench.cli import app
 from rcmbench.config import load_scene
 from rcmbench.report.claims import CLAIM_IDS
-from rcmbench.robustness.best import conflicts, run_search, score_of, start_points
+from rcmbench.robustness.best import RETRIES, conflicts, run_search, score_of, start_points
+from rcmbench.robustness.sample import run_sample
 from rcmbench.robustness.space import load_space
 from rcmbench.sweep.pipeline import SweepFolderError
 
@@ -74,6 +75,38 @@ def test_the_trials_do_not_depend_on_workers_or_on_an_interruption(search, tmp_p
     again = run_search(part, trials=TRIALS, seed=3, batch=BATCH, cases=CASES, workers=2)
     assert again["counts"]["finished"] == TRIALS - 4
     pd.testing.assert_frame_equal(_table(part), _table(out))
+
+
+def _kill_trial_1(spec):
+    """Kills its worker on trial s00001 (as an OOM killer would): always, or once when a marker file is named.
+    (The first run of a pool runs in the main process, which it leaves alone.)"""
+    import multiprocessing
+    import os
+
+    marker = os.environ.get("RCMBENCH_TEST_KILL_ONCE")
+    in_worker = multiprocessing.parent_process() is not None
+    if spec.run_id == "s00001" and in_worker and not (marker and os.path.exists(marker)):
+        if marker:
+            open(marker, "w").close()
+        os._exit(1)
+    return run_sample(spec)
+
+
+def test_a_trial_whose_worker_dies_runs_again_and_never_scores_for_the_sampler(search, tmp_path, monkeypatch):
+    out, _ = search
+    lost = run_search(tmp_path / "a", trials=TRIALS, seed=3, batch=BATCH, cases=CASES, workers=2, run_fn=_kill_trial_1)
+    assert lost["stopped_at"] == ["s00001"] and not lost["complete"]  # died 1 + RETRIES times: no batch asked after it
+    assert list(lost["table"]["sample"]) == ["s00000", "s00001", "s00002"] and lost["statuses"]["worker_died"] == 1
+    assert json.loads((tmp_path / "a" / "best.json").read_text())["stopped_at"] == ["s00001"]
+    res = run_search(tmp_path / "a", trials=TRIALS, seed=3, batch=BATCH, cases=CASES, workers=2)  # resumed
+    assert res["complete"] and res["stopped_at"] == [] and res["counts"]["finished"] == TRIALS - 2
+    pd.testing.assert_frame_equal(_table(tmp_path / "a"), _table(out))  # the trials a clean search asks and scores
+
+    assert RETRIES >= 1
+    monkeypatch.setenv("RCMBENCH_TEST_KILL_ONCE", str(tmp_path / "killed"))
+    once = run_search(tmp_path / "b", trials=TRIALS, seed=3, batch=BATCH, cases=CASES, workers=2, run_fn=_kill_trial_1)
+    assert (tmp_path / "killed").exists() and once["complete"] and once["counts"]["finished"] == TRIALS  # counted once
+    pd.testing.assert_frame_equal(_table(tmp_path / "b"), _table(out))
 
 
 def test_a_search_on_dask_asks_and_scores_the_same_trials(search, tmp_path):

@@ -14,6 +14,9 @@ Dask); the points of batch b are asked from a TPE sampler seeded by (seed, b) an
 of every trial before the batch, so they depend only on the seed, the batch size and the scores:
 a resumed search, a longer one (``--trials`` raised) and one on any number of workers ask the same
 trials. The first trials may be the best samples of an ``rcmbench robustness`` folder (warm start).
+A trial whose worker died has no score: it runs again within its batch (:data:`RETRIES` times), and
+if it is still lost the search stops there rather than ask the next batch without its score (a
+resume runs it again and goes on), so the asked trials never depend on a worker's death.
 """
 
 from __future__ import annotations
@@ -32,12 +35,13 @@ from rcmbench.robustness.pipeline import ALL_CASES, design_name
 from rcmbench.robustness.sample import calibrated, run_sample, sample_id, sample_spec
 from rcmbench.robustness.space import INTEGER, PARAMETERS, load_space
 from rcmbench.robustness.summary import parameter_columns, samples_table
-from rcmbench.sweep.execute import execute, load_records, open_runner
+from rcmbench.sweep.execute import RETRY_STATUSES, done_ids, execute, load_records, open_runner
 from rcmbench.sweep.pipeline import enter_folder, prepare_folder, sweep_lock
 
 MARGIN_WEIGHT = 0.49  # below 1/2: a wider mean margin never outweighs one more claim
 UNSCORED = -1.0
 STARTUP = 16  # TPE's random start-up trials (after any warm start)
+RETRIES = 2  # a batch's trials whose worker died run again this many times before the search stops
 
 
 def score_of(claims: dict) -> float:
@@ -105,8 +109,6 @@ def start_points(folder: Path | None, space, n: int) -> list[dict]:
 
 def trials_done(out: Path, trials: int) -> int:
     """How many of the first ``trials`` trials ``out`` holds already."""
-    from rcmbench.sweep.execute import done_ids
-
     wanted = {sample_id(i) for i in range(trials)}
     return len(wanted & set(done_ids(Path(out)))) if Path(out).is_dir() else 0
 
@@ -117,7 +119,7 @@ def _digest(meta: dict) -> str:
 
 def run_search(out: Path, trials: int = 200, seed: int = 0, batch: int = 8, space_path=None, robot: str = "ur5",
                cases=ALL_CASES, start_from: Path | None = None, n_start: int = 16, workers: int | None = None,
-               scheduler=None, progress=None, restart: bool = False, command: str = "") -> dict:
+               scheduler=None, progress=None, restart: bool = False, command: str = "", run_fn=run_sample) -> dict:
     """Run (or resume, or extend) the search into ``out``; write its tables, best set-up and figure.
 
     Writes ``runs/<trial>/run.json``, ``trials.parquet`` (the robustness sample table plus score and
@@ -138,6 +140,7 @@ def run_search(out: Path, trials: int = 200, seed: int = 0, batch: int = 8, spac
             "start_from": str(start_from) if starts else None, "command": command}}, indent=2) + "\n")
         write_marker(out, "best-setup")
         counts = {"total": trials, "skipped": 0, "finished": 0}
+        lost: list[str] = []
         with open_runner(workers, scheduler) as runner:
             for b in range((trials + batch - 1) // batch):
                 first = b * batch
@@ -147,15 +150,40 @@ def run_search(out: Path, trials: int = 200, seed: int = 0, batch: int = 8, spac
                 points = queued + (ask_batch(space, seed, b, history, batch - len(queued)) if len(queued) < batch else [])
                 specs = [sample_spec(first + j, p, seed, name, tuple(cases)) for j, p in enumerate(points)
                          if first + j < trials]
-                c = execute(specs, out, progress=progress, run_fn=run_sample, runner=runner)
-                counts["skipped"] += c["skipped"]
-                counts["finished"] += c["finished"]
+                lost = run_batch(specs, out, runner, run_fn, counts, progress)
+                if lost:  # the next batch would be asked without these trials' scores
+                    break
         design = start_from if start_from is not None and (Path(start_from) / "samples.parquet").is_file() else None
-        return summarize(out, trials, name, ident, command, counts, design)
+        return summarize(out, trials, name, ident, command, counts, design, lost)
 
 
-def summarize(out: Path, trials: int, name: str, ident: dict, command: str, counts: dict, design: Path | None) -> dict:
-    """The tables, best set-up, conflicts (over the trials and the robustness ``design``'s samples) and figure."""
+def run_batch(specs, out: Path, runner, run_fn, counts: dict, progress=None) -> list[str]:
+    """Run a batch's trials, those whose worker died again (up to :data:`RETRIES` times); adds the
+    trials skipped and run to ``counts`` (a trial run again counts once) and returns the ids still
+    without a result. ``progress`` sees each trial once: its result, or its last loss."""
+    lost = []
+    for attempt in range(1 + RETRIES):
+        last = attempt == RETRIES
+
+        def tick(rec: dict, last=last) -> None:
+            if progress and (last or rec["status"] not in RETRY_STATUSES):
+                progress(rec)
+
+        c = execute(specs, out, progress=tick, run_fn=run_fn, runner=runner)
+        if attempt == 0:
+            counts["skipped"] += c["skipped"]
+            counts["finished"] += c["finished"]
+        done = done_ids(out)
+        lost = [s.run_id for s in specs if s.run_id not in done]
+        if not lost:
+            break
+    return lost
+
+
+def summarize(out: Path, trials: int, name: str, ident: dict, command: str, counts: dict, design: Path | None,
+              lost: list[str] = ()) -> dict:
+    """The tables, best set-up, conflicts (over the trials and the robustness ``design``'s samples) and figure;
+    ``lost``: the trials the search stopped at (their workers kept dying)."""
     records = load_records(out, [sample_id(i) for i in range(trials)])
     df = samples_table(records)
     scores = {r["run_id"]: record_score(r) for r in records}
@@ -164,8 +192,10 @@ def summarize(out: Path, trials: int, name: str, ident: dict, command: str, coun
     write_with(out / "trials.parquet", lambda p: df.to_parquet(p, index=False))
     best = min(records, key=lambda r: (-record_score(r), r["run_id"]), default=None)  # ties: the earliest
     info = {"command": command, "trials": trials, "seed": ident["seed"], "batch": ident["batch"], "robot": ident["robot"],
-            "cases": ident["cases"], "complete": len(records) == trials,
-            "statuses": {k: int(v) for k, v in df["status"].value_counts().sort_index().items()}}
+            "cases": ident["cases"],
+            "complete": len(records) == trials and not any(r["status"] in RETRY_STATUSES for r in records),
+            "statuses": {k: int(v) for k, v in df["status"].value_counts().sort_index().items()},
+            "stopped_at": list(lost)}
     if best is not None and best["status"] == "scored":
         info["best"] = {"trial": best["run_id"], "score": record_score(best), "parameters": best["point"],
                         "claims_passed": sum(bool(c["pass"]) for c in best["claims"].values()),
