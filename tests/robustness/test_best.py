@@ -148,6 +148,11 @@ def test_the_warm_start_takes_the_best_samples_inside_the_space(tmp_path):
     assert [p["base_x"] for p in points] == [-200.0, -150.0]  # 9 claims but outside the space: left out
     assert isinstance(points[0]["ik_branch"], int)
     assert start_points(tmp_path / "none", space, 2) == []
+    rows[4].update({f"{c} pass": float(j < 5) for j, c in enumerate(CLAIM_IDS)})
+    for row, m in zip(rows, (0.9, 0.1, 0.0, 0.9, 0.4)):  # with margins: between equal counts, the wider margins
+        row.update({f"{c} margin": m if row[f"{c} pass"] == 1.0 else -0.5 for c in CLAIM_IDS})
+    pd.DataFrame(rows).to_parquet(tmp_path / "samples.parquet")
+    assert [p["base_x"] for p in start_points(tmp_path, space, 3)] == [-150.0, -200.0, -300.0]
 
 
 def test_conflicts_name_the_parameter_that_separates_two_claims():

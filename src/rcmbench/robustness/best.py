@@ -53,6 +53,16 @@ def score_of(claims: dict) -> float:
     return float(n + MARGIN_WEIGHT * np.mean(np.nan_to_num(margins, nan=-1.0)))
 
 
+def table_claims(row: pd.Series) -> dict:
+    """A samples-table row's scored claims as :func:`score_of` reads them (a margin where the table has one)."""
+    def margin(c):
+        m = row.get(f"{c} margin", np.nan)
+        return {} if pd.isna(m) else {"margin": float(m)}
+
+    return {c: {"pass": bool(row[f"{c} pass"]), **margin(c)} for c in CLAIM_IDS
+            if f"{c} pass" in row.index and pd.notna(row[f"{c} pass"])}
+
+
 def record_score(rec: dict) -> float:
     return score_of(rec.get("claims") or {}) if rec.get("status") == "scored" else UNSCORED
 
@@ -88,17 +98,13 @@ def ask_batch(space, seed: int, b: int, history: list[dict], batch: int) -> list
 
 
 def start_points(folder: Path | None, space, n: int) -> list[dict]:
-    """The ``n`` best scored samples of an ``rcmbench robustness`` folder (by the search's score when its
-    table has margins, else by claims passed), inside ``space``; none without a folder."""
+    """The ``n`` best scored samples of an ``rcmbench robustness`` folder by the search's score (a table
+    without margins ranks by claims passed so), inside ``space``; none without a folder."""
     if folder is None or n <= 0 or not (Path(folder) / "samples.parquet").is_file():
         return []
     df = pd.read_parquet(Path(folder) / "samples.parquet")
     df = df[df["status"] == "scored"].copy()
-    passes = df[[f"{c} pass" for c in CLAIM_IDS if f"{c} pass" in df]]
-    margins = [f"{c} margin" for c in CLAIM_IDS if f"{c} margin" in df]
-    df["_score"] = passes.sum(axis=1)
-    if margins and df[margins].notna().all().all():
-        df["_score"] += MARGIN_WEIGHT * df[margins].clip(-1.0, 1.0).mean(axis=1)
+    df["_score"] = [score_of(table_claims(row)) for _, row in df.iterrows()]
     cols = {k: f"{k} [{PARAMETERS[k]}]" for k in space.parameters}
     if not set(cols.values()) <= set(df.columns):
         return []
