@@ -19,6 +19,7 @@ from rich.measure import Measurement
 from rich.table import Table
 
 from rcmbench.config import ConfigError, bundled_names, load_scenario
+from rcmbench.motions import MOTIONS
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
                   help="Benchmark for RCM-constrained visual servoing.")
@@ -225,7 +226,6 @@ def list_cmd() -> None:
     for n in bundled_names("sweeps"):
         t.add_row("sweep", n)
     _show(t)
-    from rcmbench.motions import MOTIONS
 
     console.print("motions (matrix, sweeps): " + ", ".join(MOTIONS))
 
@@ -564,7 +564,7 @@ def sweep_cmd(
 @app.command("matrix")
 def matrix_cmd(
     out: Path = typer.Option(Path("matrix"), "--out", help="Output folder (re-running resumes)."),
-    motions: str = typer.Option(",".join(("line", "helix", "static_2dof", "figure8", "step")), help="Motions, comma-separated."),
+    motions: str = typer.Option(",".join(MOTIONS), help="Motions, comma-separated."),
     workers: int = typer.Option(None, min=1, help="Local worker processes (default: all cores)."),
     scheduler: str = typer.Option(None, help="Dask scheduler address, e.g. tcp://HOST:8786."),
     restart: bool = typer.Option(False, "--restart", help="Discard the runs of a different matrix in OUT and start again."),

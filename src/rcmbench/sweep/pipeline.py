@@ -19,7 +19,7 @@ from rcmbench.sweep.spec import PairSpec, SweepConfig, expand, sweep_hash
 from rcmbench.sweep.summary import matrix_heatmaps, summarize, sweep_plots, write_tables
 from rcmbench.variants import all_variants
 
-MATRIX_MOTIONS = ("line", "helix", "static_2dof", "figure8", "step")
+MATRIX_MOTIONS = tuple(MOTIONS)  # every named motion
 
 
 class SweepFolderError(OutputError):
