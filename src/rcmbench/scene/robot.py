@@ -69,19 +69,24 @@ def bent_camera(R, p_e, eJ_e, T_ec, J_bend):
     J_bend])`` with ``Ad(T^-1) = [[R', 0], [-R'[p]x, R']]`` (twists ``[omega; v]``)."""
     Rt = np.ascontiguousarray(T_ec[:3, :3].T)
     p = T_ec[:3, 3]
-    Ad = np.zeros((6, 6))
-    for i in range(3):
-        for j in range(3):
-            Ad[i, j] = Rt[i, j]
-            Ad[3 + i, 3 + j] = Rt[i, j]
     S = np.zeros((3, 3))  # [p]x
     S[0, 1], S[0, 2], S[1, 2] = -p[2], p[1], -p[0]
     S[1, 0], S[2, 0], S[2, 1] = p[2], -p[1], p[0]
-    Ad[3:, :3] = -np.dot(Rt, S)
+    RtS = np.dot(Rt, S)
+    Ad = np.zeros((6, 6))
+    for i in range(3):  # element loops: numba's slice assignment compiles a shape-error message
+        for j in range(3):
+            Ad[i, j] = Rt[i, j]
+            Ad[3 + i, 3 + j] = Rt[i, j]
+            Ad[3 + i, j] = -RtS[i, j]
     n, nb = eJ_e.shape[1], J_bend.shape[1]
     cJ = np.empty((6, n + nb))
-    cJ[:, :n] = np.dot(Ad, eJ_e)
-    cJ[:, n:] = J_bend
+    AdJ = np.dot(Ad, eJ_e)
+    for i in range(6):
+        for j in range(n):
+            cJ[i, j] = AdJ[i, j]
+        for j in range(nb):
+            cJ[i, n + j] = J_bend[i, j]
     return np.dot(R, np.ascontiguousarray(T_ec[:3, :3])), p_e + np.dot(R, np.ascontiguousarray(p)), cJ
 
 

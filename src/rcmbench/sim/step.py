@@ -44,7 +44,7 @@ from rcmbench.rcm.kernels import TERMS
 from rcmbench.scene.robot import bent_camera, rigid_scope_terms
 from rcmbench.scene.state import KinematicState
 from rcmbench.scene.target import PYTHON_PATH, path_position
-from rcmbench.sim.trace import COMMAND_SLOTS, POSE_SLOTS, TraceBuffer, record_command, record_pose
+from rcmbench.sim.trace import COMMAND_SLOTS, POSE_SLOTS, TraceBuffer, put, record_command, record_pose
 from rcmbench.vision.camera import view
 from rcmbench.vision.kernels import FEATURES
 
@@ -88,10 +88,8 @@ def pack(parts) -> tuple[np.ndarray, np.ndarray]:
 
 @kernel
 def _put(ws, off, i, a):
-    """Part ``i`` of ``ws`` = ``a`` in C order (an element loop: numba's slice assignment costs ~20x)."""
-    o = off[i]
-    for j, v in enumerate(a.flat):
-        ws[o + j] = v
+    """Part ``i`` of ``ws`` = ``a`` in C order (:func:`~rcmbench.sim.trace.put`)."""
+    put(ws, off[i], a)
 
 
 @kernel

@@ -72,27 +72,35 @@ class TraceBuffer:
 
 
 @kernel
+def put(row, at, a):
+    """``row[at : at + a.size] = a`` in C order, by an element loop: numba's slice assignment costs
+    ~20x per call, and its shape check compiles an error message (~8 s of a first run)."""
+    for j, v in enumerate(a.flat):
+        row[at + j] = v
+
+
+@kernel
 def record_pose(row, at, k, t, q, lam, s_des, p_b, p_e, p_c, R_c, p_tro, p_rcm, R, p_tar, verts):
     """Write the state part of a trace row (:data:`POSE_SLOTS`): positions in mm, the RCM error
     ``p_tro - p_rcm`` in {s} and in {rcm} (``R' e``), and the pivot distance to the shaft segment.
     Returns lambda_geo, where the trocar projects on the shaft (:func:`~rcmbench.rcm.base.shaft_lambda`)."""
     row[at[0]] = k
     row[at[1]] = t
-    row[at[2] : at[2] + q.size] = q
+    put(row, at[2], q)
     row[at[3]] = lam
-    row[at[4] : at[4] + s_des.size] = s_des
+    put(row, at[4], s_des)
     e = p_tro - p_rcm
     for j, v in enumerate((p_b * M_TO_MM, p_e * M_TO_MM, p_c * M_TO_MM)):
-        row[at[5 + j] : at[5 + j] + 3] = v
-    row[at[8] : at[8] + 9] = R_c.ravel()
-    row[at[9] : at[9] + 3] = p_tro * M_TO_MM
-    row[at[10] : at[10] + 3] = p_rcm * M_TO_MM
-    row[at[11] : at[11] + 3] = e * M_TO_MM
-    row[at[12] : at[12] + 3] = np.dot(R.T, e) * M_TO_MM
+        put(row, at[5 + j], v)
+    put(row, at[8], R_c)
+    put(row, at[9], p_tro * M_TO_MM)
+    put(row, at[10], p_rcm * M_TO_MM)
+    put(row, at[11], e * M_TO_MM)
+    put(row, at[12], np.dot(R.T, e) * M_TO_MM)
     lam_geo = shaft_lambda(p_tro, p_b, p_e)
     row[at[13]] = segment_distance(p_tro, p_b, p_e, lam_geo) * M_TO_MM
-    row[at[14] : at[14] + 3] = p_tar * M_TO_MM
-    row[at[15] : at[15] + verts.size] = verts.ravel() * M_TO_MM
+    put(row, at[14], p_tar * M_TO_MM)
+    put(row, at[15], verts * M_TO_MM)
     return lam_geo
 
 
@@ -100,11 +108,11 @@ def record_pose(row, at, k, t, q, lam, s_des, p_b, p_e, p_c, R_c, p_tro, p_rcm, 
 def record_command(row, at, udot, nq, s, uv, visible, ok, solve_us, J_t, J_rcm):
     """Write the command part of a trace row (:data:`COMMAND_SLOTS`) with ``sigma_min`` of
     ``[J_t; J_rcm]``; returns ``(sigma_max, every command and feature finite)``."""
-    row[at[0] : at[0] + nq] = udot[:nq]
+    put(row, at[0], udot[:nq])
     if udot.size > nq:
         row[at[1]] = udot[nq]
-    row[at[2] : at[2] + s.size] = s
-    row[at[3] : at[3] + uv.size] = uv.ravel()
+    put(row, at[2], s)
+    put(row, at[3], uv)
     row[at[4]] = 1.0 if visible else 0.0
     row[at[5]] = 1.0 if ok else 0.0
     row[at[6]] = solve_us
