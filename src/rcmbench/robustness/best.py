@@ -187,7 +187,7 @@ def run_batch(specs, out: Path, runner, run_fn, counts: dict, progress=None) -> 
 
 
 def summarize(out: Path, trials: int, name: str, ident: dict, command: str, counts: dict, design: Path | None,
-              lost: list[str] = ()) -> dict:
+              lost=()) -> dict:
     """The tables, best set-up, conflicts (over the trials and the robustness ``design``'s samples) and figure;
     ``lost``: the trials the search stopped at (their workers kept dying)."""
     records = load_records(out, [sample_id(i) for i in range(trials)])
