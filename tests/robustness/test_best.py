@@ -78,14 +78,11 @@ def test_the_trials_do_not_depend_on_workers_or_on_an_interruption(search, tmp_p
 
 
 def _kill_trial_1(spec):
-    """Kills its worker on trial s00001 (as an OOM killer would): always, or once when a marker file is named.
-    (The first run of a pool runs in the main process, which it leaves alone.)"""
-    import multiprocessing
+    """Kills its worker on trial s00001 (as an OOM killer would): always, or once when a marker file is named."""
     import os
 
     marker = os.environ.get("RCMBENCH_TEST_KILL_ONCE")
-    in_worker = multiprocessing.parent_process() is not None
-    if spec.run_id == "s00001" and in_worker and not (marker and os.path.exists(marker)):
+    if spec.run_id == "s00001" and not (marker and os.path.exists(marker)):
         if marker:
             open(marker, "w").close()
         os._exit(1)

@@ -10,7 +10,7 @@ import pytest
 
 from rcmbench.config import ConfigError
 from rcmbench.registry import CONTROLLERS
-from rcmbench.sweep.execute import load_records, metrics_table, run_one
+from rcmbench.sweep.execute import execute, load_records, metrics_table, run_one
 from rcmbench.sweep.pipeline import matrix_config, rerun, run_matrix, run_sweep
 from rcmbench.sweep.spec import SweepConfig, expand, load_sweep, run_seed
 from rcmbench.variants import RCM_VARIANTS
@@ -212,6 +212,24 @@ def _killer(spec):
             open(marker, "w").close()
             os._exit(1)
     return run_one(spec)
+
+
+def _kill_named(spec):
+    """Kills its worker on the run named by RCMBENCH_TEST_KILL_ID, every time."""
+    import os
+
+    if spec.run_id == os.environ["RCMBENCH_TEST_KILL_ID"]:
+        os._exit(1)
+    return run_one(spec)
+
+
+def test_a_pools_first_run_goes_to_a_worker_whose_death_costs_only_that_run(tmp_path, monkeypatch):
+    specs = expand(cfg())[:3]
+    monkeypatch.setenv("RCMBENCH_TEST_KILL_ID", specs[0].run_id)
+    c = execute(specs, tmp_path, workers=2, run_fn=_kill_named)  # the pool's first run: it runs alone, on a worker
+    recs = {r["run_id"]: r["status"] for r in load_records(tmp_path)}
+    assert c["finished"] == 3 and recs == {specs[0].run_id: "worker_died", specs[1].run_id: "completed",
+                                           specs[2].run_id: "completed"}
 
 
 def test_a_killed_worker_costs_only_its_run_which_is_recorded_and_retried_on_resume(tmp_path, monkeypatch):

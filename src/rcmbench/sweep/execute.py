@@ -207,8 +207,10 @@ class PoolRunner(Runner):
         if not todo:
             return
         queue = deque(todo)
-        if not self.pool:  # the first run in this process: it compiles the kernels once and caches them for the workers
-            take(run_fn(queue.popleft()))
+        # a new pool's first run goes alone, on a worker (a crash there costs that run only): it compiles the
+        # kernels once and caches them, and the other workers load them instead of compiling them each
+        warm = not self.pool
+        if warm:
             self.pool = [_worker() for _ in range(self.workers)]
         pool = self.pool
         running: dict = {}  # future -> (worker index, spec)
@@ -219,7 +221,7 @@ class PoolRunner(Runner):
                 running[pool[i].submit(run_fn, spec)] = (i, spec)
 
         try:
-            for i in range(len(pool)):
+            for i in range(1 if warm else len(pool)):
                 submit(i)
             while running:
                 done, _ = wait(running, return_when=FIRST_COMPLETED)
@@ -236,6 +238,10 @@ class PoolRunner(Runner):
                         record = failed_record(spec, "error", "".join(traceback.format_exception_only(type(e), e)).strip())
                     take(record)
                     submit(i)
+                    if warm:  # the kernels are cached now: every other worker starts
+                        warm = False
+                        for j in range(1, len(pool)):
+                            submit(j)
         except BaseException:
             self.close()
             raise
