@@ -167,23 +167,22 @@ def run_batch(specs, out: Path, runner, run_fn, counts: dict, progress=None) -> 
     """Run a batch's trials, those whose worker died again (up to :data:`RETRIES` times); adds the
     trials skipped and run to ``counts`` (a trial run again counts once) and returns the ids still
     without a result. ``progress`` sees each trial once: its result, or its last loss."""
-    lost = []
     for attempt in range(1 + RETRIES):
-        last = attempt == RETRIES
+        died: set[str] = set()  # the trials of this attempt whose worker died (the others are done)
 
-        def tick(rec: dict, last=last) -> None:
+        def take(rec: dict, last=attempt == RETRIES, died=died) -> None:
+            if rec["status"] in RETRY_STATUSES:
+                died.add(rec["run_id"])
             if progress and (last or rec["status"] not in RETRY_STATUSES):
                 progress(rec)
 
-        c = execute(specs, out, progress=tick, run_fn=run_fn, runner=runner)
+        c = execute(specs, out, progress=take, run_fn=run_fn, runner=runner)
         if attempt == 0:
             counts["skipped"] += c["skipped"]
             counts["finished"] += c["finished"]
-        done = done_ids(out)
-        lost = [s.run_id for s in specs if s.run_id not in done]
-        if not lost:
+        if not died:
             break
-    return lost
+    return sorted(died)
 
 
 def summarize(out: Path, trials: int, name: str, ident: dict, command: str, counts: dict, design: Path | None,
