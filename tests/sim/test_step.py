@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from rcmbench.config import ConfigError, validate_scenario
-from rcmbench.jit import Kernel
 from rcmbench.control.laws import LAWS
+from rcmbench.control.rows import form_for
+from rcmbench.jit import Kernel, _names
 from rcmbench.rcm.kernels import TERMS
-from rcmbench.registry import CONTROLLERS, RCM_MODELS
+from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS
 from rcmbench.sim.simulator import Simulation
 from rcmbench.variants import RCM_VARIANTS
 from tests.conftest import LINE, scenario_dict
@@ -140,7 +141,29 @@ def test_every_registered_model_and_controller_has_a_compiled_kernel():
     from rcmbench.sim.step import _part_key
 
     assert {_part_key(RCM_MODELS[k].terms, TERMS) for k in RCM_MODELS.bundled} == set(TERMS)
-    assert {_part_key(CONTROLLERS[k].law, LAWS) for k in CONTROLLERS.bundled} == set(LAWS)
+    composed = {_part_key(form_for(CONTROLLERS[k].law, rows), LAWS) for k in CONTROLLERS.bundled for rows in (False, True)}
+    assert composed == set(LAWS)
+
+
+@pytest.mark.parametrize("model", ["rcm2", "vfi"])
+@pytest.mark.parametrize("name", ["qp1", "qp2", "qp3"])
+def test_a_pairs_step_composes_only_the_laws_form_for_its_rows(model, name):
+    """The QPs' laws come in two forms; the step takes the one its model's rows need (the other is
+    not compiled into it), and the joined law (what ``solve`` calls) gives that form's command."""
+    from rcmbench.sim.step import step_keys, step_parts
+
+    rows = RCM_MODELS[model].inequality
+    law = CONTROLLERS[name].law
+    keys = step_keys(step_parts(RCM_MODELS[model], CONTROLLERS[name], FEATURE_SETS["4dof"]))
+    assert keys[1] == f"{name}_{'inequality' if rows else 'equality'}_law"
+    other = law.forms[not rows]
+    assert other.py_func.__name__ not in _names(LAWS[keys[1]].py_func.__code__)
+    d = scenario_dict(rcm=RCM_VARIANTS["RCM 4 (VFI, 1 mm)" if rows else "RCM 2"], controller=name, T=0.5)
+    sim = Simulation(validate_scenario(d))
+    st = sim.control_step(sim.u0.copy(), 0.1, None)
+    p = st.problem
+    assert p.rcm_inequality == rows
+    np.testing.assert_array_equal(sim.controller.solve(p).u_dot, st.result.u_dot)
 
 
 @pytest.mark.parametrize("kind", ["latency", "flexible", "flexible_locked"])
@@ -203,10 +226,11 @@ def test_the_step_is_composed_per_pair_and_an_unknown_part_is_an_error():
     """No dispatch to fall through: each pair is its own kernel; a part not in the tables raises."""
     from rcmbench.sim.step import _pair_kernel
 
-    a, b = _pair_kernel("shaft_projection_terms", "qp1_law"), _pair_kernel("shaft_projection_terms", "qp3_law")
-    assert a is _pair_kernel("shaft_projection_terms", "qp1_law") and a is not b
-    assert a.py_func.__qualname__ == "step_into__shaft_projection_terms__qp1_law"
+    a = _pair_kernel("shaft_projection_terms", "qp1_equality_law")
+    b = _pair_kernel("shaft_projection_terms", "qp3_equality_law")
+    assert a is _pair_kernel("shaft_projection_terms", "qp1_equality_law") and a is not b
+    assert a.py_func.__qualname__ == "step_into__shaft_projection_terms__qp1_equality_law"
     with pytest.raises(KeyError):
-        _pair_kernel("no_such_terms", "qp1_law")
+        _pair_kernel("no_such_terms", "qp1_equality_law")
     with pytest.raises(KeyError):
         _pair_kernel("shaft_projection_terms", "no_such_law")

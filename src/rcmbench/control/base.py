@@ -116,7 +116,9 @@ class Controller:
     ``rcm_inequality`` says the RCM rows are ``<=`` (only passed true to controllers that accept
     them). The last three outputs are the law's own codes; :meth:`result` turns them into a
     :class:`ControlResult` (status and note). The simulator's step calls the law
-    (:mod:`rcmbench.sim.step`); :meth:`solve` calls it on a :class:`ControlProblem`.
+    (:mod:`rcmbench.sim.step`); :meth:`solve` calls it on a :class:`ControlProblem`. A law
+    made of two forms, one per kind of RCM rows (:func:`rcmbench.control.rows.on_either_rows`), is
+    composed into a pair's step in the form the model needs.
     """
 
     label = ""

@@ -39,6 +39,7 @@ from rcmbench.control.linalg import (
     weighted_transpose,
 )
 from rcmbench.control.qp_solver import daqp_rows, doubled_plus_diagonal, solve_qp
+from rcmbench.control.rows import on_either_rows
 from rcmbench.jit import inline_kernel, kernel
 
 PROXIMAL = 1e-9  # relative weight of ||u_t||^2 in level 2
@@ -150,14 +151,21 @@ def rcm_first(p: ControlProblem) -> tuple[np.ndarray | None, str]:
 
 
 @kernel
-def qp3_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
-    """Both levels (:func:`rcm_first_solve`); inequality RCM rows: the same hierarchy with the rows'
-    least violation as level 1 (:func:`rcmbench.control.inequality.inequality_rcm_first`)."""
-    if rcm_ineq:
-        u, code, flag = inequality_rcm_first(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub, u_pref)
-    else:
-        u, code, flag = rcm_first_solve(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub, u_pref)
+def qp3_equality_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
+    """Both levels (:func:`rcm_first_solve`), for equality RCM rows."""
+    u, code, flag = rcm_first_solve(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub, u_pref)
     return u, flag, code, flag
+
+
+@kernel
+def qp3_inequality_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
+    """The same hierarchy for inequality RCM rows, the rows' least violation as level 1
+    (:func:`rcmbench.control.inequality.inequality_rcm_first`)."""
+    u, code, flag = inequality_rcm_first(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub, u_pref)
+    return u, flag, code, flag
+
+
+qp3_law = on_either_rows("qp3_law", qp3_equality_law, qp3_inequality_law)
 
 
 class HierarchicalQp(Controller):

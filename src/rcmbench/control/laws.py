@@ -1,9 +1,10 @@
-"""Every bundled controller's law by name, for the step (composed per pair).
+"""Every law the step composes, by name: the bundled controllers' laws, each QP's in its two forms.
 
 The laws share one signature (:class:`rcmbench.control.base.Controller`). The simulator's compiled
-step is specialised with the controller's law (:func:`rcmbench.jit.specialize`): no dispatch, and
-only the kernels a run uses compile. A controller whose law is not listed here still runs: the
-same step, run by Python around it (:func:`rcmbench.sim.step.pair_step`).
+step is specialised with the controller's law (:func:`rcmbench.jit.specialize`), in the form for its
+model's kind of RCM rows (:func:`rcmbench.control.rows.form_for`): no dispatch, and only the kernels
+a run uses compile. A controller whose law is not listed here still runs: the same step, run by
+Python around it (:func:`rcmbench.sim.step.pair_step`).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from rcmbench.control.hierarchical import qp3_law
 from rcmbench.control.ik import ik_law
 from rcmbench.control.pseudoinverse import pi1_law, pi2_law
 from rcmbench.control.qp import qp1_law, qp2_law
+from rcmbench.control.rows import form_for
 
-LAWS = {f.__name__: f for f in (pi1_law, pi2_law, qp1_law, qp2_law, qp3_law, ik_law)}
-
+LAWS = {form.__name__: form for law in (pi1_law, pi2_law, qp1_law, qp2_law, qp3_law, ik_law)
+        for form in dict.fromkeys((form_for(law, False), form_for(law, True)))}

@@ -38,6 +38,7 @@ import pinocchio as pin
 from rcmbench.clock import ns_per_tick, stamp
 from rcmbench.control.base import ControlProblem, command_bounds
 from rcmbench.control.laws import LAWS
+from rcmbench.control.rows import form_for
 from rcmbench.jit import Kernel, kernel, specialize
 from rcmbench.rcm.base import RcmTerms
 from rcmbench.rcm.kernels import TERMS
@@ -293,9 +294,11 @@ def _pair_kernel(terms: str, law: str, features: str = "polygon_feature_set", pa
     return _COMPOSED[key]
 
 
-def step_parts(model_cls, controller_cls, features_cls) -> tuple:
-    """The (terms, law, features) functions a pair's step composes, from the three classes."""
-    return model_cls.terms, controller_cls.law, features_cls.features
+def step_parts(model_cls, controller_cls, features_cls, inequality: bool | None = None) -> tuple:
+    """The (terms, law, features) functions a pair's step composes, from the three classes: the law
+    in its form for the model's kind of RCM rows (``inequality``, the model class's by default)."""
+    inequality = model_cls.inequality if inequality is None else inequality
+    return model_cls.terms, form_for(controller_cls.law, inequality), features_cls.features
 
 
 def step_keys(parts: tuple) -> tuple:
@@ -308,7 +311,7 @@ def pair_step(model, controller, features, compiled: bool = True):
     """The step for an RCM model, a controller and a feature set (instances): one compiled kernel
     when all three parts are compiled kernels (and ``compiled``), else :func:`step_into` run by Python
     with their parts (a part in plain numpy: slower, same orchestration)."""
-    parts = step_parts(type(model), type(controller), type(features))
+    parts = step_parts(type(model), type(controller), type(features), model.inequality)
     for what, obj, part in (("terms", model, parts[0]), ("law", controller, parts[1]), ("features", features, parts[2])):
         if part is None:
             raise TypeError(f"{type(obj).__name__} needs a {what} function (see its base class)")
