@@ -4,7 +4,7 @@ import os
 import subprocess
 import sys
 
-from rcmbench.jit import Kernel, drop_stale_caches, kernel
+from rcmbench.jit import PACKAGE, Kernel, compiled_sources, drop_stale_caches, kernel
 
 
 def _package(tmp_path):
@@ -51,6 +51,20 @@ def test_changing_a_module_with_compiled_code_drops_every_cache(tmp_path):
     assert drop_stale_caches(pkg, stamp)
     assert not any(c.exists() for c in cache)
     assert (pkg / "sub" / "b.py").exists()  # sources untouched
+
+
+def test_every_module_that_makes_kernels_counts_as_one_with_compiled_code():
+    """A module whose kernels the fingerprint missed would keep stale callers' caches after an edit."""
+    import importlib
+
+    listed = {f.relative_to(PACKAGE.parent).with_suffix("").as_posix().replace("/", ".") for f in compiled_sources()}
+    makers = set()  # the modules whose code the package's kernels compile
+    for f in sorted(PACKAGE.rglob("*.py")):
+        name = f.relative_to(PACKAGE.parent).with_suffix("").as_posix().replace("/", ".").removesuffix(".__init__")
+        module = importlib.import_module(name)
+        makers |= {v.py_func.__module__ for v in vars(module).values() if isinstance(v, Kernel)}
+    assert "rcmbench.control.rows" in makers  # the QPs' joined laws: made by specialize, not by a decorator
+    assert makers <= listed, makers - listed
 
 
 def test_a_kernel_compiles_on_first_call_and_binds_its_callees():

@@ -37,7 +37,7 @@ if "numba" not in sys.modules:
 
 PACKAGE = Path(__file__).resolve().parent
 STAMP = PACKAGE / "__pycache__" / "numba-sources.sha1"
-MARKERS = (b"@kernel", b"@inline_kernel", b"lazy_global(")  # what defines compiled code in a module
+MARKERS = (b"@kernel", b"@inline_kernel", b"lazy_global(", b"specialize(")  # what defines compiled code in a module
 
 
 def compiled_sources(package: Path = PACKAGE) -> list[Path]:
