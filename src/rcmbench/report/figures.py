@@ -48,10 +48,14 @@ def _style(case: Case, run: str) -> dict:
 
 
 def _plot_runs(ax, case: Case, traces: dict[str, pd.DataFrame], col: str, rows=None) -> None:
-    """One curve per run with its case style, and markers staggered along t (run i of n starts at
-    i/n of the marker spacing), so curves that coincide still show every run."""
-    n = len(traces)
-    for i, (name, tr) in enumerate(traces.items()):
+    """One curve per run with its case style, and markers staggered along t (run i of the case's n
+    starts at i/n of the marker spacing), so curves that coincide still show every run. A run's
+    marker and offset follow its place in the case, so a panel showing some of the runs (a zoom)
+    marks each as the legend does."""
+    order = [r.name for r in case.spec.runs]
+    n = len(order)
+    for name, tr in traces.items():
+        i = order.index(name)
         w = tr if rows is None else tr[rows(tr)]
         step = max(len(w) // N_MARKS, 1)
         ax.plot(w["t"], w[col], marker=MARKERS[i % len(MARKERS)], markersize=3.5, markerfacecolor="none",
