@@ -1,5 +1,6 @@
 # Quick start: `make reproduce` and `make test`; both create .venv on first use.
-PYTHON ?= python3.11
+# python3.11 (the interpreter of constraints.txt's numbers) when there is one, else python3 (>= 3.11)
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed

@@ -376,7 +376,8 @@ def design_search_cmd(
 ) -> None:
     """Score candidate base poses and scope lengths by how many paper claims they reproduce (slow).
 
-    Each candidate runs every case (about 1.5 s); the default grid is about 450 candidates.
+    Each candidate runs every case (about 1.5 s); the default grid (7 x 7 x 3) is about 730 candidates, every
+    straight-down IK branch of each.
     """
     import json
 
@@ -752,7 +753,7 @@ def export_cmd(
             try:
                 import imageio_ffmpeg  # noqa: F401
             except ImportError:
-                _fail("MP4 needs the video extra: pip install 'rcmbench[video]' (GIF works without it)")
+                _fail("MP4 needs the video extra: pip install 'rcmbench[video]'")
     from rcmbench.viewer.animate import write_animations
     from rcmbench.viewer.replay import export_html
 
