@@ -71,8 +71,9 @@ def inequality_rcm_first(J_rcm, J_t, sdot, h, W_rcm, W_s, W_u, lb, ub, u_pref):
 
 
 @kernel
-def inequality_qp1(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, W_rcm, u_pref):
-    """QP 1 with inequality rows, or the hierarchy: ``(u_dot, exitflag, fallback code, its flag)``."""
+def qp1_inequality_law(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
+    """QP 1 with inequality rows, or the hierarchy: ``(u_dot, exitflag, fallback code, its flag)``
+    (the law signature of :class:`~rcmbench.control.base.Controller`; QP 1's form for ``<=`` rows)."""
     n = W_u.size
     H2 = np.zeros((n, n))
     for i in range(n):
@@ -87,8 +88,9 @@ def inequality_qp1(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, W_rcm, u_pref):
 
 
 @kernel
-def inequality_qp2(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, W_rcm, u_pref):
-    """QP 2 with inequality rows, or the hierarchy: ``(u_dot, exitflag, fallback code, its flag)``."""
+def qp2_inequality_law(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
+    """QP 2 with inequality rows, or the hierarchy: ``(u_dot, exitflag, fallback code, its flag)``
+    (the law signature; QP 2's form for ``<=`` rows)."""
     u, flag = task_qp_under_rows(J_t, sdot, J_rcm, h, lb, ub, W_u, W_s, u_pref)
     if all_finite(u):
         return u, flag, -1, flag

@@ -17,7 +17,7 @@ import numpy as np
 
 from rcmbench.control.base import Controller, ControlResult, SolveStatus
 from rcmbench.control.hierarchical import fallback_outcome, rcm_first_solve
-from rcmbench.control.inequality import inequality_qp1, inequality_qp2
+from rcmbench.control.inequality import qp1_inequality_law, qp2_inequality_law
 from rcmbench.control.linalg import all_finite, any_nonzero, least_squares_terms, minus_weighted
 from rcmbench.control.qp_solver import daqp_rows, doubled_plus_diagonal, solve_qp
 from rcmbench.control.rows import on_either_rows
@@ -69,22 +69,10 @@ def qp1_equality_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b
 
 
 @kernel
-def qp1_inequality_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
-    """QP 1 with inequality RCM rows, or the hierarchy (:func:`~rcmbench.control.inequality.inequality_qp1`)."""
-    return inequality_qp1(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, u_pref)
-
-
-@kernel
 def qp2_equality_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
     """QP 2 with equality RCM rows, or its fallback (:func:`solve_or_fall_back`)."""
     return solve_or_fall_back(task_cost_qp(W_u, W_s, J_rcm, J_t, v_rcm, sdot, lb, ub, u_pref), J_rcm.shape[0],
                               J_rcm, J_t, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, u_pref)
-
-
-@kernel
-def qp2_inequality_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
-    """QP 2 with inequality RCM rows, or the hierarchy (:func:`~rcmbench.control.inequality.inequality_qp2`)."""
-    return inequality_qp2(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, u_pref)
 
 
 qp1_law = on_either_rows("qp1_law", qp1_equality_law, qp1_inequality_law)
