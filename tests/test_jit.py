@@ -57,11 +57,13 @@ def test_every_module_that_makes_kernels_counts_as_one_with_compiled_code():
     """A module whose kernels the fingerprint missed would keep stale callers' caches after an edit."""
     import importlib
 
-    listed = {f.relative_to(PACKAGE.parent).with_suffix("").as_posix().replace("/", ".") for f in compiled_sources()}
+    def module_name(f):
+        return f.relative_to(PACKAGE.parent).with_suffix("").as_posix().replace("/", ".").removesuffix(".__init__")
+
+    listed = {module_name(f) for f in compiled_sources()}
     makers = set()  # the modules whose code the package's kernels compile
     for f in sorted(PACKAGE.rglob("*.py")):
-        name = f.relative_to(PACKAGE.parent).with_suffix("").as_posix().replace("/", ".").removesuffix(".__init__")
-        module = importlib.import_module(name)
+        module = importlib.import_module(module_name(f))
         makers |= {v.py_func.__module__ for v in vars(module).values() if isinstance(v, Kernel)}
     assert "rcmbench.control.rows" in makers  # the QPs' joined laws: made by specialize, not by a decorator
     assert makers <= listed, makers - listed
