@@ -1,5 +1,6 @@
-"""Regenerate the README's picture, docs/images/readme.png: a frame of the Case 4 helix replay (the
-replay's own scene, rendered in headless Chromium) beside the reproduction report's Case 4 figure.
+"""Regenerate the README's picture, docs/images/readme.png: the Case 4 helix replay at 30 s (the 3-D
+view of `rcmbench view`'s scene, rendered by viser in headless Chromium, and the replay's camera
+image) beside the reproduction report's Case 4 figure.
 
 Run by `make pictures` (a fresh `rcmbench reproduce` into a temporary folder, then the composition).
 """
@@ -8,17 +9,49 @@ from __future__ import annotations
 
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
 
 from rcmbench.reproduce import reproduce
-from rcmbench.viewer.animate import render_frames
+from rcmbench.viewer.animate import FOV_DEG, compose
+from rcmbench.viewer.browser import Chromium
+from rcmbench.viewer.replay import Replay, run_placement
+from rcmbench.viewer.scene import look_at_pose
+from rcmbench.viewer.server import start_server, stop_server, url_of
 
 OUT = Path(__file__).parent / "images" / "readme.png"
 AT_S = 30.0  # [s] the replay frame's time on the helix
 HEIGHT = 420  # [px] of the composed picture
+
+
+def replay_frame(run_dir: Path, size: int = 400) -> np.ndarray:
+    """The replay of ``run_dir`` at AT_S: viser's render of its 3-D view from the replay's opening
+    camera beside its camera image, under the run's name and time (RGB)."""
+    server = start_server(0)
+    try:
+        replay = Replay(server, [run_dir], at=AT_S)
+        try:
+            with Chromium((1280, 800)) as browser:
+                browser.driver.get(url_of(server))
+                end = time.monotonic() + 60.0
+                while not server.get_clients():
+                    if time.monotonic() > end:
+                        raise RuntimeError(f"the headless browser did not connect to {url_of(server)}")
+                    time.sleep(0.05)
+                client = next(iter(server.get_clients().values()))
+                position, look = run_placement(replay.runs[0])
+                view = client.get_render(size, size, position=position, wxyz=look_at_pose(position, look),
+                                         fov=np.radians(FOV_DEG), transport_format="jpeg", timeout=60.0)
+        finally:
+            replay.close()
+        run, k = replay.runs[0], replay.k[0]
+        row = run.trace.iloc[k]
+        return compose(view, run.view(k).image, f"{run.name}  t = {row['t']:.1f} s  d_pivot = {row['d_pivot']:.2f} mm")
+    finally:
+        stop_server(server)
 
 
 def main() -> int:
@@ -26,9 +59,7 @@ def main() -> int:
         out = Path(tmp) / "results"
         reproduce(out, replays=False)
         run = out / "case4b" / "pi1"
-        frame = None
-        for frame in render_frames(run, fps=1.0 / AT_S, size=(800, 400)):  # frames at 0 s and 30 s
-            pass
+        frame = replay_frame(run)
         figure = Image.open(out / "figures" / "case4b_rcm_error.png").convert("RGB")
         figure = figure.resize((int(figure.width * HEIGHT / figure.height), HEIGHT), Image.LANCZOS)
         replay = Image.fromarray(frame).resize((int(frame.shape[1] * HEIGHT / frame.shape[0]), HEIGHT), Image.LANCZOS)

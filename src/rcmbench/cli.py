@@ -723,7 +723,7 @@ def throughput_cmd(
 def export_cmd(
     run_dirs: list[Path] = typer.Argument(..., help="Run folder(s) with trace.parquet and run.json (several: overlaid)."),
     html: Path = typer.Option(None, "--html", help="Write the replay as one HTML file that plays offline (viser's page with the scene inside)."),
-    gif: Path = typer.Option(None, "--gif", help="Write a GIF of the replay's 3-D view beside the camera image (first run)."),
+    gif: Path = typer.Option(None, "--gif", help="Write a GIF of the replay's 3-D view beside the camera image (first run; needs the video extra)."),
     mp4: Path = typer.Option(None, "--mp4", help="Write an MP4 of the same (first run; needs the video extra)."),
     fps: float = typer.Option(10.0, min=0.1, help="Animation frames per simulated second (and per second of playback)."),
     stride: int = typer.Option(1, min=1, help="Use every n-th step."),
@@ -732,7 +732,6 @@ def export_cmd(
     from rcmbench.outputs import check_output_file
     from rcmbench.results import read_run
     from rcmbench.viewer.animate import ANIMATION_SUFFIXES
-    from rcmbench.viewer.browser import BrowserMissing, find_browser
 
     if not (html or gif or mp4):
         _fail("give at least one of --html, --gif, --mp4")
@@ -745,9 +744,11 @@ def export_cmd(
                 _fail(f"{target}: an animation file ends in {' or '.join(ANIMATION_SUFFIXES)}")
     animations = [o for o in (gif, mp4) if o]
     if animations:
+        from rcmbench.viewer.offscreen import RendererMissing, check_renderer
+
         try:
-            find_browser()
-        except BrowserMissing as e:
+            check_renderer()
+        except RendererMissing as e:
             _fail(str(e))
         if mp4:
             try:
@@ -764,7 +765,7 @@ def export_cmd(
             progress.console.print(f"wrote {p} ({p.stat().st_size / 1e6:.2f} MB)")
         if animations:
             names = " + ".join(o.name for o in animations)
-            task = progress.add_task(f"render {names}: starting headless Chromium", total=None)
+            task = progress.add_task(f"render {names}: loading the scene", total=None)
             n = write_animations(run_dirs[0], animations, fps=fps, stride=stride,
                                  progress=lambda n, N: progress.update(task, completed=n, total=N, description=f"render {names}"))
             for out in animations:

@@ -6,7 +6,10 @@ from pathlib import Path
 
 import pytest
 
+import rcmbench
+from rcmbench.variants import RCM_VARIANTS
 from rcmbench.viewer.browser import BrowserMissing, find_browser
+from tests.conftest import LINE, scenario_dict
 
 
 INSTALL = Path(__file__).parents[2] / ".ci" / "install-browser"
@@ -26,3 +29,12 @@ def have_browser():
         if os.environ.get("RCMBENCH_REQUIRE_BROWSER"):
             pytest.fail(f"no browser for the browser tests: {e}")
         pytest.skip(str(e))
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Two 3 s runs of the line (RCM 1 in the s-plane and in the rcm-plane), written to folders."""
+    out = tmp_path_factory.mktemp("runs")
+    a = rcmbench.run(scenario_dict(rcm=RCM_VARIANTS["RCM 1 (s-plane)"], trajectory=LINE, T=3.0, name="s_plane"))
+    b = rcmbench.run(scenario_dict(rcm=RCM_VARIANTS["RCM 1 (rcm-plane)"], trajectory=LINE, T=3.0, name="rcm_plane"))
+    return [a.write(out / "s_plane"), b.write(out / "rcm_plane")]

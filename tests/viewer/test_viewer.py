@@ -1,30 +1,18 @@
-"""The replay, its offline export and the animations, in a real browser (Debian's headless Chromium
-through selenium; `make test` installs it with .ci/install-browser)."""
+"""The replay and its offline export, in a real browser (Debian's headless Chromium through selenium;
+`make test` installs it with .ci/install-browser); the animations are in test_animate.py."""
 
 import time
 
 import numpy as np
 import pytest
-from PIL import Image
-from typer.testing import CliRunner
 
 import rcmbench
-from rcmbench.cli import app
 from rcmbench.variants import RCM_VARIANTS
-from rcmbench.viewer.animate import GifWriter, write_animation, write_animations
+from rcmbench.viewer.animate import write_animation
 from rcmbench.viewer.browser import Chromium
 from rcmbench.viewer.replay import Replay, export_html
 from rcmbench.viewer.server import start_server, stop_server, url_of
-from tests.conftest import LINE, scenario_dict
 from tests.viewer.browsing import client_of, drawn, screenshot_when_drawn, wait_for
-
-
-@pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    out = tmp_path_factory.mktemp("runs")
-    a = rcmbench.run(scenario_dict(rcm=RCM_VARIANTS["RCM 1 (s-plane)"], trajectory=LINE, T=3.0, name="s_plane"))
-    b = rcmbench.run(scenario_dict(rcm=RCM_VARIANTS["RCM 1 (rcm-plane)"], trajectory=LINE, T=3.0, name="rcm_plane"))
-    return [a.write(out / "s_plane"), b.write(out / "rcm_plane")]
 
 
 def test_live_replay_draws_the_arm_and_the_timeline_moves_it(have_browser, runs):
@@ -110,53 +98,7 @@ def test_exported_replay_plays_offline_from_the_file_system(have_browser, runs, 
     assert drawn(img) > 0.02
 
 
-def test_gif_and_mp4_are_rendered_from_the_scene_with_the_meshes(have_browser, runs, tmp_path):
-    import imageio.v3 as iio
-
-    n = write_animations(runs[0], [tmp_path / "run.gif", tmp_path / "run.mp4"], fps=10, stride=3)
-    assert n == 11  # 31 steps, every third
-    gif = iio.imread(tmp_path / "run.gif", index=None)
-    assert gif.shape[0] == 11 and gif.shape[1:3] == (422, 800)
-    with Image.open(tmp_path / "run.gif") as im:
-        assert im.info["duration"] == 100 and im.info["loop"] == 0  # 10 frames per second, looping
-    frames = list(iio.imiter(tmp_path / "run.mp4", plugin="FFMPEG"))
-    assert len(frames) == 11 and frames[0].shape[:2] == (422, 800)
-    view = gif[5][22:, :400, :3].astype(int)
-    grey = (np.abs(view - view.mean(axis=2, keepdims=True)).max(axis=2) < 12) & (view.mean(axis=2) < 225) & (view.mean(axis=2) > 60)
-    assert grey.mean() > 0.01  # the arm's shaded grey meshes, not a stick figure
-    cam = gif[5][22:, 400:, :3].astype(int)
-    assert (np.abs(cam - [46, 160, 67]).max(axis=2) < 40).mean() > 0.002  # the target in the camera image
-
-
-def test_the_gif_writer_keeps_every_frame_and_its_rate(tmp_path):
-    rng = np.random.default_rng(0)
-    colours = rng.integers(0, 256, size=(4, 3), dtype=np.uint8)
-    frames = [colours[rng.integers(0, 4, size=(30, 40))] for _ in range(5)]
-    with GifWriter(tmp_path / "a.gif", fps=4) as w:
-        for f in frames:
-            w.append_data(f)
-    with Image.open(tmp_path / "a.gif") as im:
-        assert im.n_frames == 5 and im.info["duration"] == 250 and im.info["loop"] == 0
-        for k, f in enumerate(frames):  # four colours fit any palette: every pixel comes back exactly
-            im.seek(k)
-            np.testing.assert_array_equal(np.asarray(im.convert("RGB")), f)
-    with pytest.raises(RuntimeError), GifWriter(tmp_path / "b.gif", fps=4) as w:
-        w.append_data(frames[0])
-        raise RuntimeError("rendering failed")
-    assert not (tmp_path / "b.gif").exists()
-
-
-def test_export_cli_shows_progress_and_refuses_bad_folders(have_browser, runs, tmp_path):
-    res = CliRunner().invoke(app, ["export", str(runs[0]), "--html", str(tmp_path / "r.html"), "--gif", str(tmp_path / "r.gif"),
-                                   "--stride", "10"])
-    assert res.exit_code == 0, res.output
-    assert (tmp_path / "r.html").exists() and (tmp_path / "r.gif").exists()
-    assert "frames" in res.output and "wrote" in res.output
-    bad = CliRunner().invoke(app, ["export", str(tmp_path), "--html", str(tmp_path / "x.html")])
-    assert bad.exit_code == 2 and "not a run folder" in bad.output
-
-
-def test_flexible_runs_draw_the_bent_section(have_browser, tmp_path):
+def test_flexible_runs_draw_the_bent_section(tmp_path):
     from rcmbench.config import load_scene, resolve_scene_path
     from rcmbench.viewer.replay import RecordedRun
 

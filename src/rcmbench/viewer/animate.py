@@ -1,22 +1,17 @@
-"""GIF / MP4 of a run, rendered from the replay's own scene: viser's WebGL renderer in headless
-Chromium draws the 3-D view (meshes, shaft, trocar, RCM point, target, camera frustum), and the
-camera image beside it is the same drawing the replay shows (:mod:`rcmbench.viewer.camera_image`).
+"""GIF / MP4 of a run, drawn from the replay's scene: the objects of :mod:`rcmbench.viewer.scene`
+(meshes, shaft, trocar, RCM point, target, camera frustum) rendered off screen by VTK
+(:mod:`rcmbench.viewer.offscreen`), and beside them the camera image the replay shows
+(:mod:`rcmbench.viewer.camera_image`). The 3-D view looks from where the replay's camera starts.
 
-The browser's window is small (:data:`WINDOW`): a capture renders at its own size, but the page
-also redraws its own canvas, at the window's size, several times while a capture settles; and
-WebGL draws without multisampling (:data:`EXPORT_FLAGS`), which Mesa's llvmpipe pays for per pixel
-(docs/performance.md has the figures).
-
-Frames go to every file as they are rendered. A GIF's frames are converted to their own
-256-colour palettes on a worker thread while the browser renders the next ones (the conversion
-Pillow's GIF writer would otherwise do for all of them at the end) and Pillow writes them on close;
-MP4 goes through imageio with the ffmpeg binary of the imageio-ffmpeg wheel (the video extra).
+Frames go to every file as they are rendered. A GIF's frames are mapped to one 256-colour palette
+(made from the first frame) on a worker thread while the next ones render, and Pillow writes them
+on close; MP4 goes through imageio with the ffmpeg binary of the imageio-ffmpeg wheel (the video
+extra), x264's ``veryfast`` preset (40 % less CPU than its default for 3 % more bytes here).
 """
 
 from __future__ import annotations
 
 import contextlib
-import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -24,16 +19,13 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from rcmbench.outputs import write_with
-from rcmbench.viewer.browser import Chromium
+from rcmbench.viewer.offscreen import OffscreenScene
 from rcmbench.viewer.replay import RecordedRun, run_placement
-from rcmbench.viewer.scene import RunScene, configure, look_at_pose
-from rcmbench.viewer.server import start_server, stop_server, url_of
 
 ANIMATION_SUFFIXES = (".gif", ".mp4")
 TITLE_PX = 22  # title strip height [px]
 FOV_DEG = 45.0  # vertical field of view of the 3-D view [deg]
-WINDOW = (240, 240)  # the headless browser's window [px]: small redraws cheaply (100 x 100 stalled captures here)
-EXPORT_FLAGS = ("--webgl-antialiasing-mode=none",)  # no multisampling: the edges llvmpipe would average
+X264_PARAMS = ("-preset", "veryfast")
 
 
 def frame_times(run: RecordedRun, fps: float, stride: int) -> np.ndarray:
@@ -62,40 +54,17 @@ def render_frames(run_dir: Path, fps: float = 10.0, stride: int = 1, size: tuple
     beside the camera image (size[1] square)."""
     run = RecordedRun.load(Path(run_dir))
     times = frame_times(run, fps, stride)
-    vw, vh = size[0] - size[1], size[1]
-    server = start_server()
-    try:
-        configure(server)
-        scene = RunScene(server.scene, run.robot, run.info["camera"])
-        scene.show(run.view(0), None if run.bend is None else run.bend[0], image=False)
-        with Chromium(WINDOW, EXPORT_FLAGS) as browser:
-            browser.driver.get(url_of(server))
-            client = _first_client(server)
-            position, look = run_placement(run)
-            pose = dict(position=position, wxyz=look_at_pose(position, look), fov=np.radians(FOV_DEG))
-            for n, t in enumerate(times):
-                k = run.index_at(t)
-                v = run.view(k)
-                with server.atomic():
-                    scene.show(v, None if run.bend is None else run.bend[k], image=False)
-                img = client.get_render(vh, vw, transport_format="jpeg", timeout=30.0, **pose)
-                r = run.trace.iloc[k]
-                title = f"{run.name}  t = {r['t']:.1f} s  d_pivot = {r['d_pivot']:.2f} mm"
-                yield compose(img, v.image, title)
-                if progress:
-                    progress(n + 1, len(times))
-    finally:
-        stop_server(server)
-
-
-def _first_client(server, timeout: float = 30.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        clients = server.get_clients()
-        if clients:
-            return next(iter(clients.values()))
-        time.sleep(0.05)
-    raise RuntimeError(f"the headless browser did not connect to {url_of(server)} within {timeout:g} s")
+    position, look = run_placement(run)
+    with OffscreenScene(run.robot, run.info["camera"], size=(size[0] - size[1], size[1])) as scene:
+        for n, t in enumerate(times):
+            k = run.index_at(t)
+            v = run.view(k)
+            scene.show(v, None if run.bend is None else run.bend[k])
+            r = run.trace.iloc[k]
+            title = f"{run.name}  t = {r['t']:.1f} s  d_pivot = {r['d_pivot']:.2f} mm"
+            yield compose(scene.render(position, look, FOV_DEG), v.image, title)
+            if progress:
+                progress(n + 1, len(times))
 
 
 def write_animations(run_dir: Path, outs: list[Path], fps: float = 10.0, stride: int = 1, size=(800, 400), progress=None) -> int:
@@ -117,7 +86,8 @@ def write_animations(run_dir: Path, outs: list[Path], fps: float = 10.0, stride:
 
         with contextlib.ExitStack() as stack:
             writers = [stack.enter_context(GifWriter(p, fps) if p.suffix.lower() == ".gif"
-                                           else imageio.get_writer(p, fps=fps, codec="libx264", macro_block_size=2))
+                                           else imageio.get_writer(p, fps=fps, codec="libx264", macro_block_size=2,
+                                                                ffmpeg_params=list(X264_PARAMS)))
                        for p in paths]
             for frame in render_frames(run_dir, fps, stride, size, progress):
                 for w in writers:
@@ -135,17 +105,22 @@ def write_animations(run_dir: Path, outs: list[Path], fps: float = 10.0, stride:
 
 
 class GifWriter:
-    """A looping GIF at ``fps``: each appended RGB frame is converted to its own palette
-    (:func:`_to_palette`) on a worker thread as it comes; :meth:`close` writes them all (frame
-    duration 1000/fps ms)."""
+    """A looping GIF at ``fps`` (frame duration 1000/fps ms) with one 256-colour palette for all its
+    frames, made from the first frame (:func:`palette_of`; ffmpeg's palettegen also makes one palette
+    per video). Each appended RGB frame is mapped to it on a worker thread as it comes
+    (:func:`to_palette`); :meth:`close` writes them all."""
 
     def __init__(self, path: Path, fps: float):
         self.path, self.fps = Path(path), fps
         self._pool = ThreadPoolExecutor(1, thread_name_prefix="gif-palette")
         self._frames = []
+        self._palette = None
 
     def append_data(self, frame: np.ndarray) -> None:
-        self._frames.append(self._pool.submit(_to_palette, np.ascontiguousarray(frame)))
+        frame = np.ascontiguousarray(frame[:, :, :3])
+        if self._palette is None:
+            self._palette = self._pool.submit(palette_of, frame)
+        self._frames.append(self._pool.submit(lambda f=frame: to_palette(f, self._palette.result())))
 
     def close(self) -> None:
         try:
@@ -166,11 +141,16 @@ class GifWriter:
             self._pool.shutdown(cancel_futures=True)
 
 
-def _to_palette(frame: np.ndarray) -> Image.Image:
-    """An RGB frame as a palette image of up to 256 colours (Pillow's fast octree: a tenth of the
-    median cut's time, 8 against 86 ms for a 800 x 422 frame here, with no visible difference on
-    these frames: mean error 1 of 255 levels)."""
-    return Image.fromarray(frame[:, :, :3]).quantize(256, method=Image.Quantize.FASTOCTREE)
+def palette_of(frame: np.ndarray) -> Image.Image:
+    """The 256 colours of an RGB frame, as a palette image (Pillow's fast octree: a tenth of the
+    median cut's time, 8 against 86 ms for a 800 x 422 frame here, mean error 1 of 255 levels)."""
+    return Image.fromarray(frame).quantize(256, method=Image.Quantize.FASTOCTREE)
+
+
+def to_palette(frame: np.ndarray, palette: Image.Image) -> Image.Image:
+    """An RGB frame mapped to ``palette``'s colours, each pixel to the nearest (no dithering: flat
+    surfaces stay flat, and consecutive frames differ only where the scene moved)."""
+    return Image.fromarray(frame).quantize(palette=palette, dither=Image.Dither.NONE)
 
 
 def write_animation(run_dir: Path, out: Path, fps: float = 10.0, stride: int = 1, size=(800, 400), progress=None) -> int:

@@ -1,6 +1,6 @@
-"""Debian's headless Chromium driven by selenium: the renderer behind GIF/MP4 exports and the browser
-tests. The browser is Debian's ``chromium`` with its ``chromium-driver`` (``.ci/install-browser``
-installs both); nothing is downloaded. The flags keep it off the network and in a fresh profile."""
+"""Debian's headless Chromium driven by selenium: the browser of the browser tests (the replay, the
+offline page, the playground) and of ``make pictures``. The browser is Debian's ``chromium`` with
+its ``chromium-driver`` (``.ci/install-browser`` installs both); nothing is downloaded. The flags keep it off the network and in a fresh profile."""
 
 from __future__ import annotations
 
@@ -25,11 +25,11 @@ def find_browser() -> tuple[str, str]:
     try:
         import selenium  # noqa: F401
     except ImportError:
-        raise BrowserMissing("GIF/MP4 export drives a headless browser: pip install 'rcmbench[video]'") from None
+        raise BrowserMissing("the browser tests drive a headless browser through selenium: pip install 'rcmbench[test]'") from None
     exe = shutil.which("chromium") or shutil.which("chromium-browser")
     driver = shutil.which("chromedriver")
     if not exe or not driver:
-        raise BrowserMissing("GIF/MP4 export renders the replay in Debian's headless Chromium: "
+        raise BrowserMissing("the browser tests open the replay in Debian's headless Chromium: "
                              "apt-get install chromium chromium-driver (or run .ci/install-browser as root)")
     return exe, driver
 

@@ -1,7 +1,8 @@
-"""A run's 3-D scene in viser: the arm drawn from its URDF meshes, the shaft, the trocar, the RCM point,
-the target, and the camera frustum carrying the camera image. One scene for the live playground,
-the replay and the exported animations (viser's WebGL renderer does depth, so the arm, shaft and
-trocar occlude each other as they should).
+"""A run's 3-D scene: the arm drawn from its URDF meshes, the shaft, the trocar, the RCM point, the
+target, and the camera frustum carrying the camera image. This module holds what the scene is (its
+objects' sizes and colours, the table, the frustum's lines, where each object is at a :class:`View`)
+and draws it in viser for the live playground and the replay (:class:`RunScene`);
+:mod:`rcmbench.viewer.offscreen` draws the same objects off screen for the exported animations.
 
 Positions arrive as trace rows (SPEC §9: mm, {s}); the scene is in metres.
 """
@@ -26,6 +27,17 @@ TROCAR = (214, 39, 40)
 RCM_POINT = (31, 70, 200)
 TARGET = (46, 160, 67)
 MM = 1e-3  # [m/mm]
+SHAFT_RADIUS = 0.005  # [m]
+TROCAR_RADIUS = 0.012  # [m]
+TROCAR_OPACITY = 0.55
+RCM_RADIUS = 0.005  # [m]
+FRUSTUM_SCALE = 0.05  # [m], viser's frustum size (its volume's cube root)
+FRUSTUM_THICKNESS = 0.0015  # [m]
+BEND_SEGMENTS = 8  # segments of a flexible scope's bent section
+BEND_THICKNESS = 6.0  # [px]
+TABLE_HALF = 1.0  # [m], half the table's side
+TABLE_CENTRE = (0.0, 0.5, -0.001)  # [m] in {s}, just under z = 0
+QUAD = np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint32)  # two triangles of a quadrilateral's corners
 
 
 def _xyz(row: pd.Series, name: str) -> np.ndarray:
@@ -63,10 +75,45 @@ def configure(server) -> None:
     server.scene.configure_environment_map(hdri=None)
     server.scene.configure_default_lights(True, cast_shadow=False)
     server.scene.set_up_direction("+z")
-    half = 1.0  # [m]
-    table = np.array([[-half, -half, 0.0], [half, -half, 0.0], [half, half, 0.0], [-half, half, 0.0]]) + [0.0, 0.5, -0.001]
-    server.scene.add_mesh_simple("/table", table, np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint32), color=TABLE,
-                                 side="double", cast_shadow=False, receive_shadow=False)
+    server.scene.add_mesh_simple("/table", table_corners(), QUAD, color=TABLE, side="double", cast_shadow=False,
+                                 receive_shadow=False)
+
+
+def table_corners() -> np.ndarray:
+    """(4, 3) [m]: the table, a square at z = 0 (just under it) around the arm and the patient."""
+    h = TABLE_HALF
+    return np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]]) + np.asarray(TABLE_CENTRE)
+
+
+def frustum_lines(fov: float, aspect: float, scale: float = FRUSTUM_SCALE) -> np.ndarray:
+    """(9, 2, 3) [m] segments of viser's camera frustum in the camera frame (z forward, y down): the
+    image rectangle, its corners to the origin, and the up mark; sized as viser sizes it (the
+    pyramid's volume (x y z / 3) is ``scale`` cubed, ``fov`` vertical [rad])."""
+    y = np.tan(fov / 2.0)
+    x, z = y * aspect, 1.0
+    k = scale / np.cbrt(x * y * z / 3.0)
+    c = np.array([[-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]], dtype=float)
+    o = np.zeros(3)
+    segments = [(c[i], c[(i + 1) % 4]) for i in range(4)] + [(p, o) for p in c] + [(np.array([0, -1.2, 1.0]), np.array([0, -0.9, 1.0]))]
+    return np.array(segments) * (np.array([x, y, z]) * k)
+
+
+def frustum_fov_aspect(camera: dict) -> tuple[float, float]:
+    """Vertical field of view [rad] and aspect (width / height) of run.json's camera."""
+    w, h, fy = float(camera["width"]), float(camera["height"]), float(camera["fy"])
+    return 2.0 * np.arctan(h / (2.0 * fy)), w / h
+
+
+def shaft_placement(v: "View") -> tuple[np.ndarray, np.ndarray]:
+    """The shaft cylinder's centre [m] and axis (from pb to pe, unnormalised) at ``v``."""
+    axis = v.pe - v.pb
+    return v.pb + 0.5 * axis, axis
+
+
+def bend_segments(bend_points: np.ndarray) -> np.ndarray:
+    """(n - 1, 2, 3) [m] segments of a flexible scope's bent section from its n points [mm]."""
+    p = np.asarray(bend_points, dtype=float) * MM
+    return np.stack((p[:-1], p[1:]), axis=1)
 
 
 @dataclass
@@ -118,18 +165,17 @@ class RunScene:
         self.links = [scene.add_mesh_simple(f"{prefix}/arm/{m.name}", m.vertices, m.faces, color=arm)
                       for m in self.meshes.meshes]
         self.L_rod = robot.L_rod
-        self.shaft = scene.add_cylinder(f"{prefix}/shaft", radius=0.005, height=self.L_rod, color=color)
+        self.shaft = scene.add_cylinder(f"{prefix}/shaft", radius=SHAFT_RADIUS, height=self.L_rod, color=color)
         self.bend = None
         if robot.bending is not None:
-            n = 8
-            self.bend = scene.add_line_segments(f"{prefix}/bending", points=np.zeros((n, 2, 3)), colors=color, thickness=6.0, thickness_units="screen")
-        self.trocar = scene.add_icosphere(f"{prefix}/trocar", radius=0.012, color=TROCAR, opacity=0.55)
-        self.rcm = scene.add_icosphere(f"{prefix}/rcm_point", radius=0.005, color=RCM_POINT)
-        self.target = scene.add_mesh_simple(f"{prefix}/target", np.zeros((4, 3)), np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint32),
-                                            color=TARGET, side="double")
-        w, h, fy = float(camera["width"]), float(camera["height"]), float(camera["fy"])
-        self.frustum = scene.add_camera_frustum(f"{prefix}/camera", fov=2.0 * np.arctan(h / (2.0 * fy)), aspect=w / h,
-                                                scale=0.05, color=color, format="jpeg", thickness=0.0015)
+            self.bend = scene.add_line_segments(f"{prefix}/bending", points=np.zeros((BEND_SEGMENTS, 2, 3)), colors=color,
+                                                thickness=BEND_THICKNESS, thickness_units="screen")
+        self.trocar = scene.add_icosphere(f"{prefix}/trocar", radius=TROCAR_RADIUS, color=TROCAR, opacity=TROCAR_OPACITY)
+        self.rcm = scene.add_icosphere(f"{prefix}/rcm_point", radius=RCM_RADIUS, color=RCM_POINT)
+        self.target = scene.add_mesh_simple(f"{prefix}/target", np.zeros((4, 3)), QUAD, color=TARGET, side="double")
+        fov, aspect = frustum_fov_aspect(camera)
+        self.frustum = scene.add_camera_frustum(f"{prefix}/camera", fov=fov, aspect=aspect, scale=FRUSTUM_SCALE, color=color,
+                                                format="jpeg", thickness=FRUSTUM_THICKNESS)
 
     def set_visible(self, on: bool) -> None:
         for h in [*self.links, self.shaft, self.trocar, self.rcm, self.target, self.frustum] + ([self.bend] if self.bend else []):
@@ -140,12 +186,10 @@ class RunScene:
         for handle, M in zip(self.links, self.meshes.poses(v.q)):
             handle.position = M[:3, 3]
             handle.wxyz = wxyz(M[:3, :3])
-        axis = v.pe - v.pb
-        self.shaft.position = v.pb + 0.5 * axis
+        self.shaft.position, axis = shaft_placement(v)
         self.shaft.wxyz = z_to(axis)
         if self.bend is not None and bend_points is not None:
-            p = np.asarray(bend_points, dtype=float) * MM
-            self.bend.points = np.stack((p[:-1], p[1:]), axis=1)
+            self.bend.points = bend_segments(bend_points)
         self.trocar.position = v.ptro
         self.rcm.position = v.prcm
         self.target.vertices = v.corners
