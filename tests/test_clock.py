@@ -13,15 +13,17 @@ def test_a_kernel_interval_matches_the_perf_counter_interval_around_it():
     assert math.isfinite(rate) and rate > 0.0
     stamps = np.zeros(2, dtype=np.int64)
     stamp(stamps, 0)  # compiled or loaded
-    for _ in range(20):
+    for _ in range(20):  # the two stamps lie between b and d (at least) and between a and c (at most)
         a = time.perf_counter_ns()
         stamp(stamps, 0)
-        while time.perf_counter_ns() - a < 1_000_000:  # 1 ms
+        b = time.perf_counter_ns()
+        while time.perf_counter_ns() - b < 1_000_000:  # 1 ms
             pass
+        d = time.perf_counter_ns()
         stamp(stamps, 1)
         c = time.perf_counter_ns()
         inside = (stamps[1] - stamps[0]) * rate
-        assert inside <= (c - a) * 1.01 and inside >= 1_000_000 * 0.99
+        assert (d - b) * 0.99 <= inside <= (c - a) * 1.01, (a, b, d, c, inside)
 
 
 def test_stamps_increase():

@@ -11,7 +11,7 @@ from rcmbench.viewer import offscreen
 from rcmbench.viewer.animate import GifWriter, write_animations
 from rcmbench.viewer.offscreen import OffscreenScene
 from rcmbench.viewer.replay import RecordedRun, run_placement
-from rcmbench.viewer.scene import FRUSTUM_SCALE, TARGET, TROCAR, frustum_lines
+from rcmbench.viewer.scene import FRUSTUM_SCALE, PALETTE, TARGET, frustum_lines
 
 
 def project(p: np.ndarray, position: np.ndarray, look: np.ndarray, fov_deg: float, size: tuple[int, int]) -> np.ndarray:
@@ -35,6 +35,14 @@ def share(img: np.ndarray, uv: np.ndarray, rgb, r: int = 2, tol: float = 60.0) -
     return float((np.abs(hue - want).max(axis=1) * 255.0 < tol).mean())
 
 
+def reddish(img: np.ndarray, uv: np.ndarray, r: int = 2) -> float:
+    """Share of the pixels within ``r`` px of ``uv`` redder than grey by 20 levels (the translucent
+    trocar over whatever is behind it)."""
+    u, v = np.round(uv).astype(int)
+    patch = img[v - r:v + r + 1, u - r:u + r + 1].reshape(-1, 3).astype(float)
+    return float((patch[:, 0] - patch[:, 1:].max(axis=1) > 20.0).mean())
+
+
 def test_the_offscreen_scene_draws_each_object_where_the_run_has_it(runs):
     run = RecordedRun.load(runs[0])
     v = run.view(len(run.t) // 2)
@@ -45,19 +53,60 @@ def test_the_offscreen_scene_draws_each_object_where_the_run_has_it(runs):
     beside_shaft *= 0.008 / np.linalg.norm(beside_shaft)  # inside the trocar's 12 mm, clear of the 5 mm shaft
     with OffscreenScene(run.robot, run.info["camera"], size=size) as scene:
         scene.show(v)
-        for point, colour in ((v.ptro + beside_shaft, TROCAR), (v.corners.mean(axis=0), TARGET)):
+        looks = ((v.ptro + beside_shaft, reddish), (v.corners.mean(axis=0), lambda img, uv: share(img, uv, TARGET)))
+        for point, drawn_there in looks:
             position, look = point + offset, point + np.array([0.03, 0.0, 0.0])
             img = scene.render(position, look, 40.0)
             assert img.shape == (size[1], size[0], 3) and img.dtype == np.uint8
             uv = project(point, position, look, 40.0, size)
             assert 20 < uv[0] < size[0] - 20 and abs(uv[0] - size[0] / 2) > 10  # off centre: tests the image's axes
-            assert share(img, uv, colour, tol=90.0) > 0.5, (colour, uv)  # (the trocar is translucent)
-            assert share(img, np.array(size) - uv, colour, tol=90.0) < 0.5  # not mirrored
+            assert drawn_there(img, uv) > 0.5, uv
+            assert drawn_there(img, np.array(size) - uv) < 0.5  # not mirrored
         scene.show(run.view(0))  # the arm moves with the trace
         before = scene.render(*run_placement(run), 45.0)
         scene.show(run.view(len(run.t) - 1))
         after = scene.render(*run_placement(run), 45.0)
     assert (np.abs(before.astype(int) - after.astype(int)).max(axis=2) > 40).mean() > 0.001
+
+
+def matrix(actor) -> np.ndarray:
+    """(4, 4) an actor's placement (its user matrix, or its position)."""
+    m = actor.GetMatrix()
+    return np.array([[m.GetElement(i, j) for j in range(4)] for i in range(4)])
+
+
+def test_every_object_is_placed_as_the_trace_and_the_viser_scene_have_it(runs):
+    run = RecordedRun.load(runs[0])
+    with OffscreenScene(run.robot, run.info["camera"], size=(64, 64)) as scene:
+        for k in (0, len(run.t) // 2, len(run.t) - 1):
+            v = run.view(k)
+            scene.show(v)
+            for actor, M in zip(scene.links, scene.meshes.poses(v.q), strict=True):
+                np.testing.assert_allclose(matrix(actor), M, atol=1e-12)
+            h = 0.5 * run.robot.L_rod  # VTK's cylinder runs along its y axis, centred
+            ends = (matrix(scene.shaft) @ np.array([[0.0, -h, 0.0, 1.0], [0.0, h, 0.0, 1.0]]).T).T[:, :3]
+            np.testing.assert_allclose(ends, [v.pb, v.pe], atol=1e-9)  # from pb to pe
+            np.testing.assert_allclose(matrix(scene.frustum)[:3], np.c_[v.Rc, v.pc], atol=1e-12)
+            np.testing.assert_allclose(scene.trocar.GetCenter(), v.ptro, atol=1e-9)
+            np.testing.assert_allclose(scene.rcm.GetCenter(), v.prcm, atol=1e-9)
+            corners = scene.target.GetMapper().GetInput().GetPoints()
+            np.testing.assert_allclose([corners.GetPoint(i) for i in range(4)], v.corners, atol=1e-12)
+
+
+def test_the_shaft_is_drawn_along_the_scope(runs):
+    run = RecordedRun.load(runs[0])
+    v = run.view(0)
+    size = (200, 200)
+    axis = (v.pe - v.pb) / np.linalg.norm(v.pe - v.pb)
+    side = np.cross(axis, [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side)
+    with OffscreenScene(run.robot, run.info["camera"], size=size) as scene:
+        scene.show(v)
+        for f in (0.2, 0.35):  # points on the shaft's outer part, seen square-on from 25 cm
+            p = v.pb + f * (v.pe - v.pb)
+            img = scene.render(p + 0.25 * side, p + 0.02 * axis, 30.0)
+            uv = project(p, p + 0.25 * side, p + 0.02 * axis, 30.0, size)
+            assert share(img, uv, PALETTE[0], r=1, tol=70.0) > 0.5, (f, uv)
 
 
 def test_the_frustum_is_sized_as_viser_sizes_it():
@@ -87,6 +136,20 @@ def test_gif_and_mp4_are_rendered_from_the_scene_with_the_meshes(runs, tmp_path)
     assert grey.mean() > 0.01  # the arm's shaded grey meshes, not a stick figure
     cam = gif[5][22:, 400:, :3].astype(int)
     assert (np.abs(cam - [46, 160, 67]).max(axis=2) < 40).mean() > 0.002  # the target in the camera image
+
+
+def test_a_gif_keeps_the_colours_it_is_told_a_later_frame_brings(tmp_path):
+    grey = np.full((40, 60, 3), 128, dtype=np.uint8)
+    ramp = grey.copy()
+    ramp[:, :, 0] = np.arange(60, dtype=np.uint8)[None, :] * 4  # 60 reds in the first frame
+    later = ramp.copy()
+    later[10:20, 10:20] = (255, 221, 0)  # a yellow the first frame lacks
+    with GifWriter(tmp_path / "a.gif", fps=2, colours=[(255, 221, 0)]) as w:
+        w.append_data(ramp)
+        w.append_data(later)
+    with Image.open(tmp_path / "a.gif") as im:
+        im.seek(1)
+        np.testing.assert_array_equal(np.asarray(im.convert("RGB"))[15, 15], (255, 221, 0))
 
 
 def test_the_gif_writer_keeps_every_frame_and_its_rate(tmp_path):

@@ -9,8 +9,10 @@ import pytest
 import rcmbench
 from rcmbench.variants import RCM_VARIANTS
 from rcmbench.viewer.animate import write_animation
+from rcmbench.viewer.offscreen import OffscreenScene
 from rcmbench.viewer.browser import Chromium
 from rcmbench.viewer.replay import Replay, export_html
+from rcmbench.viewer.scene import bend_segments
 from rcmbench.viewer.server import start_server, stop_server, url_of
 from tests.viewer.browsing import client_of, drawn, screenshot_when_drawn, wait_for
 
@@ -117,6 +119,12 @@ def test_flexible_runs_draw_the_bent_section(tmp_path):
     finally:
         stop_server(server)
     assert write_animation(run_dir, tmp_path / "flex.gif", stride=5) == 5
+    with OffscreenScene(run.robot, run.info["camera"], size=(64, 64)) as scene:
+        k = len(run.t) - 1
+        scene.show(run.view(k), run.bend[k])
+        drawn = scene.bend.GetMapper().GetInput().GetPoints()
+        np.testing.assert_allclose([drawn.GetPoint(i) for i in range(drawn.GetNumberOfPoints())],
+                                   bend_segments(run.bend[k]).reshape(-1, 3), atol=1e-12)  # the export draws the bend too
 
 
 def test_the_replay_opens_at_the_time_asked_for(runs):

@@ -4,9 +4,9 @@
 (:mod:`rcmbench.viewer.camera_image`). The 3-D view looks from where the replay's camera starts.
 
 Frames go to every file as they are rendered. A GIF's frames are mapped to one 256-colour palette
-(made from the first frame) on a worker thread while the next ones render, and Pillow writes them
-on close; MP4 goes through imageio with the ffmpeg binary of the imageio-ffmpeg wheel (the video
-extra), x264's ``veryfast`` preset (40 % less CPU than its default for 3 % more bytes here).
+(made from the first frame and the frames' flat colours) on a worker thread while the next ones
+render, and Pillow writes them on close; MP4 goes through imageio with the ffmpeg binary of the
+imageio-ffmpeg wheel (the video extra), at x264's ``veryfast`` preset (docs/performance.md).
 """
 
 from __future__ import annotations
@@ -19,11 +19,14 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from rcmbench.outputs import write_with
+from rcmbench.viewer import camera_image
 from rcmbench.viewer.offscreen import OffscreenScene
 from rcmbench.viewer.replay import RecordedRun, run_placement
 
 ANIMATION_SUFFIXES = (".gif", ".mp4")
 TITLE_PX = 22  # title strip height [px]
+PAPER, INK = (255, 255, 255), (20, 20, 20)  # the title strip's background and text
+FLAT_COLOURS = (*camera_image.COLOURS, PAPER, INK)  # unshaded colours of every frame: kept in a GIF's palette
 FOV_DEG = 45.0  # vertical field of view of the 3-D view [deg]
 X264_PARAMS = ("-preset", "veryfast")
 
@@ -42,10 +45,10 @@ def compose(view: np.ndarray, image: np.ndarray, title: str) -> np.ndarray:
     """The 3-D view and the camera image side by side under a title line (RGB uint8)."""
     h = view.shape[0]
     cam = np.asarray(Image.fromarray(image).resize((h, h), Image.NEAREST))
-    canvas = Image.new("RGB", (view.shape[1] + h, h + TITLE_PX), (255, 255, 255))
+    canvas = Image.new("RGB", (view.shape[1] + h, h + TITLE_PX), PAPER)
     canvas.paste(Image.fromarray(view[:, :, :3]), (0, TITLE_PX))
     canvas.paste(Image.fromarray(cam), (view.shape[1], TITLE_PX))
-    ImageDraw.Draw(canvas).text((6, 5), title, fill=(20, 20, 20))
+    ImageDraw.Draw(canvas).text((6, 5), title, fill=INK)
     return np.asarray(canvas)
 
 
@@ -85,7 +88,7 @@ def write_animations(run_dir: Path, outs: list[Path], fps: float = 10.0, stride:
         import imageio.v2 as imageio
 
         with contextlib.ExitStack() as stack:
-            writers = [stack.enter_context(GifWriter(p, fps) if p.suffix.lower() == ".gif"
+            writers = [stack.enter_context(GifWriter(p, fps, FLAT_COLOURS) if p.suffix.lower() == ".gif"
                                            else imageio.get_writer(p, fps=fps, codec="libx264", macro_block_size=2,
                                                                 ffmpeg_params=list(X264_PARAMS)))
                        for p in paths]
@@ -106,12 +109,12 @@ def write_animations(run_dir: Path, outs: list[Path], fps: float = 10.0, stride:
 
 class GifWriter:
     """A looping GIF at ``fps`` (frame duration 1000/fps ms) with one 256-colour palette for all its
-    frames, made from the first frame (:func:`palette_of`; ffmpeg's palettegen also makes one palette
-    per video). Each appended RGB frame is mapped to it on a worker thread as it comes
-    (:func:`to_palette`); :meth:`close` writes them all."""
+    frames (:func:`palette_of` the first frame and ``colours``, colours a later frame may show first;
+    ffmpeg's palettegen also makes one palette per video). Each appended RGB frame is mapped to it on
+    a worker thread as it comes (:func:`to_palette`); :meth:`close` writes them all."""
 
-    def __init__(self, path: Path, fps: float):
-        self.path, self.fps = Path(path), fps
+    def __init__(self, path: Path, fps: float, colours=()):
+        self.path, self.fps, self.colours = Path(path), fps, tuple(colours)
         self._pool = ThreadPoolExecutor(1, thread_name_prefix="gif-palette")
         self._frames = []
         self._palette = None
@@ -119,7 +122,7 @@ class GifWriter:
     def append_data(self, frame: np.ndarray) -> None:
         frame = np.ascontiguousarray(frame[:, :, :3])
         if self._palette is None:
-            self._palette = self._pool.submit(palette_of, frame)
+            self._palette = self._pool.submit(palette_of, frame, self.colours)
         self._frames.append(self._pool.submit(lambda f=frame: to_palette(f, self._palette.result())))
 
     def close(self) -> None:
@@ -141,10 +144,16 @@ class GifWriter:
             self._pool.shutdown(cancel_futures=True)
 
 
-def palette_of(frame: np.ndarray) -> Image.Image:
-    """The 256 colours of an RGB frame, as a palette image (Pillow's fast octree: a tenth of the
-    median cut's time, 8 against 86 ms for a 800 x 422 frame here, mean error 1 of 255 levels)."""
-    return Image.fromarray(frame).quantize(256, method=Image.Quantize.FASTOCTREE)
+SWATCH = 0.02  # share of the palette's source image each extra colour fills (so the octree keeps it)
+
+
+def palette_of(frame: np.ndarray, colours=()) -> Image.Image:
+    """A palette image of 256 colours for an RGB frame and the extra ``colours`` ((r, g, b) each),
+    by Pillow's fast octree (the median cut costs ten times as much)."""
+    h, w = frame.shape[:2]
+    rows = max(int(np.ceil(SWATCH * h)), 1)
+    strips = [np.broadcast_to(np.asarray(c, dtype=np.uint8), (rows, w, 3)) for c in colours]
+    return Image.fromarray(np.concatenate([frame, *strips])).quantize(256, method=Image.Quantize.FASTOCTREE)
 
 
 def to_palette(frame: np.ndarray, palette: Image.Image) -> Image.Image:

@@ -11,6 +11,7 @@ BACKGROUND = (31, 31, 31)
 TARGET = (46, 160, 67)
 DESIRED = (255, 255, 255)
 CENTROID = (255, 221, 0)
+COLOURS = (BACKGROUND, TARGET, DESIRED, CENTROID)  # every colour the image has
 
 
 def camera_image(width: int, height: int, corners_px: np.ndarray, desired_uv: np.ndarray,

@@ -4,10 +4,11 @@ point, the target, the camera frustum, the table), their sizes and colours and t
 :class:`~rcmbench.viewer.scene.View`, rendered by OpenGL with no window and no browser.
 
 The render window is VTK's EGL window where there is one (headless Linux; Mesa's llvmpipe when
-there is no GPU), else OSMesa's, else VTK's default (a hidden window). Multisampling is off: Mesa's
-llvmpipe pays for it per pixel (4 x at 8 samples here; docs/performance.md); so does VTK's
-order-independent translucency, which one translucent object (the trocar) does not need. Two
-directional lights, as viser's defaults: a key light from above, a weak fill from below.
+there is no GPU), else OSMesa's, else VTK's default (a hidden window). No multisampling and no
+order-independent translucency (the one translucent object, the trocar, is blended over the opaque
+ones): software OpenGL pays for both per pixel (docs/performance.md). Two directional lights, as
+viser's defaults: a key light from above, a weak fill from below. Lines have widths in pixels
+(viser's frustum has one in metres).
 """
 
 from __future__ import annotations
@@ -18,10 +19,11 @@ from rcmbench.viewer.meshes import RobotMeshes
 from rcmbench.viewer.scene import (
     ARM, BEND_SEGMENTS, BEND_THICKNESS, PALETTE, QUAD, RCM_POINT, RCM_RADIUS, SHAFT_RADIUS, TABLE, TARGET, TROCAR,
     TROCAR_OPACITY, TROCAR_RADIUS, View, bend_segments, frustum_fov_aspect, frustum_lines, shaft_placement, table_corners,
+    z_rotation,
 )
 
 BACKGROUND = (1.0, 1.0, 1.0)
-FRUSTUM_WIDTH = 2.0  # [px] line width of the camera frustum
+FRUSTUM_WIDTH = 1.0  # [px] the frustum's lines (viser's 1.5 mm is under a pixel at the export's distance)
 NEAR_FAR = (0.01, 20.0)  # [m] clipping range of the view's camera
 AMBIENT, DIFFUSE, SPECULAR = 0.25, 0.6, 0.1  # surface response: the table comes out light grey, as in viser
 
@@ -61,13 +63,24 @@ def _window(gl, core):
 
 class OffscreenScene:
     """One run's scene in a VTK render window of ``size`` (width, height) px; :meth:`show` places its
-    objects at a :class:`View`, :meth:`render` returns the picture from a camera (RGB uint8)."""
+    objects at a :class:`View`, :meth:`render` returns the picture from a camera (RGB uint8).
+
+    ``robot``: the run's :class:`~rcmbench.scene.robot.LaparoscopeRobot`; ``camera``: run.json's
+    camera (width, height, fy [px]: the frustum's shape); ``color``: the run's colour (shaft, bent
+    section, frustum), as :class:`~rcmbench.viewer.scene.RunScene` takes it."""
 
     def __init__(self, robot, camera: dict, size: tuple[int, int] = (400, 400), color=PALETTE[0]):
         gl, cc, dm, cm, fc, fs, rc, nps = _vtk()
         self._cc, self._dm, self._cm, self._nps = cc, dm, cm, nps
         self.size = (int(size[0]), int(size[1]))
         self.window = _window(gl, rc)
+        try:
+            self._build(robot, camera, color, fc, fs, rc)
+        except BaseException:
+            self.window.Finalize()
+            raise
+
+    def _build(self, robot, camera: dict, color, fc, fs, rc) -> None:
         self.window.SetSize(*self.size)
         self.window.SetMultiSamples(0)
         self.renderer = rc.vtkRenderer()
@@ -96,19 +109,18 @@ class OffscreenScene:
         self._y_to_z = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])  # VTK's cylinder is along y
         self.bend = None
         if robot.bending is not None:
-            self._bend_points = self._points(np.zeros((2 * BEND_SEGMENTS, 3)))
-            lines = np.arange(2 * BEND_SEGMENTS).reshape(-1, 2)
-            self.bend = self._actor(self._polydata_of(self._bend_points, lines, line=True), color)
+            self._bend = self._segments(np.zeros((BEND_SEGMENTS, 2, 3)))
+            self.bend = self._actor(self._bend, color)
             self.bend.GetProperty().SetLineWidth(BEND_THICKNESS)
             self.bend.GetProperty().LightingOff()
         self.trocar = self._actor(self._sphere(TROCAR_RADIUS), TROCAR)
         self.trocar.GetProperty().SetOpacity(TROCAR_OPACITY)
+        self.trocar.GetProperty().BackfaceCullingOn()  # its front only, as viser draws it (no doubled blending)
         self.rcm = self._actor(self._sphere(RCM_RADIUS), RCM_POINT)
         self._target_points = self._points(np.zeros((4, 3)))
         self.target = self._actor(self._polydata_of(self._target_points, QUAD), TARGET)
         fov, aspect = frustum_fov_aspect(camera)
-        seg = frustum_lines(fov, aspect)
-        self.frustum = self._actor(self._polydata(seg.reshape(-1, 3), np.arange(2 * len(seg)).reshape(-1, 2), line=True), color)
+        self.frustum = self._actor(self._segments(frustum_lines(fov, aspect)), color)
         self.frustum.GetProperty().SetLineWidth(FRUSTUM_WIDTH)
         self.frustum.GetProperty().LightingOff()
         table = self._actor(self._polydata(table_corners(), QUAD), TABLE)
@@ -137,6 +149,10 @@ class OffscreenScene:
 
     def _polydata(self, xyz: np.ndarray, cells: np.ndarray, line: bool = False):
         return self._polydata_of(self._points(xyz), cells, line)
+
+    def _segments(self, segments: np.ndarray):
+        """Line segments ((n, 2, 3) [m]) as polydata."""
+        return self._polydata(segments.reshape(-1, 3), np.arange(2 * len(segments)).reshape(-1, 2), line=True)
 
     def _smooth(self, poly):
         """Vertex normals averaged over the faces around each vertex (as viser's meshes are shaded)."""
@@ -183,11 +199,11 @@ class OffscreenScene:
             self._place(actor, M)
         centre, axis = shaft_placement(v)
         M = np.eye(4)
-        M[:3, :3] = _z_to(axis) @ self._y_to_z
+        M[:3, :3] = z_rotation(axis).toRotationMatrix() @ self._y_to_z
         M[:3, 3] = centre
         self._place(self.shaft, M)
         if self.bend is not None and bend_points is not None:
-            self._bend_points.SetData(self._nps.numpy_to_vtk(np.ascontiguousarray(bend_segments(bend_points).reshape(-1, 3)), deep=True))
+            self._bend.DeepCopy(self._segments(bend_segments(bend_points)))  # any number of points
         self.trocar.SetPosition(*v.ptro)
         self.rcm.SetPosition(*v.prcm)
         self._target_points.SetData(self._nps.numpy_to_vtk(np.ascontiguousarray(v.corners, dtype=float), deep=True))
@@ -226,11 +242,3 @@ class OffscreenScene:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-
-def _z_to(direction: np.ndarray) -> np.ndarray:
-    """(3, 3) rotation taking the z axis to ``direction`` (the shortest one)."""
-    import pinocchio as pin
-
-    q = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), np.asarray(direction, dtype=float))
-    return q.normalized().toRotationMatrix()

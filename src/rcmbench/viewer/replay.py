@@ -22,7 +22,7 @@ from rcmbench.config import validate_scene
 from rcmbench.outputs import write_file
 from rcmbench.results import read_run
 from rcmbench.scene.robot import LaparoscopeRobot
-from rcmbench.viewer.scene import PALETTE, RunScene, configure, desired_polygon_of, view_of
+from rcmbench.viewer.scene import BEND_SEGMENTS, PALETTE, RunScene, configure, desired_polygon_of, view_of
 from rcmbench.viewer.server import start_server, stop_server
 
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x", "10x")
@@ -34,7 +34,7 @@ def load_run(run_dir: Path) -> tuple[pd.DataFrame, dict]:
     return run.trace, run.info
 
 
-def bent_section(robot: LaparoscopeRobot, tr: pd.DataFrame, n: int = 8) -> np.ndarray | None:
+def bent_section(robot: LaparoscopeRobot, tr: pd.DataFrame, n: int = BEND_SEGMENTS) -> np.ndarray | None:
     """(K, n + 1, 3) points [mm] in {s} of a flexible scope's bending section per step (None if rigid)."""
     if robot.bending is None:
         return None

@@ -31,8 +31,8 @@ SHAFT_RADIUS = 0.005  # [m]
 TROCAR_RADIUS = 0.012  # [m]
 TROCAR_OPACITY = 0.55
 RCM_RADIUS = 0.005  # [m]
-FRUSTUM_SCALE = 0.05  # [m], viser's frustum size (its volume's cube root)
-FRUSTUM_THICKNESS = 0.0015  # [m]
+FRUSTUM_SCALE = 0.05  # [m], viser's frustum size (x y z / 3 = scale^3 for half-widths x, y at depth z)
+FRUSTUM_THICKNESS = 0.0015  # [m], viser's line width (world units)
 BEND_SEGMENTS = 8  # segments of a flexible scope's bent section
 BEND_THICKNESS = 6.0  # [px]
 TABLE_HALF = 1.0  # [m], half the table's side
@@ -54,9 +54,14 @@ def wxyz(R: np.ndarray) -> np.ndarray:
     return _wxyz(pin.Quaternion(np.asarray(R, dtype=float)))
 
 
+def z_rotation(direction: np.ndarray) -> pin.Quaternion:
+    """The shortest rotation taking the z axis to ``direction``."""
+    return pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), np.asarray(direction, dtype=float)).normalized()
+
+
 def z_to(direction: np.ndarray) -> np.ndarray:
     """(w, x, y, z) of the rotation taking the z axis to ``direction``."""
-    return _wxyz(pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), np.asarray(direction, dtype=float)))
+    return _wxyz(z_rotation(direction))
 
 
 def look_at_pose(position: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0)) -> np.ndarray:
@@ -87,8 +92,9 @@ def table_corners() -> np.ndarray:
 
 def frustum_lines(fov: float, aspect: float, scale: float = FRUSTUM_SCALE) -> np.ndarray:
     """(9, 2, 3) [m] segments of viser's camera frustum in the camera frame (z forward, y down): the
-    image rectangle, its corners to the origin, and the up mark; sized as viser sizes it (the
-    pyramid's volume (x y z / 3) is ``scale`` cubed, ``fov`` vertical [rad])."""
+    image rectangle, its corners to the origin, and the up mark (as drawn without an image); sized as
+    viser sizes it: half-widths x = y aspect, y = z tan(fov / 2) at depth z, scaled so that
+    x y z / 3 = ``scale``^3 (``fov`` vertical [rad])."""
     y = np.tan(fov / 2.0)
     x, z = y * aspect, 1.0
     k = scale / np.cbrt(x * y * z / 3.0)
