@@ -13,6 +13,8 @@ viser's defaults: a key light from above, a weak fill from below. Lines have wid
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 
 from rcmbench.viewer.meshes import RobotMeshes
@@ -32,27 +34,28 @@ class RendererMissing(RuntimeError):
     """VTK is not installed; the message says how to get it."""
 
 
-def _vtk():
+def _vtk() -> SimpleNamespace:
+    """The VTK modules the scene uses (:class:`RendererMissing` without VTK)."""
     try:
-        from vtkmodules import vtkRenderingOpenGL2  # noqa: F401 - registers the OpenGL back end
+        from vtkmodules import vtkRenderingOpenGL2  # registers the OpenGL back end
         from vtkmodules import vtkCommonCore, vtkCommonDataModel, vtkCommonMath, vtkFiltersCore, vtkFiltersSources, vtkRenderingCore
         from vtkmodules.util import numpy_support
     except ImportError:
         raise RendererMissing("GIF/MP4 export renders the scene with VTK: pip install 'rcmbench[video]'") from None
-    return vtkRenderingOpenGL2, vtkCommonCore, vtkCommonDataModel, vtkCommonMath, vtkFiltersCore, vtkFiltersSources, vtkRenderingCore, numpy_support
+    return SimpleNamespace(gl=vtkRenderingOpenGL2, core=vtkCommonCore, data=vtkCommonDataModel, math=vtkCommonMath,
+                           filters=vtkFiltersCore, sources=vtkFiltersSources, rendering=vtkRenderingCore, np=numpy_support)
 
 
 def check_renderer() -> None:
     """:class:`RendererMissing` unless VTK is installed and can draw off screen here."""
-    gl, *_, rc, _ = _vtk()
-    _window(gl, rc).Finalize()
+    _window(_vtk()).Finalize()
 
 
-def _window(gl, core):
+def _window(vtk: SimpleNamespace):
     """An off-screen render window: EGL, else OSMesa, else VTK's default; :class:`RendererMissing`
     if none of them has OpenGL here."""
-    candidates = [getattr(gl, name) for name in ("vtkEGLRenderWindow", "vtkOSOpenGLRenderWindow") if hasattr(gl, name)]
-    for cls in [*candidates, core.vtkRenderWindow]:
+    candidates = [getattr(vtk.gl, name) for name in ("vtkEGLRenderWindow", "vtkOSOpenGLRenderWindow") if hasattr(vtk.gl, name)]
+    for cls in [*candidates, vtk.rendering.vtkRenderWindow]:
         w = cls()
         w.SetOffScreenRendering(1)
         if w.SupportsOpenGL():
@@ -70,17 +73,17 @@ class OffscreenScene:
     section, frustum), as :class:`~rcmbench.viewer.scene.RunScene` takes it."""
 
     def __init__(self, robot, camera: dict, size: tuple[int, int] = (400, 400), color=PALETTE[0]):
-        gl, cc, dm, cm, fc, fs, rc, nps = _vtk()
-        self._cc, self._dm, self._cm, self._nps = cc, dm, cm, nps
+        self._vtk = _vtk()
         self.size = (int(size[0]), int(size[1]))
-        self.window = _window(gl, rc)
+        self.window = _window(self._vtk)
         try:
-            self._build(robot, camera, color, fc, fs, rc)
+            self._build(robot, camera, color)
         except BaseException:
             self.window.Finalize()
             raise
 
-    def _build(self, robot, camera: dict, color, fc, fs, rc) -> None:
+    def _build(self, robot, camera: dict, color) -> None:
+        rc = self._vtk.rendering
         self.window.SetSize(*self.size)
         self.window.SetMultiSamples(0)
         self.renderer = rc.vtkRenderer()
@@ -96,11 +99,10 @@ class OffscreenScene:
             light.SetIntensity(intensity)
             self.renderer.AddLight(light)
         self.window.AddRenderer(self.renderer)
-        self._rc, self._fc, self._fs = rc, fc, fs
 
         self.meshes = RobotMeshes(robot)
         self.links = [self._actor(self._smooth(self._polydata(m.vertices, m.faces)), ARM) for m in self.meshes.meshes]
-        cyl = fs.vtkCylinderSource()
+        cyl = self._vtk.sources.vtkCylinderSource()
         cyl.SetRadius(SHAFT_RADIUS)
         cyl.SetHeight(robot.L_rod)
         cyl.SetResolution(24)
@@ -129,17 +131,17 @@ class OffscreenScene:
 
     # -- building objects --------------------------------------------------------------------------
     def _points(self, xyz: np.ndarray):
-        pts = self._cc.vtkPoints()
-        pts.SetData(self._nps.numpy_to_vtk(np.ascontiguousarray(xyz, dtype=float), deep=True))
+        pts = self._vtk.core.vtkPoints()
+        pts.SetData(self._vtk.np.numpy_to_vtk(np.ascontiguousarray(xyz, dtype=float), deep=True))
         return pts
 
     def _polydata_of(self, points, cells: np.ndarray, line: bool = False):
         cells = np.asarray(cells, dtype=np.int64)
-        arr = self._dm.vtkCellArray()
+        arr = self._vtk.data.vtkCellArray()
         offsets = np.arange(0, cells.size + 1, cells.shape[1], dtype=np.int64)
-        arr.SetData(self._nps.numpy_to_vtkIdTypeArray(offsets, deep=True),
-                    self._nps.numpy_to_vtkIdTypeArray(cells.ravel(), deep=True))
-        poly = self._dm.vtkPolyData()
+        arr.SetData(self._vtk.np.numpy_to_vtkIdTypeArray(offsets, deep=True),
+                    self._vtk.np.numpy_to_vtkIdTypeArray(cells.ravel(), deep=True))
+        poly = self._vtk.data.vtkPolyData()
         poly.SetPoints(points)
         if line:
             poly.SetLines(arr)
@@ -156,7 +158,7 @@ class OffscreenScene:
 
     def _smooth(self, poly):
         """Vertex normals averaged over the faces around each vertex (as viser's meshes are shaded)."""
-        f = self._fc.vtkPolyDataNormals()
+        f = self._vtk.filters.vtkPolyDataNormals()
         f.SetInputData(poly)
         f.SplittingOff()
         f.ConsistencyOff()
@@ -165,19 +167,19 @@ class OffscreenScene:
         return f.GetOutput()
 
     def _sphere(self, radius: float):
-        s = self._fs.vtkSphereSource()
+        s = self._vtk.sources.vtkSphereSource()
         s.SetRadius(radius)
         s.SetThetaResolution(24)
         s.SetPhiResolution(16)
         return s
 
     def _actor(self, source, rgb):
-        mapper = self._rc.vtkPolyDataMapper()
+        mapper = self._vtk.rendering.vtkPolyDataMapper()
         if hasattr(source, "GetOutputPort"):
             mapper.SetInputConnection(source.GetOutputPort())
         else:
             mapper.SetInputData(source)
-        actor = self._rc.vtkActor()
+        actor = self._vtk.rendering.vtkActor()
         actor.SetMapper(mapper)
         p = actor.GetProperty()
         p.SetColor(*(c / 255.0 for c in rgb))
@@ -188,7 +190,7 @@ class OffscreenScene:
         return actor
 
     def _place(self, actor, M: np.ndarray) -> None:
-        m = self._cm.vtkMatrix4x4()
+        m = self._vtk.math.vtkMatrix4x4()
         m.DeepCopy(np.ascontiguousarray(M, dtype=float).ravel())
         actor.SetUserMatrix(m)
 
@@ -206,7 +208,7 @@ class OffscreenScene:
             self._bend.DeepCopy(self._segments(bend_segments(bend_points)))  # any number of points
         self.trocar.SetPosition(*v.ptro)
         self.rcm.SetPosition(*v.prcm)
-        self._target_points.SetData(self._nps.numpy_to_vtk(np.ascontiguousarray(v.corners, dtype=float), deep=True))
+        self._target_points.SetData(self._vtk.np.numpy_to_vtk(np.ascontiguousarray(v.corners, dtype=float), deep=True))
         M = np.eye(4)
         M[:3, :3], M[:3, 3] = v.Rc, v.pc
         self._place(self.frustum, M)
@@ -222,7 +224,7 @@ class OffscreenScene:
         cam.SetClippingRange(*NEAR_FAR)
         self.window.Render()
         if self._grab is None:
-            self._grab = self._rc.vtkWindowToImageFilter()
+            self._grab = self._vtk.rendering.vtkWindowToImageFilter()
             self._grab.SetInput(self.window)
             self._grab.SetInputBufferTypeToRGB()
             self._grab.ReadFrontBufferOff()
@@ -231,7 +233,7 @@ class OffscreenScene:
         self._grab.Update()
         img = self._grab.GetOutput()
         w, h, _ = img.GetDimensions()
-        rgb = self._nps.vtk_to_numpy(img.GetPointData().GetScalars()).reshape(h, w, 3)
+        rgb = self._vtk.np.vtk_to_numpy(img.GetPointData().GetScalars()).reshape(h, w, 3)
         return np.ascontiguousarray(rgb[::-1])  # VTK's rows start at the bottom
 
     def close(self) -> None:
