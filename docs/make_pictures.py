@@ -9,18 +9,17 @@ from __future__ import annotations
 
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
 
 from rcmbench.reproduce import reproduce
-from rcmbench.viewer.animate import FOV_DEG, compose
+from rcmbench.viewer.animate import FOV_DEG, compose, frame_title
 from rcmbench.viewer.browser import Chromium
 from rcmbench.viewer.replay import Replay, run_placement
 from rcmbench.viewer.scene import look_at_pose
-from rcmbench.viewer.server import start_server, stop_server, url_of
+from rcmbench.viewer.server import first_client, start_server, stop_server, url_of
 
 OUT = Path(__file__).parent / "images" / "readme.png"
 AT_S = 30.0  # [s] the replay frame's time on the helix
@@ -36,20 +35,14 @@ def replay_frame(run_dir: Path, size: int = 400) -> np.ndarray:
         try:
             with Chromium((1280, 800)) as browser:
                 browser.driver.get(url_of(server))
-                end = time.monotonic() + 60.0
-                while not server.get_clients():
-                    if time.monotonic() > end:
-                        raise RuntimeError(f"the headless browser did not connect to {url_of(server)}")
-                    time.sleep(0.05)
-                client = next(iter(server.get_clients().values()))
+                client = first_client(server, timeout=60.0)
                 position, look = run_placement(replay.runs[0])
                 view = client.get_render(size, size, position=position, wxyz=look_at_pose(position, look),
                                          fov=np.radians(FOV_DEG), transport_format="jpeg", timeout=60.0)
         finally:
             replay.close()
         run, k = replay.runs[0], replay.k[0]
-        row = run.trace.iloc[k]
-        return compose(view, run.view(k).image, f"{run.name}  t = {row['t']:.1f} s  d_pivot = {row['d_pivot']:.2f} mm")
+        return compose(view, run.view(k).image, frame_title(run, k))
     finally:
         stop_server(server)
 

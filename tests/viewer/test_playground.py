@@ -10,8 +10,8 @@ from rcmbench.cli import _play_scenario, app
 from rcmbench.results import read_run
 from rcmbench.viewer.browser import Chromium
 from rcmbench.viewer.playground import MOTION_NAMES, Playground, motion_table
-from rcmbench.viewer.server import start_server, stop_server, url_of
-from tests.viewer.browsing import client_of, drawn, wait_for
+from rcmbench.viewer.server import first_client, start_server, stop_server, url_of
+from tests.viewer.browsing import drawn, wait_for
 
 
 @pytest.fixture
@@ -36,7 +36,7 @@ def test_the_live_scene_runs_and_the_panel_has_every_control(have_browser, playg
     pg = playground
     with Chromium((1280, 900)) as b:
         b.driver.get(url_of(pg.server))
-        client = client_of(pg.server)
+        client = first_client(pg.server)
         body = wait_for(b.driver, "return document.body.innerText.includes('Perturb') && document.body.innerText")
         for text in ("Method", "RCM model", "controller", "feature set", "Gains and limits", "K_s [1/s]", "Target",
                      "motion", "trocar registration error x [mm]", "image noise [px]", "latency [steps]", "Record",
@@ -85,7 +85,7 @@ def test_a_run_that_ends_shows_a_banner_and_reset_goes_on(have_browser, playgrou
     pg = playground
     with Chromium((1280, 900)) as b:
         b.driver.get(url_of(pg.server))
-        client_of(pg.server)
+        first_client(pg.server)
         far = (np.asarray(pg.live.sim.p_tro) * 1e3 + [0.0, 0.0, 400.0]).tolist()
         pg.apply("trocar", {"scene": {"trocar": {"position": far, "lambda0": None}}})
         assert _until(lambda: pg.live.ended)
@@ -179,7 +179,7 @@ def test_dragging_the_gizmo_in_the_page_moves_the_target_and_the_camera_follows(
         pg.step_once()
     with Chromium((1280, 900)) as b:
         b.driver.get(url_of(pg.server))
-        cam = client_of(pg.server).camera
+        cam = first_client(pg.server).camera
         wait_for(b.driver, "return document.body.innerText.includes('Perturb')")
         time.sleep(1.0)
         canvas = b.driver.find_element(By.CSS_SELECTOR, "canvas")

@@ -13,8 +13,8 @@ from rcmbench.viewer.offscreen import OffscreenScene
 from rcmbench.viewer.browser import Chromium
 from rcmbench.viewer.replay import Replay, export_html
 from rcmbench.viewer.scene import bend_segments
-from rcmbench.viewer.server import start_server, stop_server, url_of
-from tests.viewer.browsing import client_of, drawn, screenshot_when_drawn, wait_for
+from rcmbench.viewer.server import first_client, start_server, stop_server, url_of
+from tests.viewer.browsing import drawn, screenshot_when_drawn, wait_for
 
 
 def test_live_replay_draws_the_arm_and_the_timeline_moves_it(have_browser, runs):
@@ -23,7 +23,7 @@ def test_live_replay_draws_the_arm_and_the_timeline_moves_it(have_browser, runs)
         replay = Replay(server, runs[:1])
         with Chromium((1280, 800)) as b:
             b.driver.get(url_of(server))
-            client = client_of(server)
+            client = first_client(server)
             replay.seek(0.0)
             img0 = client.get_render(300, 400, timeout=30)
             replay.seek(3.0)

@@ -52,6 +52,12 @@ def compose(view: np.ndarray, image: np.ndarray, title: str) -> np.ndarray:
     return np.asarray(canvas)
 
 
+def frame_title(run: RecordedRun, k: int) -> str:
+    """The title line of a frame at trace row ``k``: the run, t [s] and d_pivot [mm]."""
+    r = run.trace.iloc[k]
+    return f"{run.name}  t = {r['t']:.1f} s  d_pivot = {r['d_pivot']:.2f} mm"
+
+
 def render_frames(run_dir: Path, fps: float = 10.0, stride: int = 1, size: tuple[int, int] = (800, 400), progress=None):
     """Yield RGB frames (size[1] + TITLE_PX, size[0], 3): the 3-D view (width size[0] - size[1])
     beside the camera image (size[1] square)."""
@@ -63,9 +69,7 @@ def render_frames(run_dir: Path, fps: float = 10.0, stride: int = 1, size: tuple
             k = run.index_at(t)
             v = run.view(k)
             scene.show(v, None if run.bend is None else run.bend[k])
-            r = run.trace.iloc[k]
-            title = f"{run.name}  t = {r['t']:.1f} s  d_pivot = {r['d_pivot']:.2f} mm"
-            yield compose(scene.render(position, look, FOV_DEG), v.image, title)
+            yield compose(scene.render(position, look, FOV_DEG), v.image, frame_title(run, k))
             if progress:
                 progress(n + 1, len(times))
 

@@ -17,6 +17,7 @@ import contextlib
 import io
 import socket
 import threading
+import time
 import urllib.request
 
 _GUARDS: dict[int, "LoopbackGuard"] = {}
@@ -127,3 +128,14 @@ def url_of(server) -> str:
     """The address a browser opens: the guard's."""
     g = guard_of(server)
     return f"http://{g.host}:{g.port}/"
+
+
+def first_client(server, timeout: float = 30.0):
+    """The first browser connected to ``server`` (a :class:`viser.ClientHandle`), waiting up to
+    ``timeout`` [s]; RuntimeError if none connects."""
+    end = time.monotonic() + timeout
+    while not server.get_clients():
+        if time.monotonic() > end:
+            raise RuntimeError(f"no browser connected to {url_of(server)} within {timeout:g} s")
+        time.sleep(0.05)
+    return next(iter(server.get_clients().values()))
