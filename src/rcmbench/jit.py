@@ -175,16 +175,16 @@ def _bind_globals(fn) -> None:
                     setattr(value, attr, compiled)
 
 
-def specialize(fn, suffix: str, compiled: bool = True, **bound):
+def specialize(fn, suffix: str, compiled: bool = True, name: str | None = None, **bound):
     """``fn`` with the global names ``bound`` meaning the given parts: one orchestration, one set of
-    parts. Compiled (a :class:`Kernel`, compiled for those parts only and cached under its own name
-    ``<fn>__<suffix>``: numba keys a cache on the function's file and qualified name), or, with
-    ``compiled=False``, the plain Python function (parts in plain Python; the kernels it names are
-    called compiled). ``fn`` is a plain function whose ``bound`` names are placeholders in its module."""
+    parts. Compiled (a :class:`Kernel`, compiled for those parts only and cached under its own name,
+    ``name`` or ``<fn>__<suffix>``: numba keys a cache on the function's file and qualified name), or,
+    with ``compiled=False``, the plain Python function (parts in plain Python; the kernels it names
+    are called compiled). ``fn`` is a plain function whose ``bound`` names are placeholders in its module."""
     g = dict(fn.__globals__)
     g.update(bound)
-    copy = types.FunctionType(fn.__code__, g, f"{fn.__name__}__{suffix}", fn.__defaults__, fn.__closure__)
-    copy.__qualname__ = f"{fn.__qualname__}__{suffix}"
+    copy = types.FunctionType(fn.__code__, g, name or f"{fn.__name__}__{suffix}", fn.__defaults__, fn.__closure__)
+    copy.__qualname__ = name or f"{fn.__qualname__}__{suffix}"
     copy.__module__ = fn.__module__
     copy.__doc__ = fn.__doc__
     return Kernel(copy) if compiled else copy

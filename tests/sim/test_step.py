@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from rcmbench.config import ConfigError, validate_scenario
+from rcmbench.control.fallback import deferred_form
 from rcmbench.control.laws import LAWS
 from rcmbench.control.rows import form_for
 from rcmbench.jit import Kernel, _names
@@ -141,7 +142,8 @@ def test_every_registered_model_and_controller_has_a_compiled_kernel():
     from rcmbench.sim.step import _part_key
 
     assert {_part_key(RCM_MODELS[k].terms, TERMS) for k in RCM_MODELS.bundled} == set(TERMS)
-    composed = {_part_key(form_for(CONTROLLERS[k].law, rows), LAWS) for k in CONTROLLERS.bundled for rows in (False, True)}
+    composed = {_part_key(f, LAWS) for k in CONTROLLERS.bundled for rows in (False, True)
+                for f in (form_for(CONTROLLERS[k].law, rows), deferred_form(form_for(CONTROLLERS[k].law, rows)))}
     assert composed == set(LAWS)
 
 

@@ -19,20 +19,28 @@ from __future__ import annotations
 import numpy as np
 
 from rcmbench.control.base import LEVEL1_FAILED, LEVEL2_FAILED, LEVEL_OK
+from rcmbench.control.fallback import with_fallback
 from rcmbench.control.linalg import all_finite, any_nonzero, least_squares_terms, minus_weighted
 from rcmbench.control.qp_solver import daqp_rows, doubled_plus_diagonal, solve_qp
-from rcmbench.jit import kernel
+from rcmbench.jit import inline_kernel, kernel
 
 
-@kernel
-def task_qp_under_rows(J_t, sdot, J_rcm, h, lb, ub, W_u, W_s, u_pref):
-    """QP 2 with the rows ``J_rcm u_dot <= h``: ``(u_dot, exitflag)`` (NaN when daqp fails)."""
+@inline_kernel
+def task_rows_qp(W_u, W_s, J_rcm, J_t, h, sdot, lb, ub, u_pref):
+    """daqp arrays of QP 2 with the rows ``J_rcm u_dot <= h`` (no equalities)."""
     H, f = least_squares_terms(J_t, sdot, W_s)
     if any_nonzero(u_pref):
         f = minus_weighted(f, W_u, u_pref)
     n = W_u.size
     A, upper, lower = daqp_rows(lb, ub, J_rcm, np.full(h.size, -np.inf), h, np.empty((0, n)), np.empty(0), np.empty(0))
-    return solve_qp(doubled_plus_diagonal(H, W_u), f, A, upper, lower, 0)
+    return doubled_plus_diagonal(H, W_u), f, A, upper, lower, 0
+
+
+@kernel
+def task_qp_under_rows(J_t, sdot, J_rcm, h, lb, ub, W_u, W_s, u_pref):
+    """QP 2 with the rows ``J_rcm u_dot <= h``: ``(u_dot, exitflag)`` (NaN when daqp fails)."""
+    H2, f, A, upper, lower, m_eq = task_rows_qp(W_u, W_s, J_rcm, J_t, h, sdot, lb, ub, u_pref)
+    return solve_qp(H2, f, A, upper, lower, m_eq)
 
 
 @kernel
@@ -70,29 +78,19 @@ def inequality_rcm_first(J_rcm, J_t, sdot, h, W_rcm, W_s, W_u, lb, ub, u_pref):
     return u, LEVEL_OK, flag
 
 
-@kernel
-def qp1_inequality_law(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
-    """QP 1 with inequality rows, or the hierarchy: ``(u_dot, exitflag, fallback code, its flag)``
-    (the law signature of :class:`~rcmbench.control.base.Controller`; QP 1's form for ``<=`` rows)."""
+@inline_kernel
+def task_equality_rows_qp(W_u, W_s, J_rcm, J_t, h, sdot, lb, ub, u_pref):
+    """daqp arrays of QP 1 with inequality rows: ``H = diag(W_u)``, ``f = -2 W_u u_pref``, the
+    equalities ``J_t u_dot = s_dot`` (its first rows) and the rows ``J_rcm u_dot <= h``."""
     n = W_u.size
     H2 = np.zeros((n, n))
     for i in range(n):
         H2[i, i] = 2.0 * W_u[i]
     f = minus_weighted(np.zeros(n), W_u, u_pref)
     A, upper, lower = daqp_rows(lb, ub, J_t, sdot, sdot, J_rcm, np.full(h.size, -np.inf), h)
-    u, flag = solve_qp(H2, f, A, upper, lower, J_t.shape[0])
-    if all_finite(u):
-        return u, flag, -1, flag
-    u, code, fb_flag = inequality_rcm_first(J_rcm, J_t, sdot, h, W_rcm, W_s, W_u, lb, ub, u_pref)
-    return u, flag, code, fb_flag
+    return H2, f, A, upper, lower, J_t.shape[0]
 
 
-@kernel
-def qp2_inequality_law(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
-    """QP 2 with inequality rows, or the hierarchy: ``(u_dot, exitflag, fallback code, its flag)``
-    (the law signature; QP 2's form for ``<=`` rows)."""
-    u, flag = task_qp_under_rows(J_t, sdot, J_rcm, h, lb, ub, W_u, W_s, u_pref)
-    if all_finite(u):
-        return u, flag, -1, flag
-    u, code, fb_flag = inequality_rcm_first(J_rcm, J_t, sdot, h, W_rcm, W_s, W_u, lb, ub, u_pref)
-    return u, flag, code, fb_flag
+# the law signature of :class:`~rcmbench.control.base.Controller`; QP 1's and QP 2's forms for ``<=`` rows
+qp1_inequality_law = with_fallback("qp1_inequality_law", task_equality_rows_qp, inequality_rcm_first)
+qp2_inequality_law = with_fallback("qp2_inequality_law", task_rows_qp, inequality_rcm_first)

@@ -10,6 +10,10 @@ its module; :func:`pair_step` binds the pair's terms kernel and law into the ste
 (every bundled one) the step compiles as one kernel; otherwise (a part written in plain Python)
 the *same* step runs interpreted, calling the compiled parts from Python.
 
+A compiled step holds only what its run can use: the bending section only for a scope that bends
+(``bends``), and a QP law's fallback only once a step of the run needs it (the law's deferred form
+first, :mod:`rcmbench.control.fallback`; :class:`StepPlan` takes that step again with the law).
+
 Inputs the kernel cannot make are made before it, in Python, in one place each: pinocchio, a
 flexible scope's bending pose and Jacobian (``T_ec``, ``J_bend``), a waypoint path's position, and
 the pixel noise (:meth:`~rcmbench.sim.simulator.Simulation.pixel_noise`, one draw per step,
@@ -35,8 +39,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from rcmbench.clock import ns_per_tick, stamp
+from rcmbench.clock import ns_per_tick, ticks
 from rcmbench.control.base import ControlProblem, command_bounds
+from rcmbench.control.fallback import DEFERRED, deferred_form
 from rcmbench.control.laws import LAWS
 from rcmbench.control.rows import form_for
 from rcmbench.jit import Kernel, kernel, specialize
@@ -88,24 +93,6 @@ def pack(parts) -> tuple[np.ndarray, np.ndarray]:
 
 
 @kernel
-def _put(ws, off, i, a):
-    """Part ``i`` of ``ws`` = ``a`` in C order (:func:`~rcmbench.sim.trace.put`)."""
-    put(ws, off[i], a)
-
-
-@kernel
-def _get(ws, off, i):
-    """Part ``i`` of ``ws`` (a view)."""
-    return ws[off[i] : off[i + 1]]
-
-
-@kernel
-def _get2(ws, off, i, cols):
-    """Part ``i`` of ``ws`` as a C-ordered matrix with ``cols`` columns (a view)."""
-    return ws[off[i] : off[i + 1]].reshape(-1, cols)
-
-
-@kernel
 def _insert_zero_columns(J, at, k):
     """J with k zero columns inserted before column ``at`` (``at = cols``: appended)."""
     rows, cols = J.shape
@@ -144,7 +131,9 @@ def _columns(A, idx):
     return out
 
 
-apply_terms = apply_law = apply_features = None  # placeholders: :func:`pair_step` binds the run's parts
+# placeholders: :func:`pair_step` binds the run's parts, and whether its scope bends (a rigid scope's
+# step compiles no bending section)
+apply_terms = apply_law = apply_features = bends = None
 
 
 def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise, s_prev, delay, dstate, stamps):
@@ -166,49 +155,56 @@ def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise
     at_pose = ints[a : a + N_POSE]
     at_cmd = ints[a + N_POSE : a + N_POSE + N_CMD]
     active = ints[a + N_POSE + N_CMD : a + N_POSE + N_CMD + ints[N_ACTIVE]]
-    sc = _get(plan, po, SCALARS)
+
+    def part(i):  # the plan's part i (a view)
+        return plan[po[i] : po[i + 1]]
+
+    def keep(i, x):  # the workspace's part i = x, in C order
+        put(ws, off[i], x)
+
+    sc = part(SCALARS)
     nq, nb, n_u, nx = ints[NQ], ints[NB], ints[N_U], ints[NX]
-    stamp(stamps, 0)
+    stamps[0] = ticks()
     L_rod = sc[L_ROD]
     # kinematics: the shaft's frames, then the camera's (the tip of the bending section, if any)
-    R, p_b, p_e, bJ, eJ = rigid_scope_terms(H, J_pin, L_rod, _get2(plan, po, AD_EB, 6))
-    if nb:
+    R, p_b, p_e, bJ, eJ = rigid_scope_terms(H, J_pin, L_rod, part(AD_EB).reshape(-1, 6))
+    if bends:
         R_c, p_c, cJ = bent_camera(R, p_e, eJ, T_ec, J_bend)
     else:
         R_c, p_c, cJ = R, p_e, eJ
-    _put(ws, off, R_, R)
-    _put(ws, off, P_B, p_b)
-    _put(ws, off, P_E, p_e)
-    _put(ws, off, P_C, p_c)
-    _put(ws, off, R_C, R_c)
-    _put(ws, off, BJ, bJ)
-    _put(ws, off, EJ, eJ)
-    _put(ws, off, CJ, cJ)
-    stamp(stamps, 1)
+    keep(R_, R)
+    keep(P_B, p_b)
+    keep(P_E, p_e)
+    keep(P_C, p_c)
+    keep(R_C, R_c)
+    keep(BJ, bJ)
+    keep(EJ, eJ)
+    keep(CJ, cJ)
+    stamps[1] = ticks()
     # the RCM model's terms (over the arm's joints and its extra variables: no bending columns)
-    J, v, p_rcm, lam = apply_terms(p_b, p_e, R, bJ, eJ, L_rod, u[nq + nb] if nx else 0.0, _get(plan, po, P_TRO),
-                                   _get(plan, po, RCM_PARAMS))
+    J, v, p_rcm, lam = apply_terms(p_b, p_e, R, bJ, eJ, L_rod, u[nq + nb] if nx else 0.0, part(P_TRO),
+                                   part(RCM_PARAMS))
     J = np.ascontiguousarray(J)
-    if nb:
+    if bends:
         J = _insert_zero_columns(J, nq, nb)
     lam = float(lam)
-    _put(ws, off, J_RCM, J)
-    _put(ws, off, V_RCM, v)
-    _put(ws, off, P_RCM, p_rcm)
+    keep(J_RCM, J)
+    keep(V_RCM, v)
+    keep(P_RCM, p_rcm)
     ws[off[LAM]] = lam
-    stamp(stamps, 2)
+    stamps[2] = ticks()
     # the target, the camera's view and the features
     if ints[PATH_CODE] != PYTHON_PATH:
-        p_tar = path_position(ints[PATH_CODE], _get(plan, po, PATH), t)
-    camera = _get(plan, po, CAMERA)
-    verts = p_tar + _get2(plan, po, CORNERS, 3)
+        p_tar = path_position(ints[PATH_CODE], part(PATH), t)
+    camera = part(CAMERA)
+    verts = p_tar + part(CORNERS).reshape(-1, 3)
     Xc, uv, behind, visible = view(verts, p_c, R_c, camera[0], camera[1], camera[2], camera[3], camera[4], camera[5])
-    _put(ws, off, P_TAR, p_tar)
-    _put(ws, off, VERTS, verts)
-    _put(ws, off, XC, Xc)
-    _put(ws, off, UV, uv)
-    s_des = _get(plan, po, S_STEP) if t >= sc[STEP_TIME] else _get(plan, po, S_STAR)
-    p_tro_true = _get(plan, po, P_TRO_TRUE)
+    keep(P_TAR, p_tar)
+    keep(VERTS, verts)
+    keep(XC, Xc)
+    keep(UV, uv)
+    s_des = part(S_STEP) if t >= sc[STEP_TIME] else part(S_STAR)
+    p_tro_true = part(P_TRO_TRUE)
     if behind:
         lam_geo = np.nan
         if k > 0:
@@ -216,45 +212,49 @@ def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise
                                   R, p_tar, verts)
         return True, False, 0, 0, 0, np.nan, True, lam_geo
     uv_meas = uv + noise if ints[HAS_NOISE] else uv
-    s, J_s, J_t = apply_features(Xc, uv_meas, s_prev, _get(plan, po, FEATURE_PARAMS), cJ)
+    s, J_s, J_t = apply_features(Xc, uv_meas, s_prev, part(FEATURE_PARAMS), cJ)
     s, J_s, J_t = np.ascontiguousarray(s), np.ascontiguousarray(J_s), np.ascontiguousarray(J_t)
     s_ctrl = s
+    kept, slot = dstate[0], dstate[1]  # the latency line's state before this step's entry
     if ints[LATENCY]:  # the controller sees the features (and their J_s) of L steps ago
         s_ctrl, J_s = delayed(delay, dstate, s, J_s)
         J_t = np.dot(J_s, cJ)
     if nx:
         J_t = _insert_zero_columns(J_t, nq + nb, nx)
-    _put(ws, off, UV_MEAS, uv_meas)
-    _put(ws, off, S, s)
-    _put(ws, off, J_S, J_s)
-    _put(ws, off, J_T, J_t)
+    keep(UV_MEAS, uv_meas)
+    keep(S, s)
+    keep(J_S, J_s)
+    keep(J_T, J_t)
     # the box and s_dot_des = -K_s (s - s*(t))
-    lb, ub, sdot = command_bounds(u, _get(plan, po, U_MIN), _get(plan, po, U_MAX), _get(plan, po, UDOT_MAX), sc[DT],
-                                  _get(plan, po, K_S), s_ctrl, s_des)
-    _put(ws, off, LB, lb)
-    _put(ws, off, UB, ub)
-    _put(ws, off, SDOT, sdot)
-    stamp(stamps, 3)
+    lb, ub, sdot = command_bounds(u, part(U_MIN), part(U_MAX), part(UDOT_MAX), sc[DT],
+                                  part(K_S), s_ctrl, s_des)
+    keep(LB, lb)
+    keep(UB, ub)
+    keep(SDOT, sdot)
+    stamps[3] = ticks()
     # the posture task's preferred velocity K_p (q_mid - q) on the arm's joints, and the law
     u_pref = np.zeros(n_u)
     if sc[POSTURE] != 0.0:
-        q_mid = _get(plan, po, Q_MID)
+        q_mid = part(Q_MID)
         for i in range(nq):
             u_pref[i] = sc[POSTURE] * (q_mid[i] - u[i])
-    _put(ws, off, U_PREF, u_pref)
-    W_u = _get(plan, po, W_U)
-    if active.size < n_u:  # locked variables: the law sees the active columns, and moves only those
+    keep(U_PREF, u_pref)
+    W_u = part(W_U)
+    if bends and active.size < n_u:  # locked bending angles: the law sees the active columns, moves only those
         J_t, J = _columns(J_t, active), _columns(J, active)
         lb, ub, W_u, u_pref = lb[active], ub[active], W_u[active], u_pref[active]
-    u_dot, flag, code, fb_flag = apply_law(J_t, J, sdot, v, lb, ub, W_u, _get(plan, po, W_S), _get(plan, po, W_RCM),
+    u_dot, flag, code, fb_flag = apply_law(J_t, J, sdot, v, lb, ub, W_u, part(W_S), part(W_RCM),
                                            J_s, bJ, L_rod, lam, u_pref, ints[RCM_INEQUALITY] != 0)
-    stamp(stamps, 4)
-    if active.size < n_u:
+    stamps[4] = ticks()
+    if code == DEFERRED:  # the law's fallback is needed: the caller takes this step again with it
+        dstate[0], dstate[1] = kept, slot
+        return False, visible, int(flag), DEFERRED, 0, np.nan, True, np.nan
+    if bends and active.size < n_u:
         full = np.zeros(n_u)
         for i in range(active.size):
             full[active[i]] = u_dot[i]
         u_dot = full
-    _put(ws, off, U_DOT, u_dot)
+    keep(U_DOT, u_dot)
     if k <= 0:
         return False, visible, int(flag), int(code), int(fb_flag), np.nan, True, np.nan
     lam_geo = record_pose(row, at_pose, k, t, u[: nq + nb], lam, s_des, p_b, p_e, p_c, R_c, p_tro_true, p_rcm, R, p_tar,
@@ -282,15 +282,19 @@ def _part_key(fn, bundled: dict) -> str | None:
     return re.sub(r"\W", "_", f"{fn.py_func.__module__}_{fn.py_func.__name__}_{digest}")
 
 
-def _pair_kernel(terms: str, law: str, features: str = "polygon_feature_set", parts: tuple | None = None) -> Kernel:
+def _pair_kernel(terms: str, law: str, features: str = "polygon_feature_set", parts: tuple | None = None,
+                 bends: bool = False) -> Kernel:
     """:func:`step_into` composed with the terms kernel, the law and the feature set's function named
-    ``terms``, ``law``, ``features`` (bundled names, or ``parts`` given), compiled for those only and
-    cached as ``step_into__<terms>__<law>[__<features>]``; an unknown bundled name: KeyError."""
-    key = (terms, law, features)
+    ``terms``, ``law``, ``features`` (bundled names, or ``parts`` given), for a scope that bends or not,
+    compiled for those only and cached as ``step_into__<terms>__<law>[__<features>][__bending]``; an
+    unknown bundled name: KeyError."""
+    key = (terms, law, features, bends)
     if key not in _COMPOSED:
         fns = parts or (TERMS[terms], LAWS[law], FEATURES[features])
         suffix = f"{terms}__{law}" + ("" if features == "polygon_feature_set" else f"__{features}")
-        _COMPOSED[key] = specialize(step_into, suffix, apply_terms=fns[0], apply_law=fns[1], apply_features=fns[2])
+        suffix += "__bending" if bends else ""
+        _COMPOSED[key] = specialize(step_into, suffix, apply_terms=fns[0], apply_law=fns[1], apply_features=fns[2],
+                                    bends=bends)
     return _COMPOSED[key]
 
 
@@ -307,19 +311,22 @@ def step_keys(parts: tuple) -> tuple:
     return _part_key(parts[0], TERMS), _part_key(parts[1], LAWS), _part_key(parts[2], FEATURES)
 
 
-def pair_step(model, controller, features, compiled: bool = True):
-    """The step for an RCM model, a controller and a feature set (instances): one compiled kernel
-    when all three parts are compiled kernels (and ``compiled``), else :func:`step_into` run by Python
-    with their parts (a part in plain numpy: slower, same orchestration)."""
+def pair_step(model, controller, features, compiled: bool = True, deferred: bool = False, bends: bool = False):
+    """The step for an RCM model, a controller and a feature set (instances), and a scope that bends
+    or not: one compiled kernel when all three parts are compiled kernels (and ``compiled``), else
+    :func:`step_into` run by Python with their parts (a part in plain numpy: slower, same
+    orchestration). ``deferred``: the compiled step composes the law's deferred form, when it has one
+    (:mod:`rcmbench.control.fallback`)."""
     parts = step_parts(type(model), type(controller), type(features), model.inequality)
     for what, obj, part in (("terms", model, parts[0]), ("law", controller, parts[1]), ("features", features, parts[2])):
         if part is None:
             raise TypeError(f"{type(obj).__name__} needs a {what} function (see its base class)")
-    keys = step_keys(parts)
-    if compiled and None not in keys:
-        return _pair_kernel(*keys, parts=parts).dispatcher
+    if compiled and None not in step_keys(parts):
+        if deferred:
+            parts = (parts[0], deferred_form(parts[1]), parts[2])
+        return _pair_kernel(*step_keys(parts), parts=parts, bends=bends).dispatcher
     return specialize(step_into, "python", compiled=False, apply_terms=parts[0], apply_law=parts[1],
-                      apply_features=parts[2])
+                      apply_features=parts[2], bends=bends)
 
 
 class StepPlan:
@@ -351,9 +358,16 @@ class StepPlan:
                                     trace.offsets(COMMAND_SLOTS), self.active))
         self.delay = np.zeros((latency + 1, 7 * self.nf))
         self.dstate = np.zeros(2, dtype=np.int64)
-        self.kernel = pair_step(sim.rcm, sim.controller, sim.features, compiled)
+        self.compiled = compiled
+        self.kernel = pair_step(sim.rcm, sim.controller, sim.features, compiled, deferred=True, bends=self.nb > 0)
         self.no_command = np.zeros(self.n_u)
         self.step = self._step_function()
+
+    def with_fallback(self):
+        """The step composed with the law's fallback, kept from now on (after a step whose deferred
+        fallback was needed)."""
+        self.kernel = pair_step(self.sim.rcm, self.sim.controller, self.sim.features, self.compiled, bends=self.nb > 0)
+        return self.kernel
 
     def reset(self) -> None:
         """Empty the latency line."""
@@ -388,6 +402,7 @@ class StepPlan:
             """One control step at state u, time t [s]; with ``row`` (a row of the run's trace, step
             number ``k >= 1``) its trace row too. ``clock``, when given, receives perf_counter_ns
             stamps: start, after kinematics, RCM, features, and the end (the bench's phases)."""
+            nonlocal step
             start = now() if clock is not None else 0
             joint_jacobians(model, data, u[:nq] if u.size > nq else u)
             H = frame_placement(model, data, fid).homogeneous
@@ -398,8 +413,12 @@ class StepPlan:
             noise = sim.pixel_noise(no_noise.shape[0]) if sigma > 0.0 else no_noise
             prev = no_features if s_prev is None else s_prev
             call = now() if clock is not None else 0
-            out = step(scratch if row is None else row, ws, packed, ints, H, J_pin, T_ec, J_bend, u, float(t),
-                       0 if row is None else k, p_tar, noise, prev, delay, dstate, stamps)
+            args = (scratch if row is None else row, ws, packed, ints, H, J_pin, T_ec, J_bend, u, float(t),
+                    0 if row is None else k, p_tar, noise, prev, delay, dstate, stamps)
+            out = step(*args)
+            if out[3] == DEFERRED:  # the same step, by the step with the law's fallback (compiled now, once)
+                step = plan.with_fallback()
+                out = step(*args)
             st = Step(plan, ws, u, out)
             if not st.behind:
                 st.command = ws[u_dot]
