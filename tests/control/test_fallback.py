@@ -50,6 +50,7 @@ def test_a_run_that_falls_back_mid_run_gives_the_trace_of_the_law_from_the_start
     d["features"] = dict(d["features"], step={"time": 1.5, "desired": [128.0, 128.0, 100.0, 20.0]})  # the box binds then
     a = Simulation(validate_scenario(d))
     deferred = a.plan.kernel
+    assert a.plan.defers
     ta, xa, ra = a.run()
     monkeypatch.setattr(step, "deferred_form", lambda law: law)  # compose the law with its fallback from the start
     b = Simulation(validate_scenario(d))
@@ -57,7 +58,7 @@ def test_a_run_that_falls_back_mid_run_gives_the_trace_of_the_law_from_the_start
     fa, fb = ta.frame().drop(columns="solve_us"), tb.frame().drop(columns="solve_us")
     first = int(np.flatnonzero(~fa["solver_ok"].to_numpy())[0])
     assert first > 0 and ra.fallback_steps == rb.fallback_steps > 0  # a switched after solving steps itself
-    assert a.plan.kernel is b.plan.kernel is not deferred
+    assert a.plan.kernel is b.plan.kernel is not deferred and not a.plan.defers and not b.plan.defers
     pd.testing.assert_frame_equal(fa, fb, check_exact=True)
     assert (xa.reason, xa.t) == (xb.reason, xb.t)
 
@@ -67,4 +68,31 @@ def test_a_run_that_never_falls_back_keeps_the_deferred_step():
     deferred = sim.plan.kernel
     _, _, stats = sim.run()
     assert stats.fallback_steps == 0
-    assert sim.plan.kernel is deferred and deferred.py_func.__name__.endswith("qp1_equality_law__deferred")
+    assert sim.plan.kernel is deferred and sim.plan.defers
+    assert deferred.py_func.__name__.endswith("qp1_equality_law__deferred")
+
+
+def test_a_code_of_another_law_equal_to_deferred_is_that_laws_own(monkeypatch):
+    from rcmbench.control.base import ControlResult
+    from rcmbench.control.pseudoinverse import StackedPseudoinverse
+    from rcmbench.registry import CONTROLLERS
+
+    calls, codes = [], []
+
+    def still(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
+        calls.append(1)
+        return np.zeros(W_u.size), 0, DEFERRED, 0
+
+    class Still(StackedPseudoinverse):
+        law = staticmethod(still)
+
+        def result(self, u, flag, code, fb_flag):
+            codes.append(code)
+            return ControlResult(u)
+
+    monkeypatch.setitem(CONTROLLERS, "pi1", Still)
+    sim = Simulation(validate_scenario(scenario_dict(controller="pi1", T=0.5)))
+    buf, term, _ = sim.run()
+    assert not sim.plan.defers and term.reason == "completed" and len(buf.frame()) == sim.n_steps
+    assert len(calls) == len(codes) and set(codes) == {DEFERRED}  # no step taken twice
+    assert np.all(buf.frame()["dq1"] == 0.0)

@@ -50,9 +50,16 @@ def with_fallback(name: str, qp: Kernel, fallback: Kernel) -> Kernel:
     fallback``; its ``deferred`` attribute is the form that defers the fallback (``<name>__deferred``)."""
     law = specialize(qp_or_fallback, "", name=name, problem=qp, hierarchy=fallback)
     law.deferred = specialize(qp_or_fallback, "", name=f"{name}__deferred", problem=qp, hierarchy=defer)
+    law.deferred.defers = True
     return law
 
 
 def deferred_form(law):
     """The form of ``law`` a compiled step composes first: its deferred form, or the law itself."""
     return getattr(law, "deferred", law)
+
+
+def is_deferred(law) -> bool:
+    """Whether ``law`` is a deferred form (its fallback code :data:`DEFERRED` means "take the step
+    again with the law"; any other law's codes are its own)."""
+    return getattr(law, "defers", False)

@@ -41,7 +41,7 @@ import pinocchio as pin
 
 from rcmbench.clock import ns_per_tick, ticks
 from rcmbench.control.base import ControlProblem, command_bounds
-from rcmbench.control.fallback import DEFERRED, deferred_form
+from rcmbench.control.fallback import DEFERRED, deferred_form, is_deferred
 from rcmbench.control.laws import LAWS
 from rcmbench.control.rows import form_for
 from rcmbench.jit import Kernel, kernel, specialize
@@ -131,9 +131,9 @@ def _columns(A, idx):
     return out
 
 
-# placeholders: :func:`pair_step` binds the run's parts, and whether its scope bends (a rigid scope's
-# step compiles no bending section)
-apply_terms = apply_law = apply_features = bends = None
+# placeholders: :func:`pair_step` binds the run's parts, whether its scope bends (a rigid scope's
+# step compiles no bending section) and whether the law is a deferred form (another law's codes pass)
+apply_terms = apply_law = apply_features = bends = defers = None
 
 
 def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise, s_prev, delay, dstate, stamps):
@@ -246,7 +246,7 @@ def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise
     u_dot, flag, code, fb_flag = apply_law(J_t, J, sdot, v, lb, ub, W_u, part(W_S), part(W_RCM),
                                            J_s, bJ, L_rod, lam, u_pref, ints[RCM_INEQUALITY] != 0)
     stamps[4] = ticks()
-    if code == DEFERRED:  # the law's fallback is needed: the caller takes this step again with it
+    if defers and code == DEFERRED:  # the law's fallback is needed: the caller takes this step again with it
         dstate[0], dstate[1] = kept, slot
         return False, visible, int(flag), DEFERRED, 0, np.nan, True, np.nan
     if bends and active.size < n_u:
@@ -294,7 +294,7 @@ def _pair_kernel(terms: str, law: str, features: str = "polygon_feature_set", pa
         suffix = f"{terms}__{law}" + ("" if features == "polygon_feature_set" else f"__{features}")
         suffix += "__bending" if bends else ""
         _COMPOSED[key] = specialize(step_into, suffix, apply_terms=fns[0], apply_law=fns[1], apply_features=fns[2],
-                                    bends=bends)
+                                    bends=bends, defers=is_deferred(fns[1]))
     return _COMPOSED[key]
 
 
@@ -326,7 +326,12 @@ def pair_step(model, controller, features, compiled: bool = True, deferred: bool
             parts = (parts[0], deferred_form(parts[1]), parts[2])
         return _pair_kernel(*step_keys(parts), parts=parts, bends=bends).dispatcher
     return specialize(step_into, "python", compiled=False, apply_terms=parts[0], apply_law=parts[1],
-                      apply_features=parts[2], bends=bends)
+                      apply_features=parts[2], bends=bends, defers=False)
+
+
+def composes_deferred(step) -> bool:
+    """Whether a step of :func:`pair_step` composes a law's deferred form (the ``defers`` bound in it)."""
+    return bool(getattr(step, "py_func", step).__globals__["defers"])
 
 
 class StepPlan:
@@ -360,6 +365,7 @@ class StepPlan:
         self.dstate = np.zeros(2, dtype=np.int64)
         self.compiled = compiled
         self.kernel = pair_step(sim.rcm, sim.controller, sim.features, compiled, deferred=True, bends=self.nb > 0)
+        self.defers = composes_deferred(self.kernel)
         self.no_command = np.zeros(self.n_u)
         self.step = self._step_function()
 
@@ -367,6 +373,7 @@ class StepPlan:
         """The step composed with the law's fallback, kept from now on (after a step whose deferred
         fallback was needed)."""
         self.kernel = pair_step(self.sim.rcm, self.sim.controller, self.sim.features, self.compiled, bends=self.nb > 0)
+        self.defers = False
         return self.kernel
 
     def reset(self) -> None:
@@ -392,7 +399,7 @@ class StepPlan:
         stamps = np.zeros(N_STAMPS, dtype=np.int64)
         rate = ns_per_tick()
         result = sim.controller.result
-        step = self.kernel
+        step, defers = self.kernel, self.defers
         joint_jacobians, frame_placement, frame_jacobian = pin.computeJointJacobians, pin.updateFramePlacement, \
             pin.getFrameJacobian
         now, empty, local = time.perf_counter_ns, np.empty, pin.ReferenceFrame.LOCAL
@@ -402,7 +409,7 @@ class StepPlan:
             """One control step at state u, time t [s]; with ``row`` (a row of the run's trace, step
             number ``k >= 1``) its trace row too. ``clock``, when given, receives perf_counter_ns
             stamps: start, after kinematics, RCM, features, and the end (the bench's phases)."""
-            nonlocal step
+            nonlocal step, defers
             start = now() if clock is not None else 0
             joint_jacobians(model, data, u[:nq] if u.size > nq else u)
             H = frame_placement(model, data, fid).homogeneous
@@ -416,8 +423,8 @@ class StepPlan:
             args = (scratch if row is None else row, ws, packed, ints, H, J_pin, T_ec, J_bend, u, float(t),
                     0 if row is None else k, p_tar, noise, prev, delay, dstate, stamps)
             out = step(*args)
-            if out[3] == DEFERRED:  # the same step, by the step with the law's fallback (compiled now, once)
-                step = plan.with_fallback()
+            if defers and out[3] == DEFERRED:  # the same step, by the step with the law's fallback (compiled now)
+                step, defers = plan.with_fallback(), False
                 out = step(*args)
             st = Step(plan, ws, u, out)
             if not st.behind:
