@@ -1,6 +1,6 @@
 """A clock inside compiled kernels: the processor's cycle counter, in nanoseconds.
 
-:func:`stamp` reads LLVM's ``llvm.readcyclecounter`` (``rdtsc`` on x86-64, the virtual counter
+:func:`ticks` reads LLVM's ``llvm.readcyclecounter`` (``rdtsc`` on x86-64, the virtual counter
 on AArch64) through numba's public ``@intrinsic`` extension API: no C library call, no ctypes, on
 any operating system. :func:`ns_per_tick` converts ticks to nanoseconds, measured once per
 process against ``time.perf_counter_ns`` (over :data:`CALIBRATION_NS`, each end read as the
@@ -44,24 +44,14 @@ _cycle_counter = lazy_global(_cycle_counter_intrinsic)
 
 @kernel
 def ticks():
-    """The cycle counter now [ticks]."""
+    """The cycle counter now [ticks] (a kernel times its phases with ``stamps[k] = ticks()``: no
+    allocation, and no copy compiled per constant ``k``)."""
     return _cycle_counter()
-
-
-@kernel
-def stamp(stamps, k):
-    """``stamps[k]`` = the cycle counter [ticks] (no allocation: for timing a kernel's phases)."""
-    stamps[k] = _cycle_counter()
 
 
 @ticks.interpreted
 def _ticks_in_python():
     return time.perf_counter_ns()
-
-
-@stamp.interpreted
-def _stamp_in_python(stamps, k):
-    stamps[k] = time.perf_counter_ns()
 
 
 def _paired_reading(tries: int = 7) -> tuple[float, int]:
@@ -80,7 +70,7 @@ def _paired_reading(tries: int = 7) -> tuple[float, int]:
 
 @lru_cache(maxsize=1)
 def ns_per_tick() -> float:
-    """Nanoseconds per tick of :func:`stamp`'s counter (NaN when the target has none)."""
+    """Nanoseconds per tick of :func:`ticks`' counter (NaN when the target has none)."""
     ticks()  # compiled or loaded before timing
     t0, c0 = _paired_reading()
     while time.perf_counter_ns() - t0 < CALIBRATION_NS:
