@@ -134,9 +134,13 @@ def test_an_unreachable_scheduler_is_a_clean_error(tmp_path, monkeypatch):
 
 
 def sleeper(spec):
-    """A run that takes a minute in a pool worker (instantly in the sweep's own process)."""
+    """A run that takes a minute in a pool worker, except the pool's first (its warm-up run goes alone,
+    so it ends at once), and instantly in the sweep's own process."""
     if os.getpid() != int(os.environ["RCMBENCH_TEST_PARENT"]):
-        time.sleep(60)
+        try:
+            os.close(os.open(os.environ["RCMBENCH_TEST_FIRST"], os.O_CREAT | os.O_EXCL))
+        except FileExistsError:
+            time.sleep(60)
     return run_one(spec)
 
 
@@ -167,6 +171,7 @@ def test_pool_workers_die_with_their_parent(tmp_path):
         import os, sys
         sys.path.insert(0, {str(ROOT)!r})
         os.environ["RCMBENCH_TEST_PARENT"] = str(os.getpid())
+        os.environ["RCMBENCH_TEST_FIRST"] = {str(tmp_path / 'first-run')!r}
         from tests.sweep.test_sweep_safety import cfg, sleeper
         from rcmbench.sweep.pipeline import run_sweep
         run_sweep(cfg(grid={{"image_noise_px": [0.0, 1.0, 2.0, 4.0]}}), {str(tmp_path / 'out')!r}, workers=2,
