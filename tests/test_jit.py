@@ -4,7 +4,9 @@ import os
 import subprocess
 import sys
 
-from rcmbench.jit import PACKAGE, Kernel, compiled_sources, drop_stale_caches, kernel
+import pytest
+
+from rcmbench.jit import PACKAGE, Kernel, compiled_sources, drop_stale_caches, kernel, specialize
 
 
 def _package(tmp_path):
@@ -77,6 +79,19 @@ def test_a_kernel_compiles_on_first_call_and_binds_its_callees():
     assert isinstance(double, Kernel) and double._dispatcher is None
     assert double(1.5) == 3.0
     assert double._dispatcher is not None
+
+
+def test_a_specialized_function_is_named_by_its_suffix_or_its_name_exactly_one():
+    def scaled(x):
+        return factor * x  # noqa: F821 - a placeholder, bound by specialize
+
+    by_suffix = specialize(scaled, "three", compiled=False, factor=3.0)
+    by_name = specialize(scaled, name="four_times", compiled=False, factor=4.0)
+    assert (by_suffix.__name__, by_suffix(2.0)) == ("scaled__three", 6.0)
+    assert (by_name.__name__, by_name(2.0)) == ("four_times", 8.0)
+    for args, kw in (((), {}), (("three",), {"name": "four_times"})):
+        with pytest.raises(TypeError, match="a suffix or a name, exactly one"):
+            specialize(scaled, *args, compiled=False, factor=1.0, **kw)
 
 
 def test_importing_the_models_and_validating_loads_no_compiler_kinematics_or_solver():

@@ -175,12 +175,15 @@ def _bind_globals(fn) -> None:
                     setattr(value, attr, compiled)
 
 
-def specialize(fn, suffix: str, compiled: bool = True, name: str | None = None, **bound):
+def specialize(fn, suffix: str | None = None, compiled: bool = True, name: str | None = None, **bound):
     """``fn`` with the global names ``bound`` meaning the given parts: one orchestration, one set of
     parts. Compiled (a :class:`Kernel`, compiled for those parts only and cached under its own name,
-    ``name`` or ``<fn>__<suffix>``: numba keys a cache on the function's file and qualified name), or,
-    with ``compiled=False``, the plain Python function (parts in plain Python; the kernels it names
-    are called compiled). ``fn`` is a plain function whose ``bound`` names are placeholders in its module."""
+    ``<fn>__<suffix>`` or ``name``, exactly one of them given: numba keys a cache on the function's
+    file and qualified name), or, with ``compiled=False``, the plain Python function (parts in plain
+    Python; the kernels it names are called compiled). ``fn`` is a plain function whose ``bound``
+    names are placeholders in its module."""
+    if (suffix is None) == (name is None):
+        raise TypeError(f"specialize({fn.__name__}, ...) needs a suffix or a name, exactly one of them")
     g = dict(fn.__globals__)
     g.update(bound)
     copy = types.FunctionType(fn.__code__, g, name or f"{fn.__name__}__{suffix}", fn.__defaults__, fn.__closure__)

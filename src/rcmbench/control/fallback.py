@@ -48,8 +48,8 @@ def with_fallback(name: str, qp: Kernel, fallback: Kernel) -> Kernel:
     """The law ``name``: :func:`qp_or_fallback` with ``problem = qp`` (``(W_u, W_s, J_rcm, J_t, v_rcm,
     sdot, lb, ub, u_pref) -> (H2, f, A, upper, lower, m_eq)``, daqp's arrays) and ``hierarchy =
     fallback``; its ``deferred`` attribute is the form that defers the fallback (``<name>__deferred``)."""
-    law = specialize(qp_or_fallback, "", name=name, problem=qp, hierarchy=fallback)
-    law.deferred = specialize(qp_or_fallback, "", name=f"{name}__deferred", problem=qp, hierarchy=defer)
+    law = specialize(qp_or_fallback, name=name, problem=qp, hierarchy=fallback)
+    law.deferred = specialize(qp_or_fallback, name=f"{name}__deferred", problem=qp, hierarchy=defer)
     law.deferred.defers = True
     return law
 
