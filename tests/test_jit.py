@@ -94,6 +94,28 @@ def test_a_specialized_function_is_named_by_its_suffix_or_its_name_exactly_one()
             specialize(scaled, *args, compiled=False, factor=1.0, **kw)
 
 
+def test_a_specialized_kernel_with_a_plugin_part_is_named_by_that_parts_source(tmp_path, monkeypatch):
+    import importlib
+
+    from rcmbench.control import rows
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    names = []
+    for body in ("return u", "return 2.0 * u", "return u"):
+        (tmp_path / "my_forms.py").write_text(f"from rcmbench.jit import kernel\n\n@kernel\ndef form(u):\n    {body}\n")
+        sys.modules.pop("my_forms", None)
+        mod = importlib.import_module("my_forms")
+        law = specialize(rows.either_rows, "my_law", equality_form=mod.form, inequality_form=mod.form)
+        outer = specialize(rows.either_rows, "outer", equality_form=law, inequality_form=rows.either_rows)
+        names.append((law.py_func.__name__, outer.py_func.__qualname__))
+    sys.modules.pop("my_forms", None)
+    assert names[0] == names[2] and names[0] != names[1]  # the plug-in's source, not the time it was loaded
+    assert all(n.startswith("either_rows__my_law__") and o.startswith("either_rows__outer__") for n, o in names)
+    assert {o.rsplit("__", 1)[1] for _, o in names[:2]} == {n.rsplit("__", 1)[1] for n, _ in names[:2]}
+    bundled = specialize(rows.either_rows, "mine", equality_form=rows.either_rows, inequality_form=rows.either_rows)
+    assert bundled.py_func.__name__ == "either_rows__mine"  # the package's own parts: its caches are dropped on change
+
+
 def test_importing_the_models_and_validating_loads_no_compiler_kinematics_or_solver():
     code = (
         "import sys\n"

@@ -34,6 +34,27 @@ def test_compiling_a_step_leaves_it_ready_for_the_next_run():
     assert sim.plan.kernel.signatures  # loaded from the cache (or compiled) by the step above
 
 
+def test_fallbacks_compiles_a_qp_laws_step_with_its_fallback_too(monkeypatch):
+    from rcmbench.sim.step import StepPlan
+
+    d = next(d for names, d in precompile.compiled_pairs() if "RCM 2 / qp2" in names.split(", "))  # solves at t = 0
+    switched = []
+    original = StepPlan.switch_to_fallback
+
+    def spy(plan):
+        switched.append(plan.kernel)
+        return original(plan)
+
+    monkeypatch.setattr(StepPlan, "switch_to_fallback", spy)
+    precompile.compile_one(d)
+    assert switched == []  # a run starts with the deferred form: the fallback's step only when asked
+    precompile.compile_one(d, fallbacks=True)
+    assert len(switched) == 1 and switched[0].py_func.__name__.endswith("qp2_equality_law__deferred")
+    sim = Simulation(validate_scenario(d))
+    full = original(sim.plan)
+    assert full.signatures and not full.py_func.__name__.endswith("__deferred")  # compiled, ready for a switch
+
+
 def test_parallel_compile_reports_every_pair_in_order(monkeypatch):
     few = precompile.compiled_pairs()[:3]
     monkeypatch.setattr(precompile, "compiled_pairs", lambda: few)

@@ -474,17 +474,20 @@ def bench_cmd(
 def compile_cmd(
     jobs: int = typer.Option(max(1, os.cpu_count() or 1), min=1, max=64,
                              help="Processes compiling at once (after the first step, compiled here)."),
+    fallbacks: bool = typer.Option(False, "--fallbacks", help="Also each QP law's step with its fallback (QP 1, "
+                                   "QP 2), which a run compiles at its first infeasible QP otherwise."),
 ) -> None:
     """Compile the control step of every bundled (RCM model, controller) pair ahead of its first run.
 
     Each run compiles its pair's step on first use and caches it; this does all of them once, in
-    parallel, so later runs (a sweep, the matrix, the test suite) start at once."""
+    parallel, so later runs (a sweep, the matrix, the test suite) start at once. A QP law's step
+    leaves out its fallback until a step of the run needs it; --fallbacks compiles that step too."""
     from rcmbench.precompile import compile_pairs
 
     with _progress("steps compiled") as progress:
         task = progress.add_task("compile", total=None)
         t0 = time.perf_counter()
-        done = compile_pairs(jobs, progress=lambda k, K: progress.update(task, completed=k, total=K))
+        done = compile_pairs(jobs, progress=lambda k, K: progress.update(task, completed=k, total=K), fallbacks=fallbacks)
     console.print(f"{len(done)} compiled steps ready in the kernel cache ({time.perf_counter() - t0:.1f} s with {jobs} "
                   f"process(es); slowest {max((s for _, s in done), default=0.0):.1f} s)")
 

@@ -175,22 +175,56 @@ def _bind_globals(fn) -> None:
                     setattr(value, attr, compiled)
 
 
+def source_digest(module_name: str) -> str:
+    """The first 10 hex digits of the sha1 of a module's source file (of no bytes when it has none)."""
+    module = sys.modules.get(module_name)
+    source = Path(getattr(module, "__file__", "") or "")
+    return hashlib.sha1(source.read_bytes() if source.is_file() else b"").hexdigest()[:10]
+
+
+def parts_digest(bound: dict) -> str:
+    """A digest of the sources of the kernels among ``bound`` that live outside this package (a
+    plug-in's), and of the parts those were specialised with, recursively; empty when every part is
+    the package's own (:func:`drop_stale_caches` watches those)."""
+    found: list[str] = []
+
+    def visit(parts: dict) -> None:
+        for value in parts.values():
+            if isinstance(value, Kernel):
+                module = value.py_func.__module__
+                if module != __package__ and not module.startswith(f"{__package__}."):
+                    found.append(f"{module}:{source_digest(module)}")
+                visit(getattr(value, "parts", {}))
+
+    visit(bound)
+    return hashlib.sha1(";".join(sorted(found)).encode()).hexdigest()[:10] if found else ""
+
+
 def specialize(fn, suffix: str | None = None, compiled: bool = True, name: str | None = None, **bound):
     """``fn`` with the global names ``bound`` meaning the given parts: one orchestration, one set of
     parts. Compiled (a :class:`Kernel`, compiled for those parts only and cached under its own name,
-    ``<fn>__<suffix>`` or ``name``, exactly one of them given: numba keys a cache on the function's
-    file and qualified name), or, with ``compiled=False``, the plain Python function (parts in plain
-    Python; the kernels it names are called compiled). ``fn`` is a plain function whose ``bound``
-    names are placeholders in its module."""
+    ``<fn>__<suffix>`` or ``name``, exactly one of them given, followed by ``__<digest>`` of the
+    plug-in parts among ``bound`` (:func:`parts_digest`): numba keys a cache on the function's file
+    and qualified name, so a changed plug-in part is a new name, never a stale cache), or, with
+    ``compiled=False``, the plain Python function (parts in plain Python; the kernels it names are
+    called compiled). ``fn`` is a plain function whose ``bound`` names are placeholders in its module;
+    the kernel's ``parts`` are ``bound``."""
     if (suffix is None) == (name is None):
         raise TypeError(f"specialize({fn.__name__}, ...) needs a suffix or a name, exactly one of them")
+    digest = parts_digest(bound)
+    tail = f"__{digest}" if digest else ""
     g = dict(fn.__globals__)
     g.update(bound)
-    copy = types.FunctionType(fn.__code__, g, name or f"{fn.__name__}__{suffix}", fn.__defaults__, fn.__closure__)
-    copy.__qualname__ = name or f"{fn.__qualname__}__{suffix}"
+    copy = types.FunctionType(fn.__code__, g, (name or f"{fn.__name__}__{suffix}") + tail, fn.__defaults__,
+                              fn.__closure__)
+    copy.__qualname__ = (name or f"{fn.__qualname__}__{suffix}") + tail
     copy.__module__ = fn.__module__
     copy.__doc__ = fn.__doc__
-    return Kernel(copy) if compiled else copy
+    if not compiled:
+        return copy
+    k = Kernel(copy)
+    k.parts = bound
+    return k
 
 
 def kernel(fn) -> Kernel:

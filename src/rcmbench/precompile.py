@@ -42,36 +42,42 @@ def compiled_pairs() -> list[tuple[str, dict]]:
     return [(", ".join(names), d) for names, d in steps.values()]
 
 
-def compile_one(scenario: dict) -> float:
-    """Compile (or load from the cache) one scenario's control step by taking one step; seconds it took."""
+def compile_one(scenario: dict, fallbacks: bool = False) -> float:
+    """Compile (or load from the cache) one scenario's control step by taking one step; with
+    ``fallbacks``, also the step with its QP law's fallback, which a run switches to at its first
+    infeasible QP (:mod:`rcmbench.control.fallback`). Seconds it took."""
     from rcmbench.config import validate_scenario
     from rcmbench.sim.simulator import Simulation
 
     t0 = time.perf_counter()
     sim = Simulation(validate_scenario(scenario))
     sim.control_step(sim.u0.copy(), 0.0, None)
+    if fallbacks and sim.plan.defers:
+        sim.plan.switch_to_fallback()
+        sim.plan.step(sim.u0.copy(), 0.0, None)
     return time.perf_counter() - t0
 
 
-def compile_pairs(jobs: int = 1, progress=None) -> list[tuple[str, float]]:
+def compile_pairs(jobs: int = 1, progress=None, fallbacks: bool = False) -> list[tuple[str, float]]:
     """Compile every pair of :func:`compiled_pairs`: the first here, the rest in ``jobs`` new
-    processes (``jobs = 1``: here too). Returns (pair, seconds) in the pairs' order; ``progress(done,
-    total)`` after each."""
+    processes (``jobs = 1``: here too); ``fallbacks``: each QP law's step with its fallback too
+    (:func:`compile_one`). Returns (pair, seconds) in the pairs' order; ``progress(done, total)``
+    after each."""
     pairs = compiled_pairs()
     if not pairs:
         return []
-    seconds = {0: compile_one(pairs[0][1])}
+    seconds = {0: compile_one(pairs[0][1], fallbacks)}
     if progress:
         progress(1, len(pairs))
     rest = range(1, len(pairs))
     if jobs <= 1:
         for i in rest:
-            seconds[i] = compile_one(pairs[i][1])
+            seconds[i] = compile_one(pairs[i][1], fallbacks)
             if progress:
                 progress(len(seconds), len(pairs))
     else:
         with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-            futures = {pool.submit(compile_one, pairs[i][1]): i for i in rest}
+            futures = {pool.submit(compile_one, pairs[i][1], fallbacks): i for i in rest}
             for f in as_completed(futures):
                 seconds[futures[f]] = f.result()
                 if progress:

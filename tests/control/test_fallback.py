@@ -6,7 +6,7 @@ import pytest
 
 import rcmbench.sim.step as step
 from rcmbench.config import validate_scenario
-from rcmbench.control.fallback import DEFERRED, deferred_form
+from rcmbench.control.fallback import DEFERRED, QP_SOLVED, deferred_form
 from rcmbench.control.laws import LAWS
 from rcmbench.sim.simulator import Simulation
 from rcmbench.variants import RCM_VARIANTS
@@ -34,7 +34,7 @@ def test_a_deferred_form_is_its_law_until_the_qp_fails_then_it_defers(name):
     sim = make_sim(rcm=RCM_VARIANTS["RCM 4 (VFI, 1 mm)" if inequality else "RCM 2"])
     p = build_problem(sim, sim.robot.q0 + 0.05)
     a, b = law(*_law_args(p, inequality)), deferred(*_law_args(p, inequality))
-    assert a[2] == b[2] == -1  # solved: the same command, bit for bit
+    assert a[2] == b[2] == QP_SOLVED  # solved: the same command, bit for bit
     np.testing.assert_array_equal(a[0], b[0])
     p.lb, p.ub = np.full(p.n_u, -1e-4), np.full(p.n_u, 1e-4)  # the equalities cannot hold in this box
     if inequality:

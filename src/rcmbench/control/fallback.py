@@ -3,7 +3,7 @@
 QP 1 and QP 2 solve one QP (``problem``'s daqp arrays, the first ``m_eq`` rows equalities); when it
 fails (infeasible equalities within the bounds), the RCM-first hierarchy ``hierarchy`` gives the
 command instead (:mod:`rcmbench.control.hierarchical`, :mod:`rcmbench.control.inequality`):
-``(u_dot, exitflag, fallback code, its flag)``, fallback code -1 when the QP solved.
+``(u_dot, exitflag, fallback code, its flag)``, fallback code :data:`QP_SOLVED` when the QP solved.
 
 The hierarchy's two QPs are most of such a law's compiled code, and most runs never fall back. So
 :func:`with_fallback` makes two forms of one function: the law (``hierarchy`` bound to the hierarchy)
@@ -22,6 +22,7 @@ from rcmbench.control.linalg import all_finite
 from rcmbench.control.qp_solver import solve_qp
 from rcmbench.jit import Kernel, kernel, specialize
 
+QP_SOLVED = -1  # fallback code of a step whose QP solved (no fallback)
 DEFERRED = -2  # fallback code of a deferred form whose QP failed: take the step again with the law
 
 problem = hierarchy = None  # placeholders: :func:`with_fallback` binds a law's QP and its fallback
@@ -39,7 +40,7 @@ def qp_or_fallback(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, 
     H2, f, A, upper, lower, m_eq = problem(W_u, W_s, J_rcm, J_t, v_rcm, sdot, lb, ub, u_pref)
     u, flag = solve_qp(H2, f, A, upper, lower, m_eq)
     if all_finite(u):
-        return u, flag, -1, flag
+        return u, flag, QP_SOLVED, flag
     u, code, fb_flag = hierarchy(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub, u_pref)
     return u, flag, code, fb_flag
 

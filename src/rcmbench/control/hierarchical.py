@@ -140,7 +140,10 @@ def level_note(code: int, flag: int) -> str:
         return f"level 1 failed (daqp exitflag {flag})"
     if code == LEVEL2_FAILED:
         return f"level 2 failed (daqp exitflag {flag}); RCM level only"
-    return ""
+    if code == LEVEL_OK:
+        return ""
+    raise ValueError(f"outcome code {code} is not one of the RCM-first hierarchy's (LEVEL_OK {LEVEL_OK}, "
+                     f"LEVEL1_FAILED {LEVEL1_FAILED}, LEVEL2_FAILED {LEVEL2_FAILED})")
 
 
 def rcm_first(p: ControlProblem) -> tuple[np.ndarray | None, str]:

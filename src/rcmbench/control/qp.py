@@ -1,9 +1,10 @@
 """QP 1 and QP 2 (bounded, through daqp).
 
-QP 1 (Huang 2025): ``min u_dot' W_u u_dot``  s.t. ``J_rcm u_dot = v_rcm,des``,
+QP 1 (Huang 2025): ``min (u_dot - u_pref)' W_u (u_dot - u_pref)``  s.t. ``J_rcm u_dot = v_rcm,des``,
 ``J_t u_dot = s_dot_des``, bounds.
-QP 2 (Zhou 2025): ``min ||J_t u_dot - s_dot_des||^2_{W_s} + u_dot' W_u u_dot``  s.t.
+QP 2 (Zhou 2025): ``min ||J_t u_dot - s_dot_des||^2_{W_s} + (u_dot - u_pref)' W_u (u_dot - u_pref)``  s.t.
 ``J_rcm u_dot = v_rcm,des``, bounds.
+``u_pref`` is a posture task's preferred velocity (zero without one: the paper's costs).
 
 When the equalities and the bounds have no common point, daqp reports infeasibility and the
 step falls back to the RCM-first hierarchy of :mod:`rcmbench.control.hierarchical`, flagged
@@ -17,7 +18,7 @@ from functools import lru_cache
 import numpy as np
 
 from rcmbench.control.base import Controller, ControlResult, SolveStatus
-from rcmbench.control.fallback import with_fallback
+from rcmbench.control.fallback import QP_SOLVED, with_fallback
 from rcmbench.control.hierarchical import fallback_outcome, rcm_first_solve
 from rcmbench.control.inequality import qp1_inequality_law, qp2_inequality_law
 from rcmbench.control.linalg import any_nonzero, least_squares_terms, minus_weighted
@@ -74,7 +75,7 @@ class EqualityQp(Controller):
     law = staticmethod(qp1_law)
 
     def result(self, u, flag, code, fb_flag):
-        if code < 0:
+        if code == QP_SOLVED:
             return ControlResult(u)
         status, note = _fallback(self.label, flag, code, fb_flag)
         return ControlResult(np.zeros(u.size) if status is SolveStatus.FAILED else u, status, note)

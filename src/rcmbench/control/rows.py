@@ -2,8 +2,7 @@
 
 A law that branches on ``rcm_inequality`` compiles both branches wherever it is compiled. Written as
 two forms joined by :func:`on_either_rows`, the step of a pair composes only the form its model's rows
-need (:func:`form_for`): a run compiles one (a QP law's inequality form is about a sixth of a first
-run's compiling). The joined law is the one ``Controller.law`` holds and ``Controller.solve`` calls.
+need (:func:`form_for`): a run compiles one (docs/performance.md measures what that saves). The joined law is the one ``Controller.law`` holds and ``Controller.solve`` calls.
 """
 
 from __future__ import annotations
@@ -23,7 +22,7 @@ def either_rows(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_r
 def on_either_rows(name: str, equality: Kernel, inequality: Kernel) -> Kernel:
     """The law ``name`` on either kind of rows, from its two forms (both with the law signature of
     :class:`~rcmbench.control.base.Controller`); its ``forms`` are (equality, inequality)."""
-    law = specialize(either_rows, name, equality_form=equality, inequality_form=inequality)
+    law = specialize(either_rows, name=name, equality_form=equality, inequality_form=inequality)
     law.forms = (equality, inequality)
     return law
 

@@ -20,7 +20,7 @@ the pixel noise (:meth:`~rcmbench.sim.simulator.Simulation.pixel_noise`, one dra
 before the view). The results a caller may look at land in one float ``workspace`` per step, laid
 out by :func:`layout` and read by name through :class:`Step`. Everything constant over a run
 travels in two packed arrays (``plan`` floats, ``ints``), so the kernel's call carries few
-arguments (each array argument costs numba's dispatcher ~60 ns; a tuple of arrays ~0.15 us).
+arguments (numba's dispatcher unboxes each one: docs/performance.md).
 
 Phases (``rcmbench bench``), stamped inside the kernel on the cycle counter
 (:mod:`rcmbench.clock`): kinematics (pinocchio + the scope's frames), RCM (the model's terms),
@@ -30,11 +30,8 @@ result object). Trace recording is outside the four.
 
 from __future__ import annotations
 
-import hashlib
 import re
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -44,7 +41,7 @@ from rcmbench.control.base import ControlProblem, command_bounds
 from rcmbench.control.fallback import DEFERRED, deferred_form, is_deferred
 from rcmbench.control.laws import LAWS
 from rcmbench.control.rows import form_for
-from rcmbench.jit import Kernel, kernel, specialize
+from rcmbench.jit import Kernel, kernel, source_digest, specialize
 from rcmbench.rcm.base import RcmTerms
 from rcmbench.rcm.kernels import TERMS
 from rcmbench.scene.robot import bent_camera, rigid_scope_terms
@@ -138,8 +135,10 @@ apply_terms = apply_law = apply_features = bends = defers = None
 
 def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise, s_prev, delay, dstate, stamps):
     """One control step into ``ws``, and its trace row into ``row`` when ``k > 0`` (step number k);
-    returns ``(behind, visible, exitflag, fallback
-    code, its flag, sigma_max, finite, lambda_geo)``.
+    returns ``(behind, visible, exitflag, fallback code, its flag, sigma_max, finite, lambda_geo)``.
+    A step composed with a deferred law (``defers``) whose QP failed returns fallback code
+    :data:`~rcmbench.control.fallback.DEFERRED` before it writes ``u_dot`` or the trace row, with the
+    latency line's counters as they were: the caller takes the step again with the law.
 
     ``apply_terms`` and ``apply_law`` are the RCM model's terms kernel and the controller's law
     (:func:`pair_step`). ``H``, ``J_pin``: pinocchio's pose and LOCAL Jacobian of {b}; ``T_ec``,
@@ -276,10 +275,8 @@ def _part_key(fn, bundled: dict) -> str | None:
         return name
     if not isinstance(fn, Kernel):
         return None
-    module = sys.modules.get(fn.py_func.__module__)
-    source = Path(getattr(module, "__file__", "") or "")
-    digest = hashlib.sha1(source.read_bytes() if source.is_file() else b"").hexdigest()[:10]
-    return re.sub(r"\W", "_", f"{fn.py_func.__module__}_{fn.py_func.__name__}_{digest}")
+    module = fn.py_func.__module__
+    return re.sub(r"\W", "_", f"{module}_{fn.py_func.__name__}_{source_digest(module)}")
 
 
 def _pair_kernel(terms: str, law: str, features: str = "polygon_feature_set", parts: tuple | None = None,
@@ -311,27 +308,31 @@ def step_keys(parts: tuple) -> tuple:
     return _part_key(parts[0], TERMS), _part_key(parts[1], LAWS), _part_key(parts[2], FEATURES)
 
 
-def pair_step(model, controller, features, compiled: bool = True, deferred: bool = False, bends: bool = False):
-    """The step for an RCM model, a controller and a feature set (instances), and a scope that bends
-    or not: one compiled kernel when all three parts are compiled kernels (and ``compiled``), else
-    :func:`step_into` run by Python with their parts (a part in plain numpy: slower, same
-    orchestration). ``deferred``: the compiled step composes the law's deferred form, when it has one
-    (:mod:`rcmbench.control.fallback`)."""
+def composed_parts(model, controller, features, compiled: bool = True, deferred: bool = False) -> tuple[tuple, bool]:
+    """The (terms, law, features) a pair's step composes (instances: an RCM model, a controller, a
+    feature set), and whether it is one compiled kernel: when all three parts are compiled kernels
+    (and ``compiled``). ``deferred``: a compiled step composes the law's deferred form, when it has one
+    (:mod:`rcmbench.control.fallback`); a step run by Python always composes the law itself."""
     parts = step_parts(type(model), type(controller), type(features), model.inequality)
     for what, obj, part in (("terms", model, parts[0]), ("law", controller, parts[1]), ("features", features, parts[2])):
         if part is None:
             raise TypeError(f"{type(obj).__name__} needs a {what} function (see its base class)")
-    if compiled and None not in step_keys(parts):
-        if deferred:
-            parts = (parts[0], deferred_form(parts[1]), parts[2])
+    if compiled and deferred:
+        first = (parts[0], deferred_form(parts[1]), parts[2])
+        if None not in step_keys(first):
+            return first, True
+    return parts, compiled and None not in step_keys(parts)
+
+
+def pair_step(model, controller, features, compiled: bool = True, deferred: bool = False, bends: bool = False):
+    """The step for an RCM model, a controller and a feature set (instances), and a scope that bends
+    or not (:func:`composed_parts`): one compiled kernel, or :func:`step_into` run by Python with its
+    parts (a part in plain numpy: slower, same orchestration)."""
+    parts, one_kernel = composed_parts(model, controller, features, compiled, deferred)
+    if one_kernel:
         return _pair_kernel(*step_keys(parts), parts=parts, bends=bends).dispatcher
     return specialize(step_into, "python", compiled=False, apply_terms=parts[0], apply_law=parts[1],
                       apply_features=parts[2], bends=bends, defers=False)
-
-
-def composes_deferred(step) -> bool:
-    """Whether a step of :func:`pair_step` composes a law's deferred form (the ``defers`` bound in it)."""
-    return bool(getattr(step, "py_func", step).__globals__["defers"])
 
 
 class StepPlan:
@@ -365,15 +366,18 @@ class StepPlan:
         self.dstate = np.zeros(2, dtype=np.int64)
         self.compiled = compiled
         self.kernel = pair_step(sim.rcm, sim.controller, sim.features, compiled, deferred=True, bends=self.nb > 0)
-        self.defers = composes_deferred(self.kernel)
+        law = composed_parts(sim.rcm, sim.controller, sim.features, compiled, deferred=True)[0][1]
+        self.defers = is_deferred(law)  # a compiled step with the law's deferred form: switches at its first fallback
         self.no_command = np.zeros(self.n_u)
         self.step = self._step_function()
 
-    def with_fallback(self):
-        """The step composed with the law's fallback, kept from now on (after a step whose deferred
-        fallback was needed)."""
+    def switch_to_fallback(self):
+        """Compose the step with the law's fallback and keep it from now on (after a step whose
+        deferred fallback was needed, or to compile it ahead): :attr:`step` takes it; returns the
+        kernel."""
         self.kernel = pair_step(self.sim.rcm, self.sim.controller, self.sim.features, self.compiled, bends=self.nb > 0)
         self.defers = False
+        self.step = self._step_function()
         return self.kernel
 
     def reset(self) -> None:
@@ -381,8 +385,8 @@ class StepPlan:
         self.dstate[:] = 0
 
     def _step_function(self):
-        """The step as a closure over this run's constants (locals, not attribute look-ups: the
-        Python around the kernel is a fifth of a QP step)."""
+        """The step as a closure over this run's constants (held as locals, not looked up as
+        attributes: the Python around the kernel is on every step's path)."""
         plan, sim = self, self.sim
         model, data, fid, bending = sim.robot.model, sim.robot.data, sim.robot.fid_b, sim.robot.bending
         bending_terms = sim.robot.bending_terms
@@ -424,7 +428,7 @@ class StepPlan:
                     0 if row is None else k, p_tar, noise, prev, delay, dstate, stamps)
             out = step(*args)
             if defers and out[3] == DEFERRED:  # the same step, by the step with the law's fallback (compiled now)
-                step, defers = plan.with_fallback(), False
+                step, defers = plan.switch_to_fallback(), False
                 out = step(*args)
             st = Step(plan, ws, u, out)
             if not st.behind:
