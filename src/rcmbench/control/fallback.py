@@ -29,7 +29,7 @@ problem = hierarchy = None  # placeholders: :func:`with_fallback` binds a law's 
 
 
 @kernel
-def defer(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub, u_pref):
+def defer(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, u_pref):
     """The hierarchy's signature without its work: ``(NaN, DEFERRED, 0)``."""
     return np.full(W_u.size, np.nan), DEFERRED, 0
 
@@ -37,18 +37,20 @@ def defer(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub, u_pref):
 def qp_or_fallback(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
     """``problem``'s QP through daqp, or ``hierarchy`` when it fails (the law signature of
     :class:`~rcmbench.control.base.Controller`)."""
-    H2, f, A, upper, lower, m_eq = problem(W_u, W_s, J_rcm, J_t, v_rcm, sdot, lb, ub, u_pref)
+    H2, f, A, upper, lower, m_eq = problem(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, u_pref)
     u, flag = solve_qp(H2, f, A, upper, lower, m_eq)
     if all_finite(u):
         return u, flag, QP_SOLVED, flag
-    u, code, fb_flag = hierarchy(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub, u_pref)
+    u, code, fb_flag = hierarchy(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, u_pref)
     return u, flag, code, fb_flag
 
 
 def with_fallback(name: str, qp: Kernel, fallback: Kernel) -> Kernel:
-    """The law ``name``: :func:`qp_or_fallback` with ``problem = qp`` (``(W_u, W_s, J_rcm, J_t, v_rcm,
-    sdot, lb, ub, u_pref) -> (H2, f, A, upper, lower, m_eq)``, daqp's arrays) and ``hierarchy =
-    fallback``; its ``deferred`` attribute is the form that defers the fallback (``<name>__deferred``)."""
+    """The law ``name``: :func:`qp_or_fallback` with ``problem = qp`` (``(J_t, J_rcm, sdot, v_rcm, lb,
+    ub, W_u, W_s, u_pref) -> (H2, f, A, upper, lower, m_eq)``, daqp's arrays) and ``hierarchy =
+    fallback`` (``(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, u_pref) -> (u_dot, code, flag)``):
+    both take the law's arguments in the law's order. Its ``deferred`` attribute is the form that
+    defers the fallback (``<name>__deferred``)."""
     law = specialize(qp_or_fallback, name=name, problem=qp, hierarchy=fallback)
     law.deferred = specialize(qp_or_fallback, name=f"{name}__deferred", problem=qp, hierarchy=defer)
     law.deferred.defers = True

@@ -114,7 +114,7 @@ def task_level(J_rcm, J_t, sdot, W_s, W_u, lb, ub, u_rcm, u_pref):
 
 
 @kernel
-def rcm_first_solve(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub, u_pref):
+def rcm_first_solve(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, u_pref):
     """Both levels: ``(u_dot, code, exitflag)`` with code LEVEL_OK, LEVEL1_FAILED (u_dot = 0) or
     LEVEL2_FAILED (u_dot = u_rcm, the RCM level's solution); exitflag of the failing level.
     ``u_pref``: the preferred velocity of a posture task in both levels' effort term (zeros: none)."""
@@ -148,7 +148,7 @@ def level_note(code: int, flag: int) -> str:
 
 def rcm_first(p: ControlProblem) -> tuple[np.ndarray | None, str]:
     """Solve the two levels; returns ``(u_dot, note)`` with u_dot None if level 1 fails."""
-    u, code, flag = rcm_first_solve(p.J_rcm, p.J_t, p.sdot_des, p.v_rcm_des, p.W_rcm, p.W_s, p.W_u, p.lb, p.ub,
+    u, code, flag = rcm_first_solve(p.J_t, p.J_rcm, p.sdot_des, p.v_rcm_des, p.lb, p.ub, p.W_u, p.W_s, p.W_rcm,
                                     p.preferred())
     return (None if code == LEVEL1_FAILED else u), level_note(code, flag)
 
@@ -156,7 +156,7 @@ def rcm_first(p: ControlProblem) -> tuple[np.ndarray | None, str]:
 @kernel
 def qp3_equality_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
     """Both levels (:func:`rcm_first_solve`), for equality RCM rows."""
-    u, code, flag = rcm_first_solve(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub, u_pref)
+    u, code, flag = rcm_first_solve(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, u_pref)
     return u, flag, code, flag
 
 
@@ -164,7 +164,7 @@ def qp3_equality_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b
 def qp3_inequality_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
     """The same hierarchy for inequality RCM rows, the rows' least violation as level 1
     (:func:`rcmbench.control.inequality.inequality_rcm_first`)."""
-    u, code, flag = inequality_rcm_first(J_rcm, J_t, sdot, v_rcm, W_rcm, W_s, W_u, lb, ub, u_pref)
+    u, code, flag = inequality_rcm_first(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, u_pref)
     return u, flag, code, flag
 
 

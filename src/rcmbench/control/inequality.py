@@ -26,7 +26,7 @@ from rcmbench.jit import inline_kernel, kernel
 
 
 @inline_kernel
-def task_rows_qp(W_u, W_s, J_rcm, J_t, h, sdot, lb, ub, u_pref):
+def task_rows_qp(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, u_pref):
     """daqp arrays of QP 2 with the rows ``J_rcm u_dot <= h`` (no equalities)."""
     H, f = least_squares_terms(J_t, sdot, W_s)
     if any_nonzero(u_pref):
@@ -37,14 +37,14 @@ def task_rows_qp(W_u, W_s, J_rcm, J_t, h, sdot, lb, ub, u_pref):
 
 
 @kernel
-def task_qp_under_rows(J_t, sdot, J_rcm, h, lb, ub, W_u, W_s, u_pref):
+def task_qp_under_rows(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, u_pref):
     """QP 2 with the rows ``J_rcm u_dot <= h``: ``(u_dot, exitflag)`` (NaN when daqp fails)."""
-    H2, f, A, upper, lower, m_eq = task_rows_qp(W_u, W_s, J_rcm, J_t, h, sdot, lb, ub, u_pref)
+    H2, f, A, upper, lower, m_eq = task_rows_qp(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, u_pref)
     return solve_qp(H2, f, A, upper, lower, m_eq)
 
 
 @kernel
-def inequality_rcm_first(J_rcm, J_t, sdot, h, W_rcm, W_s, W_u, lb, ub, u_pref):
+def inequality_rcm_first(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, W_rcm, u_pref):
     """The two levels (module docstring): ``(u_dot, code, exitflag)``; code LEVEL_OK,
     LEVEL1_FAILED (u_dot = 0) or LEVEL2_FAILED (u_dot = level 1's)."""
     n, m = W_u.size, J_rcm.shape[0]
@@ -72,14 +72,14 @@ def inequality_rcm_first(J_rcm, J_t, sdot, h, W_rcm, W_s, W_u, lb, ub, u_pref):
         u1 = x[:n].copy()
         for j in range(m):
             w[j] = max(x[n + j], 0.0)
-    u, flag = task_qp_under_rows(J_t, sdot, J_rcm, h + w, lb, ub, W_u, W_s, u_pref)
+    u, flag = task_qp_under_rows(J_t, J_rcm, sdot, h + w, lb, ub, W_u, W_s, u_pref)
     if not all_finite(u):
         return u1, LEVEL2_FAILED, flag
     return u, LEVEL_OK, flag
 
 
 @inline_kernel
-def task_equality_rows_qp(W_u, W_s, J_rcm, J_t, h, sdot, lb, ub, u_pref):
+def task_equality_rows_qp(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, u_pref):
     """daqp arrays of QP 1 with inequality rows: ``H = diag(W_u)``, ``f = -2 W_u u_pref``, the
     equalities ``J_t u_dot = s_dot`` (its first rows) and the rows ``J_rcm u_dot <= h``."""
     n = W_u.size

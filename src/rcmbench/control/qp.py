@@ -28,7 +28,7 @@ from rcmbench.jit import inline_kernel
 
 
 @inline_kernel
-def equality_qp(W_u, W_s, J_rcm, J_t, v_rcm, sdot, lb, ub, u_pref):
+def equality_qp(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, u_pref):
     """daqp arrays of QP 1: ``H = diag(W_u)``, ``f = -2 W_u u_pref`` (the cost
     ``(u_dot - u_pref)' W_u (u_dot - u_pref)``; 0 without a posture task), equalities
     ``[J_rcm; J_t] = [v; s_dot]`` (daqp's Hessian ``2 diag(W_u)``, as
@@ -42,7 +42,7 @@ def equality_qp(W_u, W_s, J_rcm, J_t, v_rcm, sdot, lb, ub, u_pref):
 
 
 @inline_kernel
-def task_cost_qp(W_u, W_s, J_rcm, J_t, v_rcm, sdot, lb, ub, u_pref):
+def task_cost_qp(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, u_pref):
     """daqp arrays of QP 2: ``H = J_t'W_s J_t + diag(W_u)``, ``f = -2 J_t'W_s s_dot - 2 W_u u_pref``,
     ``J_rcm = v`` (its equalities)."""
     H, f = least_squares_terms(J_t, sdot, W_s)

@@ -357,6 +357,8 @@ class StepPlan:
             [r.L_rod, sim.scenario.dt, step_time, sim.posture_gain, ns_per_tick()]))
         latency = sim.perturbation.latency_steps
         self.active = np.flatnonzero(sim.active).astype(np.int64)
+        if self.active.size < self.n_u and not self.nb:  # the step moves only the active columns of a bending scope
+            raise ValueError("only a flexible scope's bending angles can be locked: a rigid scope's step moves every variable")
         scalars = (self.nq, self.nb, self.n_u, self.nx, self.nf, path.code, self.sigma > 0.0, latency,
                    self.active.size, sim.rcm.inequality)
         trace = TraceBuffer(0, self.nq + self.nb, self.nf)  # the run's trace columns
