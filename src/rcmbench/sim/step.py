@@ -324,15 +324,20 @@ def composed_parts(model, controller, features, compiled: bool = True, deferred:
     return parts, compiled and None not in step_keys(parts)
 
 
-def pair_step(model, controller, features, compiled: bool = True, deferred: bool = False, bends: bool = False):
-    """The step for an RCM model, a controller and a feature set (instances), and a scope that bends
-    or not (:func:`composed_parts`): one compiled kernel, or :func:`step_into` run by Python with its
-    parts (a part in plain numpy: slower, same orchestration)."""
-    parts, one_kernel = composed_parts(model, controller, features, compiled, deferred)
+def step_of(parts: tuple, one_kernel: bool, bends: bool = False):
+    """The step composing ``parts`` (:func:`composed_parts`) for a scope that bends or not: one
+    compiled kernel, or :func:`step_into` run by Python with its parts (a part in plain numpy: slower,
+    same orchestration)."""
     if one_kernel:
         return _pair_kernel(*step_keys(parts), parts=parts, bends=bends).dispatcher
     return specialize(step_into, "python", compiled=False, apply_terms=parts[0], apply_law=parts[1],
                       apply_features=parts[2], bends=bends, defers=False)
+
+
+def pair_step(model, controller, features, compiled: bool = True, deferred: bool = False, bends: bool = False):
+    """The step for an RCM model, a controller and a feature set (instances), and a scope that bends
+    or not (:func:`composed_parts`, :func:`step_of`)."""
+    return step_of(*composed_parts(model, controller, features, compiled, deferred), bends=bends)
 
 
 class StepPlan:
@@ -367,9 +372,9 @@ class StepPlan:
         self.delay = np.zeros((latency + 1, 7 * self.nf))
         self.dstate = np.zeros(2, dtype=np.int64)
         self.compiled = compiled
-        self.kernel = pair_step(sim.rcm, sim.controller, sim.features, compiled, deferred=True, bends=self.nb > 0)
-        law = composed_parts(sim.rcm, sim.controller, sim.features, compiled, deferred=True)[0][1]
-        self.defers = is_deferred(law)  # a compiled step with the law's deferred form: switches at its first fallback
+        parts, one_kernel = composed_parts(sim.rcm, sim.controller, sim.features, compiled, deferred=True)
+        self.kernel = step_of(parts, one_kernel, bends=self.nb > 0)
+        self.defers = is_deferred(parts[1])  # a compiled step with the law's deferred form: switches at its first fallback
         self.no_command = np.zeros(self.n_u)
         self.step = self._step_function()
 
