@@ -49,3 +49,27 @@ def test_a_zoom_showing_some_runs_marks_each_run_as_the_legend_does(tmp_path, mo
     for line in zoom.get_lines():
         assert line.get_marker() == marks[line.get_label()]
     plt.close(fig)
+
+
+def test_a_saved_figure_is_cropped_to_its_ink_in_both_files(tmp_path):
+    """PNG and PDF share one tight box: every label inside, a margin of savefig.pad_inches around it."""
+    from PIL import Image
+
+    from rcmbench.report.figures import PNG_DPI, save
+
+    fig, ax = plt.subplots(figsize=(8.0, 6.0))  # far larger than its ink: the crop must take most of it away
+    ax.plot([0, 1], [0, 1])
+    ax.set_ylabel("a long label on the left [mm]")
+    ax.set_title("a title wider than the axes above them")
+    fig.tight_layout()  # leaves a placeholder layout engine, which must not lay the figure out again
+    ax.set_position([0.4, 0.4, 0.2, 0.2])
+    png, pdf = save(fig, tmp_path / "f")
+    img = np.asarray(Image.open(png).convert("L"))
+    ink = np.argwhere(img < 250)
+    pad = matplotlib.rcParams["savefig.pad_inches"] * PNG_DPI
+    h, w = img.shape
+    assert w < 0.8 * 8.0 * PNG_DPI and h < 0.8 * 6.0 * PNG_DPI
+    margins = (ink[:, 0].min(), h - 1 - ink[:, 0].max(), ink[:, 1].min(), w - 1 - ink[:, 1].max())
+    assert all(pad - 3 <= m <= pad + 3 for m in margins), (margins, pad)  # nothing cut, nothing left over
+    box = [float(v) for v in pdf.read_bytes().split(b"/MediaBox [")[1].split(b"]")[0].split()]
+    np.testing.assert_allclose([box[2] / 72.0, box[3] / 72.0], [w / PNG_DPI, h / PNG_DPI], atol=0.02)  # the same box [in]

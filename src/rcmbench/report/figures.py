@@ -14,6 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+from matplotlib.layout_engine import PlaceHolderLayoutEngine  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
@@ -27,12 +28,23 @@ AXES = (("ercm_rx", "$e_x$ [mm]"), ("ercm_ry", "$e_y$ [mm]"), ("ercm_rz", "$e_z$
 UR5_A2, UR5_A3, UR5_D5 = -0.425, -0.39225, 0.09465  # [m] UR5 DH constants
 
 
+PNG_DPI = 110
+
+
 def save(fig, path: Path) -> list[Path]:
+    """``fig`` as ``path``.png (PNG_DPI) and .pdf, both cropped to one tight box [in], laid out once
+    (``bbox_inches="tight"``, and the placeholder ``tight_layout`` leaves, lay it out again for each
+    file); closes it."""
     path.parent.mkdir(parents=True, exist_ok=True)
+    if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):  # tight_layout() has placed the axes
+        fig.set_layout_engine(None)
+    fig.set_dpi(PNG_DPI)  # the box measured in the PNG's text metrics
+    box = fig.get_tightbbox(fig.canvas.get_renderer()).padded(matplotlib.rcParams["savefig.pad_inches"])
     out = []
     for ext in ("png", "pdf"):
         p = path.with_suffix(f".{ext}")
-        fig.savefig(p, dpi=110 if ext == "png" else None, bbox_inches="tight", metadata={"CreationDate": None} if ext == "pdf" else None)
+        fig.savefig(p, dpi=PNG_DPI if ext == "png" else None, bbox_inches=box,
+                    metadata={"CreationDate": None} if ext == "pdf" else None)
         out.append(p)
     plt.close(fig)
     return out

@@ -10,9 +10,10 @@ its module; :func:`pair_step` binds the pair's terms kernel and law into the ste
 (every bundled one) the step compiles as one kernel; otherwise (a part written in plain Python)
 the *same* step runs interpreted, calling the compiled parts from Python.
 
-A compiled step holds only what its run can use: the bending section only for a scope that bends
-(``bends``), and a QP law's fallback only once a step of the run needs it (the law's deferred form
-first, :mod:`rcmbench.control.fallback`; :class:`StepPlan` takes that step again with the law).
+One compiled step serves a rigid and a flexible scope (the bending section runs when the plan has
+bending angles, ``nb > 0``). A QP law's fallback is compiled only once a step of the run needs it
+(the law's deferred form first, :mod:`rcmbench.control.fallback`; :class:`StepPlan` takes that
+step again with the law).
 
 Inputs the kernel cannot make are made before it, in Python, in one place each: pinocchio, a
 flexible scope's bending pose and Jacobian (``T_ec``, ``J_bend``), a waypoint path's position, and
@@ -128,9 +129,9 @@ def _columns(A, idx):
     return out
 
 
-# placeholders: :func:`pair_step` binds the run's parts, whether its scope bends (a rigid scope's
-# step compiles no bending section) and whether the law is a deferred form (another law's codes pass)
-apply_terms = apply_law = apply_features = bends = defers = None
+# placeholders: :func:`pair_step` binds the run's parts and whether the law is a deferred form
+# (another law's codes pass)
+apply_terms = apply_law = apply_features = defers = None
 
 
 def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise, s_prev, delay, dstate, stamps):
@@ -167,7 +168,7 @@ def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise
     L_rod = sc[L_ROD]
     # kinematics: the shaft's frames, then the camera's (the tip of the bending section, if any)
     R, p_b, p_e, bJ, eJ = rigid_scope_terms(H, J_pin, L_rod, part(AD_EB).reshape(-1, 6))
-    if bends:
+    if nb > 0:
         R_c, p_c, cJ = bent_camera(R, p_e, eJ, T_ec, J_bend)
     else:
         R_c, p_c, cJ = R, p_e, eJ
@@ -184,7 +185,7 @@ def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise
     J, v, p_rcm, lam = apply_terms(p_b, p_e, R, bJ, eJ, L_rod, u[nq + nb] if nx else 0.0, part(P_TRO),
                                    part(RCM_PARAMS))
     J = np.ascontiguousarray(J)
-    if bends:
+    if nb > 0:
         J = _insert_zero_columns(J, nq, nb)
     lam = float(lam)
     keep(J_RCM, J)
@@ -239,7 +240,7 @@ def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise
             u_pref[i] = sc[POSTURE] * (q_mid[i] - u[i])
     keep(U_PREF, u_pref)
     W_u = part(W_U)
-    if bends and active.size < n_u:  # locked bending angles: the law sees the active columns, moves only those
+    if active.size < n_u:  # locked bending angles: the law sees the active columns, moves only those
         J_t, J = _columns(J_t, active), _columns(J, active)
         lb, ub, W_u, u_pref = lb[active], ub[active], W_u[active], u_pref[active]
     u_dot, flag, code, fb_flag = apply_law(J_t, J, sdot, v, lb, ub, W_u, part(W_S), part(W_RCM),
@@ -248,7 +249,7 @@ def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise
     if defers and code == DEFERRED:  # the law's fallback is needed: the caller takes this step again with it
         dstate[0], dstate[1] = kept, slot
         return False, visible, int(flag), DEFERRED, 0, np.nan, True, np.nan
-    if bends and active.size < n_u:
+    if active.size < n_u:
         full = np.zeros(n_u)
         for i in range(active.size):
             full[active[i]] = u_dot[i]
@@ -279,19 +280,16 @@ def _part_key(fn, bundled: dict) -> str | None:
     return re.sub(r"\W", "_", f"{module}_{fn.py_func.__name__}_{source_digest(module)}")
 
 
-def _pair_kernel(terms: str, law: str, features: str = "polygon_feature_set", parts: tuple | None = None,
-                 bends: bool = False) -> Kernel:
+def _pair_kernel(terms: str, law: str, features: str = "polygon_feature_set", parts: tuple | None = None) -> Kernel:
     """:func:`step_into` composed with the terms kernel, the law and the feature set's function named
-    ``terms``, ``law``, ``features`` (bundled names, or ``parts`` given), for a scope that bends or not,
-    compiled for those only and cached as ``step_into__<terms>__<law>[__<features>][__bending]``; an
-    unknown bundled name: KeyError."""
-    key = (terms, law, features, bends)
+    ``terms``, ``law``, ``features`` (bundled names, or ``parts`` given), compiled for those only and
+    cached as ``step_into__<terms>__<law>[__<features>]``; an unknown bundled name: KeyError."""
+    key = (terms, law, features)
     if key not in _COMPOSED:
         fns = parts or (TERMS[terms], LAWS[law], FEATURES[features])
         suffix = f"{terms}__{law}" + ("" if features == "polygon_feature_set" else f"__{features}")
-        suffix += "__bending" if bends else ""
         _COMPOSED[key] = specialize(step_into, suffix, apply_terms=fns[0], apply_law=fns[1], apply_features=fns[2],
-                                    bends=bends, defers=is_deferred(fns[1]))
+                                    defers=is_deferred(fns[1]))
     return _COMPOSED[key]
 
 
@@ -324,20 +322,19 @@ def composed_parts(model, controller, features, compiled: bool = True, deferred:
     return parts, compiled and None not in step_keys(parts)
 
 
-def step_of(parts: tuple, one_kernel: bool, bends: bool = False):
-    """The step composing ``parts`` (:func:`composed_parts`) for a scope that bends or not: one
-    compiled kernel, or :func:`step_into` run by Python with its parts (a part in plain numpy: slower,
+def step_of(parts: tuple, one_kernel: bool):
+    """The step composing ``parts`` (:func:`composed_parts`): one compiled kernel, or :func:`step_into` run by Python with its parts (a part in plain numpy: slower,
     same orchestration)."""
     if one_kernel:
-        return _pair_kernel(*step_keys(parts), parts=parts, bends=bends).dispatcher
+        return _pair_kernel(*step_keys(parts), parts=parts).dispatcher
     return specialize(step_into, "python", compiled=False, apply_terms=parts[0], apply_law=parts[1],
-                      apply_features=parts[2], bends=bends, defers=False)
+                      apply_features=parts[2], defers=False)
 
 
-def pair_step(model, controller, features, compiled: bool = True, deferred: bool = False, bends: bool = False):
-    """The step for an RCM model, a controller and a feature set (instances), and a scope that bends
-    or not (:func:`composed_parts`, :func:`step_of`)."""
-    return step_of(*composed_parts(model, controller, features, compiled, deferred), bends=bends)
+def pair_step(model, controller, features, compiled: bool = True, deferred: bool = False):
+    """The step for an RCM model, a controller and a feature set (instances): :func:`composed_parts`,
+    :func:`step_of`."""
+    return step_of(*composed_parts(model, controller, features, compiled, deferred))
 
 
 class StepPlan:
@@ -373,7 +370,7 @@ class StepPlan:
         self.dstate = np.zeros(2, dtype=np.int64)
         self.compiled = compiled
         parts, one_kernel = composed_parts(sim.rcm, sim.controller, sim.features, compiled, deferred=True)
-        self.kernel = step_of(parts, one_kernel, bends=self.nb > 0)
+        self.kernel = step_of(parts, one_kernel)
         self.defers = is_deferred(parts[1])  # a compiled step with the law's deferred form: switches at its first fallback
         self.no_command = np.zeros(self.n_u)
         self.step = self._step_function()
@@ -382,7 +379,7 @@ class StepPlan:
         """Compose the step with the law's fallback and keep it from now on (after a step whose
         deferred fallback was needed, or to compile it ahead): :attr:`step` takes it; returns the
         kernel."""
-        self.kernel = pair_step(self.sim.rcm, self.sim.controller, self.sim.features, self.compiled, bends=self.nb > 0)
+        self.kernel = pair_step(self.sim.rcm, self.sim.controller, self.sim.features, self.compiled)
         self.defers = False
         self.step = self._step_function()
         return self.kernel
