@@ -1,9 +1,13 @@
 """The committed paper scene meets the paper's stated initial conditions, and the command reproduces it."""
 
 import numpy as np
+import pytest
 
-from rcmbench.calibrate import calibrate, initial_conditions, plausible
+from rcmbench.calibrate import calibrate, camera_pose_error, initial_conditions, plausible
 from rcmbench.config import load_scene, resolve_scene_path
+from rcmbench.robot_files import BUNDLED_ARMS
+from rcmbench.scene.robot import LaparoscopeRobot
+from tests.conftest import central_difference, rel_err
 
 
 def test_committed_scene_meets_every_stated_initial_condition():
@@ -37,3 +41,17 @@ def test_calibration_fixes_a_perturbed_guess():
 
     scene, _ = calibrate(SceneConfig.model_validate(design))
     assert all(c.ok for c in initial_conditions(scene)["checks"])
+
+
+@pytest.mark.parametrize("arm", sorted(BUNDLED_ARMS))
+def test_the_camera_pose_errors_jacobian_matches_finite_differences(arm):
+    """The analytic Jacobian the IK branch search and the arm calibration hand to the optimiser."""
+    scene = load_scene(resolve_scene_path("paper" if arm == "ur5" else f"paper_{arm}", None))
+    robot = LaparoscopeRobot(scene)
+    rng = np.random.default_rng(3)
+    R_ref = np.diag([1.0, -1.0, -1.0])
+    for _ in range(20):
+        q = robot.q0 + rng.uniform(-0.5, 0.5, robot.nq)
+        _, J = camera_pose_error(robot, q, np.array([0.1, 0.5, 0.2]), R_ref)
+        fd = central_difference(lambda x: camera_pose_error(robot, x, np.array([0.1, 0.5, 0.2]), R_ref)[0], q)
+        assert rel_err(J, fd) <= 1e-6

@@ -20,6 +20,7 @@ from scipy.optimize import least_squares
 from rcmbench.config import SceneConfig, StaticTrajectory
 from rcmbench.scene.robot import LaparoscopeRobot
 from rcmbench.scene.target import Target, make_trajectory
+from rcmbench.spatial import skew
 from rcmbench.units import rad_to_deg
 from rcmbench.vision.camera import PinholeCamera
 from rcmbench.vision.features import Features2Dof, Features4Dof
@@ -52,21 +53,47 @@ class Check:
         return abs(self.residual) <= self.tolerance
 
 
-def _features(scene: SceneConfig, robot: LaparoscopeRobot, target_mm, cls):
-    camera = PinholeCamera(scene.camera)
-    target = Target(scene.target, make_trajectory(StaticTrajectory(kind="static", position=target_mm), 1.0))
-    k = robot.kinematics(robot.q0, np.zeros(robot.n_bend) if robot.n_bend else None)
+def _features(camera: PinholeCamera, target_cfg, k, target_mm, cls):
+    """The features ``cls`` of the target (``target_cfg``, centred at ``target_mm``) seen by
+    ``camera`` from the kinematic state ``k``."""
+    target = Target(target_cfg, make_trajectory(StaticTrajectory(kind="static", position=target_mm), 1.0))
     Xc = camera.to_camera(target.vertices(0.0), k.p_c, k.R_c)
     f = cls(camera, target.width * target.height, Z_STAR)
     return f.evaluate(Xc, camera.project(Xc))[0]
 
 
+def _straight(robot: LaparoscopeRobot):
+    return np.zeros(robot.n_bend) if robot.n_bend else None
+
+
+def stated_features(camera_cfg, target_cfg, robot: LaparoscopeRobot, q: np.ndarray) -> np.ndarray:
+    """Case 1's four features and Case 5's image position at joint angles ``q`` [rad] (the scope
+    straight), with a scene's camera and target tables: the values the paper states at q0."""
+    k = robot.kinematics(q, _straight(robot))
+    camera = PinholeCamera(camera_cfg)
+    return np.concatenate((_features(camera, target_cfg, k, CASE1_TARGET, Features4Dof),
+                           _features(camera, target_cfg, k, CASE5_TARGET, Features2Dof)))
+
+
+def camera_pose_error(robot: LaparoscopeRobot, q: np.ndarray, p_ref: np.ndarray, R_ref: np.ndarray):
+    """The camera's pose at ``q`` [rad] (scope straight) against ``(p_ref [m], R_ref)``: residuals
+    ``[(p_c - p_ref) [mm]; 100 (R_c - R_ref) entries]`` (12,) and their Jacobian (12 x N) from the
+    body twists of cJ_c = [J_w; J_v]: ``d p_c = R_c J_v dq``, ``d R_c = R_c [J_w dq]x``."""
+    k = robot.kinematics(q, _straight(robot))
+    n = robot.nq
+    J = np.empty((12, n))
+    J[:3] = 1e3 * (k.R_c @ k.cJ_c[3:, :n])
+    for j in range(n):
+        J[3:, j] = 100.0 * (k.R_c @ skew(k.cJ_c[:3, j])).ravel()
+    return np.concatenate(((k.p_c - p_ref) * 1e3, (k.R_c - R_ref).ravel() * 100)), J
+
+
 def initial_conditions(scene: SceneConfig) -> dict:
     """The stated initial conditions beside this scene's values, and the plausibility checks."""
     robot = LaparoscopeRobot(scene)
-    s1 = _features(scene, robot, CASE1_TARGET, Features4Dof)
-    s5 = _features(scene, robot, CASE5_TARGET, Features2Dof)
-    k = robot.kinematics(robot.q0, np.zeros(robot.n_bend) if robot.n_bend else None)
+    s = stated_features(scene.camera, scene.target, robot, robot.q0)
+    s1, s5 = s[:4], s[4:]
+    k = robot.kinematics(robot.q0, _straight(robot))
     if scene.trocar.lambda0 is not None:
         lam0 = scene.trocar.lambda0
     else:
@@ -115,13 +142,10 @@ def calibrate(design: SceneConfig) -> tuple[SceneConfig, dict]:
     def unpack(x):
         return rad_to_deg(x[:n]), x[n], x[n + 1]
 
-    def res(x):
-        q0, va, yaw = unpack(x)
-        sc = _with(design, q0, va, yaw)
-        r = LaparoscopeRobot(sc)
-        s1 = _features(sc, r, CASE1_TARGET, Features4Dof)
-        s5 = _features(sc, r, CASE5_TARGET, Features2Dof)
-        return (np.concatenate((s1, s5)) - stated) / tol
+    def res(x):  # the arm depends on q0 only: one robot; the view angle sets the focal length, the yaw the target
+        camera = design.camera.model_copy(update={"view_angle": float(x[n])})
+        target = design.target.model_copy(update={"yaw": float(x[n + 1])})
+        return (stated_features(camera, target, robot, x[:n]) - stated) / tol
 
     x0 = np.concatenate((robot.q0, [design.camera.view_angle, design.target.yaw]))
     lo = np.concatenate((robot.q_lower, [30.0, -180.0]))
@@ -150,18 +174,21 @@ def calibrate_arm(paper: SceneConfig, design: SceneConfig) -> tuple[SceneConfig,
         d[key] = paper.model_dump()[key]
     design = SceneConfig.model_validate(d)
     robot = LaparoscopeRobot(design)
-    straight = np.zeros(robot.n_bend) if robot.n_bend else None
     guess = robot.q0.copy()
 
     def pose(q):
-        k = robot.kinematics(q, straight)
-        return np.concatenate(((k.p_c - k_ref.p_c) * 1e3, (k.R_c - k_ref.R_c).ravel() * 100))
+        return camera_pose_error(robot, q, k_ref.p_c, k_ref.R_c)[0]
+
+    def pose_jac(q):
+        return camera_pose_error(robot, q, k_ref.p_c, k_ref.R_c)[1]
 
     lo, hi = robot.q_lower + 1e-9, robot.q_upper - 1e-9
     x0 = np.clip(guess, lo, hi)
-    sol = least_squares(lambda q: np.concatenate((pose(q), POSTURE_WEIGHT * (q - guess))), x0, bounds=(lo, hi),
-                        xtol=1e-12, ftol=1e-12, gtol=1e-12)
-    sol = least_squares(pose, sol.x, bounds=(lo, hi), xtol=1e-14, ftol=1e-14, gtol=1e-14)
+    posture = POSTURE_WEIGHT * np.eye(robot.nq)
+    sol = least_squares(lambda q: np.concatenate((pose(q), POSTURE_WEIGHT * (q - guess))), x0,
+                        jac=lambda q: np.vstack((pose_jac(q), posture)), bounds=(lo, hi), xtol=1e-12, ftol=1e-12,
+                        gtol=1e-12)
+    sol = least_squares(pose, sol.x, jac=pose_jac, bounds=(lo, hi), xtol=1e-14, ftol=1e-14, gtol=1e-14)
     d["robot"]["q0"] = tuple(float(x) for x in np.round(rad_to_deg(sol.x), 6))
     scene = SceneConfig.model_validate(d)
     return scene, {"cost": float(sol.cost), "nfev": int(sol.nfev), "success": bool(sol.success),
@@ -220,17 +247,17 @@ def straight_down_branches(design: SceneConfig, camera_mm=(-110.9, 585.4, 144.25
     robot = LaparoscopeRobot(design)
     target = np.asarray(camera_mm) * 1e-3
 
-    straight = np.zeros(robot.n_bend) if robot.n_bend else None
-
     def res(q):
-        k = robot.kinematics(q, straight)
-        return np.concatenate(((k.p_c - target) * 1e3, (k.R_c - STRAIGHT_DOWN).ravel() * 100))
+        return camera_pose_error(robot, q, target, STRAIGHT_DOWN)[0]
+
+    def jac(q):
+        return camera_pose_error(robot, q, target, STRAIGHT_DOWN)[1]
 
     rng = np.random.default_rng(seed)
     guesses = [robot.q0] + [rng.uniform(-np.pi, np.pi, robot.nq) for _ in range(seeds)]
     found: list[np.ndarray] = []
     for g in guesses:
-        sol = least_squares(res, g)
+        sol = least_squares(res, g, jac=jac)
         if np.abs(res(sol.x)).max() > 1e-6:
             continue
         q = (sol.x + np.pi) % (2 * np.pi) - np.pi
