@@ -157,3 +157,23 @@ def test_numba_disabled_gives_the_compiled_traces_to_round_off(tmp_path):
         use = [c for c in compiled.columns if c in cols or (c[0] in "qs" and c[1:].isdigit()) or c.startswith("dq")]
         worst = violations(compiled[use], interpreted[use])
         assert max(worst.values()) <= 1.0, (cid, name, {k: v for k, v in worst.items() if v > 1.0})
+
+
+@pytest.mark.parametrize("command, text", [
+    ("sweep", 'name = "s"\nmotions = ["line"]\n[[pairs]]\nrcm = "RCM 9"\ncontroller = "qp1"\n'),
+    ("run", 'name = "s"\nT = -1.0\n'),
+])
+def test_a_refused_input_file_loads_no_compiler_kinematics_or_solver(tmp_path, command, text):
+    """Bad input is refused (exit 2) before the simulation's modules are imported: at once."""
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text)
+    code = (
+        "import sys\n"
+        "from rcmbench.cli import app\n"
+        "try:\n"
+        f"    app([{command!r}, {str(bad)!r}, '--out', {str(tmp_path / 'o')!r}], prog_name='rcmbench')\n"
+        "except SystemExit as e:\n"
+        "    print(e.code, sorted(m for m in ('numba', 'llvmlite', 'pinocchio', 'daqp') if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.stdout.strip().splitlines()[-1] == "2 []", out.stdout + out.stderr

@@ -27,16 +27,36 @@ def test_list_keeps_its_units_and_headers(width):
     assert "…" not in out
 
 
+# every command's --help in one new process (the console entry point's app, called as `rcmbench CMD
+# --help` calls it), each help after a marker line with its exit code: one interpreter start, not 20
+HELPS = """
+import sys
+from rcmbench.cli import app
+for name in sys.argv[1:]:
+    try:
+        app([name, "--help"], prog_name="rcmbench")
+    except SystemExit as e:
+        code = e.code
+    print(f"=== {name} exit {code}", flush=True)
+"""
+
+
 @pytest.mark.parametrize("width", [80, 100])
-@pytest.mark.parametrize("command", COMMANDS)
-def test_every_help_keeps_its_brackets(command, width):
-    res = _cli([command, "--help"], width)
+def test_every_help_keeps_its_brackets(width):
+    env = {**os.environ, "COLUMNS": str(width), "TERM": "dumb"}
+    res = subprocess.run([sys.executable, "-c", HELPS, *COMMANDS], capture_output=True, text=True, env=env)
     assert res.returncode == 0, res.stderr
-    assert "…" not in res.stdout
-    if command == "design-search":
-        assert "[mm]" in res.stdout
-    if command == "bench":
-        assert "[s]" in res.stdout
+    helps = {}
+    text = res.stdout
+    for command in COMMANDS:
+        head, _, text = text.partition(f"=== {command} exit ")
+        code, _, text = text.partition("\n")
+        helps[command] = head
+        assert code == "0", (command, code, res.stderr)
+    for command, out in helps.items():
+        assert f"Usage: rcmbench {command}" in out, command
+        assert "…" not in out, command
+    assert "[mm]" in helps["design-search"] and "[s]" in helps["bench"]
 
 
 @pytest.mark.parametrize("width", [80, 100])

@@ -145,13 +145,13 @@ def run_cmd(
     force: bool = typer.Option(False, "--force", help="Replace an earlier run folder at --out."),
 ) -> None:
     """Run one scenario and write its trace.parquet and run.json."""
-    from rcmbench.api import is_run_folder
-    from rcmbench.outputs import check_output_folder
-
     try:
         sc = load_scenario(scenario)
     except ConfigError as e:
         _fail_config(e)
+    from rcmbench.api import is_run_folder  # the simulation's modules: after the scenario is known to be valid
+    from rcmbench.outputs import check_output_folder
+
     _checked(check_output_folder, out, "run", force=force, also_ours=is_run_folder)
     with _progress() as progress:
         result = _run_with_progress(sc, progress, sc.name)
@@ -540,8 +540,6 @@ def sweep_cmd(
     restart: bool = typer.Option(False, "--restart", help="Discard the runs of a different (edited) sweep in OUT and start again."),
 ) -> None:
     """Monte Carlo over perturbations: pairs x motions x grid x repetitions."""
-    from rcmbench.sweep.execute import pending
-    from rcmbench.sweep.pipeline import prepare_folder, rerun, run_sweep
     from rcmbench.sweep.spec import expand, load_sweep
 
     try:
@@ -549,6 +547,9 @@ def sweep_cmd(
         specs = expand(cfg, source=str(sweep_file))
     except ConfigError as e:
         _fail_config(e)
+    from rcmbench.sweep.execute import pending  # the simulation's modules: after the file is known to be valid
+    from rcmbench.sweep.pipeline import prepare_folder, rerun, run_sweep
+
     if rerun_id:
         r = _checked(rerun, out, rerun_id, specs)
         _checked(r.write, out / "rerun" / rerun_id)
