@@ -54,7 +54,7 @@ def compose(view: np.ndarray, image: np.ndarray, title: str) -> np.ndarray:
 
 def frame_title(run: RecordedRun, k: int) -> str:
     """The title line of a frame at trace row ``k``: the run, t [s] and d_pivot [mm]."""
-    r = run.trace.iloc[k]
+    r = run.rows[k]
     return f"{run.name}  t = {r['t']:.1f} s  d_pivot = {r['d_pivot']:.2f} mm"
 
 

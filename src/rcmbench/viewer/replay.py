@@ -74,8 +74,14 @@ class RecordedRun:
         """The last row at or before ``t`` [s] (the first row before the start)."""
         return int(max(np.searchsorted(self.t, t + 1e-9, side="right") - 1, 0))
 
+    @functools.cached_property
+    def rows(self) -> list[dict]:
+        """The trace's rows as mappings of column to value, made once (a pandas row per frame costs
+        more than the frame's drawing)."""
+        return self.trace.to_dict("records")
+
     def view(self, k: int):
-        return view_of(self.trace.iloc[k], self.robot, self.info["camera"], self.desired_poly)
+        return view_of(self.rows[k], self.robot, self.info["camera"], self.desired_poly)
 
     @functools.cached_property
     def plots(self):

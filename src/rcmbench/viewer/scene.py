@@ -9,6 +9,7 @@ Positions arrive as trace rows (SPEC §9: mm, {s}); the scene is in metres.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,7 +41,7 @@ TABLE_CENTRE = (0.0, 0.5, -0.001)  # [m] in {s}, just under z = 0
 QUAD = np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint32)  # two triangles of a quadrilateral's corners
 
 
-def _xyz(row: pd.Series, name: str) -> np.ndarray:
+def _xyz(row: Mapping, name: str) -> np.ndarray:
     return np.array([row[f"{name}_x"], row[f"{name}_y"], row[f"{name}_z"]], dtype=float) * MM
 
 
@@ -138,8 +139,8 @@ class View:
     image: np.ndarray  # (H, W, 3) the camera image
 
 
-def view_of(row: pd.Series, robot: LaparoscopeRobot, camera: dict, desired_poly: np.ndarray | None) -> View:
-    """The view at one trace row (the row's columns as SPEC §9 names them)."""
+def view_of(row: Mapping, robot: LaparoscopeRobot, camera: dict, desired_poly: np.ndarray | None) -> View:
+    """The view at one trace row (a mapping of the columns SPEC §9 names to their values)."""
     uv = np.array([[row[f"img{n}_u"], row[f"img{n}_v"]] for n in range(1, 5)], dtype=float)
     img = camera_image(int(camera["width"]), int(camera["height"]), uv, np.array([row["sd1"], row["sd2"]], dtype=float),
                        desired_poly, visible=bool(row["visible"]))
