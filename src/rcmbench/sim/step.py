@@ -129,6 +129,15 @@ def _columns(A, idx):
     return out
 
 
+@kernel
+def _entries(x, idx):
+    """``x[idx]`` of a vector, as a copy (an element loop: numba's fancy indexing compiles more)."""
+    out = np.empty(idx.size)
+    for j in range(idx.size):
+        out[j] = x[idx[j]]
+    return out
+
+
 # placeholders: :func:`pair_step` binds the run's parts and whether the law is a deferred form
 # (another law's codes pass)
 apply_terms = apply_law = apply_features = defers = None
@@ -242,7 +251,7 @@ def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise
     W_u = part(W_U)
     if active.size < n_u:  # locked bending angles: the law sees the active columns, moves only those
         J_t, J = _columns(J_t, active), _columns(J, active)
-        lb, ub, W_u, u_pref = lb[active], ub[active], W_u[active], u_pref[active]
+        lb, ub, W_u, u_pref = _entries(lb, active), _entries(ub, active), _entries(W_u, active), _entries(u_pref, active)
     u_dot, flag, code, fb_flag = apply_law(J_t, J, sdot, v, lb, ub, W_u, part(W_S), part(W_RCM),
                                            J_s, bJ, L_rod, lam, u_pref, ints[RCM_INEQUALITY] != 0)
     stamps[4] = ticks()
