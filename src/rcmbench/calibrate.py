@@ -88,6 +88,17 @@ def camera_pose_error(robot: LaparoscopeRobot, q: np.ndarray, p_ref: np.ndarray,
     return np.concatenate(((k.p_c - p_ref) * 1e3, (k.R_c - R_ref).ravel() * 100)), J
 
 
+def camera_pose_fit(robot: LaparoscopeRobot, p_ref: np.ndarray, R_ref: np.ndarray):
+    """(residuals(q), Jacobian(q)) of :func:`camera_pose_error`, as ``least_squares`` takes them."""
+    def residuals(q):
+        return camera_pose_error(robot, q, p_ref, R_ref)[0]
+
+    def jacobian(q):
+        return camera_pose_error(robot, q, p_ref, R_ref)[1]
+
+    return residuals, jacobian
+
+
 def initial_conditions(scene: SceneConfig) -> dict:
     """The stated initial conditions beside this scene's values, and the plausibility checks."""
     robot = LaparoscopeRobot(scene)
@@ -176,12 +187,7 @@ def calibrate_arm(paper: SceneConfig, design: SceneConfig) -> tuple[SceneConfig,
     robot = LaparoscopeRobot(design)
     guess = robot.q0.copy()
 
-    def pose(q):
-        return camera_pose_error(robot, q, k_ref.p_c, k_ref.R_c)[0]
-
-    def pose_jac(q):
-        return camera_pose_error(robot, q, k_ref.p_c, k_ref.R_c)[1]
-
+    pose, pose_jac = camera_pose_fit(robot, k_ref.p_c, k_ref.R_c)
     lo, hi = robot.q_lower + 1e-9, robot.q_upper - 1e-9
     x0 = np.clip(guess, lo, hi)
     posture = POSTURE_WEIGHT * np.eye(robot.nq)
@@ -247,12 +253,7 @@ def straight_down_branches(design: SceneConfig, camera_mm=(-110.9, 585.4, 144.25
     robot = LaparoscopeRobot(design)
     target = np.asarray(camera_mm) * 1e-3
 
-    def res(q):
-        return camera_pose_error(robot, q, target, STRAIGHT_DOWN)[0]
-
-    def jac(q):
-        return camera_pose_error(robot, q, target, STRAIGHT_DOWN)[1]
-
+    res, jac = camera_pose_fit(robot, target, STRAIGHT_DOWN)
     rng = np.random.default_rng(seed)
     guesses = [robot.q0] + [rng.uniform(-np.pi, np.pi, robot.nq) for _ in range(seeds)]
     found: list[np.ndarray] = []

@@ -72,4 +72,4 @@ def test_a_saved_figure_is_cropped_to_its_ink_in_both_files(tmp_path):
     margins = (ink[:, 0].min(), h - 1 - ink[:, 0].max(), ink[:, 1].min(), w - 1 - ink[:, 1].max())
     assert all(pad - 3 <= m <= pad + 3 for m in margins), (margins, pad)  # nothing cut, nothing left over
     box = [float(v) for v in pdf.read_bytes().split(b"/MediaBox [")[1].split(b"]")[0].split()]
-    np.testing.assert_allclose([box[2] / 72.0, box[3] / 72.0], [w / PNG_DPI, h / PNG_DPI], atol=0.02)  # the same box [in]
+    np.testing.assert_allclose([box[2] / 72.0, box[3] / 72.0], [w / PNG_DPI, h / PNG_DPI], atol=0.02)  # one box [in]

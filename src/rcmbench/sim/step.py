@@ -251,7 +251,8 @@ def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise
     W_u = part(W_U)
     if active.size < n_u:  # locked bending angles: the law sees the active columns, moves only those
         J_t, J = _columns(J_t, active), _columns(J, active)
-        lb, ub, W_u, u_pref = _entries(lb, active), _entries(ub, active), _entries(W_u, active), _entries(u_pref, active)
+        lb, ub = _entries(lb, active), _entries(ub, active)
+        W_u, u_pref = _entries(W_u, active), _entries(u_pref, active)
     u_dot, flag, code, fb_flag = apply_law(J_t, J, sdot, v, lb, ub, W_u, part(W_S), part(W_RCM),
                                            J_s, bJ, L_rod, lam, u_pref, ints[RCM_INEQUALITY] != 0)
     stamps[4] = ticks()
@@ -332,8 +333,9 @@ def composed_parts(model, controller, features, compiled: bool = True, deferred:
 
 
 def step_of(parts: tuple, one_kernel: bool):
-    """The step composing ``parts`` (:func:`composed_parts`): one compiled kernel, or :func:`step_into` run by Python with its parts (a part in plain numpy: slower,
-    same orchestration)."""
+    """The step composing ``parts`` (:func:`composed_parts`): one compiled kernel, or
+    :func:`step_into` run by Python with its parts (a part in plain numpy: slower, same
+    orchestration)."""
     if one_kernel:
         return _pair_kernel(*step_keys(parts), parts=parts).dispatcher
     return specialize(step_into, "python", compiled=False, apply_terms=parts[0], apply_law=parts[1],
