@@ -33,12 +33,10 @@ from rcmbench.control.linalg import (
     all_finite,
     any_nonzero,
     identity_minus,
-    least_squares_terms,
-    minus_weighted,
     pinv,
     weighted_transpose,
 )
-from rcmbench.control.qp_solver import daqp_rows, doubled_plus_diagonal, solve_qp
+from rcmbench.control.qp_solver import daqp_rows, solve_qp, tracking_cost
 from rcmbench.control.rows import on_either_rows
 from rcmbench.jit import inline_kernel, kernel
 
@@ -47,13 +45,12 @@ PROXIMAL = 1e-9  # relative weight of ||u_t||^2 in level 2
 
 @inline_kernel
 def rcm_level(J_rcm, v_rcm, W_rcm, W_u, lb, ub, u_pref):
-    """daqp arrays of level 1: ``H = J_rcm'W_rcm J_rcm + diag(W_u)``, ``f = -2 J_rcm'W_rcm v - 2 W_u u_pref``, box."""
-    H, f = least_squares_terms(J_rcm, v_rcm, W_rcm)
-    if any_nonzero(u_pref):
-        f = minus_weighted(f, W_u, u_pref)
+    """daqp arrays of level 1: the cost ``||J_rcm u_dot - v||^2_{W_rcm} + (u_dot - u_pref)' W_u
+    (u_dot - u_pref)`` (:func:`~rcmbench.control.qp_solver.tracking_cost`), the box."""
+    H2, f = tracking_cost(J_rcm, v_rcm, W_rcm, W_u, u_pref)
     none2, none1 = J_rcm[:0], v_rcm[:0]  # no rows (views: nothing allocated)
     A, upper, lower = daqp_rows(lb, ub, none2, none1, none1, none2, none1, none1)
-    return doubled_plus_diagonal(H, W_u), f, A, upper, lower
+    return H2, f, A, upper, lower
 
 
 @inline_kernel

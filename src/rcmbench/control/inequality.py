@@ -20,20 +20,19 @@ import numpy as np
 
 from rcmbench.control.base import LEVEL1_FAILED, LEVEL2_FAILED, LEVEL_OK
 from rcmbench.control.fallback import with_fallback
-from rcmbench.control.linalg import all_finite, any_nonzero, least_squares_terms, minus_weighted
-from rcmbench.control.qp_solver import daqp_rows, doubled_plus_diagonal, solve_qp
+from rcmbench.control.linalg import all_finite
+from rcmbench.control.qp_solver import daqp_rows, effort_cost, solve_qp, tracking_cost
 from rcmbench.jit import inline_kernel, kernel
 
 
 @inline_kernel
 def task_rows_qp(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, u_pref):
-    """daqp arrays of QP 2 with the rows ``J_rcm u_dot <= h`` (no equalities)."""
-    H, f = least_squares_terms(J_t, sdot, W_s)
-    if any_nonzero(u_pref):
-        f = minus_weighted(f, W_u, u_pref)
+    """daqp arrays of QP 2 (:func:`~rcmbench.control.qp_solver.tracking_cost`) with the rows
+    ``J_rcm u_dot <= h`` (no equalities)."""
+    H2, f = tracking_cost(J_t, sdot, W_s, W_u, u_pref)
     n = W_u.size
     A, upper, lower = daqp_rows(lb, ub, J_rcm, np.full(h.size, -np.inf), h, np.empty((0, n)), np.empty(0), np.empty(0))
-    return doubled_plus_diagonal(H, W_u), f, A, upper, lower, 0
+    return H2, f, A, upper, lower, 0
 
 
 @kernel
@@ -80,13 +79,10 @@ def inequality_rcm_first(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, W_rcm, u_pref):
 
 @inline_kernel
 def task_equality_rows_qp(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, u_pref):
-    """daqp arrays of QP 1 with inequality rows: ``H = diag(W_u)``, ``f = -2 W_u u_pref``, the
-    equalities ``J_t u_dot = s_dot`` (its first rows) and the rows ``J_rcm u_dot <= h``."""
-    n = W_u.size
-    H2 = np.zeros((n, n))
-    for i in range(n):
-        H2[i, i] = 2.0 * W_u[i]
-    f = minus_weighted(np.zeros(n), W_u, u_pref)
+    """daqp arrays of QP 1 with inequality rows: the cost of
+    :func:`~rcmbench.control.qp_solver.effort_cost`, the equalities ``J_t u_dot = s_dot`` (its first
+    rows) and the rows ``J_rcm u_dot <= h``."""
+    H2, f = effort_cost(W_u, u_pref)
     A, upper, lower = daqp_rows(lb, ub, J_t, sdot, sdot, J_rcm, np.full(h.size, -np.inf), h)
     return H2, f, A, upper, lower, J_t.shape[0]
 

@@ -21,35 +21,27 @@ from rcmbench.control.base import Controller, ControlResult, SolveStatus
 from rcmbench.control.fallback import QP_SOLVED, with_fallback
 from rcmbench.control.hierarchical import fallback_outcome, rcm_first_solve
 from rcmbench.control.inequality import qp1_inequality_law, qp2_inequality_law
-from rcmbench.control.linalg import any_nonzero, least_squares_terms, minus_weighted
-from rcmbench.control.qp_solver import daqp_rows, doubled_plus_diagonal
+from rcmbench.control.qp_solver import daqp_rows, effort_cost, tracking_cost
 from rcmbench.control.rows import on_either_rows
 from rcmbench.jit import inline_kernel
 
 
 @inline_kernel
 def equality_qp(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, u_pref):
-    """daqp arrays of QP 1: ``H = diag(W_u)``, ``f = -2 W_u u_pref`` (the cost
-    ``(u_dot - u_pref)' W_u (u_dot - u_pref)``; 0 without a posture task), equalities
-    ``[J_rcm; J_t] = [v; s_dot]`` (daqp's Hessian ``2 diag(W_u)``, as
-    :func:`~rcmbench.control.qp_solver.daqp_arrays` scales it); all its rows equalities."""
-    n = W_u.size
-    H2 = np.zeros((n, n))
-    for i in range(n):
-        H2[i, i] = 2.0 * W_u[i]
+    """daqp arrays of QP 1: the cost ``(u_dot - u_pref)' W_u (u_dot - u_pref)`` (:func:`effort_cost`;
+    u_pref 0 without a posture task), equalities ``[J_rcm; J_t] = [v; s_dot]``: all its rows."""
+    H2, f = effort_cost(W_u, u_pref)
     A, upper, lower = daqp_rows(lb, ub, J_rcm, v_rcm, v_rcm, J_t, sdot, sdot)
-    return H2, minus_weighted(np.zeros(n), W_u, u_pref), A, upper, lower, J_rcm.shape[0] + J_t.shape[0]
+    return H2, f, A, upper, lower, J_rcm.shape[0] + J_t.shape[0]
 
 
 @inline_kernel
 def task_cost_qp(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, u_pref):
-    """daqp arrays of QP 2: ``H = J_t'W_s J_t + diag(W_u)``, ``f = -2 J_t'W_s s_dot - 2 W_u u_pref``,
-    ``J_rcm = v`` (its equalities)."""
-    H, f = least_squares_terms(J_t, sdot, W_s)
-    if any_nonzero(u_pref):
-        f = minus_weighted(f, W_u, u_pref)
+    """daqp arrays of QP 2: the cost ``||J_t u_dot - s_dot||^2_{W_s} + (u_dot - u_pref)' W_u (u_dot -
+    u_pref)`` (:func:`tracking_cost`), ``J_rcm = v`` (its equalities)."""
+    H2, f = tracking_cost(J_t, sdot, W_s, W_u, u_pref)
     A, upper, lower = daqp_rows(lb, ub, J_rcm, v_rcm, v_rcm, np.empty((0, W_u.size)), np.empty(0), np.empty(0))
-    return doubled_plus_diagonal(H, W_u), f, A, upper, lower, J_rcm.shape[0]
+    return H2, f, A, upper, lower, J_rcm.shape[0]
 
 
 qp1_equality_law = with_fallback("qp1_equality_law", equality_qp, rcm_first_solve)

@@ -24,7 +24,7 @@ from importlib.metadata import version
 
 import numpy as np
 
-from rcmbench.control.linalg import all_finite
+from rcmbench.control.linalg import all_finite, any_nonzero, least_squares_terms, minus_weighted
 from rcmbench.jit import inline_kernel, kernel, lazy_global
 
 EQUALITY = 5
@@ -176,3 +176,23 @@ def doubled_plus_diagonal(H, d):
         for j in range(n):
             H[i, j] = 2.0 * (H[i, j] + (d[i] if i == j else 0.0))
     return H
+
+
+@inline_kernel
+def effort_cost(W_u, u_pref):
+    """daqp's ``(H2, f)`` of the cost ``(x - u_pref)' W_u (x - u_pref)``: ``(2 diag(W_u), -2 W_u u_pref)``."""
+    n = W_u.size
+    H2 = np.zeros((n, n))
+    for i in range(n):
+        H2[i, i] = 2.0 * W_u[i]
+    return H2, minus_weighted(np.zeros(n), W_u, u_pref)
+
+
+@inline_kernel
+def tracking_cost(J, b, w, W_u, u_pref):
+    """daqp's ``(H2, f)`` of the cost ``||J x - b||^2_w + (x - u_pref)' W_u (x - u_pref)``:
+    ``(2 (J'WJ + W_u), -2 J'Wb - 2 W_u u_pref)``."""
+    H, f = least_squares_terms(J, b, w)
+    if any_nonzero(u_pref):
+        f = minus_weighted(f, W_u, u_pref)
+    return doubled_plus_diagonal(H, W_u), f
