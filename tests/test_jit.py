@@ -116,6 +116,31 @@ def test_a_specialized_kernel_with_a_plugin_part_is_named_by_that_parts_source(t
     assert bundled.py_func.__name__ == "either_rows__mine"  # the package's own parts: its caches are dropped on change
 
 
+def test_an_edit_of_rcmbench_reaches_a_plugins_kernel_that_calls_it_in_the_next_process(tmp_path):
+    """A plug-in's kernel links the rcmbench kernels it calls: after an edit of one of those (here in
+    a copy of the package), the next process computes with the edited code, not a stale cache."""
+    import shutil
+
+    site, plug = tmp_path / "site", tmp_path / "plug"
+    shutil.copytree(PACKAGE, site / "rcmbench", ignore=shutil.ignore_patterns("__pycache__"))
+    plug.mkdir()
+    (plug / "my_plugin.py").write_text(
+        "import numpy as np\nfrom rcmbench.jit import kernel\nfrom rcmbench.control.linalg import minus_weighted\n\n\n"
+        "@kernel\ndef effort(x):\n    return minus_weighted(np.zeros(1), x, x)\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT")}
+    env["PYTHONPATH"] = os.pathsep.join((str(site), str(plug)))
+    code = "import numpy as np, my_plugin; print(my_plugin.effort(np.ones(1))[0])"
+
+    def run() -> str:
+        return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                              check=True).stdout.strip()
+
+    assert run() == "-2.0"  # f - 2 w u
+    linalg = site / "rcmbench" / "control" / "linalg.py"
+    linalg.write_text(linalg.read_text().replace("f[i] -= 2.0 * w[i] * u[i]", "f[i] -= 3.0 * w[i] * u[i]"))
+    assert run() == "-3.0"
+
+
 def test_importing_the_models_and_validating_loads_no_compiler_kinematics_or_solver():
     code = (
         "import sys\n"

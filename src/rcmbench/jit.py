@@ -9,7 +9,7 @@ Python, for debugging (kernels that call C functions give an interpreted form,
 :meth:`Kernel.interpreted`); ``tests/test_jit.py`` checks it gives the compiled traces to round-off.
 
 ``cache=True`` keeps compiled machine code next to the sources (``__pycache__``; numba falls back
-to a user cache folder when that is read-only). IEEE semantics are kept (no ``fastmath``) and
+to a user cache folder when that is read-only), for the package's own kernels. IEEE semantics are kept (no ``fastmath``) and
 floating-point errors follow numpy (``error_model="numpy"``: 1/0 is inf, not an exception).
 Kernels compile at LLVM ``-O1`` unless ``NUMBA_OPT`` is set (and numba was not imported before
 rcmbench): they spend their time in BLAS, LAPACK and daqp, so ``-O1`` runs as fast as ``-O3``.
@@ -17,7 +17,11 @@ rcmbench): they spend their time in BLAS, LAPACK and daqp, so ``-O1`` runs as fa
 numba keys a cached kernel on its own file only: a kernel that calls a kernel of another module
 would keep the old callee after that module changed. So every cache is dropped when a module
 *with compiled code* changes (:func:`drop_stale_caches`, at import); editing any other module
-(the CLI, the report, ...) recompiles nothing.
+(the CLI, the report, ...) recompiles nothing. A kernel of another package (a plug-in's) is not
+cached on its own: its cache would keep the rcmbench kernels it calls as they were when it was
+written, which no change of rcmbench drops. The step composed with it is cached, among the
+package's (named by the plug-in's source, :func:`parts_digest`), so a plug-in part compiles only
+when that step does, or when it is called from Python.
 
 :func:`inline_kernel` marks small helpers on the hot path: numba inlines them into their callers
 before optimising, so the reference counting of the arrays crossing the call is pruned.
@@ -107,7 +111,7 @@ class Kernel:
             if config.DISABLE_JIT and self._interpreted is not None:
                 self._dispatcher = self._interpreted
                 return self._dispatcher
-            opts = dict(cache=True, nogil=True, error_model="numpy")
+            opts = dict(cache=is_ours(self.py_func.__module__), nogil=True, error_model="numpy")
             if self.inline:
                 opts["inline"] = "always"
             # the dispatcher first (numba compiles at the first call, not here), then its callees:
@@ -175,6 +179,11 @@ def _bind_globals(fn) -> None:
                     setattr(value, attr, compiled)
 
 
+def is_ours(module_name: str) -> bool:
+    """Whether a module is this package's (its compiled code's caches are :func:`drop_stale_caches`'s)."""
+    return module_name == __package__ or module_name.startswith(f"{__package__}.")
+
+
 def source_digest(module_name: str) -> str:
     """The first 10 hex digits of the sha1 of a module's source file (of no bytes when it has none)."""
     module = sys.modules.get(module_name)
@@ -192,7 +201,7 @@ def parts_digest(bound: dict) -> str:
         for value in parts.values():
             if isinstance(value, Kernel):
                 module = value.py_func.__module__
-                if module != __package__ and not module.startswith(f"{__package__}."):
+                if not is_ours(module):
                     found.append(f"{module}:{source_digest(module)}")
                 visit(getattr(value, "parts", {}))
 
