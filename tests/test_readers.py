@@ -68,7 +68,7 @@ def _broken(folders, tmp_path, how: str):
         info.write_text("[1, 2, 3]")
     elif how == "no_scene":
         data = json.loads(info.read_text())
-        del data["scene"]
+        del data["scene"], data["scenario"]  # the scene, and the scenario that holds it too
         info.write_text(json.dumps(data))
     elif how == "missing_columns":
         pd.read_parquet(trace).drop(columns=["d_pivot", "pb_x"]).to_parquet(trace)

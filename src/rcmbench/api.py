@@ -64,13 +64,29 @@ class Result:
             "termination": {"reason": self.termination.reason, "t": self.termination.t, "detail": self.termination.detail},
             **({"events": self.info["events"]} if "events" in self.info else {}),
             "versions": versions(),
-            "units": {
-                "positions": "mm in {s}",
-                "joint angles": "rad",
-                "features": ", ".join(FEATURE_SETS[sc.features.set].units),
-                "time": "s",
-                "solve_us": "microseconds",
-            },
+            "units": self.units(),
+            # everything the run depended on (perturbations, termination limits, posture gain, ...), as
+            # validated: ``rcmbench.run(record["scenario"])`` runs it again
+            "scenario": sc.model_dump(mode="json"),
+        }
+
+    def units(self) -> dict:
+        """The unit of each kind of trace column (SPEC section 9), the features' by name."""
+        fs = FEATURE_SETS[self.scenario.features.set]
+        return {
+            "positions": "mm in {s}",
+            "joint angles": "rad",
+            "features": ", ".join(fs.units),
+            "time": "s",
+            "solve_us": "microseconds",
+            "joint velocities": "rad/s",
+            "lam": "fraction of the shaft length (1)",
+            "dlam": "1/s",
+            "feature columns": {f"s{i}": f"{name} [{unit}]" for i, (name, unit) in enumerate(zip(fs.names, fs.units), 1)},
+            "image points": "px",
+            "visible, solver_ok": "0 or 1",
+            "sigma_min": "smallest singular value of [J_t; J_rcm], rows in mixed units: compare within one "
+                         "feature set and RCM model",
         }
 
     def write(self, out_dir: str | Path, extra: Callable[[Path], object] | None = None) -> Path:

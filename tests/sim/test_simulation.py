@@ -120,6 +120,22 @@ def test_result_writes_parquet_and_run_json(tmp_path):
     assert info["termination"]["reason"] == "completed" and info["termination"]["t"] == pytest.approx(1.0)
 
 
+def test_a_run_json_holds_the_whole_scenario_and_running_it_again_gives_the_same_trace(tmp_path):
+    """Perturbations, termination limits and the posture gain are in run.json (``scenario``), so a run
+    folder alone reproduces its run; the units name every feature column."""
+    d = scenario_dict(trajectory=LINE, T=1.0, controller="qp1", perturbation={"image_noise_px": 2.0, "trocar_error_mm": 1.0},
+                      termination={"max_pivot": 3.0})
+    d["controller"]["posture_gain"] = 0.5
+    first = rcmbench.run(d)
+    info = json.loads((first.write(tmp_path / "run") / "run.json").read_text())
+    sc = info["scenario"]
+    assert sc["perturbation"]["image_noise_px"] == 2.0 and sc["perturbation"]["trocar_error_mm"] == 1.0
+    assert sc["termination"]["max_pivot"] == 3.0 and sc["controller"]["posture_gain"] == 0.5
+    again = rcmbench.run(sc).trace
+    pd.testing.assert_frame_equal(again.drop(columns="solve_us"), first.trace.drop(columns="solve_us"), check_exact=True)
+    assert info["units"]["feature columns"] == {"s1": "u_c [px]", "s2": "v_c [px]", "s3": "s3 [mm]", "s4": "alpha [deg]"}
+
+
 def test_same_scenario_twice_gives_identical_traces():
     d = scenario_dict(rcm=RCM_VARIANTS["RCM 3"], controller="qp3", trajectory=LINE)
     a, b = rcmbench.run(d).trace, rcmbench.run(d).trace
