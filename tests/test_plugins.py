@@ -69,3 +69,34 @@ def test_listing_shows_the_plugin_and_uninstalling_removes_it():
     finally:
         subprocess.run(pip + ["install", "--no-deps", "-e", str(PLUGIN)], check=True)
     assert "dls" in _list()
+
+
+def test_a_broken_or_misnamed_plugin_is_listed_with_why_and_refused_in_a_scenario(tmp_path):
+    """A plug-in whose class misses a part, or whose path does not load, is listed with the reason
+    while everything else is listed; a scenario naming it is refused as bad input (exit 2); a plug-in
+    under a bundled name is ignored, and the list says so."""
+    (tmp_path / "brokenplug.py").write_text(
+        "from rcmbench.control.base import Controller\n\n\n"
+        "class Unlabelled(Controller):\n    law = staticmethod(lambda *a: None)\n\n\n"
+        "class Impostor(Controller):\n    label = 'impostor'\n    law = staticmethod(lambda *a: None)\n")
+    info = tmp_path / "brokenplug-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: brokenplug\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[rcmbench.controllers]\nunlabelled = brokenplug:Unlabelled\n"
+                                           "nowhere = brokenplug:Nowhere\npi1 = brokenplug:Impostor\n")
+    env = {**os.environ, "PYTHONPATH": str(tmp_path), "COLUMNS": "250"}
+    listed = subprocess.run([sys.executable, "-m", "rcmbench.cli", "list"], capture_output=True, text=True, env=env)
+    assert listed.returncode == 0, listed.stderr
+    out = " ".join(listed.stdout.split())
+    assert "qp3" in out and "4dof" in out and "Traceback" not in listed.stderr
+    assert "controller 'unlabelled'" in out and "does not define: label" in out
+    assert "controller 'nowhere'" in out and "cannot load brokenplug:Nowhere" in out
+    assert "ignored: the plug-in controller 'pi1' from brokenplug" in out
+    scenario = tmp_path / "uses_it.toml"
+    text = (Path(rcmbench.__file__).parent / "data" / "scenarios" / "line_qp1_rcm2.toml").read_text()
+    scenario.write_text(text.replace('name = "qp1"', 'name = "unlabelled"'))
+    run = subprocess.run([sys.executable, "-m", "rcmbench.cli", "run", str(scenario), "--out", str(tmp_path / "run")],
+                         capture_output=True, text=True, env=env)
+    assert run.returncode == 2 and "Traceback" not in run.stderr, run.stderr
+    assert run.stderr.startswith("error:") and "does not define: label" in run.stderr, run.stderr
+    assert not (tmp_path / "run").exists()

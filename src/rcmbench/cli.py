@@ -166,17 +166,25 @@ def run_cmd(
 @app.command("list")
 def list_cmd() -> None:
     """List the registered RCM models, controllers, feature sets and bundled scenarios."""
-    from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS
+    from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS, PluginError
     from rcmbench.variants import all_variants
 
     source = lambda reg, k: f"plug-in ({reg.plugins[k]})" if k in reg.plugins else "rcmbench"  # noqa: E731
+    broken = []  # (kind, name, from, why): plug-ins listed with why they cannot be used, not fatal to the list
+
+    def loaded(reg):
+        for k in list(reg):
+            try:
+                yield k, reg[k]
+            except PluginError as e:
+                broken.append((reg.kind, k, source(reg, k), str(e)))
     t = Table(title="RCM models")
     t.add_column("name")
     t.add_column("model")
     t.add_column("rows")
     t.add_column("from")
     t.add_column("what")
-    for k, cls in RCM_MODELS.items():
+    for k, cls in loaded(RCM_MODELS):
         t.add_row(k, cls.label, "J u_dot <= v" if cls.inequality else "J u_dot = v", source(RCM_MODELS, k),
                   (cls.__doc__ or sys.modules[cls.__module__].__doc__ or cls.__module__).strip().splitlines()[0])
     _show(t)
@@ -192,7 +200,7 @@ def list_cmd() -> None:
     t.add_column("honours bounds")
     t.add_column("inequality rows")
     t.add_column("from")
-    for k, cls in CONTROLLERS.items():
+    for k, cls in loaded(CONTROLLERS):
         t.add_row(k, cls.label, "yes" if cls.bounded else "no", "yes" if cls.accepts_inequalities else "no",
                   source(CONTROLLERS, k))
     _show(t)
@@ -200,7 +208,7 @@ def list_cmd() -> None:
     t.add_column("name")
     t.add_column("features (units)")
     t.add_column("from")
-    for k, cls in FEATURE_SETS.items():
+    for k, cls in loaded(FEATURE_SETS):
         t.add_row(k, ", ".join(f"{n} [{u}]" for n, u in zip(cls.names, cls.units)), source(FEATURE_SETS, k))
     _show(t)
     from rcmbench.robot_files import BUNDLED_ARMS, arm_spec
@@ -226,6 +234,17 @@ def list_cmd() -> None:
     for n in bundled_names("sweeps"):
         t.add_row("sweep", n)
     _show(t)
+    if broken:
+        t = Table(title="Plug-ins that cannot be used (a scenario naming one is refused)")
+        for col in ("kind", "name", "from", "why"):
+            t.add_column(col)
+        for row in broken:
+            t.add_row(*row)
+        _show(t)
+    for reg in (RCM_MODELS, CONTROLLERS, FEATURE_SETS):
+        for k, dist in reg.refused.items():
+            console.print(f"ignored: the plug-in {reg.kind} '{k}' from {dist}: a plug-in cannot take a bundled "
+                          "name (rename its entry point)")
 
     console.print("motions (matrix, sweeps): " + ", ".join(MOTIONS))
 

@@ -26,8 +26,9 @@ REQUIRED = {
 }
 
 
-class PluginError(TypeError):
-    """A registered class does not implement its interface."""
+class PluginError(ValueError, TypeError):
+    """A registered class cannot be loaded or does not implement its interface (a ValueError, so a
+    scenario naming it is refused like any other bad input)."""
 
 
 def check_class(kind: str, name: str, cls) -> type:
@@ -63,24 +64,34 @@ class Registry(MutableMapping):
         self._loaded: dict[str, type] = {}
         self.bundled = frozenset(entries)
         self.plugins: dict[str, str] = {}  # name -> the distribution that registered it
+        self.refused: dict[str, str] = {}  # a bundled name a plug-in asked for -> that distribution
         self._load_entry_points()
 
     def _load_entry_points(self) -> None:
         """Add the entry points of this kind's group (their names and paths only: nothing imported)."""
         for ep in entry_points(group=GROUPS[self.kind]):
+            dist = ep.dist.name if ep.dist is not None else "?"
             if ep.name in self.bundled:
-                continue  # a plug-in cannot replace a bundled method under its name
+                self.refused[ep.name] = dist  # a plug-in cannot replace a bundled method under its name
+                continue
             self._paths[ep.name] = ep.value
-            self.plugins[ep.name] = ep.dist.name if ep.dist is not None else "?"
+            self.plugins[ep.name] = dist
 
     def __getitem__(self, name: str) -> type:
         if name not in self._paths:
             raise KeyError(f"unknown {self.kind} '{name}'; allowed: {', '.join(sorted(self._paths))}")
         if name not in self._loaded:
-            module, _, attr = self._paths[name].partition(":")
-            obj = import_module(module)
-            for part in attr.split("."):
-                obj = getattr(obj, part)
+            path = self._paths[name]
+            module, _, attr = path.partition(":")
+            try:
+                obj = import_module(module)
+                for part in attr.split("."):
+                    obj = getattr(obj, part)
+            except (ImportError, AttributeError) as e:
+                if name in self.bundled:
+                    raise
+                raise PluginError(f"{self.kind} '{name}' (from {self.plugins.get(name, 'a registration')}): cannot load "
+                                  f"{path}: {type(e).__name__}: {e}") from e
             self._loaded[name] = check_class(self.kind, name, obj)
         return self._loaded[name]
 

@@ -23,11 +23,14 @@ RCM_VARIANTS: dict[str, dict] = {
 def all_variants() -> dict[str, dict]:
     """:data:`RCM_VARIANTS`, and each RCM model registered by a plug-in under its name, with its
     ``example_options`` (what the matrix, the bench and ``rcmbench list`` run)."""
-    from rcmbench.registry import RCM_MODELS
+    from rcmbench.registry import RCM_MODELS, PluginError
 
     out = dict(RCM_VARIANTS)
     for name in RCM_MODELS.plugins:
-        out[name] = {"model": name, **RCM_MODELS[name].example_options}
+        try:
+            out[name] = {"model": name, **RCM_MODELS[name].example_options}
+        except PluginError:  # a broken plug-in runs nowhere: ``rcmbench list`` says why
+            continue
     return out
 
 
