@@ -71,6 +71,19 @@ def test_negative_gains(field, value):
     assert f"controller.gains.{field}" in str(p) and "greater than or equal to 0" in str(p)
 
 
+@pytest.mark.parametrize("value, where, what", [
+    (-1.0, "controller.gains.K_s", "greater than or equal to 0 (got -1.0)"),
+    ([1.0, -1.0, 1.0, 1.0], "controller.gains.K_s.1", "greater than or equal to 0 (got -1.0)"),
+    ("fast", "controller.gains.K_s", "a valid number (got 'fast')"),
+])
+def test_a_number_or_numbers_field_reports_the_form_given_only(value, where, what):
+    """K_s is a number or one per feature: a bad scalar is not also told it is no tuple, nor a bad tuple
+    that it is no number."""
+    d = scenario_dict()
+    d["controller"]["gains"] = {"K_s": value}
+    assert problems(d) == {where: f"Input should be {what}"}
+
+
 def test_weights_must_be_positive_and_sized():
     d = scenario_dict()
     d["controller"]["weights"] = {"W_s": [1.0, 1.0]}
@@ -127,6 +140,14 @@ def test_unknown_bundled_scene():
     d["scene"] = "nowhere"
     p = problems(d)
     assert "unknown bundled scene 'nowhere'" in p["scene"] and "default" in p["scene"]
+    with pytest.raises(ConfigError) as e:
+        validate_scenario(d, source="mine.toml")
+    assert e.value.source == "mine.toml"  # the file it came from, not "scenario"
+
+
+def test_a_name_that_is_no_file_and_no_bundled_scenario_lists_the_bundled_ones():
+    with pytest.raises(ConfigError, match="no bundled scenario so named; bundled: .*line_qp1_rcm2"):
+        load_scenario("line_qp1_rmc2")
 
 
 def test_square_target_cannot_define_alpha():

@@ -50,13 +50,17 @@ def test_index_lists_every_run_with_its_files(reproduction):
     out, _ = reproduction
     index = pd.read_csv(out / "index.csv")
     assert list(index.columns) == ["case", "run", "path", "rcm", "controller", "status"]
-    expected = [(c.id, n) for c in bundled_cases() for n in c.scenarios]
-    assert list(zip(index["case"], index["run"])) == expected
+    from rcmbench.vfi_study import study_cases
+
+    cases = [(c.id, n) for c in bundled_cases() for n in c.scenarios]
+    vfi = [(c.id, n) for c in study_cases() for n in c.scenarios]  # the VFI study's runs, the dt study's too
+    assert list(zip(index["case"], index["run"])) == cases + vfi
     md = (out / "report.md").read_text()
-    for path in index["path"]:
+    for case, path in zip(index["case"], index["path"]):
         assert (out / path / "trace.parquet").exists()
-        assert (out / path / "replay.html").stat().st_size > 10_000  # each run's replay, linked from the report
-        assert f"({path}/replay.html)" in md
+        if case != "vfi":
+            assert (out / path / "replay.html").stat().st_size > 10_000  # each case run's replay, linked from the report
+            assert f"({path}/replay.html)" in md
         info = json.loads((out / path / "run.json").read_text())
         for key in RUN_METRICS:
             assert key in info["metrics"], key

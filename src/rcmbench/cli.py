@@ -551,7 +551,7 @@ def _sweep_failures(rec) -> bool:
 
 @app.command("sweep")
 def sweep_cmd(
-    sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
+    sweep_file: Path = typer.Argument(..., help="Sweep TOML file, or a bundled sweep's name (rcmbench list)."),
     out: Path = typer.Option(Path("sweep"), "--out", help="Output folder (re-running resumes)."),
     workers: int = typer.Option(None, min=1, help="Local worker processes (default: all cores)."),
     scheduler: str = typer.Option(None, help="Dask scheduler address, e.g. tcp://HOST:8786."),

@@ -537,10 +537,41 @@ def bundled_names(kind: Literal["scenes", "scenarios", "cases", "sweeps"]) -> li
     return sorted(p.stem for p in bundled_dir(kind).glob("*.toml"))
 
 
+def _union_branch(part) -> bool:
+    """A union member's label in an error's location (``constrained-float``, ``tuple[...]``), not a key."""
+    return isinstance(part, str) and not part.isidentifier()
+
+
+def _relevant(errors: list[dict]) -> list[dict]:
+    """Of the errors of a field typed "a number or a tuple of numbers", those of the member the input
+    meant (a scalar given: not "should be a valid tuple"; a tuple given: not "should be a number")."""
+
+    def branch_at(loc) -> int:  # where a union member's label is in loc (-1: none)
+        for i in (len(loc) - 1, len(loc) - 2):
+            if i >= 0 and _union_branch(loc[i]):
+                return i
+        return -1
+
+    sequence_given: dict[tuple, bool] = {}  # field -> whether its value is a sequence
+    for e in errors:
+        at = branch_at(e["loc"])
+        if at == len(e["loc"]) - 1:  # an error on the field's whole value
+            key = e["loc"][:at]
+            sequence_given[key] = sequence_given.get(key, False) or isinstance(e.get("input"), (list, tuple))
+    out = []
+    for e in errors:
+        at = branch_at(e["loc"])
+        key = e["loc"][:at] if at >= 0 else None
+        if key in sequence_given and sequence_given[key] != ("[" in e["loc"][at]):
+            continue  # the member the input was not meant for
+        out.append(e)
+    return out or errors
+
+
 def _format_errors(err: ValidationError, model: type[BaseModel]) -> list[tuple[str, str]]:
     problems = []
-    for e in err.errors():
-        loc = ".".join(str(p) for p in e["loc"] if not (isinstance(p, str) and p in _DISCRIMINATED))
+    for e in _relevant(err.errors()):
+        loc = ".".join(str(p) for p in e["loc"] if not (isinstance(p, str) and (p in _DISCRIMINATED or _union_branch(p))))
         msg = e["msg"]
         if e["type"] == "extra_forbidden":
             allowed = _allowed_keys(model, e["loc"][:-1])
@@ -673,7 +704,10 @@ def validate_scenario(data: dict, source: str = "scenario", base_dir: Path | Non
     data = dict(data)
     scene = data.get("scene")
     if isinstance(scene, str):
-        scene_path = resolve_scene_path(scene, base_dir)
+        try:
+            scene_path = resolve_scene_path(scene, base_dir)
+        except ConfigError as e:
+            raise ConfigError(source, e.problems) from None
         try:
             data["scene"] = _read_toml(scene_path)
         except ConfigError as e:
@@ -688,11 +722,20 @@ def validate_scenario(data: dict, source: str = "scenario", base_dir: Path | Non
         raise ConfigError(source, _format_errors(e, ScenarioConfig)) from None
 
 
-def load_scenario(path: str | Path) -> ScenarioConfig:
-    """Read and validate a scenario TOML file (or a bundled scenario name)."""
+def file_or_bundled(path: str | Path, kind: Literal["scenarios", "sweeps"]) -> Path:
+    """``path``, or the bundled file of ``kind`` so named when ``path`` has no suffix and is no file;
+    a name that is neither: ConfigError listing the bundled names."""
     p = Path(path)
     if not p.suffix and not p.exists():
-        candidate = bundled_dir("scenarios") / f"{path}.toml"
+        candidate = bundled_dir(kind) / f"{p}.toml"
         if candidate.exists():
-            p = candidate
+            return candidate
+        raise ConfigError(str(p), [("(file)", f"no such file, and no bundled {kind[:-1]} so named; bundled: "
+                                             f"{', '.join(bundled_names(kind))}")])
+    return p
+
+
+def load_scenario(path: str | Path) -> ScenarioConfig:
+    """Read and validate a scenario TOML file (or a bundled scenario name)."""
+    p = file_or_bundled(path, "scenarios")
     return validate_scenario(_read_toml(p), source=str(p), base_dir=p.parent)

@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import shutil
 import time
-import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +19,7 @@ import pandas as pd
 
 from rcmbench.api import Result, run
 from rcmbench.calibrate import initial_conditions, plausible
+from rcmbench.case_runs import run_cases, write_index
 from rcmbench.cases import Case, arm_cases, base_case_id, bundled_cases
 from rcmbench.config import validate_scenario
 from rcmbench.report import figures as F
@@ -44,33 +44,6 @@ class Reproduction:
     vfi: object = None  # :class:`rcmbench.vfi_study.VfiStudy` (UR5 only)
     robustness: dict | None = None  # :func:`read_robustness` of a robustness folder, when one was given
     wall_time_s: float = 0.0
-
-
-def run_cases(cases: list[Case], out: Path, progress=None):
-    """Run every case's runs into ``out``; ``progress(name)`` after each run, whatever its outcome."""
-    results, errors, rows = {}, {}, []
-    for case in cases:
-        for name, sc in case.scenarios.items():
-            run_dir = out / case.id / name
-            status = ""
-            try:
-                r = run(sc)
-                r.write(run_dir)
-                results[(case.id, name)] = r
-                status = r.termination.reason
-            except Exception as e:  # a broken run is recorded, never fatal
-                errors[(case.id, name)] = "".join(traceback.format_exception_only(type(e), e)).strip()
-                status = f"error: {errors[(case.id, name)]}"
-            rows.append({"case": case.id, "run": name, "path": f"{case.id}/{name}", "rcm": sc.rcm.model,
-                         "controller": sc.controller.name, "status": status})
-            if progress is not None:
-                progress(f"{case.id}/{name}")
-    return results, errors, rows
-
-
-def write_index(rows: list[dict], out: Path) -> None:
-    out.mkdir(parents=True, exist_ok=True)
-    pd.DataFrame(rows, columns=["case", "run", "path", "rcm", "controller", "status"]).to_csv(out / "index.csv", index=False)
 
 
 def _views(results, errors, cases: list[Case] | None = None) -> dict:
@@ -574,7 +547,6 @@ def _reproduce_into(out: Path, progress, cases: list[Case], replays: bool, scope
         errors.update(f_errors)
         rows += f_rows
         rep.flexible = {"cases": flex, "dropped": dropped}
-    write_index(rows, out)
     (out / "claims.json").write_text(json.dumps([c.as_json() for c in claims], indent=2) + "\n")
     if len(rep.by_robot) > 1:
         (out / "claims_by_robot.json").write_text(json.dumps(
@@ -585,6 +557,8 @@ def _reproduce_into(out: Path, progress, cases: list[Case], replays: bool, scope
         from rcmbench.vfi_study import vfi_study
 
         rep.vfi = vfi_study(out, progress)
+        rows += rep.vfi.index
+    write_index(rows, out)
     rep.replays = write_replays(results, out) if replays else {}
     figs = make_figures(main + flex, results, out / "figures")
     rep.figures = [p for v in figs.values() for p, _ in v]

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rcmbench.api import run
-from rcmbench.cases import load_case
+from rcmbench.case_runs import run_cases
+from rcmbench.cases import Case, load_case
 from rcmbench.config import bundled_dir, validate_scenario
 
 DT_STUDY = (0.1, 0.01, 0.001)  # [s] control periods of the discretisation study (line, QP 2, r_max = 1 mm)
@@ -26,6 +26,7 @@ FEATURES = (("u_c", "px"), ("v_c", "px"), ("s3", "mm"), ("alpha", "deg"))
 class VfiStudy:
     rows: list[dict] = field(default_factory=list)  # one per run of vfi.toml
     dt_rows: list[dict] = field(default_factory=list)  # the discretisation study
+    index: list[dict] = field(default_factory=list)  # index.csv's rows of every run (a failed one too)
 
 
 def _row(name: str, sc, r) -> dict:
@@ -44,31 +45,33 @@ def _row(name: str, sc, r) -> dict:
     return row
 
 
+def study_cases() -> tuple[Case, Case]:
+    """The study's two sets of runs, each as a case with id ``vfi``: the runs of ``cases/vfi.toml``, and
+    the line at r_max = 1 mm with each control period of :data:`DT_STUDY`."""
+    case = load_case(bundled_dir("cases") / "vfi.toml")
+    base = case.scenarios["line_vfi_1p0"].model_dump()
+    dt_runs = {}
+    for dt in DT_STUDY:
+        name = f"line_vfi_1p0_dt{dt:g}"
+        dt_runs[name] = validate_scenario(dict(base, dt=dt, name=name))
+    return case, Case(case.spec, dt_runs, case.source)
+
+
 def vfi_study(out: Path | None = None, progress=None) -> VfiStudy:
     """Run the study; with ``out``, each run's folder goes to ``out/vfi/<run>``; ``progress(name)``
-    after each run (:func:`study_size` of them)."""
-    case = load_case(bundled_dir("cases") / "vfi.toml")
+    after each run (:func:`study_size` of them). A run that fails is in :attr:`VfiStudy.index` with
+    its error and in neither table."""
     study = VfiStudy()
-    for name, sc in case.scenarios.items():
-        r = run(sc)
-        if out is not None:
-            r.write(Path(out) / "vfi" / name)
-        study.rows.append(_row(name, sc, r))
-        if progress is not None:
-            progress(f"vfi/{name}")
-    base = case.scenarios["line_vfi_1p0"].model_dump()
-    for dt in DT_STUDY:
-        d = dict(base, dt=dt, name=f"line_vfi_1p0_dt{dt:g}")
-        sc = validate_scenario(d)
-        study.dt_rows.append(_row(d["name"], sc, run(sc)))
-        if progress is not None:
-            progress(f"vfi/{d['name']}")
+    for rows, case in zip((study.rows, study.dt_rows), study_cases()):
+        results, _, index = run_cases([case], out, progress)
+        rows += [_row(name, case.scenarios[name], r) for (_, name), r in results.items()]
+        study.index += index
     return study
 
 
 def study_size() -> int:
     """How many runs :func:`vfi_study` makes."""
-    return len(load_case(bundled_dir("cases") / "vfi.toml").scenarios) + len(DT_STUDY)
+    return sum(len(c.scenarios) for c in study_cases())
 
 
 def effects(study: VfiStudy) -> list[str]:

@@ -212,11 +212,9 @@ def sweep_hash(specs: list[RunSpec]) -> str:
 
 def load_sweep(path: str | Path) -> SweepConfig:
     """A sweep TOML file, or the name of a bundled one (``image_noise``, ``trocar_error``, ...)."""
-    from rcmbench.config import bundled_dir
+    from rcmbench.config import file_or_bundled
 
-    path = Path(path)
-    if not path.suffix and not path.exists() and (bundled_dir("sweeps") / f"{path}.toml").exists():
-        path = bundled_dir("sweeps") / f"{path}.toml"
+    path = file_or_bundled(path, "sweeps")
     data = _read_toml(path)
     try:
         return SweepConfig.model_validate(data)
