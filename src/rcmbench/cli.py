@@ -31,6 +31,11 @@ if not console.is_terminal and "COLUMNS" not in os.environ:  # logs and CI: wide
 err_console = Console(stderr=True, width=None if Console(stderr=True).is_terminal else 180, markup=False, highlight=False)
 
 
+def _count(n: int, noun: str) -> str:
+    """``n`` and the noun, plural unless n is 1 (``1 motion``, ``3 pairs``)."""
+    return f"{n} {noun}" + ("" if n == 1 else "s")
+
+
 def _show(table: Table) -> None:
     """Print a table whole: as it is when it fits the terminal; else its columns wrap, and a table
     whose cells would still have to break inside words is stacked instead (one block per row, a
@@ -140,7 +145,7 @@ def summary_table(results, title: str = "Summary (RCM errors in {rcm}: x, y late
 
 @app.command("run")
 def run_cmd(
-    scenario: Path = typer.Argument(..., help="Scenario TOML file (or a bundled scenario name)."),
+    scenario: Path = typer.Argument(..., metavar="SCENARIO", help="Scenario TOML file (or a bundled scenario name)."),
     out: Path = typer.Option(Path("runs"), "--out", help="Folder for trace.parquet and run.json."),
     force: bool = typer.Option(False, "--force", help="Replace an earlier run folder at --out."),
 ) -> None:
@@ -186,7 +191,8 @@ def list_cmd() -> None:
     t.add_column("what")
     for k, cls in loaded(RCM_MODELS):
         t.add_row(k, cls.label, "J u_dot <= v" if cls.inequality else "J u_dot = v", source(RCM_MODELS, k),
-                  (cls.__doc__ or sys.modules[cls.__module__].__doc__ or cls.__module__).strip().splitlines()[0])
+                  (cls.__doc__ or sys.modules[cls.__module__].__doc__ or cls.__module__).strip().splitlines()[0]
+                  .replace("``", ""))
     _show(t)
     t = Table(title="RCM variants (the paper's, the VFI, plug-ins)")
     t.add_column("label")
@@ -311,7 +317,7 @@ def reproduce_cmd(
 
 @app.command("calibrate")
 def calibrate_cmd(
-    design: Path = typer.Argument(None, help="Design scene TOML (default: the bundled paper_design, or paper_design_ROBOT)."),
+    design: Path = typer.Argument(None, metavar="DESIGN", help="Design scene TOML (default: the bundled paper_design, or paper_design_ROBOT)."),
     out: Path = typer.Option(None, "--out", help="Write the calibrated scene here (default: print only)."),
     robot: str = typer.Option("ur5", "--robot", help="ur5: fit q0, view angle and target yaw; another bundled arm "
                                                      "(ur10, panda, xarm7): fit its q0 to the UR5 paper scene's camera pose."),
@@ -551,7 +557,7 @@ def _sweep_failures(rec) -> bool:
 
 @app.command("sweep")
 def sweep_cmd(
-    sweep_file: Path = typer.Argument(..., help="Sweep TOML file, or a bundled sweep's name (rcmbench list)."),
+    sweep_file: Path = typer.Argument(..., metavar="SWEEP", help="Sweep TOML file, or a bundled sweep's name (rcmbench list)."),
     out: Path = typer.Option(Path("sweep"), "--out", help="Output folder (re-running resumes)."),
     workers: int = typer.Option(None, min=1, help="Local worker processes (default: all cores)."),
     scheduler: str = typer.Option(None, help="Dask scheduler address, e.g. tcp://HOST:8786."),
@@ -575,8 +581,9 @@ def sweep_cmd(
         _show(summary_table([r]))
         return
     _checked(prepare_folder, out, specs, restart)
-    console.print(f"{cfg.name}: {len(specs)} runs ({len(cfg.motions)} motions x {len(cfg.pairs)} pairs x "
-                  f"{cfg.grid_size()} grid points x {cfg.repetitions} repetitions)")
+    console.print(f"{cfg.name}: {_count(len(specs), 'run')} ({_count(len(cfg.motions), 'motion')} x "
+                  f"{_count(len(cfg.pairs), 'pair')} x {_count(cfg.grid_size(), 'grid point')} x "
+                  f"{_count(cfg.repetitions, 'repetition')})")
     done = 0 if restart else len(specs) - len(pending(specs, out))
     res = _run_sweep_with_progress(len(specs), lambda tick: run_sweep(cfg, out, workers, scheduler, progress=tick, specs=specs,
                                                                       restart=restart), done)
@@ -744,7 +751,7 @@ def throughput_cmd(
 
 @app.command("export")
 def export_cmd(
-    run_dirs: list[Path] = typer.Argument(..., help="Run folder(s) with trace.parquet and run.json (several: overlaid)."),
+    run_dirs: list[Path] = typer.Argument(..., metavar="RUN_DIR", help="Run folder(s) with trace.parquet and run.json (several: overlaid)."),
     html: Path = typer.Option(None, "--html", help="Write the replay as one HTML file that plays offline (viser's page with the scene inside)."),
     gif: Path = typer.Option(None, "--gif", help="Write a GIF of the replay's 3-D view beside the camera image (first run; needs the video extra)."),
     mp4: Path = typer.Option(None, "--mp4", help="Write an MP4 of the same (first run; needs the video extra)."),
@@ -797,7 +804,7 @@ def export_cmd(
 
 @app.command("view")
 def view_cmd(
-    run_dirs: list[Path] = typer.Argument(..., help="Run folder(s); several are overlaid in their own colours."),
+    run_dirs: list[Path] = typer.Argument(..., metavar="RUN_DIR", help="Run folder(s); several are overlaid in their own colours."),
     port: int = typer.Option(8765, help="Port on 127.0.0.1 (0: any free port)."),
     browser: bool = typer.Option(True, "--browser/--no-browser", help="Open the default browser."),
     stride: int = typer.Option(1, min=1, help="Use every n-th step."),
@@ -856,7 +863,7 @@ def _play_scenario(scenario: str | None, robot: str | None):
 
 @app.command("play")
 def play_cmd(
-    scenario: str = typer.Argument(None, help="Scenario to start from (bundled name or TOML file); default: the "
+    scenario: str = typer.Argument(None, metavar="SCENARIO", help="Scenario to start from (bundled name or TOML file); default: the "
                                               "paper's line, RCM 2 with QP 1, on the calibrated paper scene."),
     robot: str = typer.Option(None, "--robot", help="Start on this bundled arm's paper scene (ur5, ur10, panda, xarm7)."),
     port: int = typer.Option(8080, help="Port on 127.0.0.1 (0: any free port)."),
