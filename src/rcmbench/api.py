@@ -87,7 +87,18 @@ class Result:
             "visible, solver_ok": "0 or 1",
             "sigma_min": "smallest singular value of [J_t; J_rcm], rows in mixed units: compare within one "
                          "feature set and RCM model",
+            "columns": column_units(list(self.trace.columns), fs.units),
         }
+
+    def write_trace(self, target) -> None:
+        """The trace as Parquet to ``target`` (a path or a binary buffer), each column's unit in the
+        file's schema metadata (key ``rcmbench.units``: a JSON object of column -> unit)."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        table = pa.Table.from_pandas(self.trace, preserve_index=False)
+        units = json.dumps(column_units(list(self.trace.columns), FEATURE_SETS[self.scenario.features.set].units))
+        pq.write_table(table.replace_schema_metadata({**(table.schema.metadata or {}), b"rcmbench.units": units}), target)
 
     def write(self, out_dir: str | Path, extra: Callable[[Path], object] | None = None) -> Path:
         """Write the run folder ``out_dir``: ``trace.parquet`` and ``run.json`` (and whatever
@@ -98,13 +109,37 @@ class Result:
         check_output_folder(out, "run", force=True, also_ours=is_run_folder)
 
         def fill(folder: Path) -> None:
-            self.trace.to_parquet(folder / "trace.parquet", index=False)
+            self.write_trace(folder / "trace.parquet")
             (folder / "run.json").write_text(json.dumps(json_safe(self.run_record()), indent=2, allow_nan=False) + "\n")
             if extra is not None:
                 extra(folder)
 
         write_folder(out, fill, command="run")
         return out
+
+
+_UNIT_PATTERNS = (  # (column pattern, unit) of the trace columns other than the features
+    (r"k", "step"), (r"t", "s"), (r"q\d+", "rad"), (r"dq\d+", "rad/s"), (r"lam", "1 (fraction of L_rod)"),
+    (r"dlam", "1/s"), (r"(pb|pe|pc|ptro|prcm|ercm|ptar|v\d)_[xyz]|ercm_r[xyz]|d_pivot", "mm"),
+    (r"Rc_\d\d", "1"), (r"img\d_[uv]", "px"), (r"visible|solver_ok", "1 (true/false)"), (r"solve_us", "us"),
+    (r"sigma_min", "mixed (rows of [J_t; J_rcm])"),
+)
+
+
+def column_units(columns: list[str], feature_units) -> dict[str, str]:
+    """Each trace column's unit (SPEC section 9); ``feature_units`` those of ``s1..sM`` (and ``sd``).
+    A column of no known kind: ValueError."""
+    import re
+
+    units = {}
+    for c in columns:
+        if m := re.fullmatch(r"sd?(\d+)", c):
+            units[c] = feature_units[int(m.group(1)) - 1]
+            continue
+        units[c] = next((u for pattern, u in _UNIT_PATTERNS if re.fullmatch(pattern, c)), None)
+        if units[c] is None:
+            raise ValueError(f"trace column {c!r} has no unit stated")
+    return units
 
 
 def is_run_folder(folder: Path) -> bool:

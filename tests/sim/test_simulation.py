@@ -136,6 +136,20 @@ def test_a_run_json_holds_the_whole_scenario_and_running_it_again_gives_the_same
     assert info["units"]["feature columns"] == {"s1": "u_c [px]", "s2": "v_c [px]", "s3": "s3 [mm]", "s4": "alpha [deg]"}
 
 
+def test_every_trace_column_has_its_unit_in_run_json_and_in_the_parquet_file(tmp_path):
+    import pyarrow.parquet as pq
+
+    r = rcmbench.run(scenario_dict(features="2dof", T=0.5))
+    out = r.write(tmp_path / "run")
+    in_file = json.loads(pq.read_schema(out / "trace.parquet").metadata[b"rcmbench.units"])
+    assert in_file == json.loads((out / "run.json").read_text())["units"]["columns"]
+    assert list(in_file) == list(r.trace.columns)
+    expected = {"t": "s", "q1": "rad", "dq6": "rad/s", "s1": "px", "sd2": "px", "d_pivot": "mm", "ercm_rz": "mm",
+                "img4_v": "px", "Rc_33": "1", "solve_us": "us", "dlam": "1/s"}
+    assert {c: in_file[c] for c in expected} == expected
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "trace.parquet"), r.trace)  # pandas reads it as before
+
+
 def test_same_scenario_twice_gives_identical_traces():
     d = scenario_dict(rcm=RCM_VARIANTS["RCM 3"], controller="qp3", trajectory=LINE)
     a, b = rcmbench.run(d).trace, rcmbench.run(d).trace

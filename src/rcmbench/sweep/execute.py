@@ -59,7 +59,7 @@ def run_one(spec: RunSpec, runner: Callable | None = None) -> dict:
             import io
 
             buf = io.BytesIO()
-            result.trace.to_parquet(buf, index=False)
+            result.write_trace(buf)
             record["_trace"] = buf.getvalue()
     except Exception as e:  # recorded, never fatal to the sweep
         record.update(status="error", error="".join(traceback.format_exception_only(type(e), e)).strip(), metrics={})
