@@ -184,6 +184,28 @@ def test_non_finite_command_stops_the_run_instead_of_raising(monkeypatch):
     assert r.termination.reason == "non_finite"
     assert r.termination.t == pytest.approx(0.3)
     assert len(r.trace) == 4
+    assert r.termination.detail.startswith("non-finite u_dot[0], u_dot[1]")  # says which entries
+
+
+def test_a_feature_set_giving_nan_ends_the_run_naming_that_feature():
+    from rcmbench.registry import FEATURE_SETS
+    from rcmbench.vision.features import Features4Dof, polygon_feature_set
+
+    def no_alpha(Xc, uv, s_prev, params, cJ_c):
+        s, J_s, J_t = polygon_feature_set(Xc, uv, s_prev, params, cJ_c)
+        s = s.copy()
+        s[3] = np.nan
+        return s, J_s, J_t
+
+    class NoAlpha(Features4Dof):
+        features = staticmethod(no_alpha)
+
+    FEATURE_SETS["no_alpha"] = NoAlpha
+    try:
+        r = rcmbench.run(scenario_dict(features="no_alpha", T=1.0))
+    finally:
+        del FEATURE_SETS["no_alpha"]
+    assert r.termination.reason == "non_finite" and r.termination.detail == "non-finite feature alpha"
 
 
 def test_qp_fallback_steps_are_flagged_in_the_trace():

@@ -167,6 +167,14 @@ class Simulation:
         """``max(-udot_max, (u_min - u)/dt) <= u_dot <= min(udot_max, (u_max - u)/dt)``."""
         return velocity_bounds(u, self.u_min, self.u_max, self.udot_max, self.scenario.dt)
 
+    def _non_finite(self, row: np.ndarray, u_dot: np.ndarray) -> str:
+        """Which features and command entries are not finite (the detail of a ``non_finite`` end)."""
+        i_s = self._index["s1"]
+        names = [n for n, v in zip(self.features.names, row[i_s : i_s + self.features.n]) if not np.isfinite(v)]
+        bad_u = [f"u_dot[{i}]" for i in np.flatnonzero(~np.isfinite(u_dot))]
+        what = ", ".join([f"feature {n}" for n in names] + bad_u) or "the command or the features"
+        return f"non-finite {what}"
+
     def advance(self, u: np.ndarray, t: float, s_prev, row: np.ndarray, k: int, lost: int, clock: list | None = None) -> Advance:
         """One step of the loop at state ``u``, time ``t`` [s]: the control step (trace row ``k`` into
         ``row``), then the checks that end a run, in the order SPEC section 2 gives them."""
@@ -190,7 +198,7 @@ class Simulation:
             finite = bool(np.isfinite(res.u_dot).all() and np.isfinite(row[i_s : i_s + nf]).all())
         end = None
         if not finite:
-            end = Termination("non_finite", t, "non-finite control or features")
+            end = Termination("non_finite", t, self._non_finite(row, res.u_dot))
         elif status is SolveStatus.FAILED:
             end = Termination("solver_breakdown", t, res.note)
         else:
