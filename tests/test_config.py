@@ -105,7 +105,8 @@ def test_unknown_rcm_model_lists_the_registry():
 
 def test_unknown_trajectory_kind():
     p = problems(scenario_dict(trajectory={"kind": "spiral"}))
-    assert "trajectory" in p and "'static', 'line', 'helix', 'waypoints'" in p["trajectory"]
+    assert "'static', 'line', 'helix', 'waypoints'" in p["trajectory.kind"]  # the key that is wrong
+    assert "trajectory.kind" in problems(scenario_dict(trajectory={"start": [0.0, 0.0, 0.0]}))  # or missing
 
 
 def test_unknown_feature_set():

@@ -573,6 +573,8 @@ def _format_errors(err: ValidationError, model: type[BaseModel]) -> list[tuple[s
     for e in _relevant(err.errors()):
         loc = ".".join(str(p) for p in e["loc"] if not (isinstance(p, str) and (p in _DISCRIMINATED or _union_branch(p))))
         msg = e["msg"]
+        if e["type"] in ("union_tag_invalid", "union_tag_not_found"):  # the tag's own key: trajectory.kind
+            loc = ".".join(x for x in (loc, str(e.get("ctx", {}).get("discriminator", "")).strip("'")) if x)
         if e["type"] == "extra_forbidden":
             allowed = _allowed_keys(model, e["loc"][:-1])
             msg = "unknown key" + (f"; allowed: {', '.join(allowed)}" if allowed else "")
