@@ -100,3 +100,8 @@ def test_a_broken_or_misnamed_plugin_is_listed_with_why_and_refused_in_a_scenari
     assert run.returncode == 2 and "Traceback" not in run.stderr, run.stderr
     assert run.stderr.startswith("error:") and "does not define: label" in run.stderr, run.stderr
     assert not (tmp_path / "run").exists()
+    matrix = subprocess.run([sys.executable, "-c", "from rcmbench.sweep.pipeline import matrix_config\n"
+                             "print(sorted({p.controller for p in matrix_config(['line']).pairs}))\n"
+                             "matrix_config(['line'], controllers=['unlabelled'])"], capture_output=True, text=True, env=env)
+    assert "'qp1'" in matrix.stdout and "unlabelled" not in matrix.stdout  # left out of a matrix over every method
+    assert "ConfigError" in matrix.stderr and "does not define: label" in matrix.stderr  # refused when named

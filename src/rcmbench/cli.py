@@ -171,18 +171,15 @@ def run_cmd(
 @app.command("list")
 def list_cmd() -> None:
     """List the registered RCM models, controllers, feature sets and bundled scenarios."""
-    from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS, PluginError
+    from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS
     from rcmbench.variants import all_variants
 
     source = lambda reg, k: f"plug-in ({reg.plugins[k]})" if k in reg.plugins else "rcmbench"  # noqa: E731
-    broken = []  # (kind, name, from, why): plug-ins listed with why they cannot be used, not fatal to the list
+    registries = (RCM_MODELS, CONTROLLERS, FEATURE_SETS)
+    unusable = {reg.kind: reg.broken() for reg in registries}  # listed with why, not fatal to the list
 
     def loaded(reg):
-        for k in list(reg):
-            try:
-                yield k, reg[k]
-            except PluginError as e:
-                broken.append((reg.kind, k, source(reg, k), str(e)))
+        return ((k, reg[k]) for k in reg if k not in unusable[reg.kind])
     t = Table(title="RCM models")
     t.add_column("name")
     t.add_column("model")
@@ -240,14 +237,15 @@ def list_cmd() -> None:
     for n in bundled_names("sweeps"):
         t.add_row("sweep", n)
     _show(t)
-    if broken:
+    if any(unusable.values()):
         t = Table(title="Plug-ins that cannot be used (a scenario naming one is refused)")
         for col in ("kind", "name", "from", "why"):
             t.add_column(col)
-        for row in broken:
-            t.add_row(*row)
+        for reg in registries:
+            for k, why in unusable[reg.kind].items():
+                t.add_row(reg.kind, k, source(reg, k), why)
         _show(t)
-    for reg in (RCM_MODELS, CONTROLLERS, FEATURE_SETS):
+    for reg in registries:
         for k, dist in reg.refused.items():
             console.print(f"ignored: the plug-in {reg.kind} '{k}' from {dist}: a plug-in cannot take a bundled "
                           "name (rename its entry point)")
@@ -612,6 +610,10 @@ def matrix_cmd(
         specs = expand(config)
     except ConfigError as e:
         _fail_config(e)
+    from rcmbench.registry import CONTROLLERS
+
+    for why in CONTROLLERS.broken().values():
+        console.print(f"left out (rcmbench list says why): {why}")
     _checked(prepare_folder, out, specs, restart)
     res = _run_sweep_with_progress(len(specs), lambda tick: run_matrix(out, names, workers, scheduler, progress=tick,
                                                                        specs=specs, restart=restart, config=config),

@@ -95,6 +95,17 @@ class Registry(MutableMapping):
             self._loaded[name] = check_class(self.kind, name, obj)
         return self._loaded[name]
 
+    def broken(self) -> dict[str, str]:
+        """The registered names whose class cannot be used (it does not load or misses a part of its
+        interface), with why: what ``rcmbench list`` shows and a matrix over every method leaves out."""
+        out = {}
+        for name in list(self._paths):
+            try:
+                self[name]
+            except PluginError as e:
+                out[name] = str(e)
+        return out
+
     def __setitem__(self, name: str, target) -> None:
         if not isinstance(target, str):
             check_class(self.kind, name, target)

@@ -148,12 +148,16 @@ def matrix_config(motions=MATRIX_MOTIONS, name: str = "matrix", overrides: dict 
         bad = [n for n in names or () if n not in allowed]
         if bad:
             raise ConfigError("matrix", [(what, f"unknown {what}(s) {bad}; allowed: {', '.join(allowed)}")])
+    unusable = CONTROLLERS.broken()  # a plug-in that cannot be used: refused when named, else left out
+    named = [n for n in controllers or () if n in unusable]
+    if named:
+        raise ConfigError("matrix", [("controller", unusable[n]) for n in named])
     pairs = []
     for label, rcm in known.items():
         if variants and label not in variants:
             continue
         for ctrl in CONTROLLERS:
-            if controllers and ctrl not in controllers:
+            if controllers and ctrl not in controllers or ctrl in unusable:
                 continue
             try:
                 validate_scenario(motion_scenario("line", rcm, ctrl))
