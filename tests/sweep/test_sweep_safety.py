@@ -198,3 +198,39 @@ def test_pool_workers_die_with_their_parent(tmp_path):
             parent.kill()
         for w in _children(parent.pid):
             os.kill(w, signal.SIGKILL)
+
+
+def test_ctrl_c_during_a_pool_sweep_ends_it_at_once_and_cleanly(tmp_path):
+    """A terminal's Ctrl-C reaches the sweep and its workers (one process group): the sweep says it was
+    interrupted and exits 130, within a run's time, without worker tracebacks, and resuming finishes
+    it. Before the workers left SIGINT to their parent, about one interrupt in twelve hung."""
+    sweep = tmp_path / "noise.toml"
+    sweep.write_text(textwrap.dedent("""
+        name = "noise"
+        repetitions = 20
+        motions = ["static_2dof"]
+        [[pairs]]
+        rcm = "RCM 2"
+        controller = "qp1"
+        [grid]
+        image_noise_px = [0.0, 1.0, 2.0, 4.0]
+    """))
+    out = tmp_path / "out"
+    cli = [sys.executable, "-m", "rcmbench.cli", "sweep", str(sweep), "--out", str(out), "--workers", "2"]
+    for after in (1, 4, 9, 16):  # interrupt at different points of the sweep
+        p = subprocess.Popen(cli, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            deadline = time.time() + 120
+            while time.time() < deadline and len(list((out / "runs").glob("*/run.json"))) < after and p.poll() is None:
+                time.sleep(0.05)
+            os.killpg(p.pid, signal.SIGINT)  # as a terminal does: the sweep and its workers
+            stdout, stderr = p.communicate(timeout=60)  # a hang fails here
+        finally:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGKILL)
+        if p.returncode == 0:  # it had finished before the interrupt
+            break
+        assert p.returncode == 130 and "interrupted" in stdout, (p.returncode, stdout, stderr)
+        assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
+    done = subprocess.run(cli, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and len(list((out / "runs").glob("*/run.json"))) == 80, done.stdout + done.stderr

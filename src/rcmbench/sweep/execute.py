@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import signal
 import threading
 import time
 import traceback
@@ -180,28 +181,61 @@ def open_runner(workers: int | None = None, scheduler=None):
         r.close()
 
 
-def _exit_with_parent(parent: int) -> None:
-    """Pool worker initializer: end this worker as soon as the process that started it is gone."""
+def _exit_with_parent(parent: int, stop) -> None:
+    """Pool worker initializer: end this worker as soon as the process that started it is gone or sets
+    ``stop`` (an interrupted sweep: the worker's run is dropped, the parent writes every result), and
+    leave Ctrl-C to the parent. A terminal's Ctrl-C reaches the whole process group: a worker that took
+    it mid-run handed it back as the run's result, or died with a traceback; and an executor shut down
+    while interrupted could leave a worker waiting for work while its parent waited for it to exit."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(0.5)
+        while os.getppid() == parent and not stop.wait(0.5):
+            pass
         os._exit(1)
 
     threading.Thread(target=watch, daemon=True, name="rcmbench-parent-watch").start()
 
 
-def _worker() -> ProcessPoolExecutor:
-    """One worker process of its own: its death breaks only its own executor, so the run it held is known."""
-    return ProcessPoolExecutor(max_workers=1, initializer=_exit_with_parent, initargs=(os.getpid(),))
+@contextlib.contextmanager
+def _forked():
+    """Ctrl-C held back while a process may be forked (an executor's first submit, multiprocessing's
+    resource tracker): Python runs its SIGINT handler in the main thread, also inside the at-fork hooks,
+    where it drops the KeyboardInterrupt, and a worker forked then would take it before its initializer
+    ignores it. A Ctrl-C meanwhile is raised once the fork is done."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if caught:
+            if previous in (signal.default_int_handler, signal.SIG_DFL):
+                raise KeyboardInterrupt
+            if callable(previous):
+                previous(signal.SIGINT, None)
+
+
+def _worker(stop) -> ProcessPoolExecutor:
+    """One worker process of its own: its death breaks only its own executor, so the run it held is known.
+    (Its queues may start multiprocessing's resource tracker, a fork: under :func:`_forked` too.)"""
+    with _forked():
+        return ProcessPoolExecutor(max_workers=1, initializer=_exit_with_parent, initargs=(os.getpid(), stop))
 
 
 class PoolRunner(Runner):
     """Local worker processes, one executor each (kept between calls of :meth:`run`)."""
 
     def __init__(self, workers: int):
+        import multiprocessing
+
         self.workers = workers
         self.pool: list[ProcessPoolExecutor] = []
+        with _forked():  # the event's semaphore may start multiprocessing's resource tracker (a fork)
+            self.stop = multiprocessing.Event()  # set when interrupted: every worker exits at once
 
     def run(self, todo, run_fn, take) -> None:
         if not todo:
@@ -211,14 +245,15 @@ class PoolRunner(Runner):
         # kernels once and caches them, and the other workers load them instead of compiling them each
         warm = not self.pool
         if warm:
-            self.pool = [_worker() for _ in range(self.workers)]
+            self.pool = [_worker(self.stop) for _ in range(self.workers)]
         pool = self.pool
         running: dict = {}  # future -> (worker index, spec)
 
         def submit(i: int) -> None:
             if queue:
                 spec = queue.popleft()
-                running[pool[i].submit(run_fn, spec)] = (i, spec)
+                with _forked():
+                    running[pool[i].submit(run_fn, spec)] = (i, spec)
 
         try:
             for i in range(1 if warm else len(pool)):
@@ -233,7 +268,7 @@ class PoolRunner(Runner):
                         record = failed_record(spec, "worker_died", "the worker process died during this run (killed or "
                                                                     "crashed); it runs again when the sweep is resumed")
                         pool[i].shutdown(wait=False, cancel_futures=True)
-                        pool[i] = _worker()
+                        pool[i] = _worker(self.stop)
                     except Exception as e:  # e.g. a record that cannot be pickled back
                         record = failed_record(spec, "error", "".join(traceback.format_exception_only(type(e), e)).strip())
                     take(record)
@@ -242,13 +277,16 @@ class PoolRunner(Runner):
                         warm = False
                         for j in range(1, len(pool)):
                             submit(j)
-        except BaseException:
-            self.close()
+        except BaseException:  # interrupted (or broken): the workers go now, mid-run or idle, and are waited for
+            self.stop.set()
+            self.close(wait=True)
             raise
 
-    def close(self) -> None:
+    def close(self, wait: bool = False) -> None:
+        """Shut the workers down (``wait``: until they are gone, so nothing of the pool is left for the
+        interpreter's exit to race with)."""
         for ex in self.pool:
-            ex.shutdown(wait=False, cancel_futures=True)
+            ex.shutdown(wait=wait, cancel_futures=True)
         self.pool = []
 
 
