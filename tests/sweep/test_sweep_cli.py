@@ -46,6 +46,14 @@ def test_matrix_rejects_an_unknown_motion(tmp_path):
     assert res.exit_code == 2 and "spiral" in res.output
 
 
+def test_a_matrix_with_no_motion_or_no_valid_pair_is_refused_in_one_line(tmp_path):
+    for args, what in ((["--motions", "", "--controller", "pi1"], "no motion given"),
+                       (["--motions", "line", "--rcm", "RCM 4 (VFI, 1 mm)", "--controller", "pi1"], "no valid pair")):
+        res = runner.invoke(app, ["matrix", *args, "--out", str(tmp_path / "m")])
+        assert res.exit_code == 2 and what in res.output and "Traceback" not in res.output, res.output
+        assert not (tmp_path / "m").exists()
+
+
 def test_throughput_prints_one_worker_and_all_cores():
     res = runner.invoke(app, ["throughput", "--runs", "4"])
     assert res.exit_code == 0, res.output

@@ -165,8 +165,12 @@ def matrix_config(motions=MATRIX_MOTIONS, name: str = "matrix", overrides: dict 
                 continue
             pairs.append(PairSpec(rcm=label, controller=ctrl))
     bad = [m for m in motions if m not in MOTIONS]
-    if bad:
-        raise ConfigError("matrix", [("motions", f"unknown motion(s) {bad}; allowed: {', '.join(MOTIONS)}")])
+    if bad or not motions:
+        what = f"unknown motion(s) {bad}" if bad else "no motion given"
+        raise ConfigError("matrix", [("motions", f"{what}; allowed: {', '.join(MOTIONS)}")])
+    if not pairs:
+        raise ConfigError("matrix", [("pairs", f"no valid pair of the RCM variants {variants or 'all'} and the "
+                                               f"controllers {controllers or 'all'} (rcmbench list shows which run together)")])
     return SweepConfig(name=name, motions=list(motions), pairs=pairs, overrides=overrides or {})
 
 
