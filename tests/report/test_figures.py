@@ -73,3 +73,28 @@ def test_a_saved_figure_is_cropped_to_its_ink_in_both_files(tmp_path):
     assert all(pad - 3 <= m <= pad + 3 for m in margins), (margins, pad)  # nothing cut, nothing left over
     box = [float(v) for v in pdf.read_bytes().split(b"/MediaBox [")[1].split(b"]")[0].split()]
     np.testing.assert_allclose([box[2] / 72.0, box[3] / 72.0], [w / PNG_DPI, h / PNG_DPI], atol=0.02)  # one box [in]
+
+
+def test_a_figure_interrupted_while_it_is_written_leaves_the_old_file(tmp_path, monkeypatch):
+    """Each file of :func:`save` is written atomically: a write that fails (or is interrupted) midway
+    leaves the earlier complete file, and no partial one."""
+    from pathlib import Path
+
+    import pytest
+    from matplotlib.figure import Figure
+
+    from rcmbench.report.figures import save
+
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    old = save(fig, tmp_path / "f")[0].read_bytes()
+
+    def broken(self, fname, **kw):
+        Path(fname).write_bytes(b"\x89PNG half")  # a partial file, then the interruption
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(Figure, "savefig", broken)
+    fig, ax = plt.subplots()
+    with pytest.raises(KeyboardInterrupt):
+        save(fig, tmp_path / "f")
+    assert (tmp_path / "f.png").read_bytes() == old and sorted(p.name for p in tmp_path.iterdir()) == ["f.pdf", "f.png"]

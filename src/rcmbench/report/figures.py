@@ -20,6 +20,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 from rcmbench.cases import Case  # noqa: E402
 from rcmbench.config import ScenarioConfig  # noqa: E402
+from rcmbench.outputs import write_with  # noqa: E402
 from rcmbench.scene.robot import LaparoscopeRobot  # noqa: E402
 from rcmbench.vision.camera import PinholeCamera  # noqa: E402
 from rcmbench.vision.features import desired_image_polygon  # noqa: E402
@@ -34,7 +35,7 @@ PNG_DPI = 110
 def save(fig, path: Path) -> list[Path]:
     """``fig`` as ``path``.png (PNG_DPI) and .pdf, both cropped to one tight box [in], laid out once
     (``bbox_inches="tight"``, and the placeholder ``tight_layout`` leaves, lay it out again for each
-    file); closes it."""
+    file), each file written atomically (an interrupted write leaves the old file or none); closes it."""
     path.parent.mkdir(parents=True, exist_ok=True)
     if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):  # tight_layout() has placed the axes
         fig.set_layout_engine(None)
@@ -43,8 +44,8 @@ def save(fig, path: Path) -> list[Path]:
     out = []
     for ext in ("png", "pdf"):
         p = path.with_suffix(f".{ext}")
-        fig.savefig(p, dpi=PNG_DPI if ext == "png" else None, bbox_inches=box,
-                    metadata={"CreationDate": None} if ext == "pdf" else None)
+        write_with(p, lambda tmp, ext=ext: fig.savefig(tmp, dpi=PNG_DPI if ext == "png" else None, bbox_inches=box,
+                                                       metadata={"CreationDate": None} if ext == "pdf" else None))
         out.append(p)
     plt.close(fig)
     return out
