@@ -128,6 +128,7 @@ def test_an_unreachable_scheduler_is_a_clean_error(tmp_path, monkeypatch):
     with pytest.raises(SchedulerError, match="cannot reach the Dask scheduler"):
         run_sweep(cfg(), tmp_path / "a", scheduler="tcp://127.0.0.1:9", plots=False)
     assert time.perf_counter() - t0 < 60  # a bound on a hang, not a speed figure
+    assert not (tmp_path / "a").exists() or not any((tmp_path / "a").iterdir())  # the folder is not taken
     f = sweep_file(tmp_path, 'name = "t"\nmotions = ["static_2dof"]\n[[pairs]]\nrcm = "RCM 2"\ncontroller = "qp1"\n')
     res = invoke("sweep", f, "--out", tmp_path / "b", "--scheduler", "tcp://127.0.0.1:9")
     assert res.exit_code == 2 and "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in res.output
