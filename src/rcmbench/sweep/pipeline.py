@@ -13,7 +13,7 @@ import pandas as pd
 from rcmbench.config import ConfigError, validate_scenario
 from rcmbench.motions import MOTIONS, motion_scenario
 from rcmbench.registry import CONTROLLERS
-from rcmbench.sweep.execute import execute, load_records, metrics_table, open_runner, run_one
+from rcmbench.sweep.execute import connect, execute, load_records, metrics_table, run_one
 from rcmbench.outputs import OutputError, check_output_folder, write_file, write_marker
 from rcmbench.sweep.spec import PairSpec, SweepConfig, expand, sweep_hash
 from rcmbench.sweep.summary import matrix_heatmaps, summarize, sweep_plots, write_tables
@@ -105,6 +105,20 @@ def enter_folder(out: Path, specs: list, restart: bool, digest: str) -> None:
         _discard(out)
 
 
+@contextlib.contextmanager
+def _reached(scheduler):
+    """A Dask scheduler address connected to (SchedulerError if it cannot be reached) before a sweep
+    takes its folder, and closed after; a client or None as given."""
+    if not isinstance(scheduler, str):
+        yield scheduler
+        return
+    client = connect(scheduler)
+    try:
+        yield client
+    finally:
+        client.close()
+
+
 def run_sweep(cfg: SweepConfig, out: Path, workers: int | None = None, scheduler=None, progress=None,
               max_runs: int | None = None, run_fn=run_one, plots: bool = True, specs=None, restart: bool = False) -> dict:
     """``specs``: ``expand(cfg)`` when the caller has it already (every scenario validated once).
@@ -113,12 +127,13 @@ def run_sweep(cfg: SweepConfig, out: Path, workers: int | None = None, scheduler
     out = Path(out)
     specs = expand(cfg) if specs is None else specs
     digest = prepare_folder(out, specs, restart)
-    with open_runner(workers, scheduler) as runner, sweep_lock(out):  # a scheduler reached before the folder is taken
+    with _reached(scheduler) as scheduler, sweep_lock(out):
         enter_folder(out, specs, restart, digest)
         write_file(out / "sweep.json", json.dumps({"hash": digest, "runs": len(specs), "sweep": cfg.model_dump(mode="json")},
                                                   indent=2) + "\n")
         write_marker(out, "sweep")
-        counts = execute(specs, out, progress=progress, max_runs=max_runs, run_fn=run_fn, runner=runner)
+        counts = execute(specs, out, workers=workers, scheduler=scheduler, progress=progress, max_runs=max_runs,
+                         run_fn=run_fn)
         ids = [s.run_id for s in specs]
         records = load_records(out, ids)
         df = metrics_table(records)
