@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import platform
+import re
 from dataclasses import dataclass, field
 from importlib.metadata import version
 from pathlib import Path
@@ -71,7 +72,8 @@ class Result:
         }
 
     def units(self) -> dict:
-        """The unit of each kind of trace column (SPEC section 9), the features' by name."""
+        """The units: the summary keys readers know, the feature columns by name, and every trace
+        column's unit (``columns``, :func:`column_units`)."""
         fs = FEATURE_SETS[self.scenario.features.set]
         return {
             "positions": "mm in {s}",
@@ -79,14 +81,7 @@ class Result:
             "features": ", ".join(fs.units),
             "time": "s",
             "solve_us": "microseconds",
-            "joint velocities": "rad/s",
-            "lam": "fraction of the shaft length (1)",
-            "dlam": "1/s",
             "feature columns": {f"s{i}": f"{name} [{unit}]" for i, (name, unit) in enumerate(zip(fs.names, fs.units), 1)},
-            "image points": "px",
-            "visible, solver_ok": "0 or 1",
-            "sigma_min": "smallest singular value of [J_t; J_rcm], rows in mixed units: compare within one "
-                         "feature set and RCM model",
             "columns": column_units(list(self.trace.columns), fs.units),
         }
 
@@ -129,8 +124,6 @@ _UNIT_PATTERNS = (  # (column pattern, unit) of the trace columns other than the
 def column_units(columns: list[str], feature_units) -> dict[str, str]:
     """Each trace column's unit (SPEC section 9); ``feature_units`` those of ``s1..sM`` (and ``sd``).
     A column of no known kind: ValueError."""
-    import re
-
     units = {}
     for c in columns:
         if m := re.fullmatch(r"sd?(\d+)", c):

@@ -8,10 +8,10 @@ so a run compiles only the kernels it calls. ``NUMBA_DISABLE_JIT=1`` runs every 
 Python, for debugging (kernels that call C functions give an interpreted form,
 :meth:`Kernel.interpreted`); ``tests/test_jit.py`` checks it gives the compiled traces to round-off.
 
-``cache=True`` keeps compiled machine code next to the sources (``__pycache__``; numba falls back
-to a user cache folder when that is read-only), for the package's own kernels. IEEE semantics are kept (no ``fastmath``) and
-floating-point errors follow numpy (``error_model="numpy"``: 1/0 is inf, not an exception).
-Kernels compile at LLVM ``-O1`` unless ``NUMBA_OPT`` is set (and numba was not imported before
+``cache=True`` keeps the package's compiled machine code next to its sources (``__pycache__``;
+numba falls back to a user cache folder when that is read-only). IEEE semantics are kept (no
+``fastmath``) and floating-point errors follow numpy (``error_model="numpy"``: 1/0 is inf, not an
+exception). Kernels compile at LLVM ``-O1`` unless ``NUMBA_OPT`` is set (and numba was not imported before
 rcmbench): they spend their time in BLAS, LAPACK and daqp, so ``-O1`` runs as fast as ``-O3``.
 
 numba keys a cached kernel on its own file only: a kernel that calls a kernel of another module
