@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import platform
 import re
 from dataclasses import dataclass, field
@@ -152,12 +153,66 @@ def json_safe(obj):
 
 
 def versions() -> dict:
+    """The software and machine a run was computed with: package versions, the compiler stack of the
+    control step (numba, llvmlite, LLVM and the CPU it compiles for), numpy's and scipy's BLAS, and the CPU.
+
+    Results differ between CPUs only by round-off (docs/decisions.md, "Reference tolerances"); this
+    says which CPU and kernels gave a run's."""
     out = {"python": platform.python_version()}
-    for pkg in ("rcmbench", "pin", "example-robot-data", "daqp", "numpy", "scipy", "pandas"):
+    for pkg in ("rcmbench", "pin", "example-robot-data", "daqp", "numpy", "scipy", "pandas", "numba", "llvmlite"):
         try:
             out[pkg] = version(pkg)
         except Exception:  # pragma: no cover - not installed as a distribution
             out[pkg] = None
+    out["compiler"] = compiler_stack()
+    out["cpu"] = cpu_info()
+    return out
+
+
+def compiler_stack() -> dict:
+    """What compiled the step: LLVM's version and the CPU name numba compiles for, the interpreter's C compiler,
+    and the BLAS numpy and scipy call (numba's linear algebra is scipy's)."""
+    import numpy as np
+
+    out: dict = {"python_c_compiler": platform.python_compiler()}
+    try:
+        import llvmlite.binding as llvm
+        import numba
+
+        out["llvm"] = ".".join(map(str, llvm.llvm_version_info))
+        out["numba_cpu_name"] = numba.config.CPU_NAME or llvm.get_host_cpu_name()
+    except Exception as e:  # pragma: no cover - numba missing or broken: say so, do not fail the run
+        out["llvm"] = f"unavailable ({type(e).__name__})"
+    for name, module in (("numpy", np), ("scipy", None)):
+        try:
+            if module is None:
+                import scipy as module
+            cfg = module.show_config(mode="dicts")
+            blas = cfg["Build Dependencies"]["blas"]
+            out[f"{name}_blas"] = f"{blas.get('name')} {blas.get('version')}"
+        except Exception as e:  # pragma: no cover
+            out[f"{name}_blas"] = f"unavailable ({type(e).__name__})"
+    simd = np.show_config(mode="dicts").get("SIMD Extensions", {})
+    out["numpy_simd"] = list(simd.get("found", [])) + list(simd.get("baseline", []))
+    out["OPENBLAS_CORETYPE"] = os.environ.get("OPENBLAS_CORETYPE")
+    return out
+
+
+def cpu_info() -> dict:
+    """The CPU's model name and the vector extensions that change which kernels run (Linux: /proc/cpuinfo)."""
+    out = {"machine": platform.machine(), "model": platform.processor() or None, "flags": []}
+    try:
+        text = Path("/proc/cpuinfo").read_text(errors="replace")
+    except OSError:
+        return out
+    for line in text.splitlines():
+        key, _, value = line.partition(":")
+        if key.strip() == "model name" and out["model"] in (None, "", platform.machine()):
+            out["model"] = value.strip()
+        elif key.strip() == "flags":
+            have = set(value.split())
+            out["flags"] = [f for f in ("sse4_2", "avx", "avx2", "fma", "avx512f", "avx512dq", "avx512vl") if f in have]
+            break
     return out
 
 
