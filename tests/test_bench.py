@@ -32,6 +32,16 @@ def test_bench_runs_every_pair_and_writes_json(tmp_path):
     assert "pink.solve_ik on the panda (one frame task, daqp): median" in res.output
     for t in r["targets"]:
         assert t["target"] in res.output and isinstance(t["met"], bool)
+    # the summary by default: one row per (arm, controller), not one per pair
+    assert "ratio to pink max" in res.output and "kinematics" not in res.output
+    assert len(res.output.splitlines()) < 80, len(res.output.splitlines())
+
+
+def test_bench_all_prints_every_pair(tmp_path):
+    res = CliRunner().invoke(app, ["bench", "--steps", "10", "--warmup", "0", "--throughput-seconds", "0.1", "--robot",
+                                   "ur5", "--all", "--json", str(tmp_path / "b.json")])
+    assert res.exit_code == 0, res.output
+    assert "kinematics" in res.output and "RCM 2 (N_rcm=3)" in res.output
 
 
 def test_pairs_cover_every_valid_model_controller_combination():

@@ -55,3 +55,18 @@ def test_the_camera_pose_errors_jacobian_matches_finite_differences(arm):
         _, J = camera_pose_error(robot, q, np.array([0.1, 0.5, 0.2]), R_ref)
         fd = central_difference(lambda x: camera_pose_error(robot, x, np.array([0.1, 0.5, 0.2]), R_ref)[0], q)
         assert rel_err(J, fd) <= 1e-6
+
+
+def test_calibrate_without_out_prints_the_fitted_q0_and_the_residuals():
+    from typer.testing import CliRunner
+
+    from rcmbench.cli import app
+    from rcmbench.config import load_scene, resolve_scene_path
+
+    res = CliRunner().invoke(app, ["calibrate"])
+    assert res.exit_code == 0, res.output
+    line = next(ln for ln in res.output.splitlines() if ln.startswith("fitted q0 [deg]: ["))
+    q0 = [float(v) for v in line.split("[", 2)[2].rstrip("]").split(",")]
+    committed = load_scene(resolve_scene_path("paper", None)).robot.q0
+    assert len(q0) == len(committed) and max(abs(a - b) for a, b in zip(q0, committed)) < 1e-3
+    assert "Case 1 u_c: stated" in res.output and "residual" in res.output

@@ -11,10 +11,13 @@ runner = CliRunner()
 def test_run_writes_trace_and_json_and_prints_the_summary(tmp_path):
     res = runner.invoke(app, ["run", str(bundled_dir("scenarios") / "line_qp1_rcm2.toml"), "--out", str(tmp_path)])
     assert res.exit_code == 0, res.output
-    assert "peak d_pivot [mm]" in res.output and "completed at 10.0 s" in res.output
+    assert "d_pivot" in res.output and "completed at 10.0 s" in res.output and "alpha" in res.output
     assert (tmp_path / "trace.parquet").exists()
     info = json.loads((tmp_path / "run.json").read_text())
     assert info["controller"]["name"] == "qp1" and info["termination"]["reason"] == "completed"
+    v = info["versions"]  # the compiler stack and the CPU that computed the run (results differ by round-off only)
+    assert v["numba"] and v["llvmlite"] and v["compiler"]["llvm"].count(".") == 2 and v["compiler"]["numba_cpu_name"]
+    assert "blas" in v["compiler"]["scipy_blas"].lower() and v["cpu"]["machine"] and v["cpu"]["model"]
 
 
 def test_bad_scenario_exits_2_naming_the_field(tmp_path):

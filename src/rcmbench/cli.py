@@ -91,17 +91,17 @@ def _checked(check, *args, **kwargs):
 def _progress(unit: str = "steps") -> Progress:
     """A bar counting ``unit`` (what it says it counts: steps of a run, runs, rounds)."""
     return Progress(
-        TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(), TextColumn(unit), TimeElapsedColumn(),
-        console=console, transient=False,
+        TextColumn("{task.description}", markup=False), BarColumn(bar_width=12), MofNCompleteColumn(), TextColumn(unit),
+        TimeElapsedColumn(), console=console, transient=False,
     )
 
 
 def _run_with_progress(scenario, progress: Progress, label: str):
     from rcmbench.api import run
 
-    # until the first step is done: the first run after an install (or a kernel change) compiles here
-    task = progress.add_task(f"{label}: starting (the first run after an install compiles the control step, "
-                                    "once; cached afterwards)", total=None)
+    # until the first step is done: the first run after an install (or a kernel change) compiles here; the
+    # bar's clock runs meanwhile, and the line stays short enough for 80 columns
+    task = progress.add_task(f"{label}: compiling or loading the step", total=None)
 
     def tick(k: int, K: int) -> None:
         progress.update(task, completed=k, total=K, description=label)
@@ -111,36 +111,19 @@ def _run_with_progress(scenario, progress: Progress, label: str):
     return result
 
 
-SUMMARY_COLUMNS = [
-    ("case", None),
-    ("run", None),
-    ("peak |e_x| [mm]", "peak_abs_ercm_rx_mm"),
-    ("peak |e_y| [mm]", "peak_abs_ercm_ry_mm"),
-    ("peak |e_z| [mm]", "peak_abs_ercm_rz_mm"),
-    ("final |e_x| [mm]", "final_abs_ercm_rx_mm"),
-    ("final |e_y| [mm]", "final_abs_ercm_ry_mm"),
-    ("final |e_z| [mm]", "final_abs_ercm_rz_mm"),
-    ("peak d_pivot [mm]", "peak_d_pivot_mm"),
-    ("final feature error", None),
-    ("termination", None),
-]
+def _show_summary(results, title: str | None = None) -> None:
+    """The runs' summary: one table when it fits the terminal, else a few labelled lines per run."""
+    from rcmbench.run_summary import TITLE, summary_lines, summary_table
 
-
-def summary_table(results, title: str = "Summary (RCM errors in {rcm}: x, y lateral, z axial)") -> Table:
-    table = Table(title=title, show_lines=False)
-    for name, _ in SUMMARY_COLUMNS:
-        wide = name == "final feature error"
-        table.add_column(name, justify="left" if name in ("case", "run", "termination") or wide else "right", no_wrap=not wide)
+    table = summary_table(results, title or TITLE)
+    natural = Measurement.get(console, console.options.update(max_width=100_000), table).maximum
+    if natural <= console.width:
+        console.print(table)
+        return
+    console.print(title or TITLE, style="italic")
     for r in results:
-        m = r.metrics
-        feat = ", ".join(
-            f"{v:.3g} {k.rsplit('_', 1)[1]}" for k, v in m.items() if k.startswith("final_abs_feature_error_")
-        )
-        cells = [r.scenario.case, r.scenario.name]
-        cells += [f"{m[key]:.4f}" for _, key in SUMMARY_COLUMNS[2:9]]
-        cells += [feat, f"{r.termination.reason} at {r.termination.t:.1f} s"]
-        table.add_row(*cells)
-    return table
+        for line in summary_lines(r):
+            console.print(line, soft_wrap=False)
 
 
 @app.command("run")
@@ -148,6 +131,10 @@ def run_cmd(
     scenario: Path = typer.Argument(..., metavar="SCENARIO", help="Scenario TOML file (or a bundled scenario name)."),
     out: Path = typer.Option(Path("runs"), "--out", help="Folder for trace.parquet and run.json."),
     force: bool = typer.Option(False, "--force", help="Replace an earlier run folder at --out."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="Print nothing but errors (the exit code says how the "
+                                                            "run ended)."),
+    json_summary: bool = typer.Option(False, "--json", help="Print the summary as one JSON object on stdout "
+                                                            "(metrics, termination, folder), and nothing else."),
 ) -> None:
     """Run one scenario and write its trace.parquet and run.json."""
     try:
@@ -158,13 +145,27 @@ def run_cmd(
     from rcmbench.outputs import check_output_folder
 
     _checked(check_output_folder, out, "run", force=force, also_ours=is_run_folder)
-    with _progress() as progress:
-        result = _run_with_progress(sc, progress, sc.name)
+    if quiet or json_summary:
+        from rcmbench.api import run
+
+        result = run(sc)
+    else:
+        with _progress() as progress:
+            result = _run_with_progress(sc, progress, sc.name)
     result.write(out)
-    _show(summary_table([result]))
-    console.print(f"wrote {out / 'trace.parquet'} and {out / 'run.json'}")
-    if result.termination.reason != "completed":
-        console.print(f"run stopped early: {result.termination.reason} ({result.termination.detail})", style="yellow")
+    completed = result.termination.reason == "completed"
+    if json_summary:
+        import json
+
+        from rcmbench.run_summary import summary_record
+
+        sys.stdout.write(json.dumps(summary_record(result, out)) + "\n")
+    elif not quiet:
+        _show_summary([result])
+        console.print(f"wrote trace.parquet and run.json into {out}")
+        if not completed:
+            console.print(f"run stopped early: {result.termination.reason} ({result.termination.detail})", style="yellow")
+    if not completed:
         raise typer.Exit(code=1)
 
 
@@ -289,13 +290,17 @@ def reproduce_cmd(
     total = sum(len(c.scenarios) for c in cases) * (arms + (1 if scope == "flexible" else 0))
     total += study_size() if robot in ("ur5", "all") else 0
     with _progress("runs") as progress:
-        task = progress.add_task("reproduce", total=total)
+        task = progress.add_task("reproduce: compiling or loading the steps", total=total)
 
         def tick(name: str) -> None:  # after each run, whatever its outcome
             progress.update(task, advance=1, description=f"reproduce ({name})")
 
-        rep = reproduce(out, progress=tick, cases=cases, replays=replays, scope=scope, robot=robot, robustness=robustness)
-    _show(summary_table(list(rep.results.values()), title="Runs (RCM errors in {rcm}: x, y lateral, z axial)"))
+        def stage(what: str) -> None:  # a stage after the runs begins (its runs still count on the bar)
+            progress.update(task, description=f"reproduce: {what}")
+
+        rep = reproduce(out, progress=tick, cases=cases, replays=replays, scope=scope, robot=robot, robustness=robustness,
+                        stage=stage)
+    _show_summary(list(rep.results.values()), title="Runs (RCM errors in {rcm}: x, y lateral, z axial)")
     claims = Table(title="Claims against the paper")
     for col in ("id", "criterion", "measured", "margin [%]", "pass"):
         claims.add_column(col, overflow="fold")
@@ -347,7 +352,10 @@ def calibrate_cmd(
         f"{ic['optical_axis_tilt_deg']:.3f} deg from vertical, camera at "
         + ", ".join(f"{x:.2f}" for x in ic["camera_position_mm"]) + " mm",
         f"optimiser: cost {info['cost']:.3g}, {info['nfev']} evaluations",
+        "fitted q0 [deg]: [" + ", ".join(f"{q:.6f}" for q in scene.robot.q0) + "]",
     ]
+    if robot == "ur5":
+        lines.append(f"fitted camera view_angle {scene.camera.view_angle:.6f} deg, target yaw {scene.target.yaw:.6f} deg")
     for ln in lines:
         console.print(ln, highlight=False)
     console.print(f"calibrated in {time.perf_counter() - start:.1f} s")
@@ -442,6 +450,8 @@ def bench_cmd(
     robots: list[str] = typer.Option(["ur5", "panda"], "--robot", help="Arms to time (repeat the option): ur5, ur10, panda, xarm7."),
     first_run: bool = typer.Option(False, "--first-run", help="Also time a bundled scenario's first run with an empty "
                                                               "kernel cache (a new process; about a minute)."),
+    show_all: bool = typer.Option(False, "--all", help="Print every (arm, RCM variant, controller) pair's timings, "
+                                                       "not the summary per controller."),
 ) -> None:
     """Time one control step for every controller x RCM variant on each arm, beside pink.solve_ik."""
     import json
@@ -467,13 +477,26 @@ def bench_cmd(
         task = progress.add_task("bench", total=None)
         r = run_bench(steps, warmup, progress=lambda k, K: progress.update(task, completed=k, total=K),
                       throughput_seconds=throughput_seconds, robots=tuple(dict.fromkeys(robots)), first_run=first_run)
-    t = Table(title=f"One control step, {steps} steps per pair (microseconds, median unless marked)")
-    for col in ("arm", "RCM variant", "controller", "median", "p99", "kinematics", "rcm", "features", "solve", "ratio to pink"):
-        t.add_column(col, justify="left" if col in ("arm", "RCM variant", "controller") else "right")
-    for p in r["pairs"]:
-        ratio = "" if p["ratio_to_pink"] is None else f"{p['ratio_to_pink']:.2f}"
-        t.add_row(p["robot"], p["rcm"], p["controller"],
-                  *(f"{p[k]:.1f}" for k in ("median_us", "p99_us", "kinematics_us", "rcm_us", "features_us", "solve_us")), ratio)
+    if show_all:
+        t = Table(title=f"One control step, {steps} steps per pair [us] (median unless marked)")
+        for col in ("arm", "RCM variant", "controller", "median", "p99", "kinematics", "rcm", "features", "solve",
+                    "ratio to pink"):
+            t.add_column(col, justify="left" if col in ("arm", "RCM variant", "controller") else "right")
+        for p in r["pairs"]:
+            ratio = "" if p["ratio_to_pink"] is None else f"{p['ratio_to_pink']:.2f}"
+            t.add_row(p["robot"], p["rcm"], p["controller"],
+                      *(f"{p[k]:.1f}" for k in ("median_us", "p99_us", "kinematics_us", "rcm_us", "features_us", "solve_us")),
+                      ratio)
+    else:
+        t = Table(title=f"One control step per controller, over its RCM variants, {steps} steps each [us] "
+                        "(--all: every pair)")
+        for col in ("arm", "controller", "pairs", "median: fastest", "slowest", "p99 max", "ratio to pink max"):
+            t.add_column(col, justify="left" if col in ("arm", "controller") else "right")
+        for (robot, ctrl), ps in _by_arm_and_controller(r["pairs"]).items():
+            ratios = [p["ratio_to_pink"] for p in ps if p["ratio_to_pink"] is not None]
+            t.add_row(robot, ctrl, str(len(ps)), f"{min(p['median_us'] for p in ps):.1f}",
+                      f"{max(p['median_us'] for p in ps):.1f}", f"{max(p['p99_us'] for p in ps):.1f}",
+                      f"{max(ratios):.2f}" if ratios else "")
     _show(t)
     for robot in r["robots"]:
         pk = (r["pink"] or {}).get(robot)
@@ -491,6 +514,14 @@ def bench_cmd(
                                     f"  {tg['target']}: {tg['measured']:.2f}"))
     write_file(json_out, json.dumps(json_safe(r), indent=2) + "\n")
     console.print(f"wrote {json_out}")
+
+
+def _by_arm_and_controller(pairs: list[dict]) -> dict[tuple[str, str], list[dict]]:
+    """The bench's pairs grouped by (arm, controller), in the order they were timed."""
+    out: dict[tuple[str, str], list[dict]] = {}
+    for p in pairs:
+        out.setdefault((p["robot"], p["controller"]), []).append(p)
+    return out
 
 
 @app.command("compile")
@@ -518,8 +549,8 @@ def compile_cmd(
 def _sweep_progress(unit: str = "runs"):
     from rich.progress import TimeRemainingColumn
 
-    return Progress(TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(), TextColumn(unit),
-                    TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=console)
+    return Progress(TextColumn("{task.description}", markup=False), BarColumn(bar_width=12), MofNCompleteColumn(),
+                    TextColumn(unit), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=console)
 
 
 def _run_sweep_with_progress(total_specs, fn, already_done: int = 0, label: str = "sweep", unit: str = "runs"):
@@ -576,7 +607,7 @@ def sweep_cmd(
     if rerun_id:
         r = _checked(rerun, out, rerun_id, specs)
         _checked(r.write, out / "rerun" / rerun_id)
-        _show(summary_table([r]))
+        _show_summary([r])
         return
     _checked(prepare_folder, out, specs, restart)
     console.print(f"{cfg.name}: {_count(len(specs), 'run')} ({_count(len(cfg.motions), 'motion')} x "

@@ -18,6 +18,8 @@ import numpy as np
 import pandas as pd
 
 
+FEATURE_PREFIX = "final_abs_feature_error_"  # + "<feature name>_<unit>": a feature's final |error|
+
 
 def feature_units(feature_set: str) -> tuple[tuple[str, str], ...]:
     """(metric name, unit) of each feature of a registered set (``4dof``: u px, v px, s3 mm, alpha deg)."""
@@ -92,7 +94,7 @@ def compute_metrics(
     err = feature_errors(valid, len(names))
     for i, (name, unit) in enumerate(names):
         m[f"initial_abs_feature_error_{name}_{unit}"] = float(err[0, i]) if len(err) else float("nan")
-        m[f"final_abs_feature_error_{name}_{unit}"] = float(err[-1, i]) if len(err) else float("nan")
+        m[f"{FEATURE_PREFIX}{name}_{unit}"] = float(err[-1, i]) if len(err) else float("nan")
     band = feature_band(feature_set, static_target)
     if len(err):
         b = np.asarray(band)[: len(names)]
@@ -140,3 +142,20 @@ def compute_metrics(
     m["failure_t_s"] = float("nan") if reason == "completed" else float(t_end)
     m["completed"] = reason == "completed"
     return m
+
+
+def final_feature_errors(metrics: dict) -> list[tuple[str, float, str]]:
+    """(feature name, final |error|, unit) of each feature, in the feature set's order.
+
+    The metric keys are ``final_abs_feature_error_<name>_<unit>`` (:func:`rcmbench.metrics.compute_metrics`)."""
+    out = []
+    for key, value in metrics.items():
+        if key.startswith(FEATURE_PREFIX):
+            name, _, unit = key[len(FEATURE_PREFIX):].rpartition("_")
+            out.append((name, float(value), unit))
+    return out
+
+
+def feature_error_text(metrics: dict) -> str:
+    """``u 10.2 px, v 0.496 px, s3 6.98 mm, alpha 2.45 deg``: each final feature error named, with its unit."""
+    return ", ".join(f"{name} {value:.3g} {unit}" for name, value, unit in final_feature_errors(metrics))
