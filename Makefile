@@ -9,15 +9,20 @@ PLUGIN := $(VENV)/.plugin-installed
 .PHONY: reproduce test test-wheel browser pictures venv calibrate clean
 
 # the exact versions of the reported numbers (constraints.txt); pyproject.toml declares lower bounds only
+# (tools/heartbeat.py says every 5 s that a silent step is still working, and how long it has taken)
+HEARTBEAT := $(PYTHON) tools/heartbeat.py
+
 $(STAMP): pyproject.toml constraints.txt
+	@echo "setting up $(VENV): rcmbench and its pinned dependencies (first time: about 2-4 min on 2 cores)"
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test,bench,dask,video,search]'
+	$(HEARTBEAT) "upgrading pip" -- $(BIN)/python -m pip install --quiet --upgrade pip
+	$(HEARTBEAT) "installing rcmbench and its dependencies" -- \
+	  $(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test,bench,dask,video,search]'
 	touch $(STAMP)
 
 # the example plug-in (examples/plugin): installed for the tests, which cover it like a bundled method
 $(PLUGIN): examples/plugin/pyproject.toml $(STAMP)
-	$(BIN)/python -m pip install --quiet --no-deps -e examples/plugin
+	$(HEARTBEAT) "installing the example plug-in" -- $(BIN)/python -m pip install --quiet --no-deps -e examples/plugin
 	touch $(PLUGIN)
 
 venv: $(STAMP)
@@ -33,14 +38,16 @@ calibrate: $(STAMP)
 
 # the browser tests' Chromium and ChromeDriver, from Debian (skipped with a message where that is impossible)
 browser:
-	.ci/install-browser
+	$(HEARTBEAT) "the browser tests' chromium (Debian's, once)" -- .ci/install-browser
 
 # the suite on TEST_WORKERS processes (pytest-xdist; a test file stays on one worker, its fixtures built once),
 # after every bundled pair's control step is compiled once on as many processes (cached: seconds when nothing changed)
 TEST_WORKERS ?= 2
 
 test: $(STAMP) $(PLUGIN) browser
-	$(BIN)/rcmbench compile --jobs $(TEST_WORKERS)
+	@echo "compiling every bundled pair's control step (first time: about 1.5-4 min; then seconds)"
+	$(HEARTBEAT) "compiling the control steps" -- $(BIN)/rcmbench compile --jobs $(TEST_WORKERS)
+	@echo "running the test suite on $(TEST_WORKERS) processes (about 3-6 min)"
 	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 # the README's picture (docs/images/readme.png): a replay frame beside a report figure, both made afresh
@@ -56,7 +63,7 @@ test-wheel: $(STAMP) browser
 	$(WHEEL_VENV)/bin/python -m pip install --quiet -c constraints.txt "$$(ls build/dist/rcmbench-*.whl)[test,bench,dask,video,search]"
 	$(WHEEL_VENV)/bin/python -m pip install --quiet --no-deps build/dist/rcmbench_example_plugin-*.whl
 	$(WHEEL_VENV)/bin/python -c "import rcmbench; assert 'site-packages' in rcmbench.__file__, rcmbench.__file__; print('testing', rcmbench.__file__)"
-	$(WHEEL_VENV)/bin/rcmbench compile --jobs $(TEST_WORKERS)
+	$(HEARTBEAT) "compiling the control steps" -- $(WHEEL_VENV)/bin/rcmbench compile --jobs $(TEST_WORKERS)
 	$(WHEEL_VENV)/bin/python -m pytest -q -p no:cacheprovider -n $(TEST_WORKERS) --dist loadfile
 
 clean:

@@ -22,6 +22,7 @@ from rcmbench.calibrate import initial_conditions, plausible
 from rcmbench.case_runs import run_cases, write_index
 from rcmbench.cases import Case, arm_cases, base_case_id, bundled_cases
 from rcmbench.config import validate_scenario
+from rcmbench.metrics import feature_error_text
 from rcmbench.report import figures as F
 from rcmbench.report.claims import Claim, RunView, evaluate_claims
 from rcmbench.outputs import check_output_folder, write_folder
@@ -352,7 +353,7 @@ def sensitivity(cases: list[Case]) -> list[SensitivityRow]:
             d = base.model_dump()
             d["controller"]["gains"]["K_s"] = ks
             m = run(d).metrics
-            feats = ", ".join(f"{k.rsplit('_', 2)[1]} {v:.3g}" for k, v in m.items() if k.startswith("final_abs_feature_error_"))
+            feats = feature_error_text(m)
             rows.append(SensitivityRow(
                 "gain K_s: open-loop drift, helix tracking", f"K_s = {ks:g} 1/s", f"{cid}/{name}",
                 f"peak lateral {lateral_peak(m):.3f} mm, peak d_pivot {m['peak_d_pivot_mm']:.3f} mm, final feature errors "
@@ -489,12 +490,13 @@ def is_reproduction(folder: Path) -> bool:
 
 
 def reproduce(out: Path, progress=None, cases: list[Case] | None = None, replays: bool = True,
-              scope: str = "rigid", robot: str = "ur5", robustness: Path | None = None) -> Reproduction:
+              scope: str = "rigid", robot: str = "ur5", robustness: Path | None = None, stage=None) -> Reproduction:
     """The paper's cases on the rigid scope; with ``scope="flexible"`` also on the flexible scope.
 
     ``robot``: the arm (its calibrated ``paper_<robot>`` scene; ``ur5`` is the paper scene), or
     ``"all"``: every bundled arm, the UR5's cases as the main ones and a cross-robot table of claims.
     ``robustness``: a folder ``rcmbench robustness`` wrote; its results become a section of the report.
+    ``progress(name)`` is called after each run, ``stage(what)`` as each stage begins (what it is doing).
 
     ``out`` is refreshed whole: everything is written into a temporary sibling that then replaces
     it (:func:`rcmbench.outputs.write_folder`), so a reader never sees runs, figures and report of
@@ -512,7 +514,8 @@ def reproduce(out: Path, progress=None, cases: list[Case] | None = None, replays
     start = time.perf_counter()
     cases = cases if cases is not None else bundled_cases()
     rob = read_robustness(robustness) if robustness is not None else None
-    rep = write_folder(out, lambda tmp: _reproduce_into(tmp, progress, cases, replays, scope, start, robot, rob),
+    rep = write_folder(out, lambda tmp: _reproduce_into(tmp, progress, cases, replays, scope, start, robot, rob,
+                                                                stage or (lambda what: None)),
                        command="reproduce")
     moved = lambda p: out / Path(p).relative_to(rep.out)  # noqa: E731 - paths in the temporary folder, now in out
     rep.figures = [moved(p) for p in rep.figures]
@@ -522,7 +525,7 @@ def reproduce(out: Path, progress=None, cases: list[Case] | None = None, replays
 
 
 def _reproduce_into(out: Path, progress, cases: list[Case], replays: bool, scope: str, start: float,
-                    robot: str = "ur5", robustness: dict | None = None) -> Reproduction:
+                    robot: str = "ur5", robustness: dict | None = None, stage=lambda what: None) -> Reproduction:
     from rcmbench.cases import flexible_cases
     from rcmbench.robot_files import BUNDLED_ARMS
 
@@ -551,15 +554,22 @@ def _reproduce_into(out: Path, progress, cases: list[Case], replays: bool, scope
     if len(rep.by_robot) > 1:
         (out / "claims_by_robot.json").write_text(json.dumps(
             [{"robot": arm, **c.as_json()} for arm, cl in rep.by_robot.items() for c in cl], indent=2) + "\n")
+    if arms[0] == "ur5":
+        stage("K_s and base-pose sensitivity runs")
     rep.sensitivity = sensitivity(main) if arms[0] == "ur5" else []
+    stage("posture study (redundant arms)")
     rep.posture = posture_study(cases_of)
     if arms[0] == "ur5":
         from rcmbench.vfi_study import vfi_study
 
+        stage("VFI study")
         rep.vfi = vfi_study(out, progress)
         rows += rep.vfi.index
     write_index(rows, out)
+    if replays:
+        stage(f"replays ({len(results)} pages)")
     rep.replays = write_replays(results, out) if replays else {}
+    stage("figures")
     figs = make_figures(main + flex, results, out / "figures")
     rep.figures = [p for v in figs.values() for p, _ in v]
     if robustness is not None:  # its figure copied beside the others, so the report's links stay inside out
@@ -570,6 +580,7 @@ def _reproduce_into(out: Path, progress, cases: list[Case], replays: bool, scope
             rep.figures.append(rep.robustness["figure"])
     ic = initial_conditions(next(iter(main[0].scenarios.values())).scene)
     rep.wall_time_s = time.perf_counter() - start
+    stage("report")
     build_report(rep, main + flex, figs, ic).write(out / "report.md", out / "report.html")
     rep.wall_time_s = time.perf_counter() - start
     return rep
@@ -599,8 +610,7 @@ def posture_study(cases_of: dict[str, list[Case]]) -> list[list[str]]:
                 q_mid = np.radians(0.5 * (np.asarray(lower) + np.asarray(upper)))
                 q = r.trace[[f"q{i}" for i in range(1, q_mid.size + 1)]].to_numpy()
                 m = r.metrics
-                feats = ", ".join(f"{k.rsplit('_', 2)[1]} {v:.3g}" for k, v in m.items()
-                                  if k.startswith("final_abs_feature_error_"))
+                feats = feature_error_text(m)
                 rows.append([arm, f"{cid}/{name}", f"{gain:g}", f"{r.termination.reason} at {r.termination.t:.1f} s",
                              f"{m['peak_d_pivot_mm']:.3f}", feats, f"{m['arm_motion_cost_rad2']:.4f}",
                              f"{np.abs(q[-1] - q_mid).sum():.3f}"])
