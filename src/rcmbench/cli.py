@@ -225,13 +225,26 @@ def list_cmd() -> None:
         t.add_row(k, arm.label, str(spec.n_joints), spec.flange, ", ".join(spec.locked) or "none",
                   "paper" if k == "ur5" else f"paper_{k}")
     _show(t)
-    t = Table(title="Bundled scenes, scenarios, cases and sweeps")
+    from rcmbench.task_shape import task_shape
+
+    t = Table(title="Bundled scenarios ([J_t; J_rcm] u_dot = v: rows, variables)")
+    for col in ("scenario", "pair", "rows", "variables", "system"):
+        t.add_column(col, no_wrap=col == "scenario")
+    kinds = {}
+    for n in bundled_names("scenarios"):
+        sc = load_scenario(n)
+        shape = task_shape(sc)
+        kinds[shape.kind] = shape.consequence()
+        t.add_row(n, f"{sc.rcm.model}/{sc.controller.name}", f"{shape.feature_rows} + {shape.rcm_rows}",
+                  str(shape.variables), shape.kind)
+    _show(t)
+    for kind, meaning in kinds.items():
+        console.print(f"{kind}: {meaning}")
+    t = Table(title="Bundled scenes, cases and sweeps")
     t.add_column("kind")
     t.add_column("name")
     for n in bundled_names("scenes"):
         t.add_row("scene", n)
-    for n in bundled_names("scenarios"):
-        t.add_row("scenario", n)
     for n in bundled_names("cases"):
         if n != "common":
             t.add_row("case", n)
