@@ -1,7 +1,6 @@
-"""The README's code blocks work as written: the scenario file and the Python API example run; every
-`rcmbench` command line parses (its command and options exist, its values have the right types)."""
+"""Every `rcmbench` command line of the README parses (its command and options exist, its values have the
+right types), the ones not run too; tests/test_docs_run.py runs the blocks marked runnable."""
 
-import os
 import re
 import shlex
 from pathlib import Path
@@ -18,22 +17,6 @@ BLOCKS = re.findall(r"```(\w+)\n(.*?)```", README, flags=re.S)
 
 def _blocks(lang: str) -> list[str]:
     return [body for kind, body in BLOCKS if kind == lang]
-
-
-def test_the_scenario_file_and_the_python_example_run_as_written(tmp_path):
-    (scenario,) = [b for b in _blocks("toml") if b.lstrip().startswith("name =")]
-    (example,) = _blocks("python")
-    (tmp_path / "my_scenario.toml").write_text(scenario)
-    cwd = os.getcwd()
-    os.chdir(tmp_path)
-    try:
-        namespace: dict = {}
-        exec(compile(example, "README.md", "exec"), namespace)
-    finally:
-        os.chdir(cwd)
-    result = namespace["result"]
-    assert result.termination.reason == "completed" and len(result.trace) == 101
-    assert (tmp_path / "runs" / "mine" / "run.json").is_file()
 
 
 def _command_lines() -> list[str]:
