@@ -13,6 +13,8 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from rcmbench.markup import safe_href
+
 
 @dataclass
 class Heading:
@@ -117,4 +119,12 @@ def _inline(text: str) -> str:
     parts = html.escape(str(text), quote=False).split("`")
     out = "".join(f"<code>{p}</code>" if i % 2 else p for i, p in enumerate(parts))
     out = _BOLD.sub(r"<strong>\1</strong>", out)
-    return _LINK.sub(lambda m: f'<a href="{html.escape(m.group(2))}">{m.group(1)}</a>', out)
+    return _LINK.sub(_link, out)
+
+
+def _link(m: re.Match) -> str:
+    """A [text](target) link, kept only for a relative path or an http(s) address: a ``javascript:`` or
+    ``data:`` target (from a run's name, say) stays text."""
+    href = safe_href(html.unescape(m.group(2)))
+    return m.group(0) if href is None else f'<a href="{html.escape(href)}">{m.group(1)}</a>'
+

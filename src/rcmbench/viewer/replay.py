@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from rcmbench.config import validate_scene
+from rcmbench.markup import markdown_text
 from rcmbench.outputs import write_file
 from rcmbench.results import read_run
 from rcmbench.scene.robot import LaparoscopeRobot
@@ -180,8 +181,8 @@ class Replay:
         self._lock = threading.Lock()
         gui = server.gui
         gui.add_markdown("**Runs** (" + ", ".join(f"<span style='color:rgb{PALETTE[i % len(PALETTE)]}'>&#9632;</span> "
-                                                     f"{r.name}: {r.info['rcm'].get('label', r.info['rcm'].get('model', ''))} / "
-                                                     f"{r.info['controller']['name']}, {r.info['termination']['reason']}"
+                                                     + markdown_text(f"{r.name}: {r.info['rcm'].get('label', r.info['rcm'].get('model', ''))} / "
+                                                                     f"{r.info['controller']['name']}, {r.info['termination']['reason']}")
                                                      for i, r in enumerate(self.runs)) + ")")
         self.visible = []
         for i, r in enumerate(self.runs):
