@@ -60,14 +60,17 @@ def test_switching_perturbing_and_refusals(playground):
     pg = playground
     pg.paused = True
     q = pg.live.u[:6].copy()
-    pg.rcm.value = "RCM 3"  # the dropdown's callback switches
-    assert pg.live.scenario.rcm.model == "rcm3" and np.array_equal(pg.live.u[:6], q)
+    pg.rcm.value = "RCM 3"  # the dropdown's callback asks for the pair; it runs once prepared
+    assert pg.settle() and pg.live.scenario.rcm.model == "rcm3" and np.array_equal(pg.live.u[:6], q)
     pg.rcm.value = "RCM 4 (VFI, 1 mm)"
-    assert pg.live.scenario.rcm.model == "vfi"
+    assert pg.settle() and pg.live.scenario.rcm.model == "vfi"
     assert "pi1" in pg.refused.content and "refused" in pg.refused.content
     pg.controller.value = "pi1"  # refused: the running pair stays, the dropdown shows it again
-    assert pg.live.scenario.controller.name == "qp1" and pg.controller.value == "qp1"
-    assert "not applied" in pg.message
+    assert pg.settle() and pg.live.scenario.controller.name == "qp1" and pg.controller.value == "qp1"
+    assert "not applied" in pg.message and "running:</b> RCM 4 (VFI, 1 mm) / qp1 / 4dof" in pg.status.content
+    pg.noise.value = -1.0  # refused by the scenario (image_noise_px >= 0): the slider goes back to what runs
+    assert pg.settle() and pg.noise.value == pg.live.scenario.perturbation.image_noise_px == 0.0
+    assert "not applied" in pg.message and "image_noise_px" in pg.message
     pg.noise.value = 1.5
     pg.latency.value = 3
     pg.registration[0].value = 2.0

@@ -158,16 +158,30 @@ class LiveRun:
         """Apply ``changes`` (a partial scenario mapping, paper units) from the current state on; the
         tables named in ``replace`` are replaced whole instead of merged. Invalid changes raise
         :class:`ConfigError` and leave the run as it was."""
+        new = self._changed(changes, replace)
+        self._carry(new)
+        self.events.append(Event(self.t, kind, detail or _describe(changes)))
+
+    def prepare(self, changes: dict, replace: tuple[str, ...] = ()) -> ScenarioConfig:
+        """Check ``changes`` as :meth:`change` does and compile the changed scenario's control step
+        by one step of a throw-away simulation; the run is left as it is. For a new (RCM model,
+        controller) pair this takes as long as its compile (10-60 s, once per install): call it
+        outside the lock that guards :meth:`step`, then :meth:`change` runs the pair at once."""
+        new = self._changed(changes, replace)
+        sim = Simulation(new, path=self.path)
+        sim.control_step(sim.u0.copy(), 0.0, None)
+        return new
+
+    def _changed(self, changes: dict, replace: tuple[str, ...]) -> ScenarioConfig:
+        """The scenario with ``changes``, validated; ConfigError if invalid or not allowed now."""
         data = self.scenario.model_dump(mode="json")
         for key in replace:
             data.pop(key, None)
-        data = deep_merge(data, changes)
-        new = validate_scenario(data, source="playground")
+        new = validate_scenario(deep_merge(data, changes), source="playground")
         if new.features.set != self.scenario.features.set and self.recording:
             raise ConfigError("playground", [("features.set", "cannot change the feature set while recording (the "
                                                               "trace's columns would change); stop recording first")])
-        self._carry(new)
-        self.events.append(Event(self.t, kind, detail or _describe(changes)))
+        return new
 
     def _carry(self, new: ScenarioConfig) -> None:
         old_sim, u_old = self.sim, self.u

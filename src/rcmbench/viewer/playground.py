@@ -15,13 +15,23 @@ seconds per simulated second) and redraws the scene at up to 30 frames per secon
 
 A run that ends (solver failure, rcm_lost, target lost) shows a red banner and waits for a reset;
 an invalid change shows its reason; neither stops the server.
+
+The running method has one owner, the live run's scenario: a method dropdown asks
+:class:`rcmbench.viewer.switcher.PairSwitcher` for a pair (queued while another is being prepared,
+the last request winning) and the panel is re-synced from the running pair after every transition,
+so the dropdowns, the banner and a recording show what runs. The GUI is written on viser's event
+loop only: the dropdowns' callbacks run there too, so a re-sync never overwrites a choice before it
+is read. A slider's change is built from the sliders inside the run's lock (the last change applied
+reads the last values); a change that fails puts every slider back to what runs.
 """
 
 from __future__ import annotations
 
+import contextlib
 import html
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +42,7 @@ from rcmbench.sim.live import LiveRun
 from rcmbench.variants import all_variants
 from rcmbench.viewer.replay import add_plots, camera_placement, place_camera, plot_columns
 from rcmbench.viewer.scene import RunScene, configure, view_of
+from rcmbench.viewer.switcher import Pair, PairSwitcher, SwitchState, variant_of
 
 SPEEDS = ("0.1x", "0.25x", "0.5x", "1x", "2x", "5x", "10x")
 FRAME_S = 1.0 / 30.0  # [s] between redraws
@@ -57,14 +68,6 @@ def motion_table(name: str, at_mm: np.ndarray) -> tuple[dict, float]:
     raise ValueError(f"unknown motion '{name}'; allowed: {', '.join(MOTION_NAMES)}")
 
 
-def variant_of(rcm: dict) -> str:
-    """The label of :data:`rcmbench.variants.RCM_VARIANTS` whose options match ``rcm`` (its model otherwise)."""
-    for label, v in all_variants().items():
-        if all(rcm.get(k) == val for k, val in v.items()):
-            return label
-    return str(rcm.get("model"))
-
-
 def refusals(model: str) -> dict[str, str]:
     """Controllers the RCM model refuses, with the reason (the registry's own check)."""
     from rcmbench.config import _check_pair
@@ -78,17 +81,27 @@ def refusals(model: str) -> dict[str, str]:
     return out
 
 
+class _Quiet(threading.local):
+    """Set while this thread writes the controls itself: their callbacks then do nothing."""
+
+    active = False
+
+
 class Playground:
     """The live session's GUI and scene on ``server``; ``out`` is where recordings are saved."""
 
     def __init__(self, server, scenario: ScenarioConfig, out: Path = Path("playground")):
         self.server, self.out = server, Path(out)
         self.live = LiveRun(scenario)
-        self.lock = threading.RLock()
+        self.lock = threading.RLock()  # guards self.live
+        self.loop = server.get_event_loop()  # viser's: the only thread that writes the GUI after it is built
         self.paused = False
         self.saved: list[Path] = []
-        self.message = ""
-        self._syncing = False
+        self._said = ("", False)  # the status line's message, and whether it is an error
+        self._quiet = _Quiet()
+        rcm0 = scenario.rcm.model_dump(mode="json")
+        self._start_variant = {variant_of(rcm0): rcm0}  # the starting RCM table, if no variant names it
+        self.switcher = PairSwitcher(self.live, self.lock, self._changes_of, self._on_switch)
         configure(server)
         sim = self.live.sim
         self.camera = sim.camera.intrinsics()
@@ -97,6 +110,7 @@ class Playground:
         place_camera(server.initial_camera, camera_placement(sim.robot.base.translation, sim.p_tro))
         self.live.step(1)
         self.redraw(force=True)
+        self._render_status()
         self._stop = threading.Event()
         self.thread = threading.Thread(target=self._loop, daemon=True)
         self.thread.start()
@@ -118,14 +132,14 @@ class Playground:
         self.record_button.on_click(lambda _: self.toggle_record())
         self.save_button.on_click(lambda _: self.save())
         with gui.add_folder("Method"):
-            variants = list(all_variants())
-            self.rcm = gui.add_dropdown("RCM model", variants, initial_value=variant_of(sc.rcm.model_dump(mode="json")))
-            self.controller = gui.add_dropdown("controller", list(CONTROLLERS), initial_value=sc.controller.name)
-            self.features = gui.add_dropdown("feature set", list(FEATURE_SETS), initial_value=sc.features.set)
+            run = Pair.of(sc)
+            variants = list(all_variants()) + [v for v in self._start_variant if v not in all_variants()]
+            self.rcm = gui.add_dropdown("RCM model", variants, initial_value=run.rcm)
+            self.controller = gui.add_dropdown("controller", list(CONTROLLERS), initial_value=run.controller)
+            self.features = gui.add_dropdown("feature set", list(FEATURE_SETS), initial_value=run.features)
             self.refused = gui.add_markdown("")
-        self.rcm.on_update(lambda _: self.switch())
-        self.controller.on_update(lambda _: self.switch())
-        self.features.on_update(lambda _: self.switch())
+        for handle, element in ((self.rcm, "rcm"), (self.controller, "controller"), (self.features, "features")):
+            self._chosen(handle, element)
         with gui.add_folder("Gains and limits"):
             g = sc.controller.gains
             self.K_s = gui.add_slider("K_s [1/s]", min=0.1, max=10.0, step=0.1, initial_value=float(np.mean(g.K_s)))
@@ -140,13 +154,15 @@ class Playground:
                                                  initial_value=round(float(np.log10(np.mean(getattr(w, name)))), 1))
                             for name, unit, lo, hi in (("W_u", "-", -6.0, 0.0), ("W_s", "-", -3.0, 3.0), ("W_rcm", "-", 0.0, 8.0))}
         for h in self.weights.values():
-            h.on_update(lambda _: self.apply("gains", {"controller": {"weights": {
+            self._on(h, lambda: self.apply("gains", lambda: {"controller": {"weights": {
                 name: float(10.0 ** h.value) for name, h in self.weights.items()}}}))
         for h in (self.K_s, self.K_rcm):
-            h.on_update(lambda _: self.apply("gains", {"controller": {"gains": {"K_s": self.K_s.value, "K_rcm": self.K_rcm.value}}}))
-        self.v_max.on_update(lambda _: self.apply("limits", {"limits": {"joint_velocity": self.v_max.value}}))
+            self._on(h, lambda: self.apply("gains", lambda: {"controller": {"gains": {
+                "K_s": self.K_s.value, "K_rcm": self.K_rcm.value}}}))
+        self._on(self.v_max, lambda: self.apply("limits", lambda: {"limits": {"joint_velocity": self.v_max.value}}))
         for h in (self.r_max, self.eta):
-            h.on_update(lambda _: self._vfi_options())
+            self._on(h, lambda: self.apply("gains", lambda: {"rcm": {"r_max": self.r_max.value, "eta": self.eta.value}}
+                                           if self.live.scenario.rcm.model == "vfi" else None))
         with gui.add_folder("Target"):
             self.motion = gui.add_dropdown("motion", MOTION_NAMES, initial_value="line")
             self.play_motion_button = gui.add_button("Play motion")
@@ -160,16 +176,17 @@ class Playground:
             self.noise = gui.add_slider("image noise [px]", min=0.0, max=5.0, step=0.1, initial_value=0.0)
             self.latency = gui.add_slider("latency [steps]", min=0, max=10, step=1, initial_value=0)
         for h in self.registration:
-            h.on_update(lambda _: self.apply("perturbation", {"perturbation": {
-                "trocar_offset_mm": [s.value for s in self.registration], "trocar_error_mm": 0.0}}, "trocar registration error "
-                + str([s.value for s in self.registration]) + " mm"))
+            self._on(h, lambda: self.apply("perturbation", lambda: {"perturbation": {
+                "trocar_offset_mm": [s.value for s in self.registration], "trocar_error_mm": 0.0}},
+                lambda: f"trocar registration error {[s.value for s in self.registration]} mm"))
         self.trocar0 = np.asarray(self.live.sim.p_tro, dtype=float) * 1e3  # [mm]
         for h in self.move_trocar:
-            h.on_update(lambda _: self.apply("trocar", {"scene": {"trocar": {
+            self._on(h, lambda: self.apply("trocar", lambda: {"scene": {"trocar": {
                 "position": (self.trocar0 + [s.value for s in self.move_trocar]).tolist(), "lambda0": None}}},
-                "trocar moved by " + str([s.value for s in self.move_trocar]) + " mm"))
-        self.noise.on_update(lambda _: self.apply("perturbation", {"perturbation": {"image_noise_px": self.noise.value}}))
-        self.latency.on_update(lambda _: self.apply("perturbation", {"perturbation": {"latency_steps": int(self.latency.value)}}))
+                lambda: f"trocar moved by {[s.value for s in self.move_trocar]} mm"))
+        self._on(self.noise, lambda: self.apply("perturbation", lambda: {"perturbation": {"image_noise_px": self.noise.value}}))
+        self._on(self.latency, lambda: self.apply("perturbation", lambda: {"perturbation": {
+            "latency_steps": int(self.latency.value)}}))
         self.image = gui.add_image(np.zeros((int(self.camera["height"]), int(self.camera["width"]), 3), np.uint8),
                                    label="camera image [px]", format="jpeg")
         self.window = gui.add_slider("plot window [s]", min=5.0, max=60.0, step=5.0, initial_value=20.0)
@@ -179,7 +196,7 @@ class Playground:
         self.gizmo = self.server.scene.add_transform_controls("/target_gizmo", scale=0.08, position=tuple(p),
                                                              disable_rotations=True)
         self.gizmo.on_update(lambda _: self.drag_target(np.asarray(self.gizmo.position) * 1e3))
-        self._show_refusals()
+        self._show_refusals(Pair.of(sc))
 
     def _make_plots(self) -> None:
         self.plots = add_plots(self.server.gui, self.live.trace(), self._units(), markers=True)
@@ -189,67 +206,125 @@ class Playground:
     def _units(self) -> dict:
         return {"features": ", ".join(FEATURE_SETS[self.live.scenario.features.set].units)}
 
-    def _show_refusals(self) -> None:
-        model = all_variants()[self.rcm.value]["model"] if self.rcm.value in all_variants() else self.rcm.value
+    def _show_refusals(self, running: Pair) -> None:
+        """Under the dropdowns: the controllers the running RCM model refuses, and why."""
+        model = self._changes_of(running)["rcm"]["model"]
         by_reason: dict[str, list[str]] = {}
         for name, why in refusals(model).items():
             by_reason.setdefault(why, []).append(name)
         self.refused.content = "" if not by_reason else "<span style='color:#888'>" + "<br>".join(
             f"{html.escape(', '.join(names))}: refused ({html.escape(why)})" for why, names in by_reason.items()) + "</span>"
 
-    # -- actions (each under the lock; an invalid change is shown, never raised) ---------------
-    def _vfi_options(self) -> None:
-        if self.live.scenario.rcm.model == "vfi":
-            self.apply("gains", {"rcm": {"r_max": self.r_max.value, "eta": self.eta.value}})
+    # -- the GUI follows the run -------------------------------------------------------------
+    def _on(self, handle, action: Callable[[], object]) -> None:
+        """``action()`` when a page (or a script) moves ``handle``; nothing when the playground does."""
+        handle.on_update(lambda _: None if self._quiet.active else action())
 
-    def apply(self, kind: str, changes: dict, detail: str | None = None, replace: tuple[str, ...] = ()) -> bool:
-        if self._syncing:
-            return False  # a control moved by the playground itself
-        with self.lock:
-            try:
-                self.live.change(kind, changes, detail, replace)
-            except (ConfigError, ValueError) as e:
-                self.say(f"not applied: {e}", error=True)
-                return False
-            self.say(f"{kind}: {self.live.events[-1].detail}")
-            return True
+    def _chosen(self, handle, element: str) -> None:
+        """A method dropdown asks the switch for the pair with ``element`` changed, whoever chose it:
+        a page (on viser's event loop, where every re-sync runs too, so the value read is the one
+        the page sent) or a script writing ``handle.value`` (in its thread); never a re-sync."""
+        async def from_page(event) -> None:
+            if event.client_id is not None:
+                self.switcher.request(**{element: event.target.value})
 
-    def switch(self) -> None:
-        """The chosen RCM variant, controller and feature set take over from the current state; a
-        refused pair leaves the running one (and the dropdowns show it again)."""
-        if self._syncing:
-            return
-        self._show_refusals()
-        variant = dict(all_variants().get(self.rcm.value, {"model": self.rcm.value}))
+        def from_script(event) -> None:
+            if event.client_id is None and not self._quiet.active:
+                self.switcher.request(**{element: event.target.value})
+
+        handle.on_update(from_page)
+        handle.on_update(from_script)
+
+    def _later(self, fn: Callable, *args) -> None:
+        """Run ``fn(*args)`` on viser's event loop (nothing once the server has stopped)."""
+        with contextlib.suppress(RuntimeError):  # the loop is closed: no page to update
+            self.loop.call_soon_threadsafe(fn, *args)
+
+    def _changes_of(self, pair: Pair) -> dict:
+        """The partial scenario that makes ``pair`` run (the VFI with the sliders' r_max and eta)."""
+        variant = dict(all_variants().get(pair.rcm) or self._start_variant.get(pair.rcm) or {"model": pair.rcm})
         if variant.get("model") == "vfi":
             variant.update(r_max=self.r_max.value, eta=self.eta.value)
-        changes = {"rcm": variant, "controller": {"name": self.controller.value}}
-        sc = self.live.scenario
-        if (variant_of(sc.rcm.model_dump(mode="json")), sc.controller.name, sc.features.set) == \
-                (self.rcm.value, self.controller.value, self.features.value):
-            return  # already running
-        if self.features.value != self.live.scenario.features.set:
-            changes["features"] = {"set": self.features.value, "desired": None, "step": None}
-        self.say(f"switching to {self.rcm.value} / {self.controller.value} / {self.features.value} "
-                 "(a pair's first use compiles its step, once) ...")
-        if self.apply("switch", changes, f"{self.rcm.value} / {self.controller.value} / {self.features.value}", replace=("rcm",)):
-            if self.live.scenario.features.set != self._plot_features:
-                for plot in self.plots:
-                    plot.remove()
-                self._make_plots()
-        else:
-            self._sync_method()
+        changes = {"rcm": variant, "controller": {"name": pair.controller}}
+        if pair.features != self.live.scenario.features.set:
+            changes["features"] = {"set": pair.features, "desired": None, "step": None}
+        return changes
 
-    def _sync_method(self) -> None:
-        """The dropdowns back to the running pair."""
+    def _on_switch(self, state: SwitchState) -> None:
+        """After each transition of the switch: the message, the panel re-synced, the plots redrawn."""
+        self.say(state.message, error=state.error)
+        self._later(self._sync)
+        if state.last == "running":
+            self.redraw(force=True)
+
+    def _sync(self, sliders: bool = False) -> None:
+        """The method dropdowns (``sliders``: every slider too) set to what runs (on the event loop)."""
         sc = self.live.scenario
-        self._syncing = True
+        run = Pair.of(sc)
+        with self._writing():
+            self.rcm.value, self.controller.value, self.features.value = run.rcm, run.controller, run.features
+            if sc.rcm.model == "vfi" and sc.rcm.r_max is not None and sc.rcm.eta is not None:
+                self.r_max.value, self.eta.value = float(sc.rcm.r_max), float(sc.rcm.eta)
+            if sliders:
+                self._sync_sliders(sc)
+        self._show_refusals(run)
+        self._render_status()
+
+    def _sync_sliders(self, sc: ScenarioConfig) -> None:
+        g, w, p = sc.controller.gains, sc.controller.weights, sc.perturbation
+        self.K_s.value, self.K_rcm.value = float(np.mean(g.K_s)), float(g.K_rcm)
+        vmax = sc.limits.joint_velocity
+        self.v_max.value = float(vmax if vmax is not None else 180.0)
+        for name, h in self.weights.items():
+            h.value = round(float(np.log10(np.mean(getattr(w, name)))), 1)
+        for h, x in zip(self.registration, p.trocar_offset_mm or (0.0, 0.0, 0.0)):
+            h.value = float(x)
+        pos = sc.scene.trocar.position
+        moved = np.asarray(pos, dtype=float) - self.trocar0 if pos is not None else np.zeros(3)  # [mm]
+        for h, x in zip(self.move_trocar, moved):
+            h.value = round(float(x), 6)
+        self.noise.value, self.latency.value = float(p.image_noise_px), int(p.latency_steps)
+
+    @contextlib.contextmanager
+    def _writing(self):
+        self._quiet.active = True
         try:
-            self.rcm.value = variant_of(sc.rcm.model_dump(mode="json"))
-            self.controller.value = sc.controller.name
-            self.features.value = sc.features.set
+            yield
         finally:
-            self._syncing = False
+            self._quiet.active = False
+
+    def settle(self, timeout: float = 60.0) -> bool:
+        """Wait until no switch is pending and the panel shows the result (at most ``timeout`` [s] for
+        each); True if so. For tests and scripts."""
+        if not self.switcher.wait_idle(timeout):
+            return False
+        done = threading.Event()
+        self._later(done.set)  # after every re-sync scheduled so far
+        return done.wait(timeout)
+
+    # -- actions (each under the lock; an invalid change is shown, never raised) ---------------
+    def apply(self, kind: str, changes: dict | Callable[[], dict | None], detail: str | Callable[[], str] | None = None,
+              replace: tuple[str, ...] = ()) -> bool:
+        """Apply ``changes`` (or what ``changes()`` gives, read under the lock: the last change applied
+        reads the controls' last values; None: nothing to apply). A change that fails is shown and
+        every slider goes back to what runs."""
+        with self.lock:
+            data = changes() if callable(changes) else changes
+            if data is None:
+                return False
+            try:
+                self.live.change(kind, data, detail() if callable(detail) else detail, replace)
+            except (ConfigError, ValueError) as e:
+                failed = str(e)
+            else:
+                failed = None
+                done = self.live.events[-1].detail
+        if failed is not None:
+            self.say(f"not applied: {failed}", error=True)
+            self._later(self._sync, True)
+            return False
+        self.say(f"{kind}: {done}")
+        return True
 
     def drag_target(self, p_mm: np.ndarray) -> None:
         with self.lock:
@@ -278,15 +353,9 @@ class Playground:
         with self.lock:
             self.live.reset()
             self.live.step(1)
-            self._syncing = True
-            try:  # the perturbation controls back to the start, as the run is
-                for h in (*self.registration, *self.move_trocar, self.noise):
-                    h.value = 0.0
-                self.latency.value = 0
-            finally:
-                self._syncing = False
             p = self.live.path.position(self.live.t)
             self.gizmo.position = tuple(p)
+        self._later(self._sync, True)  # the perturbation controls back to the start, as the run is
         self.say("reset")
         self.redraw(force=True)
 
@@ -313,14 +382,32 @@ class Playground:
         self.say(f"saved {path} (open it with rcmbench view or export)")
         return path
 
+    @property
+    def message(self) -> str:
+        """The status line's last message."""
+        return self._said[0]
+
     def say(self, text: str, error: bool = False, notify: bool = False) -> None:
         """The status line (red for an error); ``notify``: also a banner in every open page."""
-        self.message = text
-        safe = html.escape(text)
-        self.status.content = f"<div style='background:#c62828;color:white;padding:6px'>{safe}</div>" if error else safe
+        self._said = (text, error)
+        self._later(self._render_status)
         if notify:
             for client in self.server.get_clients().values():
                 client.add_notification("rcmbench", text, color="red", auto_close_seconds=15.0)
+
+    def _render_status(self) -> None:
+        """The banner (on the event loop): the pair running, the one being prepared and the one queued
+        (read now, so the last rendering shows the last state), then the message."""
+        run, st = Pair.of(self.live.scenario), self.switcher.state
+        lines = [f"<b>running:</b> {html.escape(str(run))}"]
+        if st.preparing is not None and st.preparing != run:
+            lines.append(f"preparing: {html.escape(str(st.preparing))}"
+                         + (f"; queued: {html.escape(str(st.queued))}" if st.queued is not None else ""))
+        text, error = self._said
+        if text:
+            safe = html.escape(text)
+            lines.append(f"<div style='background:#c62828;color:white;padding:6px'>{safe}</div>" if error else safe)
+        self.status.content = "<br>".join(lines)
 
     # -- the loop -----------------------------------------------------------------------------
     def _loop(self) -> None:
@@ -346,12 +433,18 @@ class Playground:
                 self.redraw()
 
     def stop(self) -> None:
-        """End the simulation thread (the server stays up)."""
+        """End the simulation and switch threads (the server stays up)."""
         self._stop.set()
+        self.switcher.close()
         self.thread.join(timeout=5.0)
 
     def redraw(self, force: bool = False) -> None:
         with self.lock:
+            if self.live.scenario.features.set != self._plot_features:  # switched: the plots' columns change
+                for plot in self.plots:
+                    plot.remove()
+                self._make_plots()
+                force = True
             row = self.live.last_row()
             if row is None:
                 return
