@@ -1,5 +1,6 @@
 """`rcmbench play` in a real browser: the live scene, switching, perturbing, the banner, recording."""
 
+import threading
 import time
 
 import numpy as np
@@ -11,6 +12,7 @@ from rcmbench.results import read_run
 from rcmbench.viewer.browser import Chromium
 from rcmbench.viewer.playground import MOTION_NAMES, Playground, motion_table
 from rcmbench.viewer.server import first_client, start_server, stop_server, url_of
+from rcmbench.viewer.switcher import Pair
 from tests.viewer.browsing import drawn, wait_for
 
 
@@ -209,3 +211,66 @@ def test_dragging_the_gizmo_in_the_page_moves_the_target_and_the_camera_follows(
         pg.step_once()
     row = pg.live.last_row()
     assert moved > 2.0 and np.hypot(row["s1"] - row["sd1"], row["s2"] - row["sd2"]) < 0.3 * moved
+
+
+FIND = """const input = name => { const l = [...document.querySelectorAll('label')].find(l => l.innerText.trim() == name);
+                                return l && document.getElementById(l.htmlFor); };"""
+SHOWN = FIND + "return ['RCM model', 'controller', 'feature set'].map(n => input(n) && input(n).value);"
+
+
+def _shown(driver, want: tuple[str, str, str], timeout: float = 30.0) -> None:
+    """Wait until the page's method dropdowns show ``want``; else fail saying what they show."""
+    try:
+        wait_for(driver, SHOWN.replace("return [", "const v = [") + f" return v.join('|') == {'|'.join(want)!r};", timeout)
+    except AssertionError:
+        raise AssertionError(f"the page shows {driver.execute_script(SHOWN)}, not {list(want)}") from None
+
+
+def _choose(driver, label: str, option: str) -> None:
+    """Pick ``option`` in the page's dropdown ``label`` as a user does (click it, click the option)."""
+    wait_for(driver, FIND + f"return input({label!r});").click()
+    wait_for(driver, f"return [...document.querySelectorAll('[role=option]')].find(o => o.innerText.trim() == {option!r})").click()
+
+
+def test_rapid_switches_in_the_page_show_the_running_pair_queue_the_last_and_a_refusal_goes_back(have_browser, playground):
+    """The issue's case: choices made while a pair is being prepared. Its preparation is held until
+    the page has been checked (the pairs' steps are compiled, as the suite compiles them first)."""
+    pg = playground
+    gate, prepare = threading.Event(), pg.live.prepare
+
+    def held(changes, replace=()):
+        assert gate.wait(60.0), "the test never let the preparation go on"
+        return prepare(changes, replace)
+
+    pg.live.prepare = held
+    pg.toggle_record()  # the feature set cannot change while recording: the refusal below
+    with Chromium((1280, 1400)) as b:
+        d = b.driver
+        d.get(url_of(pg.server))
+        _shown(d, ("RCM 2", "qp1", "4dof"))
+        _choose(d, "RCM model", "RCM 3")
+        assert _until(lambda: pg.switcher.state.preparing == Pair("RCM 3", "qp1", "4dof"))
+        _choose(d, "controller", "qp3")  # made on the pair being prepared, queued
+        _choose(d, "RCM model", "RCM 1 (rcm-plane)")  # replaces the queued one
+        assert _until(lambda: pg.switcher.state.queued == Pair("RCM 1 (rcm-plane)", "qp3", "4dof"))
+        _shown(d, ("RCM 2", "qp1", "4dof"))  # what runs, not what was chosen
+        text = wait_for(d, "const t = document.body.innerText; return t.includes('queued: RCM 1 (rcm-plane)') && t;")
+        assert "running: RCM 2 / qp1 / 4dof" in text and "preparing: RCM 3 / qp1 / 4dof; queued: RCM 1 (rcm-plane) / qp3 / 4dof" in text
+        assert pg.live.scenario.rcm.model == "rcm2" and pg.live.scenario.controller.name == "qp1"
+        gate.set()
+        assert pg.settle(120.0)
+        final = "RCM 1 (rcm-plane) / qp3 / 4dof"
+        _shown(d, ("RCM 1 (rcm-plane)", "qp3", "4dof"))
+        assert wait_for(d, f"return document.body.innerText.includes('running: {final}')")
+        _choose(d, "feature set", "2dof")  # refused while recording: the page goes back to what runs
+        text = wait_for(d, "const t = document.body.innerText; return t.includes('not applied') && t;")
+        assert "cannot change the feature set while recording" in text and f"running: {final}" in text
+        _shown(d, ("RCM 1 (rcm-plane)", "qp3", "4dof"))
+    switches = [e.detail for e in pg.live.events if e.kind == "switch"]
+    assert switches == ["RCM 3 / qp1 / 4dof", final]  # the queued pair replaced by a later choice never ran
+    assert (pg.rcm.value, pg.controller.value, pg.features.value) == ("RCM 1 (rcm-plane)", "qp3", "4dof")
+    pg.toggle_record()
+    info = read_run(pg.save()).info
+    assert (info["scenario"]["rcm"]["model"], info["scenario"]["rcm"]["plane"], info["scenario"]["controller"]["name"]) == \
+        ("rcm1", "rcm", "qp3")
+    assert [e["detail"] for e in info["events"] if e["kind"] == "switch"] == switches
