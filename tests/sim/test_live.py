@@ -51,6 +51,21 @@ def test_a_refused_change_raises_and_leaves_the_run_as_it_was():
         live.change("switch", {"features": {"set": "4dof", "desired": None}})
 
 
+def test_preparing_a_change_checks_it_on_a_throwaway_simulation_and_leaves_the_run_as_it_was():
+    live = LiveRun(scenario())
+    live.step(3)
+    before = (live.scenario, live.u.copy(), len(live.events), live.k, live.sim)
+    new = live.prepare({"rcm": RCM_VARIANTS["RCM 3"], "controller": {"name": "qp3"}}, replace=("rcm",))
+    assert (new.rcm.model, new.controller.name) == ("rcm3", "qp3")
+    assert live.scenario is before[0] and np.array_equal(live.u, before[1]) and len(live.events) == before[2]
+    assert live.k == before[3] and live.sim is before[4]
+    with pytest.raises(ConfigError, match="inequality"):
+        live.prepare({"rcm": RCM_VARIANTS["RCM 4 (VFI, 1 mm)"], "controller": {"name": "pi1"}}, replace=("rcm",))
+    live.start_recording()
+    with pytest.raises(ConfigError, match="while recording"):
+        live.prepare({"features": {"set": "4dof", "desired": None}})
+
+
 def test_a_run_that_ends_waits_for_a_reset():
     live = LiveRun(scenario())
     live.step(2)
