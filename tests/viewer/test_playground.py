@@ -67,9 +67,12 @@ def test_switching_perturbing_and_refusals(playground):
     pg.rcm.value = "RCM 4 (VFI, 1 mm)"
     assert pg.settle() and pg.live.scenario.rcm.model == "vfi"
     assert "pi1" in pg.refused.content and "refused" in pg.refused.content
+    pg.r_max.value = 2.0  # the VFI's own option: still the VFI variant, its r_max in the banner
+    assert pg.live.scenario.rcm.r_max == 2.0
     pg.controller.value = "pi1"  # refused: the running pair stays, the dropdown shows it again
     assert pg.settle() and pg.live.scenario.controller.name == "qp1" and pg.controller.value == "qp1"
-    assert "not applied" in pg.message and "running:</b> RCM 4 (VFI, 1 mm) / qp1 / 4dof" in pg.status.content
+    assert pg.rcm.value == "RCM 4 (VFI, 1 mm)" and pg.r_max.value == 2.0
+    assert "not applied" in pg.message and "running:</b> RCM 4 (VFI, 1 mm) / qp1 / 4dof (r_max 2 mm" in pg.status.content
     pg.noise.value = -1.0  # refused by the scenario (image_noise_px >= 0): the slider goes back to what runs
     assert pg.settle() and pg.noise.value == pg.live.scenario.perturbation.image_noise_px == 0.0
     assert "not applied" in pg.message and "image_noise_px" in pg.message
@@ -97,8 +100,11 @@ def test_a_run_that_ends_shows_a_banner_and_reset_goes_on(have_browser, playgrou
         assert _until(lambda: "run ended: rcm_lost" in pg.message)
         text = wait_for(b.driver, "return document.body.innerText.includes('rcm_lost') && document.body.innerText")
         assert "Reset" in text
+        pg.noise.value = 0.5  # a later message: the banner still says the run has ended
+        assert pg.settle() and "perturbation:" in pg.status.content and "run ended: rcm_lost" in pg.status.content
         pg.reset()
         assert not pg.live.ended and _until(lambda: pg.live.t > 0.3)
+        assert pg.settle() and pg.noise.value == 0.0 and "run ended" not in pg.status.content
 
 
 def test_a_recording_is_saved_as_a_run_folder_the_readers_accept(have_browser, playground, tmp_path):

@@ -19,10 +19,11 @@ an invalid change shows its reason; neither stops the server.
 The running method has one owner, the live run's scenario: a method dropdown asks
 :class:`rcmbench.viewer.switcher.PairSwitcher` for a pair (queued while another is being prepared,
 the last request winning) and the panel is re-synced from the running pair after every transition,
-so the dropdowns, the banner and a recording show what runs. The GUI is written on viser's event
-loop only: the dropdowns' callbacks run there too, so a re-sync never overwrites a choice before it
-is read. A slider's change is built from the sliders inside the run's lock (the last change applied
-reads the last values); a change that fails puts every slider back to what runs.
+so the dropdowns, the banner and a recording show what runs. The dropdowns, the sliders and the
+banner are written on viser's event loop only, and the dropdowns' callbacks run there too, so a
+re-sync never overwrites a choice before it is read. A slider's change is built from the sliders
+inside the run's lock (the last change applied reads the last values); a change that fails puts
+every slider back to what runs.
 """
 
 from __future__ import annotations
@@ -196,7 +197,7 @@ class Playground:
         self.gizmo = self.server.scene.add_transform_controls("/target_gizmo", scale=0.08, position=tuple(p),
                                                              disable_rotations=True)
         self.gizmo.on_update(lambda _: self.drag_target(np.asarray(self.gizmo.position) * 1e3))
-        self._show_refusals(Pair.of(sc))
+        self._show_refusals(sc.rcm.model)
 
     def _make_plots(self) -> None:
         self.plots = add_plots(self.server.gui, self.live.trace(), self._units(), markers=True)
@@ -206,9 +207,8 @@ class Playground:
     def _units(self) -> dict:
         return {"features": ", ".join(FEATURE_SETS[self.live.scenario.features.set].units)}
 
-    def _show_refusals(self, running: Pair) -> None:
+    def _show_refusals(self, model: str) -> None:
         """Under the dropdowns: the controllers the running RCM model refuses, and why."""
-        model = self._changes_of(running)["rcm"]["model"]
         by_reason: dict[str, list[str]] = {}
         for name, why in refusals(model).items():
             by_reason.setdefault(why, []).append(name)
@@ -267,7 +267,7 @@ class Playground:
                 self.r_max.value, self.eta.value = float(sc.rcm.r_max), float(sc.rcm.eta)
             if sliders:
                 self._sync_sliders(sc)
-        self._show_refusals(run)
+        self._show_refusals(sc.rcm.model)
         self._render_status()
 
     def _sync_sliders(self, sc: ScenarioConfig) -> None:
@@ -398,16 +398,27 @@ class Playground:
     def _render_status(self) -> None:
         """The banner (on the event loop): the pair running, the one being prepared and the one queued
         (read now, so the last rendering shows the last state), then the message."""
-        run, st = Pair.of(self.live.scenario), self.switcher.state
-        lines = [f"<b>running:</b> {html.escape(str(run))}"]
+        sc, st = self.live.scenario, self.switcher.state
+        run = Pair.of(sc)
+        tuned = f" (r_max {sc.rcm.r_max:g} mm, eta {sc.rcm.eta:g} 1/s)" if sc.rcm.model == "vfi" and None not in (sc.rcm.r_max, sc.rcm.eta) else ""
+        lines = [f"<b>running:</b> {html.escape(str(run) + tuned)}"]
         if st.preparing is not None and st.preparing != run:
             lines.append(f"preparing: {html.escape(str(st.preparing))}"
                          + (f"; queued: {html.escape(str(st.queued))}" if st.queued is not None else ""))
         text, error = self._said
-        if text:
-            safe = html.escape(text)
-            lines.append(f"<div style='background:#c62828;color:white;padding:6px'>{safe}</div>" if error else safe)
+        ended = self._ended_text()
+        for line, red in ((ended, True), (text, error)) if ended and ended != text else ((text, error),):
+            if line:
+                safe = html.escape(line)
+                lines.append(f"<div style='background:#c62828;color:white;padding:6px'>{safe}</div>" if red else safe)
         self.status.content = "<br>".join(lines)
+
+    def _ended_text(self) -> str:
+        """What the banner says while the run has ended ("" while it runs)."""
+        term = self.live.termination
+        if term is None:
+            return ""
+        return f"run ended: {term.reason} at t = {term.t:.2f} s ({term.detail}); Reset to go on"
 
     # -- the loop -----------------------------------------------------------------------------
     def _loop(self) -> None:
@@ -427,9 +438,7 @@ class Playground:
                     ended_before = self.live.ended
                     self.live.step(n)
                     if self.live.ended and not ended_before:
-                        term = self.live.termination
-                        self.say(f"run ended: {term.reason} at t = {term.t:.2f} s ({term.detail}); Reset to go on",
-                                 error=True, notify=True)
+                        self.say(self._ended_text(), error=True, notify=True)
                 self.redraw()
 
     def stop(self) -> None:
