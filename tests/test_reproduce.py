@@ -188,3 +188,33 @@ def test_the_progress_bar_counts_runs_and_ends_at_its_total(reproduction):
     _, output = reproduction
     n = sum(len(c.scenarios) for c in bundled_cases()) + study_size()
     assert f"{n}/{n} runs" in output
+
+
+def test_a_damaged_robustness_table_is_refused_before_any_run(tmp_path, monkeypatch):
+    """A claims_robustness.csv with wrong columns crashed reproduce after all its runs and wrote nothing: it is
+    refused first (named with --robustness, exit 2) or skipped with one line (the default folder)."""
+    import rcmbench.reproduce as rp
+
+    rob = tmp_path / "robustness"
+    rob.mkdir()
+    (rob / "claims_robustness.csv").write_text("a,b\n1,2\n")
+    (rob / "robustness.json").write_text("{}")
+    res = CliRunner().invoke(app, ["reproduce", "--out", str(tmp_path / "out"), "--robustness", str(rob)])
+    assert res.exit_code == 2 and "missing column(s) claim" in res.output, res.output
+    assert not (tmp_path / "out").exists()
+
+    (rob / "claims_robustness.csv").write_text(
+        "claim,holds_fraction,ci95_low,ci95_high,samples,decisive_parameters\nC1.1,0.5,0.2,0.8,8,x\n")
+    with pytest.raises(rp.RobustnessFolderError, match="robustness.json: needs the keys samples"):
+        rp.read_robustness(rob)
+
+    handed = {}
+
+    def stop_before_the_runs(out, **kw):  # what reproduce is handed is what matters here
+        handed.update(kw)
+        raise SystemExit(0)
+
+    monkeypatch.chdir(tmp_path)  # the default folder, robustness/, is the damaged one
+    monkeypatch.setattr(rp, "reproduce", stop_before_the_runs)
+    res = CliRunner().invoke(app, ["reproduce", "--out", str(tmp_path / "out2")])
+    assert "skipped the robustness section" in res.output and handed["robustness"] is None, res.output

@@ -274,8 +274,9 @@ def reproduce_cmd(
     scope: str = typer.Option("rigid", help="rigid: the paper's cases; flexible: also every case on the flexible scope."),
     robot: str = typer.Option("ur5", "--robot", help="The arm (ur5, ur10, panda, xarm7), or all: every arm and a "
                                                      "cross-robot table of the claims."),
-    robustness: Path = typer.Option(Path("robustness"), "--robustness", help="A folder of rcmbench robustness: its "
-                                    "claims_robustness.csv, when there, becomes the report's robustness section."),
+    robustness: Path = typer.Option(None, "--robustness", help="A folder of rcmbench robustness: its "
+                                    "claims_robustness.csv becomes the report's robustness section (default: "
+                                    "robustness, when it holds one; skipped with a line when it is damaged)."),
 ) -> None:
     """Re-run every case study of the paper; write runs, figures, claims.json and the report."""
     from rcmbench.cases import bundled_cases
@@ -293,6 +294,16 @@ def reproduce_cmd(
         _fail(f"--scope flexible: the flexible scope's paper scene is the UR5's (paper_flexible); use --robot ur5 or all "
               f"(got '{robot}')")
     _checked(check_output_folder, out, "reproduce", refresh=True, also_ours=is_reproduction)
+    from rcmbench.reproduce import RobustnessFolderError, read_robustness
+
+    folder = robustness if robustness is not None else Path("robustness")
+    try:  # checked before any run: a damaged table must not cost the runs (given: refused; the default: skipped)
+        read_robustness(folder)
+    except RobustnessFolderError as e:
+        if robustness is not None:
+            _fail(f"--robustness: {e}")
+        console.print(f"skipped the robustness section: {e}", style="yellow")
+        folder = None
     try:
         cases = bundled_cases()
     except ConfigError as e:
@@ -311,7 +322,7 @@ def reproduce_cmd(
         def stage(what: str) -> None:  # a stage after the runs begins (its runs still count on the bar)
             progress.update(task, description=f"reproduce: {what}")
 
-        rep = reproduce(out, progress=tick, cases=cases, replays=replays, scope=scope, robot=robot, robustness=robustness,
+        rep = reproduce(out, progress=tick, cases=cases, replays=replays, scope=scope, robot=robot, robustness=folder,
                         stage=stage)
     _show_summary(list(rep.results.values()), title="Runs (RCM errors in {rcm}: x, y lateral, z axial)")
     claims = Table(title="Claims against the paper")

@@ -414,17 +414,50 @@ def explanations(sens: list[SensitivityRow]) -> dict[str, str]:
     }
 
 
+class RobustnessFolderError(ValueError):
+    """A robustness folder whose files are not what ``rcmbench robustness`` writes."""
+
+
+ROBUSTNESS_COLUMNS = ("claim", "holds_fraction", "ci95_low", "ci95_high", "samples", "decisive_parameters")
+ROBUSTNESS_META = ("samples", "seed", "robot", "cases", "space")
+
+
 def read_robustness(folder: Path) -> dict | None:
     """The latest ``rcmbench robustness`` results in ``folder`` (its claims table and how it was made), or
-    None when there are none."""
+    None when there are none. Checked before any run: a table without the columns the report reads, or a
+    robustness.json without its keys, raises :class:`RobustnessFolderError` naming the file and what is missing."""
     folder = Path(folder)
-    if not (folder / "claims_robustness.csv").is_file() or not (folder / "robustness.json").is_file():
+    table, meta_file = folder / "claims_robustness.csv", folder / "robustness.json"
+    if not table.is_file() or not meta_file.is_file():
         return None
-    best = folder / "best" / "best.json"
-    return {"claims": pd.read_csv(folder / "claims_robustness.csv"),
-            "meta": json.loads((folder / "robustness.json").read_text()),
-            "figure": folder / "figures" / "claims_hold_fraction.png",
-            "best": json.loads(best.read_text()) if best.is_file() else None}
+    try:
+        claims = pd.read_csv(table)
+    except Exception as e:  # pandas raises several kinds on a damaged file
+        raise RobustnessFolderError(f"{table}: not a table rcmbench robustness wrote ({type(e).__name__}: {e})") from None
+    missing = [c for c in ROBUSTNESS_COLUMNS if c not in claims.columns]
+    if missing:
+        raise RobustnessFolderError(f"{table}: missing column(s) {', '.join(missing)}; a robustness table has "
+                                    f"{', '.join(ROBUSTNESS_COLUMNS)}")
+    bad = [c for c in ("holds_fraction", "ci95_low", "ci95_high", "samples")
+           if not pd.api.types.is_numeric_dtype(claims[c])]
+    if bad:
+        raise RobustnessFolderError(f"{table}: column(s) {', '.join(bad)} must be numbers")
+    try:
+        meta = json.loads(meta_file.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise RobustnessFolderError(f"{meta_file}: not JSON ({e})") from None
+    if not isinstance(meta, dict) or any(k not in meta for k in ROBUSTNESS_META):
+        raise RobustnessFolderError(f"{meta_file}: needs the keys {', '.join(ROBUSTNESS_META)}")
+    best_file = folder / "best" / "best.json"
+    best = None
+    if best_file.is_file():
+        try:
+            best = json.loads(best_file.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise RobustnessFolderError(f"{best_file}: not JSON ({e})") from None
+        if not isinstance(best, dict):
+            raise RobustnessFolderError(f"{best_file}: not what rcmbench best-setup writes (a JSON object)")
+    return {"claims": claims, "meta": meta, "figure": folder / "figures" / "claims_hold_fraction.png", "best": best}
 
 
 def add_robustness(doc: Document, rob: dict, paper_passed: int | None = None) -> None:
