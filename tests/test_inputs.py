@@ -152,3 +152,23 @@ def test_sweeps_above_the_run_limit_are_refused_with_the_number(tmp_path):
 ])
 def test_bad_sweep_files_are_refused(tmp_path, text, word):
     refused(tmp_path, text, word, command="sweep")
+
+
+@pytest.mark.parametrize("command", ["view", "play"])
+def test_a_port_in_use_or_out_of_range_is_one_line_with_exit_2(tmp_path, command):
+    import socket
+
+    import rcmbench
+
+    run_dir = tmp_path / "run"
+    rcmbench.run("line_qp1_rcm2").write(run_dir)
+    args = [command] + ([str(run_dir)] if command == "view" else []) + ["--no-browser"]
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        res = runner.invoke(app, args + ["--port", str(port)])
+    assert res.exit_code == 2 and f"127.0.0.1:{port} cannot be served" in res.output, res.output
+    assert "Traceback" not in res.output
+    res = runner.invoke(app, args + ["--port", "70000"])
+    assert res.exit_code == 2 and "--port" in res.output

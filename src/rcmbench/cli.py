@@ -862,7 +862,7 @@ def export_cmd(
 @app.command("view")
 def view_cmd(
     run_dirs: list[Path] = typer.Argument(..., metavar="RUN_DIR", help="Run folder(s); several are overlaid in their own colours."),
-    port: int = typer.Option(8765, help="Port on 127.0.0.1 (0: any free port)."),
+    port: int = typer.Option(8765, min=0, max=65535, help="Port on 127.0.0.1 (0: any free port)."),
     browser: bool = typer.Option(True, "--browser/--no-browser", help="Open the default browser."),
     stride: int = typer.Option(1, min=1, help="Use every n-th step."),
     at: float = typer.Option(0.0, "--at", min=0.0, help="Open the timeline at this time [s] (viser's page cannot "
@@ -875,12 +875,22 @@ def view_cmd(
 
     for d in run_dirs:
         _checked(read_run, d)
+    _check_port(port)
     server = start_server(port)
     replay = Replay(server, run_dirs, stride=stride, at=at)
     try:
         _serve(server, f"serving {len(run_dirs)} run(s) at {url_of(server)}  (Ctrl-C to stop)", browser)
     finally:
         replay.close()
+
+
+def _check_port(port: int) -> None:
+    """--port can be served on 127.0.0.1, or the command stops with one line and exit code 2."""
+    from rcmbench.viewer.server import port_problem
+
+    why = port_problem(port)
+    if why:
+        _fail(f"--port: {why}")
 
 
 def _serve(server, line: str, browser: bool) -> None:
@@ -923,7 +933,7 @@ def play_cmd(
     scenario: str = typer.Argument(None, metavar="SCENARIO", help="Scenario to start from (bundled name or TOML file); default: the "
                                               "paper's line, RCM 2 with QP 1, on the calibrated paper scene."),
     robot: str = typer.Option(None, "--robot", help="Start on this bundled arm's paper scene (ur5, ur10, panda, xarm7)."),
-    port: int = typer.Option(8080, help="Port on 127.0.0.1 (0: any free port)."),
+    port: int = typer.Option(8080, min=0, max=65535, help="Port on 127.0.0.1 (0: any free port)."),
     browser: bool = typer.Option(True, "--browser/--no-browser", help="Open the default browser."),
     out: Path = typer.Option(Path("playground"), "--out", help="Folder for saved recordings (run folders session001, ...)."),
 ) -> None:
@@ -935,6 +945,7 @@ def play_cmd(
         sc = _play_scenario(scenario, robot)
     except ConfigError as e:
         _fail_config(e)
+    _check_port(port)
     console.print("starting the simulation (the first run after an install compiles the control step, once) ...")
     server = start_server(port)
     Playground(server, sc, out=out)

@@ -23,6 +23,22 @@ import urllib.request
 _GUARDS: dict[int, "LoopbackGuard"] = {}
 
 
+def port_problem(port: int, host: str = "127.0.0.1") -> str | None:
+    """Why ``host:port`` cannot be served (out of range, in use, not permitted), or None when it can
+    (0 always can: a free port is taken)."""
+    if not 0 <= port <= 65535:
+        return f"{port} is not a port; allowed: 0 (any free port) to 65535"
+    if port == 0:
+        return None
+    with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the server binds it: a closed port's TIME_WAIT is fine
+        try:
+            s.bind((host, port))
+        except OSError as e:
+            return f"{host}:{port} cannot be served ({e.strerror or e}); choose another --port, or 0 for any free one"
+    return None
+
+
 def free_port(host: str = "127.0.0.1") -> int:
     with socket.socket() as s:
         s.bind((host, 0))
