@@ -172,3 +172,42 @@ def test_a_port_in_use_or_out_of_range_is_one_line_with_exit_2(tmp_path, command
     assert "Traceback" not in res.output
     res = runner.invoke(app, args + ["--port", "70000"])
     assert res.exit_code == 2 and "--port" in res.output
+
+
+TINY_SWEEP = """name = "tiny"
+seed = 1
+repetitions = 1
+motions = ["line"]
+traces = true
+
+[[pairs]]
+rcm = "RCM 2"
+controller = "qp1"
+
+[grid]
+image_noise_px = [0.0, 0.5]
+"""
+
+
+@pytest.mark.parametrize("command", ["run", "sweep"])
+def test_an_output_that_cannot_be_stored_is_one_line_with_exit_2(tmp_path, command):
+    """A file larger than the process may write (RLIMIT_FSIZE, as a full disk would refuse it): one line naming
+    why, exit 2, no traceback, and no half-written run folder."""
+    import resource
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    (tmp_path / "tiny.toml").write_text(TINY_SWEEP)
+    args = ["run", "line_qp1_rcm2"] if command == "run" else ["sweep", str(tmp_path / "tiny.toml"), "--workers", "1"]
+    out = tmp_path / "out"
+
+    def small_files():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (30_000, 30_000))
+
+    res = subprocess.run([str(Path(sys.executable).with_name("rcmbench")), *args, "--out", str(out)], capture_output=True,
+                         text=True, preexec_fn=small_files, timeout=300)
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    assert "cannot store the output: a file is larger than allowed" in res.stderr and "Traceback" not in res.stderr
+    if command == "run":
+        assert not out.exists() and not list(tmp_path.glob(".out*"))

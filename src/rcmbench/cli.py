@@ -5,6 +5,7 @@ Exit codes: 0 success, 1 a run did not complete (``run`` only), 2 invalid input.
 
 from __future__ import annotations
 
+import errno
 import importlib.util
 import os
 import sys
@@ -952,8 +953,23 @@ def play_cmd(
     _serve(server, f"playground at {url_of(server)}  (recordings go to {out}; Ctrl-C to stop)", browser)
 
 
-def main() -> None:  # pragma: no cover - console entry point
-    app()
+STORAGE_ERRNOS = {errno.ENOSPC: "the disk is full", errno.EFBIG: "a file is larger than allowed",
+                  errno.EDQUOT: "the disk quota is exceeded", errno.EROFS: "the file system is read-only"}
+
+
+def main() -> None:  # pragma: no cover - console entry point (tested through a process in tests/test_inputs.py)
+    """``rcmbench``: the commands, with an output that cannot be stored (disk full, a file too large, a quota,
+    a read-only file system) reported in one line with exit code 2; what was being written is left out whole
+    (outputs are written into temporary siblings first)."""
+    try:
+        app()
+    except OSError as e:
+        if e.errno not in STORAGE_ERRNOS:
+            raise
+        where = f" writing {e.filename}" if e.filename else ""
+        err_console.print(Text.assemble(("error:", "bold red"), f" cannot store the output{where}: "
+                                        f"{STORAGE_ERRNOS[e.errno]} ({e.strerror})"), soft_wrap=True)
+        sys.exit(2)
 
 
 if __name__ == "__main__":  # pragma: no cover
