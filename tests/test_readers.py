@@ -144,3 +144,19 @@ def test_the_viewer_refuses_a_broken_folder_before_serving(folders, tmp_path):
             Replay(server, [d])
     finally:
         stop_server(server)
+
+
+@pytest.mark.parametrize("where", ["camera", "scene"])
+def test_a_huge_camera_is_refused_before_anything_is_drawn(folders, tmp_path, where):
+    """A run.json with a 1e6 x 1e6 px camera took view and export past 7 GB: the camera must be its scene's,
+    and a scene's camera is at most 4096 px a side."""
+    d = tmp_path / where
+    shutil.copytree(folders["single"], d)
+    info = json.loads((d / "run.json").read_text())
+    target = info["camera"] if where == "camera" else info["scene"]["camera"]
+    target["width"] = target["height"] = 1_000_000
+    (d / "run.json").write_text(json.dumps(info))
+    with pytest.raises(RunFolderError, match="camera"):
+        read_run(d)
+    res = invoke("export", d, "--html", tmp_path / "r.html")
+    assert res.exit_code == 2 and "camera" in res.output and not (tmp_path / "r.html").exists()

@@ -173,11 +173,14 @@ class TrocarConfig(_Strict):
         return self
 
 
+MAX_CAMERA_PX = 4096  # [px] a side of the camera image: a 4K sensor (an image of 4096 x 4096 x 3 bytes is 50 MB)
+
+
 class CameraConfig(_Strict):
     """Pinhole camera at the scope tip: fx = fy = (max(width, height)/2) / tan(view_angle/2)."""
 
-    width: Int = Field(default=256, gt=0, le=16384)  # [px]
-    height: Int = Field(default=256, gt=0, le=16384)  # [px]
+    width: Int = Field(default=256, gt=0, le=MAX_CAMERA_PX)  # [px]
+    height: Int = Field(default=256, gt=0, le=MAX_CAMERA_PX)  # [px]
     view_angle: Float = Field(gt=0.0, lt=180.0)  # [deg], CoppeliaSim's perspective angle
 
 

@@ -77,6 +77,12 @@ def read_info(folder: Path) -> dict:
     for key in ("fx", "fy", "cx", "cy", "width", "height"):
         if not isinstance(info["camera"].get(key), (int, float)):
             raise RunFolderError(path, f"camera.{key} is missing or not a number")
+    derived = PinholeCamera(validate_scene(info["scene"]).camera).intrinsics()  # what the readers draw with
+    off = [k for k in ("fx", "fy", "cx", "cy", "width", "height")
+           if not abs(float(info["camera"][k]) - float(derived[k])) <= 1e-6 * max(1.0, abs(float(derived[k])))]
+    if off:
+        raise RunFolderError(path, f"camera.{', camera.'.join(off)} do not match its scene's camera "
+                                   f"({derived['width']} x {derived['height']} px): not a run.json this project wrote")
     return info
 
 
