@@ -136,7 +136,7 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
     doc.add(Table(["id", "claim", "paper", "measured", "criterion", "margin [%]", "pass"],
                   [[c.id, c.claim, c.paper, c.measured, c.criterion, f"{100 * c.margin:+.1f}", "PASS" if c.passed else "FAIL"]
                    for c in rep.claims],
-                  ["pass" if c.passed else "fail" for c in rep.claims]))
+                  ["pass" if c.passed else "fail" for c in rep.claims], nowrap=(0, 5, 6)))
     why = explanations(rep.sensitivity)
     for c in rep.claims:
         if not c.passed:
@@ -162,7 +162,7 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
             "minimum-norm joint velocity of their pseudoinverses, QP 1 the W_u-weighted minimum norm, QP 2 and QP 3 "
             "the W_u regularisation of their costs (no posture task: `controller.posture_gain` is 0 in every case; "
             "the section below measures one)."))
-        doc.add(Table(*robots_table(rep)))
+        doc.add(Table(*robots_table(rep), nowrap=(0,)))
     if rep.posture:
         doc.add(Heading("A posture task on the redundant arms", 3))
         doc.add(Paragraph(

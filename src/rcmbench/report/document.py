@@ -1,7 +1,9 @@
 """A report as a list of blocks, written both as Markdown and as one self-contained HTML file.
 
 Blocks: headings, paragraphs, tables, figures (the HTML embeds each PNG as base64, so the file
-has no outside reference).
+has no outside reference). In the HTML a table is as wide as its words, never narrower (no word is
+broken: a cell breaks after ``_``, ``/`` and ``'`` of long names, and its ``nowrap`` columns not at
+all), and scrolls sideways in its own box when the page is narrower than that.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ class Table:
     header: list[str]
     rows: list[list[str]]
     row_class: list[str] = field(default_factory=list)  # optional CSS class per row (e.g. pass/fail)
+    nowrap: tuple[int, ...] = ()  # columns whose cells stay on one line (ids, numbers)
 
 
 @dataclass
@@ -71,7 +74,7 @@ class Document:
             f"<title>{html.escape(self.title)}</title>",
             "<style>body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
             ".wide{overflow-x:auto;max-width:100%}table{border-collapse:collapse;margin:1em 0;font-size:0.9em}"
-            "td{overflow-wrap:anywhere}td,th{border:1px solid #ccc;padding:4px 8px;"
+            "td.nw{white-space:nowrap}td,th{border:1px solid #ccc;padding:4px 8px;"
             "vertical-align:top}th{background:#f3f3f3}tr.pass td:last-child{background:#dff5df}"
             "tr.fail td:last-child{background:#f9d6d6}figure{margin:1.5em 0}img{max-width:100%}"
             "figcaption{font-size:0.9em;color:#555}code{background:#f3f3f3;padding:0 3px}</style></head><body>",
@@ -83,10 +86,13 @@ class Document:
             elif isinstance(b, Paragraph):
                 parts.append(f"<p>{_inline(b.text)}</p>")
             elif isinstance(b, Table):
-                parts.append("<div class='wide'><table><tr>" + "".join(f"<th>{_inline(h)}</th>" for h in b.header) + "</tr>")
+                parts.append("<div class='wide'><table><tr>"
+                             + "".join(f"<th>{_breakable(_inline(h))}</th>" for h in b.header) + "</tr>")
                 for i, row in enumerate(b.rows):
                     cls = f" class='{b.row_class[i]}'" if i < len(b.row_class) and b.row_class[i] else ""
-                    parts.append(f"<tr{cls}>" + "".join(f"<td>{_inline(c)}</td>" for c in row) + "</tr>")
+                    parts.append(f"<tr{cls}>" + "".join(
+                        f"<td class='nw'>{_inline(c)}</td>" if j in b.nowrap else f"<td>{_breakable(_inline(c))}</td>"
+                        for j, c in enumerate(row)) + "</tr>")
                 parts.append("</table></div>")
             elif isinstance(b, Figure):
                 p = Path(b.path).resolve()
@@ -118,3 +124,12 @@ def _inline(text: str) -> str:
     out = "".join(f"<code>{p}</code>" if i % 2 else p for i, p in enumerate(parts))
     out = _BOLD.sub(r"<strong>\1</strong>", out)
     return _LINK.sub(lambda m: f'<a href="{html.escape(m.group(2))}">{m.group(1)}</a>', out)
+
+
+_BREAK_AFTER = re.compile(r"(<[^>]*>)|([_/'])")
+
+
+def _breakable(markup: str) -> str:
+    """``markup`` with a line-break opportunity (``<wbr>``) after each ``_``, ``/`` and ``'`` of its
+    text (not inside tags), so a long name (``line_vfi_1p0_dt0.001``) wraps where it reads."""
+    return _BREAK_AFTER.sub(lambda m: m.group(1) or m.group(2) + "<wbr>", markup)
