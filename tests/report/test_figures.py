@@ -98,3 +98,109 @@ def test_a_figure_interrupted_while_it_is_written_leaves_the_old_file(tmp_path, 
     with pytest.raises(KeyboardInterrupt):
         save(fig, tmp_path / "f")
     assert (tmp_path / "f.png").read_bytes() == old and sorted(p.name for p in tmp_path.iterdir()) == ["f.pdf", "f.png"]
+
+
+# ---------------------------------------------------------------------------------------------------
+# Desired values inside the limits; text at least FONT_PT, in every figure `rcmbench reproduce` draws.
+
+import pytest  # noqa: E402
+
+from rcmbench.cases import bundled_cases  # noqa: E402
+from rcmbench.report import figures as F  # noqa: E402
+from tests.report.figure_checks import catch, small_texts  # noqa: E402
+
+CASES = {c.id: c for c in bundled_cases()}
+
+
+def _far_from_desired(case, offset: float) -> dict[str, pd.DataFrame]:
+    """Traces of every run of ``case`` whose features settle ``offset`` units off the desired values
+    (the steady-state offset the features figure exists to show) and move by a fifth of it."""
+    sc = next(iter(case.scenarios.values()))
+    desired = sc.features.desired_values()
+    t = np.linspace(0.0, 10.0, 101)
+    out = {}
+    for k, name in enumerate(case.scenarios):
+        cols = {"t": t}
+        for i, d in enumerate(desired, start=1):
+            cols[f"s{i}"] = d + offset * (1.0 + 0.2 * np.exp(-t)) + 0.01 * k
+            cols[f"sd{i}"] = np.full_like(t, d)
+        out[name] = pd.DataFrame(cols)
+    return out
+
+
+@pytest.mark.parametrize("case_id", sorted(CASES))
+@pytest.mark.parametrize("offset", [40.0, -25.0])
+def test_desired_values_lie_inside_every_features_panel(tmp_path, monkeypatch, case_id, offset):
+    case = CASES[case_id]
+    traces = _far_from_desired(case, offset)
+    figs = catch(monkeypatch, "rcmbench.report.figures")
+    F.features_figure(case, traces, tmp_path / "f", next(iter(case.scenarios.values())).features.set)
+    (fig,) = figs.values()
+    first = next(iter(traces.values()))
+    panels = [ax for ax in fig.axes if ax.get_ylabel()]
+    assert len(panels) == len([c for c in first if c.startswith("sd")])
+    for i, ax in enumerate(panels, start=1):
+        lo, hi = ax.get_ylim()
+        d = first[f"sd{i}"]
+        assert lo < d.min() and d.max() < hi, (ax.get_ylabel(), (lo, hi), d.min())
+        desired_line = [ln for ln in ax.get_lines() if ln.get_label() == "desired"]
+        assert desired_line and np.allclose(desired_line[0].get_ydata(), d)
+        s = np.concatenate([tr[f"s{i}"].to_numpy() for tr in traces.values()])
+        assert lo < np.percentile(s, 1) and np.percentile(s, 99) < hi  # the runs stay in view too
+    plt.close(fig)
+
+
+@pytest.fixture(scope="module")
+def real_trace():
+    """One run of Case 1 (RCM 1 in the s-plane, QP 1): every column the figures read."""
+    import rcmbench
+
+    return rcmbench.run(CASES["case1"].scenarios["rcm1_s_plane"]).trace
+
+
+def _every_reproduce_figure(trace: pd.DataFrame, tmp_path):
+    """Each figure function of :mod:`rcmbench.report.figures` as ``reproduce`` calls it, on copies of one trace."""
+    def traces(case):
+        return {n: trace.copy() for n in case.scenarios}
+
+    c1, c4b, c5 = CASES["case1"], CASES["case4b"], CASES["case5"]
+    L_rod = c4b.scenarios["qp1"].scene.scope.L_rod * 1e-3
+    runs5 = tuple(n for n in ("rcm2_n2", "rcm2_n3") if n in c5.scenarios)
+    yield "rcm error", lambda: F.rcm_error_figure(c1, traces(c1), tmp_path / "a")
+    yield "rcm error with zoom", lambda: F.rcm_error_figure(c4b, traces(c4b), tmp_path / "b", zoom=(4.0, 6.0),
+                                                            zoom_runs=tuple(c4b.scenarios)[:2])
+    yield "features 4-DoF", lambda: F.features_figure(c1, traces(c1), tmp_path / "c", "4dof")
+    yield "features 2-DoF", lambda: F.features_figure(c5, traces(c5), tmp_path / "d", "2dof")
+    yield "lambda", lambda: F.lambda_figure(c5, traces(c5), tmp_path / "e")
+    yield "joint changes", lambda: F.joint_change_figure(c5, traces(c5), tmp_path / "f", runs5)
+    yield "singularity", lambda: F.singularity_figure(c4b, traces(c4b), tmp_path / "g", L_rod, "qp1")
+    yield "snapshot 4-DoF", lambda: F.snapshot_figure(c1, "rcm1_s_plane", trace, 5.0, tmp_path / "h")
+    yield "snapshot 2-DoF", lambda: F.snapshot_figure(c5, "rcm2_n2", trace, 5.0, tmp_path / "i")
+
+
+def test_every_reproduce_figure_writes_no_text_below_the_minimum_size(tmp_path, monkeypatch, real_trace):
+    figs = catch(monkeypatch, "rcmbench.report.figures")
+    for what, draw in _every_reproduce_figure(real_trace, tmp_path):
+        figs.clear()
+        draw()
+        (fig,) = figs.values()
+        assert not small_texts(fig), (what, small_texts(fig)[:5])
+        for ax in fig.axes:  # and every axis says its unit
+            if ax.get_ylabel() and ax.name != "3d" and not getattr(ax, "_colorbar", None):
+                assert "[" in ax.get_ylabel(), (what, ax.get_ylabel())
+            if ax.get_xlabel():
+                assert "[" in ax.get_xlabel(), (what, ax.get_xlabel())
+        plt.close(fig)
+
+
+def test_the_snapshot_marks_the_desired_centroid_of_its_time(tmp_path, monkeypatch, real_trace):
+    """The white cross is the desired centroid at t (sd1, sd2), not the image centre hard-coded."""
+    tr = real_trace.copy()
+    tr["sd1"], tr["sd2"] = 40.0, 200.0
+    figs = catch(monkeypatch, "rcmbench.report.figures")
+    F.snapshot_figure(CASES["case1"], "rcm1_s_plane", tr, 5.0, tmp_path / "s")
+    (fig,) = figs.values()
+    image = fig.axes[1]
+    (cross,) = [ln for ln in image.get_lines() if ln.get_label() == "desired centroid"]
+    assert (cross.get_xdata()[0], cross.get_ydata()[0]) == (40.0, 200.0)
+    plt.close(fig)

@@ -281,3 +281,44 @@ def test_heatmap_cells_are_labelled_only_where_the_value_fits():
     assert _labels_fit(ax, M)  # two by two cells on a 4 x 3 inch panel
     assert not _labels_fit(ax, np.full((60, 60), 0.123))  # 60 x 60 cells: ~4 pt each, too small
     plt.close(fig)
+
+
+def _matrix_metrics(motions=("line", "helix", "figure8")) -> pd.DataFrame:
+    """A metrics table of the full matrix's size (every bundled pair on each motion), values spread
+    over decades as a matrix's are."""
+    pairs = [p for p in matrix_config(("line",)).pairs if p.controller in CONTROLLERS.bundled and p.rcm in RCM_VARIANTS]
+    rng = np.random.default_rng(0)
+    rows = []
+    for m in motions:
+        for p in pairs:
+            rows.append({"motion": m, "pair": f"{p.rcm} / {p.controller}", "status": "completed",
+                         "peak_d_pivot_mm": 10 ** rng.uniform(-3, 2), "median_step_us": rng.uniform(5, 60),
+                         **{f"final_abs_feature_error_{f}": rng.uniform(0, 5) for f in ("u_px", "v_px", "s3_mm", "alpha_deg")}})
+    return pd.DataFrame(rows)
+
+
+def test_heatmaps_of_the_full_matrix_label_their_cells_at_the_minimum_font_size(tmp_path, monkeypatch):
+    from rcmbench.report.figures import FONT_PT
+    from rcmbench.sweep.summary import matrix_heatmaps
+    from tests.report.figure_checks import catch, small_texts
+
+    figs = catch(monkeypatch, "rcmbench.sweep.summary")
+    matrix_heatmaps(_matrix_metrics(), tmp_path)
+    assert set(figs) == {f"heatmap_{m}" for m in ("peak_d_pivot_mm", "final_feature_error", "failed", "median_step_us")}
+    for name, fig in figs.items():
+        assert not small_texts(fig), (name, small_texts(fig)[:3])
+        cells = [t for ax in fig.axes for t in ax.texts]
+        assert len(cells) == 3 * 49 and all(t.get_fontsize() >= FONT_PT for t in cells), name  # every cell labelled
+
+
+def test_sweep_plots_write_no_text_below_the_minimum_size(tmp_path, monkeypatch):
+    from rcmbench.sweep.summary import summarize, sweep_plots
+    from tests.report.figure_checks import catch, small_texts
+
+    df = _matrix_metrics(("line", "static_2dof")).iloc[::10].copy()
+    df = pd.concat([df.assign(grid_image_noise_px=v, peak_d_pivot_mm=df["peak_d_pivot_mm"] * (1 + v)) for v in (0.0, 1.0, 2.0)])
+    figs = catch(monkeypatch, "rcmbench.sweep.summary")
+    sweep_plots(summarize(df), tmp_path)
+    assert "peak_d_pivot_mm__image_noise_px" in figs
+    for name, fig in figs.items():
+        assert not small_texts(fig), (name, small_texts(fig)[:3])

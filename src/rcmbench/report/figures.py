@@ -30,6 +30,7 @@ UR5_A2, UR5_A3, UR5_D5 = -0.425, -0.39225, 0.09465  # [m] UR5 DH constants
 
 
 PNG_DPI = 110
+FONT_PT = 8  # [pt] the smallest text of any figure (ticks, legends, notes, cell labels)
 
 
 def save(fig, path: Path) -> list[Path]:
@@ -101,7 +102,7 @@ def _note_coinciding(fig, case: Case, traces: dict[str, pd.DataFrame], cols: lis
     if pairs:
         text = "; ".join(f"{case.run_spec(a).label} and {case.run_spec(b).label}" for a, b in pairs)
         fig.text(0.01, 0.0, f"Coinciding curves (within 0.5 % of the range): {text}; the staggered markers show each.",
-                 fontsize=7, color="0.3", ha="left", va="top", wrap=True)
+                 fontsize=FONT_PT, color="0.3", ha="left", va="top", wrap=True)
 
 
 def rcm_error_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path, zoom: tuple[float, float] | None = None,
@@ -123,11 +124,16 @@ def rcm_error_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path, zo
             axes[r, 1].set_title(f"zoom {zoom[0]:g}-{zoom[1]:g} s" if r == 0 else "", fontsize=9)
     for c in range(ncol):
         axes[-1, c].set_xlabel("t [s]")
-    axes[0, 0].legend(fontsize=8, loc="best")
+    _legend_right(axes[0, -1])
     fig.suptitle(f"{case.spec.title}: RCM error in {{rcm}}", fontsize=10)
     fig.tight_layout()
     _note_coinciding(fig, case, traces, [c for c, _ in AXES])
     return save(fig, path)
+
+
+def _legend_right(ax) -> None:
+    """The legend beside the panel, outside its data (it hid the start of the curves inside)."""
+    ax.legend(fontsize=FONT_PT, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
 
 
 def _min_span(ax, span: float = 0.1) -> None:
@@ -139,7 +145,8 @@ def _min_span(ax, span: float = 0.1) -> None:
 
 
 def features_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path, feature_set: str) -> list[Path]:
-    """Features vs time with the desired values (black dotted)."""
+    """Features vs time with the desired values (black dotted); each panel's y range spans the 1-99th
+    percentiles of the runs and every desired value, padded by 15 % (at least 0.15 of its unit)."""
     from rcmbench.registry import FEATURE_SETS
 
     labels = FEATURE_SETS[feature_set].axis_labels()
@@ -152,10 +159,12 @@ def features_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path, fea
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
         lo, hi = np.nanpercentile(np.concatenate([tr[f"s{i}"].to_numpy() for tr in traces.values()]), [1, 99])
+        desired = first[f"sd{i}"].to_numpy()
+        lo, hi = min(lo, np.nanmin(desired)), max(hi, np.nanmax(desired))  # the offset from desired must show
         pad = 0.15 * max(hi - lo, 1.0)
         ax.set_ylim(lo - pad, hi + pad)
     axes[-1].set_xlabel("t [s]")
-    axes[0].legend(fontsize=8, loc="best")
+    _legend_right(axes[0])
     fig.suptitle(f"{case.spec.title}: visual features", fontsize=10)
     fig.tight_layout()
     _note_coinciding(fig, case, traces, [f"s{i}" for i in range(1, len(labels) + 1)])
@@ -168,7 +177,7 @@ def lambda_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path) -> li
     ax.set_xlabel("t [s]")
     ax.set_ylabel(r"$\lambda = L_{out}/L_{rod}$ [-]")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    _legend_right(ax)
     ax.set_title(f"{case.spec.title}: $\\lambda$ vs time", fontsize=10)
     fig.tight_layout()
     _note_coinciding(fig, case, traces, ["lam"])
@@ -189,7 +198,7 @@ def joint_change_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path,
         ax.set_xlabel("t [s]")
         ax.grid(alpha=0.3)
     axes[0, 0].set_ylabel("joint change [deg]")
-    axes[0, -1].legend(fontsize=7, ncol=2)
+    axes[0, -1].legend(fontsize=FONT_PT, ncol=2)
     fig.tight_layout()
     return save(fig, path)
 
@@ -215,14 +224,14 @@ def singularity_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path, 
     fig, axes = plt.subplots(3, 1, figsize=(6.0, 6.6), sharex=True)
     for name, tr in traces.items():
         axes[0].semilogy(tr["t"], tr["sigma_min"], **_style(case, name))
-    axes[0].set_ylabel(r"$\sigma_{min}([J_t; J_{rcm}])$")
-    axes[0].legend(fontsize=8)
+    axes[0].set_ylabel(r"$\sigma_{min}([J_t; J_{rcm}])$ [SI]")
+    axes[0].legend(fontsize=FONT_PT)
     f = singularity_factors(traces[ref], L_rod_m)
     axes[1].plot(f["t"], f["elbow"], label=r"elbow $|\sin q_3|$")
     axes[1].plot(f["t"], f["wrist"], label=r"wrist $|\sin q_5|$")
     axes[1].plot(f["t"], f["shoulder_mm"] / f["shoulder_mm"].max(), label="shoulder term / its max")
-    axes[1].set_ylabel(f"factors of det($^bJ_b$)\nalong {case.run_spec(ref).label}")
-    axes[1].legend(fontsize=7)
+    axes[1].set_ylabel(f"factors of det($^bJ_b$) [-]\nalong {case.run_spec(ref).label}")
+    axes[1].legend(fontsize=FONT_PT)
     axes[2].plot(f["t"], f["L_in_mm"], color="black")
     axes[2].set_ylabel("$L_{in}$ [mm]")
     axes[2].set_xlabel("t [s]")
@@ -242,7 +251,7 @@ def scene_axes(ax, points_mm: np.ndarray, margin: float) -> None:
     ax.set_zlim(max(0.0, mid[2] - span), mid[2] + span)
     for axis in (ax.xaxis, ax.yaxis, ax.zaxis):  # few ticks, small: 3-D tick labels crowd at an angle
         axis.set_major_locator(MaxNLocator(4))
-    ax.tick_params(labelsize=7)
+    ax.tick_params(labelsize=FONT_PT)
     ax.set_xlabel("x [mm]", labelpad=2)
     ax.set_ylabel("y [mm]", labelpad=2)
     ax.set_zlabel("z [mm]", labelpad=2)
@@ -282,7 +291,7 @@ def snapshot_figure(case: Case, run: str, trace: pd.DataFrame, t: float, path: P
     ax.scatter(*prcm, color="blue", s=14, label="RCM point")
     ax.add_collection3d(Poly3DCollection([verts], facecolor="green", edgecolor="darkgreen", alpha=0.8))
     scene_axes(ax, np.vstack((links, pb, pe, verts)), margin=20.0)
-    ax.legend(fontsize=7, loc="upper left")
+    ax.legend(fontsize=FONT_PT, loc="upper left")
     ax.set_title(f"t = {row['t']:.1f} s, d_pivot = {row['d_pivot']:.2f} mm", fontsize=9)
     im = fig.add_subplot(1, 2, 2)
     im.set_xlim(0, camera.width)
@@ -297,10 +306,14 @@ def snapshot_figure(case: Case, run: str, trace: pd.DataFrame, t: float, path: P
     if des is not None:
         d = np.vstack((des, des[:1]))
         im.plot(d[:, 0], d[:, 1], color="white", linestyle="--", linewidth=1, label="desired")
-    im.plot(128, 128, marker="x", color="white", markersize=6)
+    from rcmbench.registry import FEATURE_SETS
+
+    if tuple(FEATURE_SETS[sc.features.set].names[:2]) == ("u_c", "v_c"):  # the desired centroid at t [px]
+        im.plot(row["sd1"], row["sd2"], marker="x", color="white", markersize=6, linestyle="none",
+                label="desired centroid")
     im.set_xlabel("u [px]")
     im.set_ylabel("v [px]")
-    im.legend(fontsize=7, loc="lower right")
+    im.legend(fontsize=FONT_PT, loc="lower right")
     im.set_title(f"camera image ({'visible' if row['visible'] else 'target out of view'})", fontsize=9)
     fig.suptitle(f"{case.spec.title}: {case.run_spec(run).label}", fontsize=10)
     fig.tight_layout()

@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from rcmbench.outputs import write_file, write_with  # noqa: E402
-from rcmbench.report.figures import save  # noqa: E402
+from rcmbench.report.figures import FONT_PT, save  # noqa: E402
 
 # metric -> (label with unit, lower is better)
 KEY_METRICS = {
@@ -113,7 +113,7 @@ def sweep_plots(summary: pd.DataFrame, out: Path) -> list[Path]:
                 ax.set_ylabel(label)
                 ax.set_title(motion, fontsize=9)
                 ax.grid(alpha=0.3)
-            axes[0, -1].legend(fontsize=7)
+            axes[0, -1].legend(fontsize=FONT_PT)
             key = gcol[len("grid_"):]
             fig.suptitle(f"{label} vs {GRID_LABELS.get(key, key)} (median, band = IQR)", fontsize=10)
             fig.tight_layout()
@@ -167,7 +167,7 @@ def _short(v: float) -> str:
     return f"{v:.0f}" if abs(v) >= 10 else f"{v:.2g}"
 
 
-LABEL_PT = 5.5  # cell label font size [pt]
+LABEL_PT = FONT_PT  # cell label font size [pt]
 
 
 def _labels_fit(ax, M: np.ndarray) -> bool:
@@ -206,8 +206,8 @@ def matrix_heatmaps(df: pd.DataFrame, out: Path, motions: list[str] | None = Non
             shown = np.where(M > 0, M, np.nan) if metric == "peak_d_pivot_mm" else M
             im = ax.imshow(shown, cmap=cmap, norm=norm, aspect="auto")
             panels.append((ax, M))
-            ax.set_xticks(range(len(cols)), [c.upper() for c in cols], fontsize=7, rotation=45, ha="right")
-            ax.set_yticks(range(len(rows)), rows if ax is axes[0, 0] else [""] * len(rows), fontsize=7)
+            ax.set_xticks(range(len(cols)), [c.upper() for c in cols], fontsize=FONT_PT, rotation=45, ha="right")
+            ax.set_yticks(range(len(rows)), rows if ax is axes[0, 0] else [""] * len(rows), fontsize=FONT_PT)
             ax.set_title(motion, fontsize=9)
         title = fig.suptitle(f"Which model with which controller: {label}", fontsize=10)
         fig.tight_layout(rect=(0, 0, 0.9, 1))
