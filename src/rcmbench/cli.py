@@ -658,13 +658,17 @@ def robustness_cmd(
         done, label="robustness", unit="samples")
     console.print(f"{res['counts']['finished']} samples done now, {res['counts']['skipped']} already done; by status: "
                   + ", ".join(f"{k} {v}" for k, v in res["statuses"].items()))
+    from rcmbench.robustness.summary import CLAIMS_HEADER, DECISIVE_RULE, claims_rows, too_small_note
+
     table = Table(title="Claims over the design (95 % Wilson intervals)")
-    for h in ("claim", "holds [%]", "95 % interval [%]", "samples", "decisive parameters"):
+    for h in CLAIMS_HEADER:
         table.add_column(h)
-    for _, r in res["claims"].iterrows():
-        table.add_row(r["claim"], f"{100 * r['holds_fraction']:.1f}", f"{100 * r['ci95_low']:.1f}-{100 * r['ci95_high']:.1f}",
-                      str(r["samples"]), r["decisive_parameters"])
+    for row in claims_rows(res["claims"]):
+        table.add_row(*row)
     _show(table)
+    if too_small_note(res["claims"]):
+        console.print(too_small_note(res["claims"]), style="red")
+    console.print(f"Decisive parameters: {DECISIVE_RULE}.")
     console.print(f"wrote {out / 'claims_robustness.csv'}, {out / 'samples.parquet'}, {out / 'figures'}")
 
 

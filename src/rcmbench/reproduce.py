@@ -429,6 +429,8 @@ def read_robustness(folder: Path) -> dict | None:
 def add_robustness(doc: Document, rob: dict, paper_passed: int | None = None) -> None:
     """The report's robustness section: each claim's hold fraction over the design, its decisive
     parameters, and how the design was made."""
+    from rcmbench.robustness.summary import CLAIMS_HEADER, DECISIVE_RULE, claims_rows, too_small_note
+
     meta, claims = rob["meta"], rob["claims"]
     statuses = ", ".join(f"{k} {v}" for k, v in meta.get("statuses", {}).items())
     doc.add(Heading("Robustness: the claims over the space of unstated set-ups"))
@@ -437,11 +439,12 @@ def add_robustness(doc: Document, rob: dict, paper_passed: int | None = None) ->
         f"(seed {meta['seed']}, arm {meta['robot']}, cases {', '.join(meta['cases'])}) over the space of "
         f"{meta['space']}, each calibrated to the paper's stated initial conditions and scored with the claims above "
         f"(samples by outcome: {statuses}; {'complete' if meta.get('complete') else 'INCOMPLETE: resume the command'}). "
-        "Hold fractions with 95 % Wilson intervals; the decisive parameters are the two with the largest first-order "
-        "index S (the pass rate's variance explained by the parameter alone)."))
-    doc.add(Table(["claim", "holds [%]", "95 % interval [%]", "samples", "decisive parameters"],
-                  [[r.claim, f"{100 * r.holds_fraction:.1f}", f"{100 * r.ci95_low:.1f}-{100 * r.ci95_high:.1f}",
-                    str(r.samples), r.decisive_parameters] for r in claims.itertuples()]))
+        "Hold fractions with 95 % Wilson intervals. S is a parameter's first-order index (the pass rate's variance "
+        f"explained by the parameter alone); {DECISIVE_RULE}."))
+    small = too_small_note(claims)
+    if small:
+        doc.add(Paragraph(f"**{small}**"))
+    doc.add(Table(CLAIMS_HEADER, claims_rows(claims), nowrap=(0, 1, 2, 3)))
     if rob.get("figure") is not None and Path(rob["figure"]).is_file():
         doc.add(Figure(rob["figure"], "The claims' hold fractions over the design (95 % intervals)."))
     if rob.get("best"):
