@@ -48,6 +48,8 @@ def test_a_zoom_showing_some_runs_marks_each_run_as_the_legend_does(tmp_path, mo
     assert len(zoom.get_lines()) == len(names) - 1
     for line in zoom.get_lines():
         assert line.get_marker() == marks[line.get_label()]
+    (legend,) = [ax.get_legend() for ax in fig.axes if ax.get_legend()]
+    assert [t.get_text() for t in legend.get_texts()] == [case.run_spec(n).label for n in names]  # every run
     plt.close(fig)
 
 

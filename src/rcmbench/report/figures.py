@@ -124,16 +124,18 @@ def rcm_error_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path, zo
             axes[r, 1].set_title(f"zoom {zoom[0]:g}-{zoom[1]:g} s" if r == 0 else "", fontsize=9)
     for c in range(ncol):
         axes[-1, c].set_xlabel("t [s]")
-    _legend_right(axes[0, -1])
+    _legend_right(axes[0, -1], of=axes[0, 0])  # every run (a zoom shows some)
     fig.suptitle(f"{case.spec.title}: RCM error in {{rcm}}", fontsize=10)
     fig.tight_layout()
     _note_coinciding(fig, case, traces, [c for c, _ in AXES])
     return save(fig, path)
 
 
-def _legend_right(ax) -> None:
-    """The legend beside the panel, outside its data (it hid the start of the curves inside)."""
-    ax.legend(fontsize=FONT_PT, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+def _legend_right(ax, of=None) -> None:
+    """The legend of the curves of ``of`` (default ``ax``) beside ``ax``, outside its data (inside, it
+    hid the start of the curves)."""
+    handles, labels = (of or ax).get_legend_handles_labels()
+    ax.legend(handles, labels, fontsize=FONT_PT, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
 
 
 def _min_span(ax, span: float = 0.1) -> None:

@@ -3,7 +3,8 @@ Dask, like a sweep), and its tables and figures.
 
 Writes into ``out``: ``runs/<sample>/run.json`` (one per sample, as a sweep's runs),
 ``samples.parquet`` (parameters, residuals, each claim's pass and measured text),
-``claims_robustness.csv`` (claim, holds fraction, 95 % interval, samples, decisive parameters),
+``claims_robustness.csv`` (claim, holds fraction, 95 % interval, samples, decisive parameters,
+each parameter's first-order index S with its 95 % bootstrap interval),
 ``robustness.json`` (how it was made: space, N, seed, cases, counts per status) and ``figures/``.
 """
 
