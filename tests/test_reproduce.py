@@ -105,7 +105,7 @@ def test_report_is_complete_and_the_html_self_contained(reproduction, claims):
     md = (out / "report.md").read_text()
     html = (out / "report.html").read_text()
     for cid in claims:
-        assert f"| {cid} |" in md and f"<td>{cid}</td>" in html
+        assert f"| {cid} |" in md and f"<td class='nw'>{cid}</td>" in html  # an id never wraps
     assert "Case 1 u_c" in md and "residual" in md  # calibration residuals
     assert "Sensitivity to the unstated parameters" in md
     assert html.count("data:image/png;base64,") == len(EXPECTED_FIGURES)

@@ -129,6 +129,7 @@ def test_the_report_adds_the_robustness_section(local, tmp_path):
     md = (tmp_path / "rep" / "report.md").read_text()
     assert "Robustness: the claims over the space of unstated set-ups" in md
     assert f"a scrambled Sobol design of {N} set-ups (seed 7" in md and "| C1.3 |" in md
+    assert "The design is too small to name decisive parameters" in md and "(S = " not in md  # 8 < MIN_SCORED
     assert (tmp_path / "rep" / "figures" / "robustness_hold_fraction.png").is_file()
     assert rep.robustness is not None
 

@@ -31,6 +31,7 @@ UR5_A2, UR5_A3, UR5_D5 = -0.425, -0.39225, 0.09465  # [m] UR5 DH constants
 
 PNG_DPI = 110
 FONT_PT = 8  # [pt] the smallest text of any figure (ticks, legends, notes, cell labels)
+LEGEND_IN = 1.7  # [in] added to a line plot's width for the legend beside its panels
 
 
 def save(fig, path: Path) -> list[Path]:
@@ -109,7 +110,7 @@ def rcm_error_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path, zo
                      zoom_runs: tuple[str, ...] = ()) -> list[Path]:
     """RCM error e = p_tro - p_rcm in {rcm} vs time, one panel per axis (zoom column optional)."""
     ncol = 2 if zoom else 1
-    fig, axes = plt.subplots(3, ncol, figsize=(7.0 if zoom else 5.2, 6.2), sharex="col", squeeze=False)
+    fig, axes = plt.subplots(3, ncol, figsize=(7.0 + LEGEND_IN if zoom else 5.2 + LEGEND_IN, 6.2), sharex="col", squeeze=False)
     for r, (col, ylabel) in enumerate(AXES):
         _plot_runs(axes[r, 0], case, traces, col)
         if zoom:
@@ -152,7 +153,7 @@ def features_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path, fea
     from rcmbench.registry import FEATURE_SETS
 
     labels = FEATURE_SETS[feature_set].axis_labels()
-    fig, axes = plt.subplots(len(labels), 1, figsize=(5.2, 1.55 * len(labels) + 0.8), sharex=True)
+    fig, axes = plt.subplots(len(labels), 1, figsize=(5.2 + LEGEND_IN, 1.55 * len(labels) + 0.8), sharex=True)
     for i, ylabel in enumerate(labels, start=1):
         ax = axes[i - 1]
         _plot_runs(ax, case, traces, f"s{i}")
@@ -174,7 +175,7 @@ def features_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path, fea
 
 
 def lambda_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path) -> list[Path]:
-    fig, ax = plt.subplots(figsize=(5.2, 2.8))
+    fig, ax = plt.subplots(figsize=(5.2 + LEGEND_IN, 2.8))
     _plot_runs(ax, case, traces, "lam")
     ax.set_xlabel("t [s]")
     ax.set_ylabel(r"$\lambda = L_{out}/L_{rod}$ [-]")
