@@ -58,13 +58,14 @@ def test_id_cells_do_not_wrap_and_every_table_is_in_a_scrolling_box(tmp_path):
     parser.feed(page)
     assert {c[2] for c in parser.cells if c[1] == "nw"} >= set(IDS) | {"+1517.6", "PASS"}
     assert all("wide" in c[0] for c in parser.cells)
-    assert page.count("<div class='wide'><table>") == 2
+    assert page.count("<div class='wide'><table") == 2 and page.count("<table class='dense'>") == 1  # the VFI table
 
 
 def test_long_names_break_after_underscores_only_outside_tags():
-    assert _breakable("line_vfi_1p0") == "line_<wbr>vfi_<wbr>1p0"
-    link = '<a href="case1/rcm1_rcm_plane/replay.html">rcm1_rcm</a>'
-    assert _breakable(link) == '<a href="case1/rcm1_rcm_plane/replay.html">rcm1_<wbr>rcm</a>'
+    assert _breakable("line_vfi_1p0_dt0.001") == "line_<wbr>vfi_<wbr>1p0_<wbr>dt0.001"
+    assert _breakable("peak d_pivot / r_max") == "peak d_pivot / r_max"  # short names stay whole
+    link = '<a href="case1/rcm1_rcm_plane/replay.html">rcm1_rcm_plane</a>'
+    assert _breakable(link) == '<a href="case1/rcm1_rcm_plane/replay.html">rcm1_<wbr>rcm_<wbr>plane</a>'
 
 
 @pytest.fixture
@@ -84,6 +85,7 @@ return {
   number_lines: Array.from(document.querySelectorAll('td')).filter(td => /^[-+]?[0-9.]+$/.test(td.textContent)).map(lines),
   boxes_inside: Array.from(document.querySelectorAll('div.wide')).map(d => d.getBoundingClientRect().right <= body.right + 0.5),
   page_scrolls: document.documentElement.scrollWidth > window.innerWidth,
+  vfi_fits: (d => d.scrollWidth <= d.clientWidth)(document.querySelectorAll('div.wide')[1]),
 };
 """
 
@@ -96,3 +98,4 @@ def test_in_chromium_ids_stay_on_one_line_and_wide_tables_stay_in_their_box(tmp_
     assert got["nowrap_lines"] and set(got["nowrap_lines"]) == {1}, got  # "C1.1" on one line, not "C / 1. / 1"
     assert len(got["number_lines"]) > 30 and set(got["number_lines"]) == {1}, got  # "0.001", not "0." / "001"
     assert all(got["boxes_inside"]) and not got["page_scrolls"], got  # a wide table scrolls in its box, not the page
+    assert got["vfi_fits"], got  # the 15 columns of the VFI study fit a 1000 px window, set dense

@@ -2,8 +2,9 @@
 
 Blocks: headings, paragraphs, tables, figures (the HTML embeds each PNG as base64, so the file
 has no outside reference). In the HTML a table is as wide as its words, never narrower (no word is
-broken: a cell breaks after ``_``, ``/`` and ``'`` of long names, and its ``nowrap`` columns not at
-all), and scrolls sideways in its own box when the page is narrower than that.
+broken: a long name breaks after its ``_``, ``/`` and ``'``, and a ``nowrap`` column's cells not
+at all), set smaller from :data:`DENSE_COLUMNS` columns on, and scrolls sideways in its own box when
+the page is narrower than that.
 """
 
 from __future__ import annotations
@@ -74,6 +75,7 @@ class Document:
             f"<title>{html.escape(self.title)}</title>",
             "<style>body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
             ".wide{overflow-x:auto;max-width:100%}table{border-collapse:collapse;margin:1em 0;font-size:0.9em}"
+            "table.dense{font-size:0.8em}table.dense td,table.dense th{padding:3px 5px}"
             "td.nw{white-space:nowrap}td,th{border:1px solid #ccc;padding:4px 8px;"
             "vertical-align:top}th{background:#f3f3f3}tr.pass td:last-child{background:#dff5df}"
             "tr.fail td:last-child{background:#f9d6d6}figure{margin:1.5em 0}img{max-width:100%}"
@@ -86,7 +88,8 @@ class Document:
             elif isinstance(b, Paragraph):
                 parts.append(f"<p>{_inline(b.text)}</p>")
             elif isinstance(b, Table):
-                parts.append("<div class='wide'><table><tr>"
+                dense = " class='dense'" if len(b.header) >= DENSE_COLUMNS else ""
+                parts.append(f"<div class='wide'><table{dense}><tr>"
                              + "".join(f"<th>{_breakable(_inline(h))}</th>" for h in b.header) + "</tr>")
                 for i, row in enumerate(b.rows):
                     cls = f" class='{b.row_class[i]}'" if i < len(b.row_class) and b.row_class[i] else ""
@@ -126,10 +129,16 @@ def _inline(text: str) -> str:
     return _LINK.sub(lambda m: f'<a href="{html.escape(m.group(2))}">{m.group(1)}</a>', out)
 
 
-_BREAK_AFTER = re.compile(r"(<[^>]*>)|([_/'])")
+DENSE_COLUMNS = 12  # a table with this many columns is set smaller, to fit a 1000 px window
+
+_TAG_OR_TEXT = re.compile(r"(<[^>]*>)|([^<]+)")
+_LONG = re.compile(r"\S{13,}")  # a name this long may break inside; shorter ones (d_pivot, r_max) never
 
 
 def _breakable(markup: str) -> str:
     """``markup`` with a line-break opportunity (``<wbr>``) after each ``_``, ``/`` and ``'`` of its
-    text (not inside tags), so a long name (``line_vfi_1p0_dt0.001``) wraps where it reads."""
-    return _BREAK_AFTER.sub(lambda m: m.group(1) or m.group(2) + "<wbr>", markup)
+    long names (13 characters or more, outside tags), so ``line_vfi_1p0_dt0.001`` wraps where it reads."""
+    def text(t: str) -> str:
+        return _LONG.sub(lambda m: re.sub(r"([_/'])", r"\1<wbr>", m.group(0)), t)
+
+    return _TAG_OR_TEXT.sub(lambda m: m.group(1) or text(m.group(2)), markup)
