@@ -1,7 +1,10 @@
 """A report as a list of blocks, written both as Markdown and as one self-contained HTML file.
 
 Blocks: headings, paragraphs, tables, figures (the HTML embeds each PNG as base64, so the file
-has no outside reference).
+has no outside reference). In the HTML a table is as wide as its words, never narrower (no word is
+broken: a long name breaks after its ``_``, ``/`` and ``'``, and a ``nowrap`` column's cells not
+at all), set smaller from :data:`DENSE_COLUMNS` columns on, and scrolls sideways in its own box when
+the page is narrower than that.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ class Table:
     header: list[str]
     rows: list[list[str]]
     row_class: list[str] = field(default_factory=list)  # optional CSS class per row (e.g. pass/fail)
+    nowrap: tuple[int, ...] = ()  # columns whose cells stay on one line (ids, numbers)
 
 
 @dataclass
@@ -73,7 +77,8 @@ class Document:
             f"<title>{html.escape(self.title)}</title>",
             "<style>body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
             ".wide{overflow-x:auto;max-width:100%}table{border-collapse:collapse;margin:1em 0;font-size:0.9em}"
-            "td{overflow-wrap:anywhere}td,th{border:1px solid #ccc;padding:4px 8px;"
+            "table.dense{font-size:0.8em}table.dense td,table.dense th{padding:3px 5px}"
+            "td.nw{white-space:nowrap}td,th{border:1px solid #ccc;padding:4px 8px;"
             "vertical-align:top}th{background:#f3f3f3}tr.pass td:last-child{background:#dff5df}"
             "tr.fail td:last-child{background:#f9d6d6}figure{margin:1.5em 0}img{max-width:100%}"
             "figcaption{font-size:0.9em;color:#555}code{background:#f3f3f3;padding:0 3px}</style></head><body>",
@@ -85,10 +90,14 @@ class Document:
             elif isinstance(b, Paragraph):
                 parts.append(f"<p>{_inline(b.text)}</p>")
             elif isinstance(b, Table):
-                parts.append("<div class='wide'><table><tr>" + "".join(f"<th>{_inline(h)}</th>" for h in b.header) + "</tr>")
+                dense = " class='dense'" if len(b.header) >= DENSE_COLUMNS else ""
+                parts.append(f"<div class='wide'><table{dense}><tr>"
+                             + "".join(f"<th>{_breakable(_inline(h))}</th>" for h in b.header) + "</tr>")
                 for i, row in enumerate(b.rows):
                     cls = f" class='{b.row_class[i]}'" if i < len(b.row_class) and b.row_class[i] else ""
-                    parts.append(f"<tr{cls}>" + "".join(f"<td>{_inline(c)}</td>" for c in row) + "</tr>")
+                    parts.append(f"<tr{cls}>" + "".join(
+                        f"<td class='nw'>{_inline(c)}</td>" if j in b.nowrap else f"<td>{_breakable(_inline(c))}</td>"
+                        for j, c in enumerate(row)) + "</tr>")
                 parts.append("</table></div>")
             elif isinstance(b, Figure):
                 p = Path(b.path).resolve()
@@ -128,3 +137,17 @@ def _link(m: re.Match) -> str:
     href = safe_href(html.unescape(m.group(2)))
     return m.group(0) if href is None else f'<a href="{html.escape(href)}">{m.group(1)}</a>'
 
+
+DENSE_COLUMNS = 12  # a table with this many columns is set smaller, to fit a 1000 px window
+
+_TAG_OR_TEXT = re.compile(r"(<[^>]*>)|([^<]+)")
+_LONG = re.compile(r"\S{13,}")  # a name this long may break inside; shorter ones (d_pivot, r_max) never
+
+
+def _breakable(markup: str) -> str:
+    """``markup`` with a line-break opportunity (``<wbr>``) after each ``_``, ``/`` and ``'`` of its
+    long names (13 characters or more, outside tags), so ``line_vfi_1p0_dt0.001`` wraps where it reads."""
+    def text(t: str) -> str:
+        return _LONG.sub(lambda m: re.sub(r"([_/'])", r"\1<wbr>", m.group(0)), t)
+
+    return _TAG_OR_TEXT.sub(lambda m: m.group(1) or text(m.group(2)), markup)
