@@ -33,7 +33,7 @@ def test_bench_runs_every_pair_and_writes_json(tmp_path):
     for t in r["targets"]:
         assert t["target"] in res.output and isinstance(t["met"], bool)
     # the summary by default: one row per (arm, controller), not one per pair
-    assert "ratio to pink max" in res.output and "kinematics" not in res.output
+    assert "x pink" in res.output and "kinematics" not in res.output
     assert len(res.output.splitlines()) < 80, len(res.output.splitlines())
 
 

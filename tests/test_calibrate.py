@@ -65,8 +65,10 @@ def test_calibrate_without_out_prints_the_fitted_q0_and_the_residuals():
 
     res = CliRunner().invoke(app, ["calibrate"])
     assert res.exit_code == 0, res.output
-    line = next(ln for ln in res.output.splitlines() if ln.startswith("fitted q0 [deg]: ["))
-    q0 = [float(v) for v in line.split("[", 2)[2].rstrip("]").split(",")]
+    import re
+
+    text = " ".join(res.output.split())  # the line may wrap at the terminal's width
+    q0 = [float(v) for v in re.search(r"fitted q0 \[deg\]: \[([^\]]*)\]", text).group(1).split(",")]
     committed = load_scene(resolve_scene_path("paper", None)).robot.q0
     assert len(q0) == len(committed) and max(abs(a - b) for a, b in zip(q0, committed)) < 1e-3
     assert "Case 1 u_c: stated" in res.output and "residual" in res.output

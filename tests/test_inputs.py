@@ -13,7 +13,9 @@ from rcmbench.cli import app
 from rcmbench.config import MAX_FILE_BYTES, MAX_STEPS, bundled_dir
 
 runner = CliRunner()
-LINE = (bundled_dir("scenarios") / "line_qp1_rcm2.toml").read_text()
+# the bundled line example without its [limits] table, which the optional-table tests append
+LINE = re.sub(r"\n# The UR5 with 4 feature rows.*", "\n", (bundled_dir("scenarios") / "line_qp1_rcm2.toml").read_text(),
+              flags=re.S)
 WAYPOINTS = (bundled_dir("scenarios") / "waypoints_qp3_rcm2.toml").read_text()
 SCENE = (bundled_dir("scenes") / "default.toml").read_text()
 

@@ -188,6 +188,7 @@ def test_the_progress_bar_counts_runs_and_ends_at_its_total(reproduction):
     _, output = reproduction
     n = sum(len(c.scenarios) for c in bundled_cases()) + study_size()
     assert f"{n}/{n} runs" in output
+    assert "reproduce: report" in output  # the stages after the runs say what they do, on the same line (the last)
 
 
 def test_a_damaged_robustness_table_is_refused_before_any_run(tmp_path, monkeypatch):

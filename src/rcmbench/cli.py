@@ -513,10 +513,10 @@ def bench_cmd(
                       *(f"{p[k]:.1f}" for k in ("median_us", "p99_us", "kinematics_us", "rcm_us", "features_us", "solve_us")),
                       ratio)
     else:
-        t = Table(title=f"One control step per controller, over its RCM variants, {steps} steps each [us] "
-                        "(--all: every pair)")
-        for col in ("arm", "controller", "pairs", "median: fastest", "slowest", "p99 max", "ratio to pink max"):
-            t.add_column(col, justify="left" if col in ("arm", "controller") else "right")
+        t = Table(title=f"One control step [us] per controller over its RCM variants ({steps} steps each): the "
+                        "fastest and slowest median, the worst p99 and the worst ratio to pink (--all: every pair)")
+        for col in ("arm", "law", "pairs", "fastest", "slowest", "p99", "x pink"):
+            t.add_column(col, justify="left" if col in ("arm", "law") else "right")
         for (robot, ctrl), ps in _by_arm_and_controller(r["pairs"]).items():
             ratios = [p["ratio_to_pink"] for p in ps if p["ratio_to_pink"] is not None]
             t.add_row(robot, ctrl, str(len(ps)), f"{min(p['median_us'] for p in ps):.1f}",

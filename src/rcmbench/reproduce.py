@@ -591,9 +591,9 @@ def _reproduce_into(out: Path, progress, cases: list[Case], replays: bool, scope
         (out / "claims_by_robot.json").write_text(json.dumps(
             [{"robot": arm, **c.as_json()} for arm, cl in rep.by_robot.items() for c in cl], indent=2) + "\n")
     if arms[0] == "ur5":
-        stage("K_s and base-pose sensitivity runs")
+        stage("sensitivity runs")
     rep.sensitivity = sensitivity(main) if arms[0] == "ur5" else []
-    stage("posture study (redundant arms)")
+    stage("posture study")
     rep.posture = posture_study(cases_of)
     if arms[0] == "ur5":
         from rcmbench.vfi_study import vfi_study
@@ -603,7 +603,7 @@ def _reproduce_into(out: Path, progress, cases: list[Case], replays: bool, scope
         rows += rep.vfi.index
     write_index(rows, out)
     if replays:
-        stage(f"replays ({len(results)} pages)")
+        stage(f"{len(results)} replays")
     rep.replays = write_replays(results, out) if replays else {}
     stage("figures")
     figs = make_figures(main + flex, results, out / "figures")

@@ -2,6 +2,8 @@
 parameter without effect could reach, and the one that decides when the design is large enough;
 the CLI table and the report say so. Synthetic sample tables, no simulation."""
 
+import re
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -84,7 +86,7 @@ def test_the_cli_table_says_the_design_is_too_small(tmp_path, monkeypatch):
         "counts": {"finished": 8, "skipped": 0}, "statuses": {"scored": 8}, "claims": claims})
     res = CliRunner().invoke(app, ["robustness", "--samples", "8", "--out", str(tmp_path / "rob")])
     assert res.exit_code == 0, res.output
-    text = " ".join(res.output.split())
+    text = " ".join(re.sub(r"[│┃]", " ", res.output).split())  # a cell may wrap within its column (80 columns)
     assert "The design is too small to name decisive parameters" in text
     assert text.count("none: design too small (8 scored samples") == 3 and "(S = " not in text
     assert f"scored on at least {MIN_SCORED} samples" in text  # the rule is printed
