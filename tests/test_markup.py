@@ -22,7 +22,7 @@ def test_markdown_text_leaves_no_tag_link_or_block(payload):
     out = markdown_text(payload)
     assert "<" not in out and ">" not in out.replace("\\>", "")
     assert not re.search(r"(?<!\\)\[[^\]]*(?<!\\)\]\(", out)  # no live [text](target)
-    assert "\n" not in out
+    assert "\n" not in out and "\\&" not in out  # no escape undoes an entity (it would show "&#x27;")
     assert re.sub(r"\\(.)", r"\1", out).replace("&lt;", "<").replace("&gt;", ">").replace("&quot;", '"') \
         .replace("&#x27;", "'").replace("&amp;", "&") == " ".join(payload.split())  # the same text, shown literally
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import html
 import re
 
-_MD_SPECIAL = re.compile(r"([\\`*_{}\[\]()#+\-.!|~>])")
+_MD_OR_HTML = re.compile(r"[\\`*_{}\[\]()#+\-.!|~<>&\"']")
 _SAFE_SCHEME = re.compile(r"^(?:https?:|mailto:)", re.I)
 _ANY_SCHEME = re.compile(r"^\s*[a-z][a-z0-9+.\-]*:", re.I)
 
@@ -22,10 +22,12 @@ def html_text(value) -> str:
 
 
 def markdown_text(value) -> str:
-    """``value`` as literal text in Markdown that may contain HTML: HTML-escaped, every Markdown
-    punctuation mark backslash-escaped, line breaks made spaces (no new block can start)."""
+    """``value`` as literal text in Markdown that may contain HTML: each of ``< > & " '`` an HTML
+    entity, every other Markdown punctuation mark backslash-escaped (one character at a time, so no
+    escape touches an entity: ``'`` shows as ``'``, not ``&#x27;``), line breaks made spaces (no new
+    block can start)."""
     text = " ".join(str(value).split())
-    return _MD_SPECIAL.sub(r"\\\1", html_text(text))
+    return _MD_OR_HTML.sub(lambda m: html_text(m.group()) if m.group() in "<>&\"'" else "\\" + m.group(), text)
 
 
 def safe_href(href: str) -> str | None:
