@@ -940,7 +940,8 @@ def play_cmd(
     robot: str = typer.Option(None, "--robot", help="Start on this bundled arm's paper scene (ur5, ur10, panda, xarm7)."),
     port: int = typer.Option(8080, min=0, max=65535, help="Port on 127.0.0.1 (0: any free port)."),
     browser: bool = typer.Option(True, "--browser/--no-browser", help="Open the default browser."),
-    out: Path = typer.Option(Path("playground"), "--out", help="Folder for saved recordings (run folders session001, ...)."),
+    out: Path = typer.Option(Path("playground"), "--out", help="Folder for saved recordings (run folders "
+                                                                  "session-<UTC date-time>-<n>, or a name typed in the page)."),
 ) -> None:
     """Drive a live simulation in the browser: drag the target, switch methods, perturb, record."""
     from rcmbench.viewer.playground import Playground

@@ -33,3 +33,12 @@ def screenshot_when_drawn(driver, fraction: float, timeout: float = 30.0) -> np.
         if drawn(img) > fraction or time.monotonic() > end:
             return img
         time.sleep(0.5)
+
+
+def shown(markdown: str) -> str:
+    """The text a page shows for viser Markdown content: tags dropped, backslash escapes and HTML
+    entities undone (as ``rcmbench.markup.markdown_text`` made them)."""
+    import html
+    import re
+
+    return html.unescape(re.sub(r"\\(.)", r"\1", re.sub(r"<[^>]*>", " ", markdown)))

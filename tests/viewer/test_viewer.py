@@ -143,3 +143,54 @@ def test_the_replay_opens_at_the_time_asked_for(runs):
         np.testing.assert_allclose(R[:, 2], (pe - pb) / np.linalg.norm(pe - pb), atol=1e-6)
     finally:
         stop_server(server)
+
+
+PAYLOADS = {  # a run.json field -> a payload that, run as markup, marks the page (its title, an element)
+    "case": "<script>document.title='pwned-case'</script>",
+    "run": "<iframe srcdoc=\"<script>parent.document.title='pwned-run'</script>\"></iframe>",
+    "rcm.label": "<img src=x onerror=\"document.title='pwned-rcm'\">",
+    "controller.name": "[click me](javascript:document.title='pwned-controller')",
+    "termination.reason": "<svg onload=\"document.title='pwned-reason'\"></svg>",
+    "termination.detail": "![x](javascript:document.title='pwned-detail') <b id=\"injected\">bold</b> **strong**",
+    "events.kind": "<a id=\"injected-link\" href=\"javascript:document.title='pwned-kind'\">k</a>",
+    "events.detail": "<iframe srcdoc=\"<img src=x onerror=parent.document.title='pwned-event'>\"></iframe> [x](javascript:1)",
+}
+INJECTED = ("iframe, img[src='x'], svg[onload], #injected, #injected-link, a[href^='javascript'], "
+            "[onerror], [onload]")
+
+
+def test_no_string_of_a_run_json_runs_in_the_viewer(have_browser, runs, tmp_path):
+    """The issue's case: an <iframe srcdoc="<script>..."> in a shared run.json ran in the viewer's
+    origin. Every field the viewer shows carries a payload; none runs, each is shown as text."""
+    import json
+    import shutil
+
+    folder = tmp_path / "shared"
+    shutil.copytree(runs[0], folder)
+    info = json.loads((folder / "run.json").read_text())
+    info["case"], info["run"] = PAYLOADS["case"], PAYLOADS["run"]
+    info["rcm"]["label"], info["controller"]["name"] = PAYLOADS["rcm.label"], PAYLOADS["controller.name"]
+    info["termination"].update(reason=PAYLOADS["termination.reason"], detail=PAYLOADS["termination.detail"])
+    info["events"] = [{"t": 0.5, "kind": PAYLOADS["events.kind"], "detail": PAYLOADS["events.detail"]}]
+    (folder / "run.json").write_text(json.dumps(info))
+    server = start_server(0)
+    try:
+        replay = Replay(server, [folder, runs[1]])
+        with Chromium((1280, 1400)) as b:
+            b.driver.get(url_of(server))
+            title = b.driver.execute_script("return document.title")
+            body = wait_for(b.driver, "const t = document.body.innerText; return t.includes('events') && t.includes('Timeline') && t;")
+            replay.selected.value = replay.runs[1].name  # and back: the panel is rewritten from run.json
+            replay.selected.value = replay.runs[0].name
+            time.sleep(1.0)  # anything injected has had its time to load and run
+            found = b.driver.execute_script(f"return [...document.querySelectorAll({INJECTED!r})].map(e => e.outerHTML)"
+                                            ".concat([...document.querySelectorAll('strong')]"
+                                            ".filter(e => e.innerText.trim() == 'strong').map(e => e.outerHTML))")
+            assert b.driver.execute_script("return document.title") == title and "pwned" not in title
+            body = b.driver.execute_script("return document.body.innerText")
+    finally:
+        stop_server(server)
+    assert found == []
+    flat = " ".join(body.split())
+    for field, payload in PAYLOADS.items():
+        assert payload in flat, f"{field} is not shown as written"

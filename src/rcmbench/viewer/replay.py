@@ -5,13 +5,21 @@ plots that follow the timeline.
 :class:`Replay` drives a live :class:`viser.ViserServer` (``rcmbench view``); :func:`export_html`
 records the timeline into viser's standalone page (one HTML file with its client and the scene
 inside: it opens from the file system with nothing fetched).
+
+Every string from a run folder reaches the page through :func:`rcmbench.markup.markdown_text`
+(a shared run.json is anyone's). A value the page sends is checked
+(:mod:`rcmbench.viewer.page_values`): a non-finite time, an unknown speed or run is refused with a
+message and the control put back; an exception in the timeline's thread stops the playback with
+its reason in the banner, and the thread goes on.
 """
 
 from __future__ import annotations
 
 import functools
+import math
 import threading
 import time
+import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +31,7 @@ from rcmbench.markup import markdown_text
 from rcmbench.outputs import write_file
 from rcmbench.results import read_run
 from rcmbench.scene.robot import LaparoscopeRobot
+from rcmbench.viewer import page_values
 from rcmbench.viewer.scene import BEND_SEGMENTS, PALETTE, RunScene, configure, desired_polygon_of, view_of
 from rcmbench.viewer.server import start_server, stop_server
 
@@ -165,6 +174,35 @@ def add_plots(gui, trace: pd.DataFrame, units: dict, x_range: tuple[float, float
     return plots
 
 
+def run_label(info: dict) -> str:
+    """A run's line in the legend: its RCM model, controller and how it ended (text, not markup)."""
+    rcm, controller = info.get("rcm") or {}, info.get("controller") or {}
+    return (f"{rcm.get('label', rcm.get('model', ''))} / {controller.get('name', '')}, "
+            f"{(info.get('termination') or {}).get('reason', '')}")
+
+
+def _seconds(t) -> str:
+    return f"{t:.2f}" if isinstance(t, (int, float)) and math.isfinite(t) else "?"
+
+
+MAX_EVENTS_SHOWN = 30
+
+
+def run_details(info: dict) -> str:
+    """Markdown for one run: how it ended (reason, time, detail) and its events (a playground
+    recording's), every string from run.json escaped."""
+    term = info.get("termination") or {}
+    lines = [f"**ended:** {markdown_text(term.get('reason', ''))} at t = {_seconds(term.get('t'))} s"
+             + (f": {markdown_text(term['detail'])}" if term.get("detail") else "")]
+    events = [e for e in info.get("events") or [] if isinstance(e, dict)] if isinstance(info.get("events"), list) else []
+    if events:
+        shown = "; ".join(f"{_seconds(e.get('t'))} {markdown_text(e.get('kind', ''))}: {markdown_text(e.get('detail', ''))}"
+                          for e in events[:MAX_EVENTS_SHOWN])
+        more = f"; and {len(events) - MAX_EVENTS_SHOWN} more" if len(events) > MAX_EVENTS_SHOWN else ""
+        lines.append(f"**events** \\(t \\[s\\]\\): {shown}{more}")
+    return "<br>".join(lines)
+
+
 class Replay:
     """Runs on a live viser server with a timeline, opened at ``at`` [s]; ``seek``/``toggle`` drive it
     from Python too."""
@@ -173,6 +211,11 @@ class Replay:
         self.server = server
         configure(server)
         self.runs = [RecordedRun.load(Path(d), stride) for d in run_dirs]
+        seen = set()
+        for i, r in enumerate(self.runs):  # the dropdown tells runs apart by name
+            if r.name in seen:
+                r.name = f"{r.name} ({i + 1})"
+            seen.add(r.name)
         self.scenes = run_scenes(server, self.runs)
         place_camera(server.initial_camera, run_placement(self.runs[0]))
         self.T = max(float(r.t[-1]) for r in self.runs)
@@ -180,10 +223,11 @@ class Replay:
         self.playing = False
         self._lock = threading.Lock()
         gui = server.gui
-        gui.add_markdown("**Runs** (" + ", ".join(f"<span style='color:rgb{PALETTE[i % len(PALETTE)]}'>&#9632;</span> "
-                                                     + markdown_text(f"{r.name}: {r.info['rcm'].get('label', r.info['rcm'].get('model', ''))} / "
-                                                                     f"{r.info['controller']['name']}, {r.info['termination']['reason']}")
-                                                     for i, r in enumerate(self.runs)) + ")")
+        gui.add_markdown("**Runs** \\(" + ", ".join(f"<span style='color:rgb{PALETTE[i % len(PALETTE)]}'>&#9632;</span> "
+                                                        + markdown_text(f"{r.name}: {run_label(r.info)}")
+                                                        for i, r in enumerate(self.runs)) + "\\)")
+        self.status = gui.add_markdown("")
+        self._speed_x, self._selected = 1.0, 0
         self.visible = []
         for i, r in enumerate(self.runs):
             box = gui.add_checkbox(f"show {r.name}", initial_value=True)
@@ -195,12 +239,14 @@ class Replay:
             self.step_back = gui.add_button("Step back")
             self.step_fwd = gui.add_button("Step forward")
             self.speed = gui.add_dropdown("speed", SPEEDS, initial_value="1x")
-        self.time.on_update(lambda _: self.seek(self.time.value, from_slider=True))
-        self.play_button.on_click(lambda _: self.toggle())
-        self.step_back.on_click(lambda _: self.seek(self.t - self.dt))
-        self.step_fwd.on_click(lambda _: self.seek(self.t + self.dt))
+        self.time.on_update(self._safely(lambda _: self._page_time()))
+        self.play_button.on_click(self._safely(lambda _: self.toggle()))
+        self.step_back.on_click(self._safely(lambda _: self.seek(self.t - self.dt)))
+        self.step_fwd.on_click(self._safely(lambda _: self.seek(self.t + self.dt)))
+        self.speed.on_update(self._safely(lambda _: self._page_speed()))
         self.selected = gui.add_dropdown("camera and plots of", [r.name for r in self.runs], initial_value=self.runs[0].name)
-        self.selected.on_update(lambda _: self._draw_plots(force=True))
+        self.details = gui.add_markdown(run_details(self.runs[0].info))
+        self.selected.on_update(self._safely(lambda _: self._page_selected()))
         self.image = gui.add_image(self.runs[0].view(0).image, label="camera image [px]", format="jpeg")
         self.plots = add_plots(gui, self.runs[0].trace, self.runs[0].info.get("units") or {}, (0.0, self.T))
         self._last_plot = 0.0
@@ -217,12 +263,65 @@ class Replay:
         self._stop.set()
         self._thread.join(timeout=5.0)
 
+    # -- what the page sends ------------------------------------------------------------------
+    def say(self, text: str) -> None:
+        """The banner: red, for a value refused or a failure ("" clears it)."""
+        self.status.content = (f"<div style='background:#c62828;color:white;padding:6px'>{markdown_text(text)}</div>"
+                               if text else "")
+
+    def _safely(self, fn):
+        """``fn`` as a callback: an exception is shown in the banner (its traceback printed)."""
+        def call(*args):
+            try:
+                return fn(*args)
+            except Exception as e:  # noqa: BLE001 - shown; the replay goes on
+                traceback.print_exc()
+                self.say(f"failed: {type(e).__name__}: {e}")
+                return None
+        return call
+
+    def _page_time(self) -> None:
+        if self._moving_slider:
+            return  # the slider moved because seek set it
+        try:
+            t = page_values.number("t [s]", self.time.value, 0.0, self.T)
+        except ValueError as e:
+            self.say(f"not applied: {e}")
+            self._set_slider(self.t)
+            return
+        self.seek(t, from_slider=True)
+
+    def _page_speed(self) -> None:
+        try:
+            self._speed_x = page_values.speed("speed", self.speed.value, SPEEDS)
+        except ValueError as e:
+            self.say(f"not applied: {e}")
+            self.speed.value = f"{self._speed_x:g}x"
+
+    def _page_selected(self) -> None:
+        names = [r.name for r in self.runs]
+        try:
+            self._selected = names.index(page_values.choice("camera and plots of", self.selected.value, names))
+        except ValueError as e:
+            self.say(f"not applied: {e}")
+            self.selected.value = names[self._selected]
+            return
+        self.details.content = run_details(self.runs[self._selected].info)
+        self.seek(self.t)
+
+    def _set_slider(self, t: float) -> None:
+        self._moving_slider = True
+        try:
+            self.time.value = round(t / self.dt) * self.dt
+        finally:
+            self._moving_slider = False
+
     # -- timeline -------------------------------------------------------------------------------
     def seek(self, t: float, from_slider: bool = False) -> None:
-        """Show every run at time ``t`` [s] (clipped to the timeline)."""
+        """Show every run at time ``t`` [s] (clipped to the timeline; ValueError if not a finite number)."""
         if from_slider and self._moving_slider:
             return  # the slider moved because seek set it
-        t = float(np.clip(t, 0.0, self.T))
+        t = float(np.clip(page_values.number("t [s]", t), 0.0, self.T))
         with self._lock:
             with self.server.atomic():
                 for i, (run, scene) in enumerate(zip(self.runs, self.scenes)):
@@ -230,15 +329,11 @@ class Replay:
                     self.k[i] = k
                     v = run.view(k)
                     scene.show(v, None if run.bend is None else run.bend[k])
-                    if run.name == self.selected.value:
+                    if i == self._selected:
                         self.image.image = v.image
             self.t = t
         if not from_slider:
-            self._moving_slider = True
-            try:
-                self.time.value = round(t / self.dt) * self.dt
-            finally:
-                self._moving_slider = False
+            self._set_slider(t)
         self._draw_plots(force=not self.playing)
 
     def toggle(self) -> None:
@@ -248,15 +343,23 @@ class Replay:
             self.seek(0.0)
 
     def _loop(self) -> None:
+        """The timeline's thread: 30 frames a second while playing. An exception stops the playback
+        with its reason in the banner; the thread goes on (Play starts again)."""
         last = time.perf_counter()
         while not self._stop.wait(1 / 30):
             now = time.perf_counter()
-            if self.playing:
-                t = self.t + (now - last) * float(self.speed.value.rstrip("x"))
-                if t >= self.T:
-                    t = self.T
-                    self.toggle()
-                self.seek(t)
+            try:
+                if self.playing:
+                    t = self.t + (now - last) * self._speed_x
+                    if t >= self.T:
+                        t = self.T
+                        self.toggle()
+                    self.seek(t)
+            except Exception as e:  # noqa: BLE001 - the playback stops with its reason; the thread lives on
+                traceback.print_exception(e)
+                self.playing = False
+                self.play_button.label = "Play"
+                self.say(f"playback stopped: {type(e).__name__}: {e}")
             last = now
 
     def _set_visible(self, i: int, on: bool) -> None:
@@ -267,7 +370,7 @@ class Replay:
         if not force and now - self._last_plot < 0.25:  # 4 plot refreshes per second while playing
             return
         self._last_plot = now
-        i = [r.name for r in self.runs].index(self.selected.value)
+        i = self._selected
         k = self.k[i] + 1
         for plot, (_, x, _, ys) in zip(self.plots, self.runs[i].plots):
             plot.data = (x[:k], *[y[:k] for y in ys])
