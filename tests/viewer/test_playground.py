@@ -13,7 +13,7 @@ from rcmbench.viewer.browser import Chromium
 from rcmbench.viewer.playground import MOTION_NAMES, Playground, motion_table
 from rcmbench.viewer.server import first_client, start_server, stop_server, url_of
 from rcmbench.viewer.switcher import Pair
-from tests.viewer.browsing import drawn, wait_for
+from tests.viewer.browsing import drawn, shown, wait_for
 
 
 @pytest.fixture
@@ -72,7 +72,7 @@ def test_switching_perturbing_and_refusals(playground):
     pg.controller.value = "pi1"  # refused: the running pair stays, the dropdown shows it again
     assert pg.settle() and pg.live.scenario.controller.name == "qp1" and pg.controller.value == "qp1"
     assert pg.rcm.value == "RCM 4 (VFI, 1 mm)" and pg.r_max.value == 2.0
-    assert "not applied" in pg.message and "running:</b> RCM 4 (VFI, 1 mm) / qp1 / 4dof (r_max 2 mm" in pg.status.content
+    assert "not applied" in pg.message and "running:  RCM 4 (VFI, 1 mm) / qp1 / 4dof (r_max 2 mm" in shown(pg.status.content)
     pg.noise.value = -1.0  # refused by the scenario (image_noise_px >= 0): the slider goes back to what runs
     assert pg.settle() and pg.noise.value == pg.live.scenario.perturbation.image_noise_px == 0.0
     assert "not applied" in pg.message and "image_noise_px" in pg.message
@@ -101,10 +101,10 @@ def test_a_run_that_ends_shows_a_banner_and_reset_goes_on(have_browser, playgrou
         text = wait_for(b.driver, "return document.body.innerText.includes('rcm_lost') && document.body.innerText")
         assert "Reset" in text
         pg.noise.value = 0.5  # a later message: the banner still says the run has ended
-        assert pg.settle() and "perturbation:" in pg.status.content and "run ended: rcm_lost" in pg.status.content
+        assert pg.settle() and "perturbation:" in shown(pg.status.content) and "run ended: rcm_lost" in shown(pg.status.content)
         pg.reset()
         assert not pg.live.ended and _until(lambda: pg.live.t > 0.3)
-        assert pg.settle() and pg.noise.value == 0.0 and "run ended" not in pg.status.content
+        assert pg.settle() and pg.noise.value == 0.0 and "run ended" not in shown(pg.status.content)
 
 
 def test_a_recording_is_saved_as_a_run_folder_the_readers_accept(have_browser, playground, tmp_path):
@@ -280,3 +280,93 @@ def test_rapid_switches_in_the_page_show_the_running_pair_queue_the_last_and_a_r
     assert (info["scenario"]["rcm"]["model"], info["scenario"]["rcm"]["plane"], info["scenario"]["controller"]["name"]) == \
         ("rcm1", "rcm", "qp3")
     assert [e["detail"] for e in info["events"] if e["kind"] == "switch"] == switches
+
+
+def test_recordings_of_two_sessions_never_replace_each_other(playground, monkeypatch):
+    """The issue's case: each session numbered from session001 and saved with force, so a second
+    session replaced the first one's recording. Both sessions here save within the same second."""
+    monkeypatch.setattr("rcmbench.viewer.playground.utc_stamp", lambda: "20261219-120000")
+    pg = playground
+    pg.paused = True
+    pg.step_once()
+    first = pg.save()
+    assert first.name == "session-20261219-120000-001"
+    before = (first / "run.json").read_bytes()
+    server = start_server(0)
+    later = Playground(server, _play_scenario(None, None), out=pg.out)  # another `rcmbench play --out` the same folder
+    try:
+        later.paused = True
+        for _ in range(3):
+            later.step_once()
+        second, rows = later.save(), len(later.live.trace())
+    finally:
+        later.stop()
+        stop_server(server)
+    assert second.name == "session-20261219-120000-002"  # the name in use was skipped
+    assert (first / "run.json").read_bytes() == before and len(read_run(second).trace) == rows
+    assert pg.fresh_folder().name == "session-20261219-120000-003"  # reserved, empty, until a save fills it
+    assert sorted(p.name for p in pg.out.iterdir()) == [f"session-20261219-120000-00{i}" for i in (1, 2, 3)]
+
+
+def test_saving_over_a_folder_needs_the_replace_button_in_the_page(playground):
+    from tests.viewer.page import Page
+
+    pg = playground
+    pg.paused = True
+    pg.step_once()
+    with Page(pg.server) as page:
+        page.set(pg.record_name, "mine")
+        page.set(pg.save_button, True)
+        assert _until(lambda: (pg.out / "mine" / "run.json").is_file())
+        before, rows = (pg.out / "mine" / "run.json").read_bytes(), len(read_run(pg.out / "mine").trace)
+        for _ in range(3):
+            pg.step_once()
+        page.set(pg.save_button, True)
+        assert _until(lambda: "not saved" in pg.message and "click 'Replace mine'" in pg.message)
+        assert _until(lambda: pg.replace_button.visible and pg.replace_button.label == "Replace mine")
+        assert (pg.out / "mine" / "run.json").read_bytes() == before  # not written over
+        page.set(pg.replace_button, True)  # the explicit choice
+        assert _until(lambda: (pg.out / "mine" / "run.json").read_bytes() != before)
+        assert len(read_run(pg.out / "mine").trace) == rows + 3 and _until(lambda: not pg.replace_button.visible)
+        page.set(pg.record_name, "../elsewhere")
+        page.set(pg.save_button, True)
+        assert _until(lambda: "save as: '../elsewhere' refused" in pg.message)
+    assert sorted(p.name for p in pg.out.iterdir()) == ["mine"] and not (pg.out.parent / "elsewhere").exists()
+
+
+def test_a_step_that_raises_ends_the_run_in_the_page_as_text_and_reset_in_the_page_goes_on(have_browser, playground):
+    """An exception in the simulation thread (here a step raising, its message markup) ends the run:
+    the banner shows the reason literally (nothing of it runs), and Reset clicked in the page goes on."""
+    from selenium.webdriver.common.by import By
+
+    pg = playground
+    payload = "<img src=x onerror=\"document.title='pwned'\"> [x](javascript:alert(1))"
+    with Chromium((1280, 900)) as b:
+        d = b.driver
+        d.get(url_of(pg.server))
+        wait_for(d, "return document.body.innerText.includes('Perturb')")
+        title = d.execute_script("return document.title")
+        pg.live.sim.advance = lambda *a, **k: (_ for _ in ()).throw(RuntimeError(payload))
+        text = wait_for(d, "const t = document.body.innerText; return t.includes('run ended: error') && t;")
+        assert f"RuntimeError: {payload}" in " ".join(text.split()) and pg.thread.is_alive()
+        time.sleep(0.5)
+        assert d.execute_script("return document.title") == title
+        assert d.execute_script("return document.querySelectorAll(\"img[src='x'], a[href^='javascript']\").length") == 0
+        reset = [e for e in d.find_elements(By.CSS_SELECTOR, "button") if e.text.strip() == "Reset"]
+        reset[0].click()
+        assert _until(lambda: not pg.live.ended and pg.live.t > 0.3)
+        wait_for(d, "return !document.body.innerText.includes('run ended')")
+
+
+def test_the_playground_shows_every_text_literally(playground):
+    """The banner and the event list hold no markup from a message or an event."""
+    pg = playground
+    payload = "<script>document.title='x'</script> <iframe srcdoc=\"<b>\"></iframe> [a](javascript:1) **b**"
+    pg.say(payload, error=True)
+    pg.live.events.append(type(pg.live.events[0])(0.0, "target", payload))
+    pg.step_once()
+    assert pg.settle()
+    for content in (pg.status.content, pg.event_list.content):
+        assert payload in " ".join(shown(content).split())
+        for raw in ("<script", "<iframe", "](", "**b"):
+            assert raw not in content, (raw, content)

@@ -194,3 +194,31 @@ def test_no_string_of_a_run_json_runs_in_the_viewer(have_browser, runs, tmp_path
     flat = " ".join(body.split())
     for field, payload in PAYLOADS.items():
         assert payload in flat, f"{field} is not shown as written"
+
+
+def test_a_nan_time_from_the_page_is_refused_in_the_page_and_play_goes_on(have_browser, runs):
+    """The issue's case: t = NaN sent by a page, then Play, killed the timeline's thread. The page
+    shows the refusal and the slider put back; Play clicked in the page plays."""
+    from selenium.webdriver.common.by import By
+
+    from tests.viewer.page import Page
+
+    server = start_server(0)
+    try:
+        replay = Replay(server, runs[:1], at=1.0)
+        with Chromium((1280, 900)) as b, Page(server) as page:
+            d = b.driver
+            d.get(url_of(server))
+            wait_for(d, "return document.body.innerText.includes('Timeline')")
+            page.set(replay.time, float("nan"))  # what a crafted page sends
+            text = wait_for(d, "const t = document.body.innerText; return t.includes('not applied') && t;")
+            assert "t [s]: nan refused; allowed: a finite number from 0 to 3" in text
+            assert replay.time.value == pytest.approx(1.0) and replay.t == pytest.approx(1.0)
+            play = [e for e in d.find_elements(By.CSS_SELECTOR, "button") if e.text.strip() == "Play"]
+            play[0].click()
+            end = time.monotonic() + 10.0
+            while replay.t < 1.5 and time.monotonic() < end:
+                time.sleep(0.05)
+            assert replay.playing and replay.t >= 1.5 and replay._thread.is_alive()
+    finally:
+        stop_server(server)

@@ -119,7 +119,12 @@ class LiveRun:
             row[:] = np.nan
             self.k += 1
             clock.clear()
-            a = self.sim.advance(self.u, self.t, self.s_prev, row, self.k, self.lost, clock)
+            try:
+                a = self.sim.advance(self.u, self.t, self.s_prev, row, self.k, self.lost, clock)
+            except Exception as e:  # noqa: BLE001 - a step that raises (a plug-in, a bad value) ends the run
+                self.k -= 1  # the row it began is not kept
+                self.fail(f"the control step raised {type(e).__name__}: {e}")
+                break
             self.buf.rows += 1
             self.extra[i] = (a.sigma_max, float(a.status is SolveStatus.FALLBACK),
                              np.nan if a.early else (clock[-1] - clock[0]) * 1e-3)
@@ -131,6 +136,13 @@ class LiveRun:
             self.u, self.s_prev, self.lost = a.u, a.s, a.lost
             self.t = self.k * self.dt
         return done
+
+    def fail(self, detail: str) -> None:
+        """End the run with reason ``error`` (an exception in the step or in what drives it): the run
+        waits for :meth:`reset`, as after any other end."""
+        if self.termination is None:
+            self.termination = Termination("error", self.t, detail)
+            self.events.append(Event(self.t, "ended", f"error: {detail}"))
 
     def _grow(self) -> None:
         """Twice the rows while recording; else keep the last ``window_s`` of history."""

@@ -174,6 +174,13 @@ def add_plots(gui, trace: pd.DataFrame, units: dict, x_range: tuple[float, float
     return plots
 
 
+def red_line(text: str) -> str:
+    """``text`` (escaped) as a red line of viser Markdown. A ``<span>`` shown as a block, not a
+    ``<div>``: Markdown that starts with a ``<div>`` is an HTML block, where the backslashes of
+    :func:`markdown_text` are not undone (the page showed ``t \\[s\\]``)."""
+    return f"<span style='display:block;background:#c62828;color:white;padding:6px'>{markdown_text(text)}</span>"
+
+
 def run_label(info: dict) -> str:
     """A run's line in the legend: its RCM model, controller and how it ended (text, not markup)."""
     rcm, controller = info.get("rcm") or {}, info.get("controller") or {}
@@ -266,8 +273,7 @@ class Replay:
     # -- what the page sends ------------------------------------------------------------------
     def say(self, text: str) -> None:
         """The banner: red, for a value refused or a failure ("" clears it)."""
-        self.status.content = (f"<div style='background:#c62828;color:white;padding:6px'>{markdown_text(text)}</div>"
-                               if text else "")
+        self.status.content = red_line(text) if text else ""
 
     def _safely(self, fn):
         """``fn`` as a callback: an exception is shown in the banner (its traceback printed)."""
