@@ -358,15 +358,18 @@ def test_a_step_that_raises_ends_the_run_in_the_page_as_text_and_reset_in_the_pa
         wait_for(d, "return !document.body.innerText.includes('run ended')")
 
 
-def test_the_playground_shows_every_text_literally(playground):
-    """The banner and the event list hold no markup from a message or an event."""
+def test_the_playground_shows_every_text_literally(playground, monkeypatch):
+    """The banner, the event list and the refusals hold no markup from a message, an event or a
+    controller's name and reason (a plug-in's)."""
     pg = playground
     payload = "<script>document.title='x'</script> <iframe srcdoc=\"<b>\"></iframe> [a](javascript:1) **b**"
     pg.say(payload, error=True)
     pg.live.events.append(type(pg.live.events[0])(0.0, "target", payload))
+    monkeypatch.setattr("rcmbench.viewer.playground.refusals", lambda model: {payload: payload})
+    pg._show_refusals("rcm2")
     pg.step_once()
     assert pg.settle()
-    for content in (pg.status.content, pg.event_list.content):
+    for content in (pg.status.content, pg.event_list.content, pg.refused.content):
         assert payload in " ".join(shown(content).split())
         for raw in ("<script", "<iframe", "](", "**b"):
             assert raw not in content, (raw, content)
