@@ -276,8 +276,9 @@ class Playground:
 
     def _put_back(self, handle) -> None:
         """A refused value undone (on the event loop): the method and the sliders from what runs, any
-        other control to the value it had accepted."""
-        self._sync(sliders=True)
+        other control (speed, plot window, motion) to the value it had accepted."""
+        if all(handle is not h for h in (self.speed, self.window, self.motion)):
+            self._sync(sliders=True)
         with self._writing():
             if handle.value != self._value(handle):  # NaN differs from everything, itself too
                 handle.value = self._value(handle)
