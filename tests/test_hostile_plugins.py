@@ -10,10 +10,12 @@ import time
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import rcmbench
-from rcmbench.plugin_probe import ENV
-from rcmbench.registry import PluginError, Registry
+from rcmbench.plugin_probe import ENV, resolve
+from rcmbench.registry import _TYPES, PluginError, Registry, check_class
 
 DEADLINE = 2.0  # [s] the import deadline these tests set (RCMBENCH_PLUGIN_IMPORT_SECONDS)
 HEADER = {
@@ -189,3 +191,46 @@ def test_a_bad_import_deadline_setting_is_said_for_each_plugin(tmp_path, monkeyp
     reg = Registry("controller", {})
     reg["fine_unprobed"] = "hostile_fine_copy:C"
     assert "RCMBENCH_PLUGIN_IMPORT_SECONDS='soon' is not a number of seconds > 0" in reg.broken()["fine_unprobed"]
+
+
+class _Hostile:
+    """A value whose every use raises."""
+
+    def __bool__(self):
+        raise RuntimeError("no bool")
+
+    def __len__(self):
+        raise RuntimeError("no len")
+
+    def __iter__(self):
+        raise RuntimeError("no iter")
+
+    def __repr__(self):
+        raise RuntimeError("no repr")
+
+
+ODD = st.one_of(st.none(), st.booleans(), st.integers(-3, 3), st.floats(allow_nan=True), st.text(max_size=4),
+                st.just(_Hostile()), st.just(len), st.just(staticmethod(lambda *a: None)),
+                st.lists(st.one_of(st.text(max_size=3), st.floats(), st.integers(), st.none()), max_size=3).map(tuple),
+                st.sets(st.text(max_size=3), max_size=2))
+
+
+@settings(max_examples=150, deadline=None, derandomize=True, database=None)
+@given(kind=st.sampled_from(sorted(_TYPES)), data=st.data())
+def test_any_attribute_values_are_accepted_or_refused_with_a_plugin_error(kind, data):
+    """Classes with random values for their interface's parts: ``check_class`` accepts them (and then
+    what ``rcmbench list`` shows of them works) or raises PluginError, never anything else."""
+    base = {"controller": "rcmbench.control.base:Controller", "feature set": "rcmbench.vision.features:FeatureSet",
+            "RCM model": "rcmbench.rcm.base:RcmModel"}[kind]
+    attrs = data.draw(st.dictionaries(st.sampled_from(sorted(_TYPES[kind])), ODD, min_size=1, max_size=4))
+    cls = type("Fuzzed", (resolve(base),), dict(attrs))
+    try:
+        check_class(kind, "fuzzed", cls)
+    except PluginError as e:
+        assert "'fuzzed'" in str(e)
+        return
+    if kind == "feature set":
+        assert ", ".join(f"{n} [{u}]" for n, u in zip(cls.names, cls.units)) and len(cls.bands(True)) == len(cls.names)
+        assert len(cls.axis_labels()) == len(cls.names) == len(cls.defaults)
+    else:
+        assert isinstance(cls.label, str) and cls.label.strip()
