@@ -21,3 +21,22 @@ def catch(monkeypatch, module: str) -> dict:
     figs = {}
     monkeypatch.setattr(f"{module}.save", lambda fig, path: figs.setdefault(path.name, fig) and [])
     return figs
+
+
+def drawn_text(t: Text) -> str:
+    """The characters ``t`` draws, spaces left out: its string as plain text, or the glyphs mathtext
+    sets when matplotlib parses it as math (a ``\\$`` outside ``$...$`` is drawn as ``$``)."""
+    from matplotlib.mathtext import MathTextParser
+
+    s, ismath = t._preprocess_math(t.get_text())
+    if ismath is True:
+        s = "".join(chr(g[2]) for g in MathTextParser("path").parse(s, prop=t.get_fontproperties()).glyphs)
+    return "".join(s.split())
+
+
+def texts_showing(fig, literal: str) -> list[Text]:
+    """The visible texts of ``fig`` that draw ``literal`` character for character (after drawing
+    the figure, which raises if any text is mathtext that does not parse)."""
+    fig.canvas.draw()
+    want = "".join(literal.split())
+    return [t for t in fig.findobj(Text) if t.get_visible() and want in drawn_text(t)]

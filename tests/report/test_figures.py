@@ -109,7 +109,7 @@ import pytest  # noqa: E402
 
 from rcmbench.cases import bundled_cases  # noqa: E402
 from rcmbench.report import figures as F  # noqa: E402
-from tests.report.figure_checks import catch, small_texts  # noqa: E402
+from tests.report.figure_checks import catch, drawn_text, small_texts, texts_showing  # noqa: E402
 
 CASES = {c.id: c for c in bundled_cases()}
 
@@ -206,3 +206,70 @@ def test_the_snapshot_marks_the_desired_centroid_of_its_time(tmp_path, monkeypat
     (cross,) = [ln for ln in image.get_lines() if ln.get_label() == "desired centroid"]
     assert (cross.get_xdata()[0], cross.get_ydata()[0]) == (40.0, 200.0)
     plt.close(fig)
+
+
+HOSTILE = r"cost $x$ or $\frac{$"  # four $: matplotlib would parse it as mathtext, and \frac{ does not parse
+
+
+def test_the_hostile_label_is_mathtext_that_does_not_parse_unless_escaped():
+    from rcmbench.markup import mpl_text
+
+    for text, raises in ((HOSTILE, True), (mpl_text(HOSTILE), False)):
+        fig, ax = plt.subplots()
+        ax.set_title(text)
+        if raises:
+            with pytest.raises(ValueError):
+                fig.canvas.draw()
+        else:
+            assert texts_showing(fig, HOSTILE)
+        plt.close(fig)
+
+
+def _hostile(case):
+    """``case`` with its title and every run label made of :data:`HOSTILE`."""
+    from rcmbench.cases import Case
+
+    runs = [r.model_copy(update={"label": f"{HOSTILE} {i}"}) for i, r in enumerate(case.spec.runs)]
+    return Case(case.spec.model_copy(update={"title": HOSTILE, "runs": runs}), case.scenarios, case.source)
+
+
+def test_every_reproduce_figure_shows_case_titles_and_run_labels_as_typed(tmp_path, monkeypatch, real_trace):
+    """A case file's title and run labels with ``$`` in them: every figure saves (PNG and PDF), and
+    draws them character for character (the title, or a legend entry, shows the ``$``)."""
+    for cid in ("case1", "case4b", "case5"):
+        monkeypatch.setitem(CASES, cid, _hostile(CASES[cid]))
+    real_save, drawn = F.save, []
+
+    def keep(fig, path):
+        drawn.append((path.name, texts_showing(fig, HOSTILE)))
+        return real_save(fig, path)
+
+    monkeypatch.setattr(F, "save", keep)
+    for what, draw in _every_reproduce_figure(real_trace, tmp_path):
+        drawn.clear()
+        paths = draw()
+        ((name, showing),) = drawn
+        assert [p.suffix for p in paths] == [".png", ".pdf"] and all(p.stat().st_size for p in paths), what
+        assert showing, (what, "no text draws the case's title or a run label as typed")
+
+
+def test_a_plugin_feature_sets_labels_are_drawn_as_typed(tmp_path, monkeypatch):
+    """A plug-in feature set's axis labels are its own strings: drawn as typed, where a bundled set's
+    labels stay mathtext."""
+    from rcmbench.registry import FEATURE_SETS
+    from rcmbench.vision.features import Features2Dof
+
+    class Hostile(Features2Dof):
+        labels = (HOSTILE, "$v$ [px]")
+
+    monkeypatch.setitem(FEATURE_SETS, "hostile2", Hostile)
+    case = CASES["case5"]
+    real_save, drawn = F.save, {}
+    monkeypatch.setattr(F, "save", lambda fig, path: drawn.setdefault(path.name, fig) and real_save(fig, path))
+    assert F.features_figure(case, _far_from_desired(case, 10.0), tmp_path / "plug", "hostile2")
+    assert F.features_figure(case, _far_from_desired(case, 10.0), tmp_path / "own", "2dof")
+    plug = [ax.yaxis.label for ax in drawn["plug"].axes if ax.get_ylabel()]
+    own = [ax.yaxis.label for ax in drawn["own"].axes if ax.get_ylabel()]
+    assert [t in texts_showing(drawn["plug"], HOSTILE) for t in plug] == [True, False]
+    assert "$v$[px]" in drawn_text(plug[1])
+    assert [drawn_text(t) for t in own] == ["uc[px]", "vc[px]"]  # u with a subscript c: mathtext

@@ -1,7 +1,9 @@
 """The reproduction's figures, one per figure of the paper's results (PNG and PDF).
 
 Every figure is drawn from traces; labels and line styles come from the case files (the paper's
-legends where it gives them). Units on every axis.
+legends where it gives them). Units on every axis. Every string from a case file, a scenario or a
+plug-in reaches a figure through :func:`rcmbench.markup.mpl_text` (shown as typed: a ``$`` in a run
+label neither starts mathtext nor breaks the figure); only this module's own labels are mathtext.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 from rcmbench.cases import Case  # noqa: E402
 from rcmbench.config import ScenarioConfig  # noqa: E402
+from rcmbench.markup import mpl_text  # noqa: E402
 from rcmbench.outputs import write_with  # noqa: E402
 from rcmbench.scene.robot import LaparoscopeRobot  # noqa: E402
 from rcmbench.vision.camera import PinholeCamera  # noqa: E402
@@ -59,7 +62,7 @@ N_MARKS = 8  # markers per curve
 
 def _style(case: Case, run: str) -> dict:
     s = case.run_spec(run)
-    return {"color": s.style.color, "linestyle": s.style.linestyle, "label": s.label, "linewidth": 1.4}
+    return {"color": s.style.color, "linestyle": s.style.linestyle, "label": mpl_text(s.label), "linewidth": 1.4}
 
 
 def _plot_runs(ax, case: Case, traces: dict[str, pd.DataFrame], col: str, rows=None) -> None:
@@ -101,7 +104,7 @@ def coinciding_runs(traces: dict[str, pd.DataFrame], cols: list[str], rel: float
 def _note_coinciding(fig, case: Case, traces: dict[str, pd.DataFrame], cols: list[str]) -> None:
     pairs = coinciding_runs(traces, cols)
     if pairs:
-        text = "; ".join(f"{case.run_spec(a).label} and {case.run_spec(b).label}" for a, b in pairs)
+        text = "; ".join(f"{mpl_text(case.run_spec(a).label)} and {mpl_text(case.run_spec(b).label)}" for a, b in pairs)
         fig.text(0.01, 0.0, f"Coinciding curves (within 0.5 % of the range): {text}; the staggered markers show each.",
                  fontsize=FONT_PT, color="0.3", ha="left", va="top", wrap=True)
 
@@ -126,7 +129,7 @@ def rcm_error_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path, zo
     for c in range(ncol):
         axes[-1, c].set_xlabel("t [s]")
     _legend_right(axes[0, -1], of=axes[0, 0])  # every run (a zoom shows some)
-    fig.suptitle(f"{case.spec.title}: RCM error in {{rcm}}", fontsize=10)
+    fig.suptitle(f"{mpl_text(case.spec.title)}: RCM error in {{rcm}}", fontsize=10)
     fig.tight_layout()
     _note_coinciding(fig, case, traces, [c for c, _ in AXES])
     return save(fig, path)
@@ -150,9 +153,7 @@ def _min_span(ax, span: float = 0.1) -> None:
 def features_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path, feature_set: str) -> list[Path]:
     """Features vs time with the desired values (black dotted); each panel's y range spans the 1-99th
     percentiles of the runs and every desired value, padded by 15 % (at least 0.15 of its unit)."""
-    from rcmbench.registry import FEATURE_SETS
-
-    labels = FEATURE_SETS[feature_set].axis_labels()
+    labels = feature_axis_labels(feature_set)
     fig, axes = plt.subplots(len(labels), 1, figsize=(5.2 + LEGEND_IN, 1.55 * len(labels) + 0.8), sharex=True)
     for i, ylabel in enumerate(labels, start=1):
         ax = axes[i - 1]
@@ -168,10 +169,19 @@ def features_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path, fea
         ax.set_ylim(lo - pad, hi + pad)
     axes[-1].set_xlabel("t [s]")
     _legend_right(axes[0])
-    fig.suptitle(f"{case.spec.title}: visual features", fontsize=10)
+    fig.suptitle(f"{mpl_text(case.spec.title)}: visual features", fontsize=10)
     fig.tight_layout()
     _note_coinciding(fig, case, traces, [f"s{i}" for i in range(1, len(labels) + 1)])
     return save(fig, path)
+
+
+def feature_axis_labels(feature_set: str) -> tuple[str, ...]:
+    """The feature set's axis labels: a bundled set's as mathtext (``$u_c$ [px]``), a plug-in's as
+    text (its names, units and labels are someone else's strings)."""
+    from rcmbench.registry import FEATURE_SETS
+
+    labels = FEATURE_SETS[feature_set].axis_labels()
+    return labels if feature_set in FEATURE_SETS.bundled else tuple(mpl_text(x) for x in labels)
 
 
 def lambda_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path) -> list[Path]:
@@ -181,7 +191,7 @@ def lambda_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path) -> li
     ax.set_ylabel(r"$\lambda = L_{out}/L_{rod}$ [-]")
     ax.grid(alpha=0.3)
     _legend_right(ax)
-    ax.set_title(f"{case.spec.title}: $\\lambda$ vs time", fontsize=10)
+    ax.set_title(f"{mpl_text(case.spec.title)}: $\\lambda$ vs time", fontsize=10)
     fig.tight_layout()
     _note_coinciding(fig, case, traces, ["lam"])
     return save(fig, path)
@@ -197,7 +207,7 @@ def joint_change_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path,
             ax.plot(tr["t"], np.degrees(tr[f"q{j}"] - tr[f"q{j}"].iloc[0]), label=f"$\\Delta\\theta_{j}$")
         q = tr[[f"q{j}" for j in range(1, n + 1)]].to_numpy()
         d = q[-1] - q[0]
-        ax.set_title(f"{case.run_spec(name).label}: $\\Delta\\Theta^T\\Delta\\Theta$ = {d @ d:.3f} rad$^2$", fontsize=9)
+        ax.set_title(f"{mpl_text(case.run_spec(name).label)}: $\\Delta\\Theta^T\\Delta\\Theta$ = {d @ d:.3f} rad$^2$", fontsize=9)
         ax.set_xlabel("t [s]")
         ax.grid(alpha=0.3)
     axes[0, 0].set_ylabel("joint change [deg]")
@@ -233,14 +243,14 @@ def singularity_figure(case: Case, traces: dict[str, pd.DataFrame], path: Path, 
     axes[1].plot(f["t"], f["elbow"], label=r"elbow $|\sin q_3|$")
     axes[1].plot(f["t"], f["wrist"], label=r"wrist $|\sin q_5|$")
     axes[1].plot(f["t"], f["shoulder_mm"] / f["shoulder_mm"].max(), label="shoulder term / its max")
-    axes[1].set_ylabel(f"factors of det($^bJ_b$) [-]\nalong {case.run_spec(ref).label}")
+    axes[1].set_ylabel(f"factors of det($^bJ_b$) [-]\nalong {mpl_text(case.run_spec(ref).label)}")
     axes[1].legend(fontsize=FONT_PT)
     axes[2].plot(f["t"], f["L_in_mm"], color="black")
     axes[2].set_ylabel("$L_{in}$ [mm]")
     axes[2].set_xlabel("t [s]")
     for ax in axes:
         ax.grid(alpha=0.3)
-    fig.suptitle(f"{case.spec.title}: conditioning", fontsize=10)
+    fig.suptitle(f"{mpl_text(case.spec.title)}: conditioning", fontsize=10)
     fig.tight_layout()
     return save(fig, path)
 
@@ -287,7 +297,7 @@ def snapshot_figure(case: Case, run: str, trace: pd.DataFrame, t: float, path: P
     verts = np.array([[row[f"v{n}_{a}"] for a in "xyz"] for n in range(1, 5)])
     fig = plt.figure(figsize=(9.0, 4.2))
     ax = fig.add_subplot(1, 2, 1, projection="3d")
-    ax.plot(*links.T, color="0.35", linewidth=3, marker="o", markersize=3, label=f"{sc.scene.robot.model} links")
+    ax.plot(*links.T, color="0.35", linewidth=3, marker="o", markersize=3, label=f"{mpl_text(sc.scene.robot.model)} links")
     ax.plot(*np.vstack((links[-1], pb)).T, color="0.35", linewidth=2)
     ax.plot(*np.vstack((pb, pe)).T, color="black", linewidth=2, label="shaft")
     ax.scatter(*ptro, color="red", s=40, label="trocar")
@@ -318,6 +328,6 @@ def snapshot_figure(case: Case, run: str, trace: pd.DataFrame, t: float, path: P
     im.set_ylabel("v [px]")
     im.legend(fontsize=FONT_PT, loc="lower right")
     im.set_title(f"camera image ({'visible' if row['visible'] else 'target out of view'})", fontsize=9)
-    fig.suptitle(f"{case.spec.title}: {case.run_spec(run).label}", fontsize=10)
+    fig.suptitle(f"{mpl_text(case.spec.title)}: {mpl_text(case.run_spec(run).label)}", fontsize=10)
     fig.tight_layout()
     return save(fig, path)
