@@ -123,3 +123,24 @@ def test_the_sensitivity_figures_say_what_is_decisive(tmp_path, monkeypatch, n):
     else:
         assert len(boxes) == 1 and boxes[0].get_xy() == (PARAMS.index(DECIDER) - 0.5, -0.5)  # C1.1's row, L_rod's column
         assert labels[0].startswith(DECIDER) and labels[0].endswith(", decisive")
+
+
+def test_claim_names_from_the_tables_are_drawn_as_typed(tmp_path, monkeypatch):
+    """A claim named with ``$`` in a results folder's tables: the three figures save and draw it as typed."""
+    from rcmbench.robustness import summary
+    from tests.report.figure_checks import texts_showing
+
+    hostile = r"C1.1 $x$ $\frac{$"
+    df = _samples(60).rename(columns={"C1.1 pass": f"{hostile} pass"})
+    claims = claims_table(_samples(60))
+    claims["claim"] = claims["claim"].replace("C1.1", hostile)
+    real_save, showing = summary.save, {}
+
+    def keep(fig, path):
+        showing[path.name] = texts_showing(fig, hostile)
+        return real_save(fig, path)
+
+    monkeypatch.setattr(summary, "save", keep)
+    paths = figures(df, claims, tmp_path)
+    assert len(paths) == 6 and all(p.stat().st_size for p in paths)
+    assert all(showing.values()) and len(showing) == 3, showing

@@ -31,6 +31,7 @@ import pandas as pd  # noqa: E402
 
 from scipy.stats import chi2  # noqa: E402
 
+from rcmbench.markup import mpl_text  # noqa: E402
 from rcmbench.report.claims import CLAIM_IDS  # noqa: E402
 from rcmbench.report.figures import FONT_PT, save  # noqa: E402
 from rcmbench.robustness.space import PARAMETERS  # noqa: E402
@@ -202,7 +203,8 @@ def status_counts(df: pd.DataFrame) -> dict[str, int]:
 
 def figures(df: pd.DataFrame, claims: pd.DataFrame, out: Path) -> list[Path]:
     """Hold fractions with their intervals; the first-order indices (claims x parameters); the pass
-    rate along the two parameters of each claim with the largest S (marked decisive or not)."""
+    rate along the two parameters of each claim with the largest S (marked decisive or not). Claim
+    and parameter names come from the results folder's tables: drawn as text (:func:`mpl_text`)."""
     if claims.empty:
         return []
     paths = []
@@ -211,7 +213,7 @@ def figures(df: pd.DataFrame, claims: pd.DataFrame, out: Path) -> list[Path]:
     f = claims["holds_fraction"].to_numpy()
     ax.bar(x, f, color="#4c72b0")
     ax.errorbar(x, f, yerr=[f - claims["ci95_low"], claims["ci95_high"] - f], fmt="none", color="black", capsize=3)
-    ax.set_xticks(x, claims["claim"], rotation=45, ha="right", fontsize=FONT_PT)
+    ax.set_xticks(x, [mpl_text(c) for c in claims["claim"]], rotation=45, ha="right", fontsize=FONT_PT)
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("holds in this fraction of set-ups [-]")
     ax.set_title(f"Claims over {int(claims['samples'].max())} scored set-ups (95 % Wilson intervals)", fontsize=10)
@@ -227,8 +229,8 @@ def figures(df: pd.DataFrame, claims: pd.DataFrame, out: Path) -> list[Path]:
         for p in names:
             j = params.index(p)
             ax.add_patch(plt.Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, edgecolor="red", linewidth=2))
-    ax.set_xticks(range(len(params)), params, rotation=45, ha="right", fontsize=FONT_PT)
-    ax.set_yticks(range(len(claims)), claims["claim"], fontsize=FONT_PT)
+    ax.set_xticks(range(len(params)), [mpl_text(p) for p in params], rotation=45, ha="right", fontsize=FONT_PT)
+    ax.set_yticks(range(len(claims)), [mpl_text(c) for c in claims["claim"]], fontsize=FONT_PT)
     fig.colorbar(im, ax=ax, label="first-order index S [-]\n(0: no effect, 1: decides alone)")
     small = too_small_note(claims)
     ax.set_title("Which unstated parameter decides each claim\n"
@@ -245,8 +247,8 @@ def figures(df: pd.DataFrame, claims: pd.DataFrame, out: Path) -> list[Path]:
             g = pd.DataFrame({"x": xs, "y": ys, "b": _bins(xs)}).groupby("b")
             ax.plot(g["x"].mean(), g["y"].mean(), marker="o", color="#4c72b0" if p in names else "0.55")
             ax.set_ylim(-0.05, 1.05)
-            ax.set_xlabel(f"{p}: S = {c[f'S {p}']:.2f}, {'decisive' if p in names else 'not decisive'}", fontsize=FONT_PT)
-            ax.set_ylabel(f"{c['claim']} holds [-]", fontsize=FONT_PT)
+            ax.set_xlabel(f"{mpl_text(p)}: S = {c[f'S {p}']:.2f}, {'decisive' if p in names else 'not decisive'}", fontsize=FONT_PT)
+            ax.set_ylabel(f"{mpl_text(c['claim'])} holds [-]", fontsize=FONT_PT)
             ax.tick_params(labelsize=FONT_PT)
             ax.grid(alpha=0.3)
     fig.suptitle("Pass rate along each claim's two parameters of largest S (binned)"
