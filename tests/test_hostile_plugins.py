@@ -234,3 +234,17 @@ def test_any_attribute_values_are_accepted_or_refused_with_a_plugin_error(kind, 
         assert len(cls.axis_labels()) == len(cls.names) == len(cls.defaults)
     else:
         assert isinstance(cls.label, str) and cls.label.strip()
+
+
+def test_compile_and_bench_plan_around_unusable_plugins(installed):
+    """``rcmbench compile`` and ``bench`` enumerate every pair: the unusable plug-ins are left out, the
+    usable one (``fine``) kept, nothing raised."""
+    script = ("from rcmbench.bench import pair_scenarios\nfrom rcmbench.precompile import compiled_pairs\n"
+              "print('COMPILE', len(compiled_pairs()))\n"
+              "print('BENCH', sorted({c for _, c, _ in pair_scenarios()}))\n")
+    res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=installed[1], timeout=300)
+    assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr
+    assert "COMPILE" in res.stdout
+    bench = next(line for line in res.stdout.splitlines() if line.startswith("BENCH"))
+    assert "'fine'" in bench and "'qp3'" in bench
+    assert not [n for n, v in {**IMPORTS, **ATTRIBUTES}.items() if v[0] == "controller" and f"'{n}'" in bench]
