@@ -78,17 +78,24 @@ def _child_env() -> dict[str, str]:
 def _probe_in_one_child(paths: list[str], seconds: float) -> dict[str, str | None]:
     """Probe ``paths`` in order in one child until one overruns or ends it (that one is reported
     and the rest left for another child)."""
-    child = subprocess.Popen([sys.executable, "-m", "rcmbench.plugin_probe", *paths], stdin=subprocess.DEVNULL,
-                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=_child_env(), text=True)
+    try:
+        child = subprocess.Popen([sys.executable, "-m", "rcmbench.plugin_probe", *paths], stdin=subprocess.DEVNULL,
+                                 stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=_child_env(), text=True)
+    except OSError as e:
+        return {p: f"could not be checked: cannot start a probe process ({e})" for p in paths}
     lines: queue.Queue = queue.Queue()
 
     def read() -> None:
         for line in child.stdout:
             if line.startswith(_TAG):
-                lines.put(json.loads(line[len(_TAG):]))
+                try:
+                    lines.put(json.loads(line[len(_TAG):]))
+                except ValueError:
+                    break
         lines.put(None)  # the child's output ended
 
-    threading.Thread(target=read, daemon=True).start()
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
     out: dict[str, str | None] = {}
     try:
         if _next(lines, STARTUP_SECONDS) != {"ready": True}:
@@ -108,7 +115,9 @@ def _probe_in_one_child(paths: list[str], seconds: float) -> dict[str, str | Non
         if child.poll() is None:
             child.kill()
         child.wait()
-        child.stdout.close()
+        reader.join(timeout=1.0)
+        if not reader.is_alive():  # else a process the import forked holds the pipe: left to the daemon thread
+            child.stdout.close()
 
 
 def _next(lines: queue.Queue, seconds: float):
