@@ -7,8 +7,11 @@ model, a controller or a feature set is one new module plus one line here, or, f
 installed package, an entry point in the group ``rcmbench.rcm_models``, ``rcmbench.controllers`` or
 ``rcmbench.features`` (name = what users type, value = ``"module:Class"``). Validation, the CLI's
 ``list``, the simulator, the matrix and the registry-parametrised tests pick it up. A class is
-checked when it is loaded (:func:`check_class`): one that misses a required part of its interface
-is refused with a message naming it. An unknown name raises ``KeyError`` naming what is allowed.
+checked when it is loaded (:func:`check_class`): one that misses a required part of its interface,
+or has one of the wrong type, is refused with a message naming it. A plug-in's module is imported
+in a child process first, with a deadline (:mod:`rcmbench.plugin_probe`), so one that raises, does
+not parse, exits or hangs at import is a :class:`PluginError` too, never the command's end. An
+unknown name raises ``KeyError`` naming what is allowed.
 """
 
 from __future__ import annotations
