@@ -254,3 +254,13 @@ def test_compile_bench_and_the_playground_plan_around_unusable_plugins(installed
     refused = {line.split()[1]: line for line in res.stdout.splitlines() if line.startswith("PLAY")}
     assert "fine" not in refused and "qp1" not in refused
     assert all(n in refused and why in refused[n] for n, why in broken.items()), refused
+
+
+def test_a_sweep_file_naming_an_unusable_controller_is_refused_with_exit_2(installed, tmp_path):
+    f = tmp_path / "sweep.toml"
+    f.write_text('name = "h"\nseed = 1\nrepetitions = 1\nmotions = ["static_2dof"]\n'
+                 'pairs = [{rcm = "RCM 2", controller = "exits"}]\ngrid = {image_noise_px = [0.0]}\noverrides = {T = 0.5}\n')
+    res = rcmbench_cli(installed[1], "sweep", str(f), "--out", str(tmp_path / "out"), "--workers", "1")
+    assert res.returncode == 2 and "Traceback" not in res.stderr and res.stderr.startswith("error:"), res.stderr
+    assert "controller 'exits'" in res.stderr and IMPORTS["exits"][2] in res.stderr
+    assert not (tmp_path / "out").exists()
