@@ -1,7 +1,8 @@
 """Hostile plug-ins: a module that raises, does not parse, exits, ends the process or hangs at import,
 and classes with parts of the wrong type. Each is listed as unusable with why, left out of a matrix
 over every method, and refused (exit 2, naming it) where a scenario or an option names it; the
-commands themselves keep working (``list``, ``matrix``, ``run``, ``play``)."""
+commands themselves keep working (``list``, ``matrix``, ``run``, ``play``, ``sweep``, the compile
+and bench plans)."""
 
 import os
 import subprocess
