@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from rcmbench.markup import mpl_text  # noqa: E402
 from rcmbench.outputs import write_file, write_with  # noqa: E402
 from rcmbench.report.figures import FONT_PT, save  # noqa: E402
 
@@ -106,16 +107,16 @@ def sweep_plots(summary: pd.DataFrame, out: Path) -> list[Path]:
                             g = g[g[c] == g[c].min()]
                     g = g.sort_values(gcol)
                     x = g[gcol].to_numpy()
-                    ax.plot(x, g[f"{m}_median"].to_numpy(), marker="o", label=pair)
+                    ax.plot(x, g[f"{m}_median"].to_numpy(), marker="o", label=mpl_text(pair))
                     ax.fill_between(x, g[f"{m}_q1"].to_numpy(), g[f"{m}_q3"].to_numpy(), alpha=0.2)
                 key = gcol[len("grid_"):]
-                ax.set_xlabel(GRID_LABELS.get(key, key))
+                ax.set_xlabel(mpl_text(GRID_LABELS.get(key, key)))
                 ax.set_ylabel(label)
-                ax.set_title(motion, fontsize=9)
+                ax.set_title(mpl_text(motion), fontsize=9)
                 ax.grid(alpha=0.3)
             axes[0, -1].legend(fontsize=FONT_PT)
             key = gcol[len("grid_"):]
-            fig.suptitle(f"{label} vs {GRID_LABELS.get(key, key)} (median, band = IQR)", fontsize=10)
+            fig.suptitle(f"{label} vs {mpl_text(GRID_LABELS.get(key, key))} (median, band = IQR)", fontsize=10)
             fig.tight_layout()
             paths += save(fig, out / f"{m}__{gcol[len('grid_'):]}")
     return paths
@@ -206,9 +207,9 @@ def matrix_heatmaps(df: pd.DataFrame, out: Path, motions: list[str] | None = Non
             shown = np.where(M > 0, M, np.nan) if metric == "peak_d_pivot_mm" else M
             im = ax.imshow(shown, cmap=cmap, norm=norm, aspect="auto")
             panels.append((ax, M))
-            ax.set_xticks(range(len(cols)), [c.upper() for c in cols], fontsize=FONT_PT, rotation=45, ha="right")
-            ax.set_yticks(range(len(rows)), rows if ax is axes[0, 0] else [""] * len(rows), fontsize=FONT_PT)
-            ax.set_title(motion, fontsize=9)
+            ax.set_xticks(range(len(cols)), [mpl_text(c.upper()) for c in cols], fontsize=FONT_PT, rotation=45, ha="right")
+            ax.set_yticks(range(len(rows)), [mpl_text(r) for r in rows] if ax is axes[0, 0] else [""] * len(rows), fontsize=FONT_PT)
+            ax.set_title(mpl_text(motion), fontsize=9)
         title = fig.suptitle(f"Which model with which controller: {label}", fontsize=10)
         fig.tight_layout(rect=(0, 0, 0.9, 1))
         labelled = all(_labels_fit(ax, M) for ax, M in panels)
