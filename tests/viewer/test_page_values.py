@@ -4,7 +4,6 @@ control, the control put back, and the simulation or the replay goes on. An exce
 thread ends the run (the playback) with its reason, and Reset (Play) goes on."""
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -16,17 +15,14 @@ from rcmbench.viewer.replay import Replay
 from rcmbench.viewer.server import start_server, stop_server
 from tests.viewer.browsing import shown
 from tests.viewer.page import Page
+from tests.viewer.waiting import until
 
 NAN = float("nan")
 
 
+
 def _until(check, timeout=10.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if check():
-            return True
-        time.sleep(0.02)
-    return False
+    return until(check, timeout, poll=0.02)
 
 
 @pytest.fixture

@@ -14,6 +14,7 @@ from rcmbench.viewer.playground import MOTION_NAMES, Playground, motion_table
 from rcmbench.viewer.server import first_client, start_server, stop_server, url_of
 from rcmbench.viewer.switcher import Pair
 from tests.viewer.browsing import drawn, shown, wait_for
+from tests.viewer.waiting import until
 
 
 @pytest.fixture
@@ -25,13 +26,9 @@ def playground(tmp_path):
     stop_server(server)
 
 
+
 def _until(check, timeout=20.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if check():
-            return True
-        time.sleep(0.1)
-    return False
+    return until(check, timeout, poll=0.1)
 
 
 def test_the_live_scene_runs_and_the_panel_has_every_control(have_browser, playground):

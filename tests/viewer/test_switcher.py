@@ -2,7 +2,6 @@
 request leaves the running pair, the state always names the pair that runs."""
 
 import threading
-import time
 
 import pytest
 
@@ -11,6 +10,7 @@ from rcmbench.sim.live import LiveRun
 from rcmbench.variants import RCM_VARIANTS
 from rcmbench.viewer.switcher import Pair, PairSwitcher, variant_of
 from tests.conftest import scenario_dict
+from tests.viewer.waiting import until
 
 RCM2 = "RCM 2"
 WAIT = 10.0  # [s]: every wait here is a thread handing over, never a compile
@@ -50,13 +50,9 @@ def switch():
     sw.close()
 
 
+
 def _until(check, timeout=WAIT):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if check():
-            return True
-        time.sleep(0.01)
-    return False
+    return until(check, timeout, poll=0.01)
 
 
 def _switches(live):
