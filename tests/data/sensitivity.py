@@ -79,7 +79,7 @@ def sensitivity(d: dict, columns, base: pd.DataFrame | None = None) -> dict[str,
 
 if __name__ == "__main__":
     from tests.data.make_path_reference import scenarios as path_scenarios
-    from tests.data.make_reference import COLUMNS, RUNS, scenario
+    from tests.data.make_reference import RUNS, scenario
 
     runs = {f"{c}/{n}": scenario(c, n) for c, n in RUNS} | path_scenarios()
     for key, d in runs.items():
