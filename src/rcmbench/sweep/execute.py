@@ -16,12 +16,13 @@ import contextlib
 import json
 import os
 import signal
+import sys
 import threading
 import time
 import traceback
 from collections import deque
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
+from multiprocessing import connection
+from multiprocessing.reduction import ForkingPickler
 from pathlib import Path
 from typing import Callable, Iterable
 
@@ -33,6 +34,11 @@ from rcmbench.sweep.spec import RunSpec
 
 RETRY_STATUSES = ("worker_died",)  # recorded, counted as failed, and run again on resume
 SCHEDULER_TIMEOUT_S = 5.0
+PARENT_POLL_S = 0.2  # a worker notices its parent's death within this [s]
+STOP_S = 5.0  # a worker asked to exit, then killed, is waited for at most this long, each time [s]
+WAIT_S = 1.0  # the pool's wait on its workers' pipes and processes wakes at least this often [s]
+MAX_EMPTY_DEATHS = 10  # per worker: more deaths in a row before any run ends is an error, not a loss
+WORKER_DIED = "the worker process died during this run (killed or crashed); it runs again when the sweep is resumed"
 
 
 class SchedulerError(RuntimeError):
@@ -181,28 +187,69 @@ def open_runner(workers: int | None = None, scheduler=None):
         r.close()
 
 
-def _exit_with_parent(parent: int, stop) -> None:
-    """Pool worker initializer: end this worker as soon as the process that started it is gone or sets
-    ``stop`` (an interrupted sweep: the worker's run is dropped, the parent writes every result), and
-    leave Ctrl-C to the parent. A terminal's Ctrl-C reaches the whole process group: a worker that took
-    it mid-run handed it back as the run's result, or died with a traceback; and an executor shut down
-    while interrupted could leave a worker waiting for work while its parent waited for it to exit."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+def _watch_parent(parent: int) -> None:
+    """End this worker (``os._exit``) within :data:`PARENT_POLL_S` of its parent's death: it polls
+    ``os.getppid()``, which takes no lock a killed process could hold."""
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)
 
-    def watch() -> None:
-        while os.getppid() == parent and not stop.wait(0.5):
-            pass
+
+def _die_with_parent(parent: int) -> None:
+    """Linux: the kernel kills this worker when its parent dies (``PR_SET_PDEATHSIG``), even mid-way
+    through compiled code that holds the GIL; elsewhere :func:`_watch_parent` alone does it. (The
+    signal follows the thread that forked: asked only of workers forked by the main thread.)"""
+    if not sys.platform.startswith("linux"):
+        return
+    with contextlib.suppress(Exception):
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # 1: PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # the parent died before the request took effect
         os._exit(1)
 
-    threading.Thread(target=watch, daemon=True, name="rcmbench-parent-watch").start()
+
+def _serve(conn, parent: int, inherited: list, main_thread: bool) -> None:
+    """A pool worker's loop: receive ``(run_fn, spec)``, send back ``run_fn(spec)``'s record, until
+    told to stop (``None``), the pipe closes or the parent is gone. Ctrl-C is left to the parent (a
+    terminal's reaches the whole process group; a worker that took it mid-run handed it back as the
+    run's result, or died with a traceback)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for c in inherited:  # the other workers' pipe ends, copied by the fork: each worker holds only its own
+        with contextlib.suppress(OSError):
+            c.close()
+    if main_thread:
+        _die_with_parent(parent)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True, name="rcmbench-parent-watch").start()
+    while True:
+        try:
+            task = conn.recv()
+        except (EOFError, OSError):
+            os._exit(0)
+        if task is None:
+            os._exit(0)
+        run_fn, spec = task
+        try:
+            record = run_fn(spec)
+        except BaseException as e:  # run_one never raises; another run_fn might
+            record = failed_record(spec, "error", _one_line(e))
+        try:
+            conn.send(record)  # pickled first, then written: an unpicklable record writes nothing
+        except (EOFError, OSError):
+            os._exit(0)
+        except Exception as e:
+            conn.send(failed_record(spec, "error", f"its record could not be sent back ({_one_line(e)})"))
+
+
+def _one_line(e: BaseException) -> str:
+    return "".join(traceback.format_exception_only(type(e), e)).strip()
 
 
 @contextlib.contextmanager
 def _forked():
-    """Ctrl-C held back while a process may be forked (an executor's first submit, multiprocessing's
-    resource tracker): Python runs its SIGINT handler in the main thread, also inside the at-fork hooks,
-    where it drops the KeyboardInterrupt, and a worker forked then would take it before its initializer
-    ignores it. A Ctrl-C meanwhile is raised once the fork is done."""
+    """Ctrl-C held back while a worker is forked: Python runs its SIGINT handler in the main thread,
+    also inside the at-fork hooks, where it drops the KeyboardInterrupt, and a worker forked then
+    would take it before it ignores it. A Ctrl-C meanwhile is raised once the fork is done."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -219,75 +266,131 @@ def _forked():
                 previous(signal.SIGINT, None)
 
 
-def _worker(stop) -> ProcessPoolExecutor:
-    """One worker process of its own: its death breaks only its own executor, so the run it held is known.
-    (Its queues may start multiprocessing's resource tracker, a fork: under :func:`_forked` too.)"""
-    with _forked():
-        return ProcessPoolExecutor(max_workers=1, initializer=_exit_with_parent, initargs=(os.getpid(), stop))
+class _Worker:
+    """One worker process, its end of a duplex pipe, and the spec it holds (None when idle)."""
+
+    def __init__(self, ctx, others: list):
+        conn, child = ctx.Pipe(duplex=True)
+        self.process = ctx.Process(target=_serve, args=(child, os.getpid(), [w.conn for w in others],
+                                                           threading.current_thread() is threading.main_thread()),
+                                   daemon=True, name="rcmbench-worker")
+        try:
+            with _forked():  # a Ctrl-C during the fork is raised here: the worker started goes at once
+                self.process.start()
+        except BaseException:
+            if self.process.pid is not None:
+                self.process.kill()
+                self.process.join(STOP_S)
+            conn.close()
+            raise
+        finally:
+            child.close()
+        self.conn = conn
+        self.spec: RunSpec | None = None
+
+    def give(self, payload: bytes, spec: RunSpec) -> bool:
+        """Hand it a pickled task; False when it is gone (the spec is not started)."""
+        try:
+            self.conn.send_bytes(payload)
+        except OSError:
+            return False
+        self.spec = spec
+        return True
+
+    def end(self, kill: bool) -> None:
+        """Stop it: ask it to exit (or kill it) and wait for it, within :data:`STOP_S`; a killed process
+        holds nothing the parent waits on."""
+        if not kill:
+            with contextlib.suppress(OSError):
+                self.conn.send(None)
+            self.process.join(STOP_S)
+        if self.process.is_alive():
+            self.process.kill()
+            self.process.join(STOP_S)
+        self.conn.close()
 
 
 class PoolRunner(Runner):
-    """Local worker processes, one executor each (kept between calls of :meth:`run`)."""
+    """Local worker processes, each fed one spec at a time over its own pipe (kept between calls of
+    :meth:`run`).
+
+    Nothing is shared with a worker but its pipe: the parent waits on the pipes and the processes'
+    sentinels (:func:`multiprocessing.connection.wait`), so a worker killed at any moment costs the
+    run it held (recorded as ``worker_died``) and is replaced; stopping kills the workers, which
+    cannot make the parent wait on anything a dead process holds; and each worker exits when its
+    parent is gone (:func:`_die_with_parent`, :func:`_watch_parent`), releasing the folder's lock."""
 
     def __init__(self, workers: int):
         import multiprocessing
 
         self.workers = workers
-        self.pool: list[ProcessPoolExecutor] = []
-        with _forked():  # the event's semaphore may start multiprocessing's resource tracker (a fork)
-            self.stop = multiprocessing.Event()  # set when interrupted: every worker exits at once
+        self.ctx = multiprocessing.get_context("fork") if "fork" in multiprocessing.get_all_start_methods() \
+            else multiprocessing.get_context()
+        self.pool: list[_Worker] = []
+        self.warm = False  # a run has finished on this pool: the kernels are compiled and cached
+
+    def _spawn(self) -> _Worker:
+        return _Worker(self.ctx, self.pool)
 
     def run(self, todo, run_fn, take) -> None:
         if not todo:
             return
         queue = deque(todo)
-        # a new pool's first run goes alone, on a worker (a crash there costs that run only): it compiles the
-        # kernels once and caches them, and the other workers load them instead of compiling them each
-        warm = not self.pool
-        if warm:
-            self.pool = [_worker(self.stop) for _ in range(self.workers)]
-        pool = self.pool
-        running: dict = {}  # future -> (worker index, spec)
-
-        def submit(i: int) -> None:
-            if queue:
-                spec = queue.popleft()
-                with _forked():
-                    running[pool[i].submit(run_fn, spec)] = (i, spec)
-
+        empty_deaths = 0  # workers that died without running anything, since the last record
         try:
-            for i in range(1 if warm else len(pool)):
-                submit(i)
-            while running:
-                done, _ = wait(running, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    i, spec = running.pop(fut)
-                    try:
-                        record = fut.result()
-                    except BrokenProcessPool:
-                        record = failed_record(spec, "worker_died", "the worker process died during this run (killed or "
-                                                                    "crashed); it runs again when the sweep is resumed")
-                        pool[i].shutdown(wait=False, cancel_futures=True)
-                        pool[i] = _worker(self.stop)
-                    except Exception as e:  # e.g. a record that cannot be pickled back
-                        record = failed_record(spec, "error", "".join(traceback.format_exception_only(type(e), e)).strip())
-                    take(record)
-                    submit(i)
-                    if warm:  # the kernels are cached now: every other worker starts
-                        warm = False
-                        for j in range(1, len(pool)):
-                            submit(j)
+            while queue or any(w.spec is not None for w in self.pool):
+                # a new pool's first run goes alone, on a worker (a crash there costs that run only): it compiles
+                # the kernels once and caches them, and the other workers load them instead of compiling them each
+                size = self.workers if self.warm else 1
+                while len(self.pool) < size:
+                    self.pool.append(self._spawn())
+                for w in self.pool:
+                    if w.spec is None and queue:
+                        spec = queue.popleft()
+                        try:
+                            payload = ForkingPickler.dumps((run_fn, spec))
+                        except Exception as e:
+                            take(failed_record(spec, "error", f"the run could not be sent to a worker ({_one_line(e)})"))
+                            continue
+                        if not w.give(payload, spec):
+                            queue.appendleft(spec)  # not started: the worker died idle; replaced below
+                busy = [w for w in self.pool if w.spec is not None]
+                ready = set(connection.wait([w.conn for w in busy] + [w.process.sentinel for w in self.pool], WAIT_S))
+                for w in list(self.pool):
+                    ended = w.process.sentinel in ready
+                    record = None
+                    if w.spec is not None and (ended or w.conn in ready):
+                        try:
+                            record = w.conn.recv()
+                        except Exception:  # EOF, or a message cut short: the worker died during this run
+                            record = failed_record(w.spec, "worker_died", WORKER_DIED)
+                        w.spec = None
+                        empty_deaths = 0
+                        self.warm = self.warm or record["status"] not in RETRY_STATUSES
+                    if ended:  # replaced on the next pass
+                        w.end(kill=True)
+                        self.pool.remove(w)
+                        if record is None:
+                            empty_deaths += 1
+                            if empty_deaths > MAX_EMPTY_DEATHS * self.workers:
+                                raise RuntimeError(f"the worker processes keep dying before they run anything "
+                                                   f"({empty_deaths} in a row)")
+                    if record is not None:
+                        take(record)
         except BaseException:  # interrupted (or broken): the workers go now, mid-run or idle, and are waited for
-            self.stop.set()
-            self.close(wait=True)
+            self.close(kill=True)
             raise
 
-    def close(self, wait: bool = False) -> None:
-        """Shut the workers down (``wait``: until they are gone, so nothing of the pool is left for the
-        interpreter's exit to race with)."""
-        for ex in self.pool:
-            ex.shutdown(wait=wait, cancel_futures=True)
-        self.pool = []
+    def close(self, kill: bool = False) -> None:
+        """End the workers (``kill``: at once, mid-run or idle), each waited for within :data:`STOP_S`."""
+        pool, self.pool = self.pool, []
+        if kill:
+            for w in pool:  # every SIGKILL first, then the waits: the bound does not grow with the pool
+                with contextlib.suppress(OSError):
+                    w.process.kill()
+        for w in pool:
+            w.end(kill)
+        self.warm = False
 
 
 def connect(scheduler):
