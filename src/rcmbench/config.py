@@ -20,6 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, fiel
 
 from rcmbench import registry as registry_module
 from rcmbench.robot_files import ArmError, ArmSpec, arm_spec
+from rcmbench.toml_scan import scan
 
 # Every number a user writes is finite (the models refuse NaN and inf) and of its declared type:
 # no string stands for a number or a boolean, no float for a count (pydantic strict scalars).
@@ -46,6 +47,7 @@ Feature = Num(ge=-1e5, le=1e5)  # a feature value (px, mm or deg)
 MAX_STEPS = 100_000  # control steps per run (T / dt + 1): about 10 MB of trace per 10 000 steps
 MAX_FILE_BYTES = 1 << 20  # a scene, scenario, case or sweep file: at most 1 MiB
 MAX_DEPTH = 16  # tables and arrays nested at most this deep in a file
+MAX_KEYS = 10_000  # key/value pairs in a file (the bundled ones hold at most 262)
 
 
 class ConfigError(ValueError):
@@ -625,7 +627,9 @@ def _model_of(annotation) -> type[BaseModel] | None:
 
 
 def _read_toml(path: Path) -> dict:
-    """A TOML file as a mapping: at most MAX_FILE_BYTES of UTF-8, nested at most MAX_DEPTH deep.
+    """A TOML file as a mapping: at most MAX_FILE_BYTES of UTF-8, nested at most MAX_DEPTH deep, at
+    most MAX_KEYS key/value pairs; depth and pairs are counted on the text before it is parsed
+    (:func:`rcmbench.toml_scan.scan`: a long dotted key costs the parser quadratic time and memory).
 
     Anything else (no file, a folder, unreadable, binary, bad syntax) is a ConfigError naming the file."""
     path = Path(path)
@@ -648,6 +652,9 @@ def _read_toml(path: Path) -> dict:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as e:
         raise refuse(f"not UTF-8 text (byte {e.start}); TOML files are UTF-8") from None
+    hostile = scan(text, MAX_DEPTH, MAX_KEYS)
+    if hostile is not None:
+        raise refuse(hostile)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:

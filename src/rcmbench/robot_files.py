@@ -20,6 +20,8 @@ from functools import lru_cache
 from importlib.metadata import distribution
 from pathlib import Path
 
+from rcmbench.urdf_check import UrdfError, check_urdf
+
 URDF_RELPATH = "robots/ur_description/urdf/ur5_robot.urdf"
 
 
@@ -119,6 +121,10 @@ def _read_arm(name: str, path: str, flange: str, locked: tuple[str, ...]) -> Arm
         raise ArmError(f"urdf: {path} is not a readable URDF ({e})") from None
     if root.tag != "robot":
         raise ArmError(f"urdf: {path} is not a URDF (its root element is <{root.tag}>, not <robot>)")
+    try:
+        check_urdf(root)
+    except UrdfError as e:
+        raise ArmError(f"urdf: {Path(path).name}: {e}") from None
     frames = {e.get("name") for e in root.findall("link")} | {e.get("name") for e in root.findall("joint")}
     if flange not in frames:
         raise ArmError(f"flange '{flange}' is neither a link nor a joint of {Path(path).name}")
@@ -133,11 +139,13 @@ def _read_arm(name: str, path: str, flange: str, locked: tuple[str, ...]) -> Arm
         if kind != "revolute":
             raise ArmError(f"joint '{jname}' of {Path(path).name} is {kind}: rcmbench arms have revolute joints "
                            "(lock it: robot.locked_joints)")
-        lim = joint.find("limit")
+        lim = joint.find("limit")  # its numbers are finite when given (check_urdf)
         lo = float(lim.get("lower", "-inf")) if lim is not None else -math.inf
         hi = float(lim.get("upper", "inf")) if lim is not None else math.inf
         if not (math.isfinite(lo) and math.isfinite(hi)):
             raise ArmError(f"joint '{jname}' of {Path(path).name} has no finite limits")
+        if lo > hi:
+            raise ArmError(f"joint '{jname}' of {Path(path).name}: limit lower {lo:g} > upper {hi:g}")
         joints.append(Joint(jname, math.degrees(lo), math.degrees(hi)))
     if not joints:
         raise ArmError(f"{Path(path).name} has no actuated joint")
