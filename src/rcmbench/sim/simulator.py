@@ -3,8 +3,10 @@
 ``u_{k+1} = u_k + u_dot_k dt`` with ``t = (k - 1) dt``, k = 1..K, K = T/dt + 1. A run stops
 early, with its reason and time, when the shaft leaves the trocar (``rcm_lost``, see
 :mod:`rcmbench.sim.safety`), on a non-finite command, a target behind the camera, the target
-out of view for ``max_lost_steps`` consecutive steps, or a solver breakdown (even the fallback
-failed). The step that ends a run is kept in the trace. It never raises out of the loop for those.
+out of view for ``max_lost_steps`` consecutive steps, a solver breakdown (even the fallback
+failed), or a plug-in part that raised or broke its interface (``plugin_error``,
+:mod:`rcmbench.sim.plugin_guard`). The step that ends a run is kept in the trace (a plug-in's
+faulty step: its time and joints). It never raises out of the loop for those.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from rcmbench.control.base import SolveStatus, velocity_bounds
 from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS
 from rcmbench.scene.robot import LaparoscopeRobot
 from rcmbench.scene.target import Target, Trajectory, make_trajectory
+from rcmbench.sim.plugin_guard import PLUGIN_ERROR, PluginFault
 from rcmbench.sim.safety import TrocarWatch
 from rcmbench.sim.step import Step, StepPlan
 from rcmbench.sim.trace import TraceBuffer
@@ -50,7 +53,7 @@ class Advance:
 
 @dataclass
 class Termination:
-    reason: str  # completed | rcm_lost | non_finite | target_behind_camera | target_lost | solver_breakdown
+    reason: str  # completed | rcm_lost | non_finite | target_behind_camera | target_lost | solver_breakdown | plugin_error
     t: float  # [s] time of the last logged step
     detail: str = ""
 
@@ -180,6 +183,8 @@ class Simulation:
         ``row``), then the checks that end a run, in the order SPEC section 2 gives them."""
         index = self._index
         st: Step = self.control_step(u, t, s_prev, clock, row, k)
+        if st.fault:
+            return self._plugin_end(row, u, t, k, self.plan.guard.fault(st.fault), lost)
         lost_rcm = self.watch.check(st.lam_geo, row[index["d_pivot"]])
         if lost_rcm:
             return Advance(u, s_prev, lost, None, st.sigma_max, Termination("rcm_lost", t, lost_rcm), early=True)
@@ -207,11 +212,34 @@ class Simulation:
                 end = Termination("target_lost", t, f"target out of view for {lost} steps")
         return Advance(u + res.u_dot * self.scenario.dt, st.s, lost, status, st.sigma_max, end)
 
+    def _plugin_end(self, row: np.ndarray, u: np.ndarray, t: float, k: int, detail: str, lost: int = 0) -> Advance:
+        """The end of a run at a plug-in's faulty step ``k``: its trace row holds the step's number,
+        time and joints, not visible, no solve."""
+        index = self._index
+        row[index["k"]], row[index["t"]], row[index["visible"]], row[index["solver_ok"]] = k, t, 0.0, 0.0
+        row[index["q1"] : index["q1"] + self.n_trace_q] = u[: self.n_trace_q]
+        return Advance(u, None, lost, None, np.nan, Termination(PLUGIN_ERROR, t, detail), early=True)
+
+    def _guarded(self, step, row: np.ndarray, u: np.ndarray, t: float, k: int) -> Advance:
+        """``step()``, its plug-in faults (and, with plug-in parts, any exception) as a run's end."""
+        guard = self.plan.guard
+        try:
+            return step()
+        except PluginFault as e:
+            return self._plugin_end(row, u, t, k, str(e))
+        except Exception as e:
+            if not guard:
+                raise
+            return self._plugin_end(row, u, t, k, guard.crashed(e))
+
     def run(self, progress=None) -> "tuple[TraceBuffer, Termination, RunStats]":
         """Run the loop; ``progress(k, K)`` is called after each step when given."""
         dt = self.scenario.dt
         buf = TraceBuffer(self.n_steps, self.n_trace_q, self.features.n)
         D = buf.data
+        probe = None
+        if self.plan.guard:  # the compiled step's plug-in parts in Python first (checked), then reset
+            probe = self._guarded(lambda: self.plan.probe(), D[0], self.u0, 0.0, 1)
         self.reset()
         u = self.u0.copy()
         s_prev = None
@@ -221,10 +249,15 @@ class Simulation:
         step_us = np.full(self.n_steps, np.nan)
         term = Termination("completed", (self.n_steps - 1) * dt)
         clock: list[int] = []
-        advance, FALLBACK = self.advance, SolveStatus.FALLBACK
+        advance, FALLBACK, guarded = self.advance, SolveStatus.FALLBACK, bool(self.plan.guard)
         for i in range(self.n_steps):
             clock.clear()
-            a = advance(u, i * dt, s_prev, D[i], i + 1, lost, clock)
+            if isinstance(probe, Advance):
+                a = probe
+            elif guarded:
+                a = self._guarded(lambda: advance(u, i * dt, s_prev, D[i], i + 1, lost, clock), D[i], u, i * dt, i + 1)
+            else:
+                a = advance(u, i * dt, s_prev, D[i], i + 1, lost, clock)
             buf.rows = i + 1
             sigma_max[i] = a.sigma_max
             if a.early:

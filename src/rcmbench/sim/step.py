@@ -48,6 +48,7 @@ from rcmbench.rcm.kernels import TERMS
 from rcmbench.scene.robot import bent_camera, rigid_scope_terms
 from rcmbench.scene.state import KinematicState
 from rcmbench.scene.target import PYTHON_PATH, path_position
+from rcmbench.sim.plugin_guard import FAULT_FEATURES, FAULT_LAW, FAULT_TERMS, NO_FAULT, PluginGuard
 from rcmbench.sim.trace import COMMAND_SLOTS, POSE_SLOTS, TraceBuffer, put, record_command, record_pose
 from rcmbench.vision.camera import view
 from rcmbench.vision.kernels import FEATURES
@@ -145,7 +146,10 @@ apply_terms = apply_law = apply_features = defers = None
 
 def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise, s_prev, delay, dstate, stamps):
     """One control step into ``ws``, and its trace row into ``row`` when ``k > 0`` (step number k);
-    returns ``(behind, visible, exitflag, fallback code, its flag, sigma_max, finite, lambda_geo)``.
+    returns ``(behind, visible, exitflag, fallback code, its flag, sigma_max, finite, lambda_geo,
+    fault)``. ``fault`` is :data:`~rcmbench.sim.plugin_guard.NO_FAULT`, or which part returned
+    arrays of the wrong shape (``FAULT_TERMS``, ``FAULT_FEATURES``, ``FAULT_LAW``): the step
+    returns at once, before it writes them anywhere (a plug-in part's, :mod:`rcmbench.sim.plugin_guard`).
     A step composed with a deferred law (``defers``) whose QP failed returns fallback code
     :data:`~rcmbench.control.fallback.DEFERRED` before it writes ``u_dot`` or the trace row, with the
     latency line's counters as they were: the caller takes the step again with the law.
@@ -193,6 +197,9 @@ def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise
     # the RCM model's terms (over the arm's joints and its extra variables: no bending columns)
     J, v, p_rcm, lam = apply_terms(p_b, p_e, R, bJ, eJ, L_rod, u[nq + nb] if nx else 0.0, part(P_TRO),
                                    part(RCM_PARAMS))
+    n_rcm = off[V_RCM + 1] - off[V_RCM]
+    if J.shape[0] != n_rcm or J.shape[1] != nq + nx or v.size != n_rcm or p_rcm.size != 3:
+        return False, False, 0, 0, 0, np.nan, True, np.nan, FAULT_TERMS
     J = np.ascontiguousarray(J)
     if nb > 0:
         J = _insert_zero_columns(J, nq, nb)
@@ -219,9 +226,12 @@ def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise
         if k > 0:
             lam_geo = record_pose(row, at_pose, k, t, u[: nq + nb], lam, s_des, p_b, p_e, p_c, R_c, p_tro_true, p_rcm,
                                   R, p_tar, verts)
-        return True, False, 0, 0, 0, np.nan, True, lam_geo
+        return True, False, 0, 0, 0, np.nan, True, lam_geo, NO_FAULT
     uv_meas = uv + noise if ints[HAS_NOISE] else uv
     s, J_s, J_t = apply_features(Xc, uv_meas, s_prev, part(FEATURE_PARAMS), cJ)
+    nf = ints[NF]
+    if s.size != nf or J_s.shape[0] != nf or J_s.shape[1] != 6 or J_t.shape[0] != nf or J_t.shape[1] != nq + nb:
+        return False, visible, 0, 0, 0, np.nan, True, np.nan, FAULT_FEATURES
     s, J_s, J_t = np.ascontiguousarray(s), np.ascontiguousarray(J_s), np.ascontiguousarray(J_t)
     s_ctrl = s
     kept, slot = dstate[0], dstate[1]  # the latency line's state before this step's entry
@@ -256,9 +266,11 @@ def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise
     u_dot, flag, code, fb_flag = apply_law(J_t, J, sdot, v, lb, ub, W_u, part(W_S), part(W_RCM),
                                            J_s, bJ, L_rod, lam, u_pref, ints[RCM_INEQUALITY] != 0)
     stamps[4] = ticks()
+    if u_dot.ndim != 1 or u_dot.size != active.size:
+        return False, visible, 0, 0, 0, np.nan, True, np.nan, FAULT_LAW
     if defers and code == DEFERRED:  # the law's fallback is needed: the caller takes this step again with it
         dstate[0], dstate[1] = kept, slot
-        return False, visible, int(flag), DEFERRED, 0, np.nan, True, np.nan
+        return False, visible, int(flag), DEFERRED, 0, np.nan, True, np.nan, NO_FAULT
     if active.size < n_u:
         full = np.zeros(n_u)
         for i in range(active.size):
@@ -266,12 +278,12 @@ def step_into(row, ws, plan, ints, H, J_pin, T_ec, J_bend, u, t, k, p_tar, noise
         u_dot = full
     keep(U_DOT, u_dot)
     if k <= 0:
-        return False, visible, int(flag), int(code), int(fb_flag), np.nan, True, np.nan
+        return False, visible, int(flag), int(code), int(fb_flag), np.nan, True, np.nan, NO_FAULT
     lam_geo = record_pose(row, at_pose, k, t, u[: nq + nb], lam, s_des, p_b, p_e, p_c, R_c, p_tro_true, p_rcm, R, p_tar,
                           verts)
     solve_us = (stamps[4] - stamps[3]) * sc[NS_PER_TICK] * 1e-3
     sigma_max, finite = record_command(row, at_cmd, u_dot, nq + nb, s, uv_meas, visible, True, solve_us, J_t, J)
-    return False, visible, int(flag), int(code), int(fb_flag), sigma_max, finite, lam_geo
+    return False, visible, int(flag), int(code), int(fb_flag), sigma_max, finite, lam_geo, NO_FAULT
 
 
 _COMPOSED: dict[tuple, Kernel] = {}
@@ -381,7 +393,9 @@ class StepPlan:
         self.dstate = np.zeros(2, dtype=np.int64)
         self.compiled = compiled
         parts, one_kernel = composed_parts(sim.rcm, sim.controller, sim.features, compiled, deferred=True)
-        self.kernel = step_of(parts, one_kernel)
+        self.guard = PluginGuard(sim, parts)  # a plug-in part run by Python is checked at each call
+        self.one_kernel = one_kernel
+        self.kernel = step_of(parts if one_kernel else self.guard.wrap(parts), one_kernel)
         self.defers = is_deferred(parts[1])  # a compiled step with the law's deferred form: switches at its first fallback
         self.no_command = np.zeros(self.n_u)
         self.step = self._step_function()
@@ -390,7 +404,8 @@ class StepPlan:
         """Compose the step with the law's fallback and keep it from now on (after a step whose
         deferred fallback was needed, or to compile it ahead): :attr:`step` takes it; returns the
         kernel."""
-        self.kernel = pair_step(self.sim.rcm, self.sim.controller, self.sim.features, self.compiled)
+        parts, one_kernel = composed_parts(self.sim.rcm, self.sim.controller, self.sim.features, self.compiled)
+        self.kernel = step_of(parts if one_kernel else self.guard.wrap(parts), one_kernel)
         self.defers = False
         self.step = self._step_function()
         return self.kernel
@@ -399,9 +414,20 @@ class StepPlan:
         """Empty the latency line."""
         self.dstate[:] = 0
 
-    def _step_function(self):
+    def probe(self) -> None:
+        """Before a compiled step composed with plug-in parts runs: one step at the initial state, by
+        Python, with each plug-in part's Python form checked (:class:`~rcmbench.sim.plugin_guard.PluginFault`
+        names the part); nothing of it is kept (call :meth:`reset` and the simulation's after it)."""
+        if not self.guard or not self.one_kernel:
+            return
+        parts, _ = composed_parts(self.sim.rcm, self.sim.controller, self.sim.features, False)
+        step = step_of(self.guard.wrap(parts, python_forms=True), False)
+        self._step_function(step, defers=False)(self.sim.u0.copy(), 0.0, None)
+
+    def _step_function(self, step=None, defers: bool | None = None):
         """The step as a closure over this run's constants (held as locals, not looked up as
-        attributes: the Python around the kernel is on every step's path)."""
+        attributes: the Python around the kernel is on every step's path); ``step``, ``defers``:
+        another step than :attr:`kernel` (the probe's)."""
         plan, sim = self, self.sim
         model, data, fid, bending = sim.robot.model, sim.robot.data, sim.robot.fid_b, sim.robot.bending
         bending_terms = sim.robot.bending_terms
@@ -418,7 +444,8 @@ class StepPlan:
         stamps = np.zeros(N_STAMPS, dtype=np.int64)
         rate = ns_per_tick()
         result = sim.controller.result
-        step, defers = self.kernel, self.defers
+        step = self.kernel if step is None else step
+        defers = self.defers if defers is None else defers
         joint_jacobians, frame_placement, frame_jacobian = pin.computeJointJacobians, pin.updateFramePlacement, \
             pin.getFrameJacobian
         now, empty, local = time.perf_counter_ns, np.empty, pin.ReferenceFrame.LOCAL
@@ -446,7 +473,7 @@ class StepPlan:
                 step, defers = plan.switch_to_fallback(), False
                 out = step(*args)
             st = Step(plan, ws, u, out)
-            if not st.behind:
+            if not st.behind and not st.fault:
                 st.command = ws[u_dot]
                 st.result = result(st.command, out[2], out[3], out[4])
             if clock is not None:
@@ -465,11 +492,11 @@ class Step:
     the features, the control problem the law solved, the law's command and the controller's
     result (whose ``u_dot`` is the command unless the controller replaced it)."""
 
-    __slots__ = ("plan", "ws", "u", "behind", "visible", "command", "result", "sigma_max", "finite", "lam_geo")
+    __slots__ = ("plan", "ws", "u", "behind", "visible", "command", "result", "sigma_max", "finite", "lam_geo", "fault")
 
     def __init__(self, plan: StepPlan, ws: np.ndarray, u: np.ndarray, out: tuple):
         self.plan, self.ws, self.u, self.command, self.result = plan, ws, u, None, None
-        self.behind, self.visible, _, _, _, self.sigma_max, self.finite, self.lam_geo = out
+        self.behind, self.visible, _, _, _, self.sigma_max, self.finite, self.lam_geo, self.fault = out
 
     def get(self, field: int, cols: int = 0) -> np.ndarray:
         off = self.plan.off
