@@ -83,7 +83,7 @@ class WideLaw(Controller):
 
 FAULTS = ("raises", "none", "int", "count", "shape", "nan")
 WORDS = {"raises": "raised ZeroDivisionError", "none": "returned None", "int": "returned int 3",
-         "count": "returned a tuple of", "shape": "returned an array of shape", "nan": "returned non-finite"}
+         "count": "returned a tuple of", "shape": "returned an array of shape", "nan": "returned non-finite "}
 
 
 @pytest.fixture(scope="module")
@@ -186,3 +186,13 @@ def test_the_cli_reports_a_broken_plugin_run_without_a_traceback(plugin, tmp_pat
     assert p.returncode == 1 and "Traceback" not in p.stderr, (p.stdout, p.stderr)
     assert "plugin_error" in p.stdout and "controller 'broken_none'" in " ".join(p.stdout.split()), p.stdout
     assert (tmp_path / "run" / "run.json").is_file()
+
+
+def test_a_live_session_with_a_broken_plugin_part_ends_it(plugin):
+    """The playground's session (one step at a time) ends as a run does."""
+    from rcmbench.config import validate_scenario
+    from rcmbench.sim.live import LiveRun
+
+    live = LiveRun(validate_scenario(scenario("law", "shape")))
+    assert live.step(5) == 1 and live.termination.reason == "plugin_error"
+    assert "controller 'broken_shape'" in live.termination.detail and len(live.trace()) == 1

@@ -205,7 +205,10 @@ def test_a_feature_set_giving_nan_ends_the_run_naming_that_feature():
         r = rcmbench.run(scenario_dict(features="no_alpha", T=1.0))
     finally:
         del FEATURE_SETS["no_alpha"]
-    assert r.termination.reason == "non_finite" and r.termination.detail == "non-finite feature alpha"
+    assert r.termination.reason == "plugin_error"  # a plug-in's (this module's) part: sim/plugin_guard.py
+    d = r.termination.detail
+    assert d.startswith("feature set 'no_alpha' (tests.sim.test_simulation.") and \
+        "NoAlpha) features returned non-finite s: alpha; expected a tuple (s: 4 finite floats" in d, d
 
 
 def test_qp_fallback_steps_are_flagged_in_the_trace():

@@ -21,7 +21,6 @@ the bundled parts are not checked (their tests do that).
 
 from __future__ import annotations
 
-import traceback
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,7 +38,9 @@ class PluginFault(Exception):
 
 
 def one_line(e: BaseException) -> str:
-    return "".join(traceback.format_exception_only(type(e), e)).strip().splitlines()[-1]
+    """``Type: the message's first line``."""
+    lines = [ln for ln in str(e).strip().splitlines() if ln.strip()]
+    return f"{type(e).__name__}: {lines[0].strip()}" if lines else type(e).__name__
 
 
 def _describe(x) -> str:
@@ -60,6 +61,7 @@ class Contract:
     role: str  # terms | features | law
     owner: str  # e.g. "controller 'dls' (rcmbench_example_plugin.dls.DampedLeastSquares)"
     outputs: tuple
+    labels: tuple = ()  # (output name, its entries' names): how a non-finite entry is named
 
     def expected(self) -> str:
         def one(name, kind):
@@ -72,6 +74,15 @@ class Contract:
 
     def fault(self, what: str) -> PluginFault:
         return PluginFault(f"{self.owner} {self.role} {what}; expected {self.expected()}")
+
+    def _entries(self, name: str, a: np.ndarray) -> str:
+        """The non-finite entries of output ``name``, by name (a feature's) or index."""
+        bad = np.argwhere(~np.isfinite(a))
+        names = dict(self.labels).get(name)
+        if names is not None and a.ndim == 1:
+            return ", ".join(names[i] for i in bad[:, 0])
+        shown = ", ".join(f"{name}[{', '.join(map(str, ix))}]" for ix in bad[:4])
+        return shown + (f" and {len(bad) - 4} more" if len(bad) > 4 else "") if a.ndim else name
 
     def check(self, out) -> tuple:
         """``out`` as the step takes it (float arrays, Python numbers), or PluginFault saying what is wrong."""
@@ -94,7 +105,7 @@ class Contract:
                 raise self.fault(f"returned {_describe(x)} as {name}")
             a = a.astype(float)
             if not np.isfinite(a).all():
-                raise self.fault(f"returned non-finite {name} ({np.count_nonzero(~np.isfinite(a))} of {a.size} entries)")
+                raise self.fault(f"returned non-finite {name}: {self._entries(name, a)}")
             checked.append(float(a) if kind == FLOAT else np.ascontiguousarray(a))
         return tuple(checked)
 
@@ -140,7 +151,9 @@ class PluginGuard:
                 continue
             kind, name, obj = owners[role]
             cls = type(obj)
-            self.contracts[role] = Contract(role, f"{kind} '{name}' ({cls.__module__}.{cls.__qualname__})", outputs[role])
+            labels = (("s", tuple(sim.features.names)),) if role == "features" else ()
+            self.contracts[role] = Contract(role, f"{kind} '{name}' ({cls.__module__}.{cls.__qualname__})", outputs[role],
+                                            labels)
 
     def __bool__(self) -> bool:
         return bool(self.contracts)

@@ -182,7 +182,14 @@ class Simulation:
         """One step of the loop at state ``u``, time ``t`` [s]: the control step (trace row ``k`` into
         ``row``), then the checks that end a run, in the order SPEC section 2 gives them."""
         index = self._index
-        st: Step = self.control_step(u, t, s_prev, clock, row, k)
+        try:
+            st: Step = self.control_step(u, t, s_prev, clock, row, k)
+        except PluginFault as e:
+            return self._plugin_end(row, u, t, k, str(e), lost)
+        except Exception as e:  # out of a compiled step composed with plug-in parts (else a bug: raised)
+            if not self.plan.guard:
+                raise
+            return self._plugin_end(row, u, t, k, self.plan.guard.crashed(e), lost)
         if st.fault:
             return self._plugin_end(row, u, t, k, self.plan.guard.fault(st.fault), lost)
         lost_rcm = self.watch.check(st.lam_geo, row[index["d_pivot"]])
@@ -220,26 +227,23 @@ class Simulation:
         row[index["q1"] : index["q1"] + self.n_trace_q] = u[: self.n_trace_q]
         return Advance(u, None, lost, None, np.nan, Termination(PLUGIN_ERROR, t, detail), early=True)
 
-    def _guarded(self, step, row: np.ndarray, u: np.ndarray, t: float, k: int) -> Advance:
-        """``step()``, its plug-in faults (and, with plug-in parts, any exception) as a run's end."""
-        guard = self.plan.guard
+    def _probe(self, row: np.ndarray) -> Advance | None:
+        """The plug-in parts of a compiled step, checked in Python on the first step
+        (:meth:`~rcmbench.sim.step.StepPlan.probe`): None when they pass, else the run's end."""
         try:
-            return step()
+            self.plan.probe()
         except PluginFault as e:
-            return self._plugin_end(row, u, t, k, str(e))
-        except Exception as e:
-            if not guard:
-                raise
-            return self._plugin_end(row, u, t, k, guard.crashed(e))
+            return self._plugin_end(row, self.u0, 0.0, 1, str(e))
+        except Exception as e:  # bundled code that choked on what a plug-in part returned
+            return self._plugin_end(row, self.u0, 0.0, 1, self.plan.guard.crashed(e))
+        return None
 
     def run(self, progress=None) -> "tuple[TraceBuffer, Termination, RunStats]":
         """Run the loop; ``progress(k, K)`` is called after each step when given."""
         dt = self.scenario.dt
         buf = TraceBuffer(self.n_steps, self.n_trace_q, self.features.n)
         D = buf.data
-        probe = None
-        if self.plan.guard:  # the compiled step's plug-in parts in Python first (checked), then reset
-            probe = self._guarded(lambda: self.plan.probe(), D[0], self.u0, 0.0, 1)
+        probe = self._probe(D[0]) if self.plan.guard else None  # then reset: nothing of it is kept
         self.reset()
         u = self.u0.copy()
         s_prev = None
@@ -249,15 +253,10 @@ class Simulation:
         step_us = np.full(self.n_steps, np.nan)
         term = Termination("completed", (self.n_steps - 1) * dt)
         clock: list[int] = []
-        advance, FALLBACK, guarded = self.advance, SolveStatus.FALLBACK, bool(self.plan.guard)
+        advance, FALLBACK = self.advance, SolveStatus.FALLBACK
         for i in range(self.n_steps):
             clock.clear()
-            if isinstance(probe, Advance):
-                a = probe
-            elif guarded:
-                a = self._guarded(lambda: advance(u, i * dt, s_prev, D[i], i + 1, lost, clock), D[i], u, i * dt, i + 1)
-            else:
-                a = advance(u, i * dt, s_prev, D[i], i + 1, lost, clock)
+            a = probe if i == 0 and probe is not None else advance(u, i * dt, s_prev, D[i], i + 1, lost, clock)
             buf.rows = i + 1
             sigma_max[i] = a.sigma_max
             if a.early:
