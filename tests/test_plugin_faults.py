@@ -79,6 +79,17 @@ def wide_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod,
 class WideLaw(Controller):
     label = "wide (compiled)"
     law = staticmethod(wide_law)
+
+
+@kernel
+def pi1_again(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
+    """PI 1's law, compiled as a plug-in's."""
+    return pi1_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq)
+
+
+class Pi1Again(Controller):
+    label = "PI 1 (compiled plug-in)"
+    law = staticmethod(pi1_again)
 '''
 
 FAULTS = ("raises", "none", "int", "count", "shape", "nan")
@@ -144,6 +155,26 @@ def test_a_sound_plugin_part_runs_checked_as_the_bundled_one(plugin, part):
     assert checked.termination == ref.termination and ref.termination.reason == "completed"
     a, b = checked.trace.drop(columns=["solve_us"]), ref.trace.drop(columns=["solve_us"])
     np.testing.assert_allclose(a.to_numpy(float), b.to_numpy(float), rtol=1e-9, atol=1e-9)
+
+
+def test_the_probe_of_a_sound_compiled_plugin_part_leaves_the_trace_as_it_was(plugin, monkeypatch):
+    """The Python probe's step is not kept: the same trace as the compiled step alone, bit for bit."""
+    from rcmbench.config import validate_scenario
+    from rcmbench.sim.simulator import Simulation
+    from rcmbench.sim.step import StepPlan
+
+    CONTROLLERS["pi1_again"] = "brokenparts:Pi1Again"
+    try:
+        sc = scenario_dict(controller="pi1_again", T=1.0, perturbation={"image_noise_px": 0.5, "latency_steps": 2})
+        plan = Simulation(validate_scenario(sc)).plan
+        assert plan.guard and plan.one_kernel  # checked, and compiled as one kernel: the probe runs
+        probed = rcmbench.run(sc)
+        monkeypatch.setattr(StepPlan, "probe", lambda self: None)
+        alone = rcmbench.run(sc)
+    finally:
+        del CONTROLLERS["pi1_again"]
+    assert probed.termination == alone.termination and probed.termination.reason == "completed"
+    assert probed.trace.drop(columns=["solve_us"]).equals(alone.trace.drop(columns=["solve_us"]))
 
 
 @pytest.mark.parametrize("probe", [True, False])
