@@ -51,7 +51,10 @@ def kill_one(pid: int, rng: random.Random) -> bool:
 
 
 def nap(spec: RunSpec) -> dict:
-    """A run without a simulation: sleeps the ``point``'s seconds (so kills land mid-run and idle)."""
+    """A run without a simulation: sleeps the ``point``'s seconds (so kills land mid-run and idle);
+    first leaves a file named by its process id in the folder RCMBENCH_TEST_NAPPING names, if any."""
+    if os.environ.get("RCMBENCH_TEST_NAPPING"):
+        (Path(os.environ["RCMBENCH_TEST_NAPPING"]) / str(os.getpid())).touch()
     time.sleep(spec.point["nap_s"])
     return {"run_id": spec.run_id, "motion": spec.motion, "pair": spec.pair, "point": spec.point,
             "repetition": spec.repetition, "seed": spec.seed, "scenario": {}, "status": "completed", "error": None,
@@ -137,27 +140,54 @@ def test_a_worker_that_outlives_its_killed_parent_exits_and_frees_the_folder(tmp
         with sweep_lock(__import__("pathlib").Path({str(tmp_path)!r})):
             execute(specs, {str(tmp_path)!r}, workers=2, run_fn=nap)
     """)
-    p = subprocess.Popen([sys.executable, "-c", script], start_new_session=True)
+    napping = tmp_path / "napping"
+    napping.mkdir()
+    p = subprocess.Popen([sys.executable, "-c", script], start_new_session=True,
+                         env={**os.environ, "RCMBENCH_TEST_NAPPING": str(napping)})
     try:
         deadline = time.time() + 60
-        while time.time() < deadline and not children(p.pid):
-            time.sleep(0.1)
-        workers = children(p.pid)
-        assert workers, "no worker started"
-        time.sleep(0.5)
+        while time.time() < deadline and not any(napping.iterdir()):
+            time.sleep(0.05)
+        workers = [int(f.name) for f in napping.iterdir()]  # in their runs
+        assert workers, "no worker started its run"
         p.kill()
         p.wait(10)
         deadline = time.time() + 10
         while time.time() < deadline and any(_alive(w) for w in workers):
-            time.sleep(0.1)
+            time.sleep(0.05)
         assert not any(_alive(w) for w in workers), "a worker outlived its killed parent"
     finally:
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
-    from rcmbench.sweep.pipeline import sweep_lock
+    assert _lock_free(tmp_path / ".lock", within_s=5.0), f"the folder's lock is held by {_holders(tmp_path / '.lock')}"
 
-    with sweep_lock(tmp_path):  # free: no survivor holds it
-        pass
+
+def _lock_free(path: Path, within_s: float) -> bool:
+    """Whether ``path`` can be locked (as a resumed sweep does) within ``within_s``."""
+    import fcntl
+
+    deadline = time.time() + within_s
+    with open(path, "a+") as fh:
+        while True:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                return True
+            except BlockingIOError:
+                if time.time() > deadline:
+                    return False
+                time.sleep(0.02)
+
+
+def _holders(path: Path) -> list[int]:
+    """The processes with ``path`` open (from /proc)."""
+    found = []
+    for fd in Path("/proc").glob("[0-9]*/fd/*"):
+        try:
+            if os.readlink(fd) == str(path):
+                found.append(int(fd.parts[2]))
+        except OSError:
+            continue
+    return found
 
 
 def _alive(pid: int) -> bool:
