@@ -16,9 +16,10 @@ import re
 _OPEN = re.compile(r'"""|\'\'\'|["\'#]')  # what starts a string or a comment
 _IN_BASIC = re.compile(r'\\.|["\n]', re.DOTALL)  # inside "...": an escape, its end, or a line's end
 _IN_ML_BASIC = re.compile(r'\\.|"""', re.DOTALL)
-# a dotted key: parts (bare, or a stripped string's quote) joined by dots; possessive, and tried
-# only where a part starts, so the search stays linear
-_CHAIN = r'(?<![A-Za-z0-9_"-])(?:[A-Za-z0-9_-]++|")(?:[ \t]*+\.[ \t]*+(?:[A-Za-z0-9_-]++|")){{{n},}}'
+# a dotted key of more than n parts (bare, or a stripped string's quote, joined by dots): possessive,
+# tried only where a part starts, and matching n + 1 parts only, so the search stays linear in time
+# and memory (an open-ended repeat kept a mark per part: 14 MB for a key of 100 000 parts)
+_CHAIN = r'(?<![A-Za-z0-9_"-])(?:[A-Za-z0-9_-]++|")(?:[ \t]*+\.[ \t]*+(?:[A-Za-z0-9_-]++|")){{{n}}}'
 
 
 def _end(text: str, opener: str, at: int) -> int:
