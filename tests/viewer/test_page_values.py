@@ -103,7 +103,8 @@ def test_play_refuses_other_values_no_control_offers(playground):
     hold = pg.live.path.hold.copy()
     page.move(pg.gizmo, (NAN, 0.5, 0.0))
     assert _until(lambda: "target gizmo" in pg.message and "three finite coordinates" in pg.message)
-    assert np.array_equal(pg.live.path.hold, hold) and np.isfinite(pg.gizmo.position).all()
+    assert _until(lambda: np.isfinite(pg.gizmo.position).all())  # put back on viser's loop, after the message
+    assert np.array_equal(pg.live.path.hold, hold)
     assert _goes_on(pg) and [e.kind for e in pg.live.events] == ["start"]  # nothing was applied
 
 
