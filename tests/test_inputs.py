@@ -61,6 +61,9 @@ def test_non_finite_absurd_or_string_values_are_refused(tmp_path, old, new, fiel
     ("[limits]\njoint_velocity = 1e-300\n", "limits.joint_velocity"),
     ("[termination]\nmax_lost_steps = 2.5\n", "termination.max_lost_steps"),
     ("[termination]\nmax_pivot = nan\n", "termination.max_pivot"),
+    ("[termination]\nmax_wall_s = 0\n", "termination.max_wall_s"),
+    ("[termination]\nmax_wall_s = inf\n", "termination.max_wall_s"),
+    ('[termination]\nmax_wall_s = "off"\n', "termination.max_wall_s"),
 ])
 def test_bad_values_in_optional_tables_are_refused(tmp_path, table, field):
     refused(tmp_path, LINE + "\n" + table, field)

@@ -44,6 +44,8 @@ WeightValue = Num(ge=1e-12, le=1e12)
 JointSpeed = Num(ge=1e-3, le=1e5)  # [deg/s]
 Feature = Num(ge=-1e5, le=1e5)  # a feature value (px, mm or deg)
 
+DEFAULT_WALL_S = 600.0  # a run's wall-clock limit [s] (docs/decisions.md, "A run's wall-clock limit")
+MAX_WALL_S = 7 * 86400.0  # the largest limit a file may set [s]: a week
 MAX_STEPS = 100_000  # control steps per run (T / dt + 1): about 10 MB of trace per 10 000 steps
 MAX_FILE_BYTES = 1 << 20  # a scene, scenario, case or sweep file: at most 1 MiB
 MAX_DEPTH = 16  # tables and arrays nested at most this deep in a file
@@ -469,12 +471,25 @@ class TerminationConfig(_Strict):
     ``max_pivot``: d_pivot above this [mm] ends the run (``rcm_lost``). ``min_insertion`` /
     ``min_outside``: the shaft inside / outside the body, ``(1 - lambda_geo) L_rod`` /
     ``lambda_geo L_rod``, below this [mm] ends it too (both 0: only the shaft's ends count).
+    ``max_wall_s``: the run's wall-clock time above this [s] ends it (``wall_time_exceeded``,
+    :mod:`rcmbench.sim.wall_clock`); ``"none"`` (a file) or None (Python, JSON): no limit.
     """
 
     max_lost_steps: Int = Field(default=10, ge=1, le=MAX_STEPS)  # consecutive steps with the target out of view
     max_pivot: Num(gt=0.0, le=1e4) | None = None  # [mm]
     min_insertion: Num(ge=0.0, le=5000.0) = 0.0  # [mm]
     min_outside: Num(ge=0.0, le=5000.0) = 0.0  # [mm]
+    max_wall_s: Num(gt=0.0, le=MAX_WALL_S) | None = DEFAULT_WALL_S  # [s]
+
+    @field_validator("max_wall_s", mode="before")
+    @classmethod
+    def _no_wall_limit(cls, v):
+        """TOML has no null: the word ``"none"`` stands for no limit (any other string is refused)."""
+        if isinstance(v, str):
+            if v == "none":
+                return None
+            raise ValueError(f'a number of seconds > 0 and <= {MAX_WALL_S:g}, or "none" for no limit')
+        return v
 
 
 class ScenarioConfig(_Strict):

@@ -4,13 +4,15 @@
 early, with its reason and time, when the shaft leaves the trocar (``rcm_lost``, see
 :mod:`rcmbench.sim.safety`), on a non-finite command, a target behind the camera, the target
 out of view for ``max_lost_steps`` consecutive steps, a solver breakdown (even the fallback
-failed), or a plug-in part that raised or broke its interface (``plugin_error``,
-:mod:`rcmbench.sim.plugin_guard`). The step that ends a run is kept in the trace (a plug-in's
+failed), a plug-in part that raised or broke its interface (``plugin_error``,
+:mod:`rcmbench.sim.plugin_guard`), or the run's wall-clock time past ``termination.max_wall_s``
+(``wall_time_exceeded``, :mod:`rcmbench.sim.wall_clock`). The step that ends a run is kept in the trace (a plug-in's
 faulty step: its time and joints). It never raises out of the loop for those.
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +26,7 @@ from rcmbench.sim.plugin_guard import PLUGIN_ERROR, PluginFault
 from rcmbench.sim.safety import TrocarWatch
 from rcmbench.sim.step import Step, StepPlan
 from rcmbench.sim.trace import TraceBuffer
+from rcmbench.sim.wall_clock import WALL_TIME_EXCEEDED, WallClock, WallTimeExceeded
 from rcmbench.units import deg_to_rad, mm_to_m
 from rcmbench.vision.camera import PinholeCamera
 
@@ -54,6 +57,7 @@ class Advance:
 @dataclass
 class Termination:
     reason: str  # completed | rcm_lost | non_finite | target_behind_camera | target_lost | solver_breakdown | plugin_error
+    # | wall_time_exceeded
     t: float  # [s] time of the last logged step
     detail: str = ""
 
@@ -219,12 +223,15 @@ class Simulation:
                 end = Termination("target_lost", t, f"target out of view for {lost} steps")
         return Advance(u + res.u_dot * self.scenario.dt, st.s, lost, status, st.sigma_max, end)
 
-    def _plugin_end(self, row: np.ndarray, u: np.ndarray, t: float, k: int, detail: str, lost: int = 0) -> Advance:
-        """The end of a run at a plug-in's faulty step ``k``: its trace row holds the step's number,
-        time and joints, not visible, no solve."""
+    def _stopped_row(self, row: np.ndarray, u: np.ndarray, t: float, k: int) -> None:
+        """The trace row of a step ``k`` that did not finish: its number, time and joints, not visible, no solve."""
         index = self._index
         row[index["k"]], row[index["t"]], row[index["visible"]], row[index["solver_ok"]] = k, t, 0.0, 0.0
         row[index["q1"] : index["q1"] + self.n_trace_q] = u[: self.n_trace_q]
+
+    def _plugin_end(self, row: np.ndarray, u: np.ndarray, t: float, k: int, detail: str, lost: int = 0) -> Advance:
+        """The end of a run at a plug-in's faulty step ``k`` (its row: :meth:`_stopped_row`)."""
+        self._stopped_row(row, u, t, k)
         return Advance(u, None, lost, None, np.nan, Termination(PLUGIN_ERROR, t, detail), early=True)
 
     def _probe(self, row: np.ndarray) -> Advance | None:
@@ -239,36 +246,53 @@ class Simulation:
         return None
 
     def run(self, progress=None) -> "tuple[TraceBuffer, Termination, RunStats]":
-        """Run the loop; ``progress(k, K)`` is called after each step when given."""
+        """Run the loop; ``progress(k, K)`` is called after each step when given. The run's wall-clock
+        time is bounded by ``termination.max_wall_s`` (:mod:`rcmbench.sim.wall_clock`)."""
         dt = self.scenario.dt
         buf = TraceBuffer(self.n_steps, self.n_trace_q, self.features.n)
         D = buf.data
-        probe = self._probe(D[0]) if self.plan.guard else None  # then reset: nothing of it is kept
-        self.reset()
         u = self.u0.copy()
-        s_prev = None
         lost = 0
         fallbacks = 0
         sigma_max = np.full(self.n_steps, np.nan)
         step_us = np.full(self.n_steps, np.nan)
         term = Termination("completed", (self.n_steps - 1) * dt)
-        clock: list[int] = []
-        advance, FALLBACK = self.advance, SolveStatus.FALLBACK
-        for i in range(self.n_steps):
-            clock.clear()
-            a = probe if i == 0 and probe is not None else advance(u, i * dt, s_prev, D[i], i + 1, lost, clock)
-            buf.rows = i + 1
-            sigma_max[i] = a.sigma_max
-            if a.early:
-                term = a.end
-                break
-            step_us[i] = (clock[-1] - clock[0]) * 1e-3
-            if progress is not None:
-                progress(i + 1, self.n_steps)
-            if a.status is FALLBACK:
-                fallbacks += 1
-            if a.end is not None:
-                term = a.end
-                break
-            u, s_prev, lost = a.u, a.s, a.lost
+        wall = WallClock(self.scenario.termination.max_wall_s)
+        i = 0
+        try:
+            wall.start()
+            probe = self._probe(D[0]) if self.plan.guard else None  # then reset: nothing of it is kept
+            self.reset()
+            s_prev = None
+            clock: list[int] = []
+            advance, FALLBACK, now, last = self.advance, SolveStatus.FALLBACK, time.monotonic, self.n_steps - 1
+            for i in range(self.n_steps):
+                clock.clear()
+                a = probe if i == 0 and probe is not None else advance(u, i * dt, s_prev, D[i], i + 1, lost, clock)
+                buf.rows = i + 1
+                sigma_max[i] = a.sigma_max
+                if a.early:
+                    term = a.end
+                    break
+                step_us[i] = (clock[-1] - clock[0]) * 1e-3
+                if progress is not None:
+                    progress(i + 1, self.n_steps)
+                if a.status is FALLBACK:
+                    fallbacks += 1
+                if a.end is not None:
+                    term = a.end
+                    break
+                u, s_prev, lost = a.u, a.s, a.lost
+                if now() > wall.deadline and i < last:  # wall.exceeded(), inlined
+                    term = Termination(WALL_TIME_EXCEEDED, i * dt, wall.detail("after"))
+                    break
+        except WallTimeExceeded as e:
+            wall.armed = False  # first, before any call: a second ring raises nothing now
+            if buf.rows <= i:  # step i had not returned: its row as a plug-in's faulty step's
+                self._stopped_row(D[i], u, i * dt, i + 1)
+                buf.rows = i + 1
+            term = Termination(WALL_TIME_EXCEEDED, (buf.rows - 1) * dt, str(e))
+        finally:
+            wall.armed = False
+            wall.stop()
         return buf, term, RunStats(fallbacks, sigma_max[: buf.rows], step_us[: buf.rows])

@@ -1,0 +1,229 @@
+"""A run has a wall-clock limit (``termination.max_wall_s``): a plug-in law that sleeps ends its run
+``wall_time_exceeded`` (trace kept, never completed), through the alarm inside a call on the main
+thread, through the between-steps check elsewhere; one that never returns ends within a bound; the
+CLI exits 1 with the reason; a sweep records such a run and finishes the others."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+import rcmbench
+from rcmbench.registry import CONTROLLERS
+from tests.conftest import scenario_dict
+
+ROOT = Path(__file__).resolve().parents[2]
+
+PLUGIN = '''
+import time
+
+from rcmbench.control.base import Controller
+from rcmbench.control.pseudoinverse import StackedPseudoinverse
+
+pi1_law = StackedPseudoinverse.law
+SECONDS = {"sound": 0.0}
+
+
+def sleeping(seconds):
+    def law(*args):
+        time.sleep(seconds)
+        return pi1_law(*args)
+    return law
+
+
+def forever_law(*args):
+    time.sleep(1e6)
+
+
+def spin_law(*args):
+    while True:
+        pass
+
+
+def stubborn_law(*args):
+    """Swallows the first two rings; the third ends it."""
+    for _ in range(2):
+        try:
+            time.sleep(1e6)
+        except BaseException:
+            pass
+    time.sleep(1e6)
+
+
+def controller(name, law):
+    cls = type(name, (Controller,), {"label": name, "law": staticmethod(law)})
+    cls.__module__ = __name__
+    return cls
+
+
+Sound = controller("Sound", sleeping(0.0))
+Slow = controller("Slow", sleeping(2.0))  # 2 s per call
+Lagging = controller("Lagging", sleeping(0.3))  # 0.3 s per call
+Forever = controller("Forever", forever_law)
+Spin = controller("Spin", spin_law)
+Stubborn = controller("Stubborn", stubborn_law)
+'''
+
+NAMES = ("Sound", "Slow", "Lagging", "Forever", "Spin", "Stubborn")
+
+
+@pytest.fixture(scope="module")
+def plugin(tmp_path_factory):
+    d = tmp_path_factory.mktemp("wallplugin")
+    (d / "sleepyparts.py").write_text(PLUGIN)
+    sys.path.insert(0, str(d))
+    for n in NAMES:
+        CONTROLLERS[f"wall_{n.lower()}"] = f"sleepyparts:{n}"
+    # the step's compiled parts are compiled (or loaded) here once, outside any timed run
+    assert rcmbench.run(scenario(controller="wall_sound", max_wall_s=None)).termination.reason == "completed"
+    yield d
+    for n in NAMES:
+        del CONTROLLERS[f"wall_{n.lower()}"]
+    sys.path.remove(str(d))
+
+
+def scenario(controller: str, max_wall_s, T: float = 1.0) -> dict:
+    return scenario_dict(controller=controller, T=T, termination={"max_wall_s": max_wall_s})
+
+
+def _ended_by_the_clock(r, steps: int) -> None:
+    t = r.termination
+    assert t.reason == "wall_time_exceeded" and "termination.max_wall_s = 1 s" in t.detail, t
+    assert len(r.trace) == steps and r.trace["t"].iloc[-1] == pytest.approx(t.t)
+    assert not r.metrics["completed"] and r.metrics["termination_reason"] == "wall_time_exceeded"
+
+
+def test_the_limit_is_600_s_by_default_and_none_or_a_number_when_set():
+    from rcmbench.config import ConfigError, validate_scenario
+
+    assert validate_scenario(scenario_dict(T=1.0)).termination.max_wall_s == 600.0
+    assert validate_scenario(scenario("qp1", "none")).termination.max_wall_s is None
+    assert validate_scenario(scenario("qp1", None)).termination.max_wall_s is None
+    assert validate_scenario(scenario("qp1", 86400)).termination.max_wall_s == 86400.0
+    for bad in (0, -1.0, "1", "off", True, 1e9):
+        with pytest.raises(ConfigError) as e:
+            validate_scenario(scenario("qp1", bad))
+        assert e.value.problems[0][0] == "termination.max_wall_s", e.value.problems
+
+
+def test_a_law_sleeping_2_s_per_call_ends_at_the_limit_in_its_first_call(plugin):
+    t0 = time.monotonic()
+    r = rcmbench.run(scenario("wall_slow", 1.0))
+    took = time.monotonic() - t0
+    _ended_by_the_clock(r, 1)
+    assert "a call was interrupted" in r.termination.detail and r.termination.t == 0.0
+    assert took < 1.9, took  # the 2 s sleep was cut short, not waited out
+
+
+def test_off_the_main_thread_the_limit_is_checked_between_steps(plugin):
+    """No alarm in a thread: a law of 0.3 s per call runs whole steps until the limit has passed."""
+    out = {}
+    th = threading.Thread(target=lambda: out.update(r=rcmbench.run(scenario("wall_lagging", 1.0))))
+    t0 = time.monotonic()
+    th.start()
+    th.join(60)
+    assert not th.is_alive()
+    r = out["r"]
+    steps = len(r.trace)
+    _ended_by_the_clock(r, steps)
+    assert "checked between steps" in r.termination.detail and 3 <= steps <= 6, (steps, r.termination)
+    assert time.monotonic() - t0 < 3.0
+
+
+def test_no_limit_lets_a_slow_law_complete(plugin):
+    r = rcmbench.run(scenario("wall_lagging", "none", T=0.3))
+    assert r.termination.reason == "completed" and len(r.trace) == 4
+
+
+def _in_a_process(plugin, script: str, timeout: float):
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(plugin), str(ROOT / "src"), str(ROOT)])}
+    return subprocess.run([sys.executable, "-c", textwrap.dedent(script)], capture_output=True, text=True,
+                          timeout=timeout, env=env)
+
+
+def test_a_call_that_never_returns_ends_within_a_bound(plugin):
+    """Sleeping forever, spinning forever, or swallowing the first rings: each run ends at the limit
+    plus at most the repeats (0.5 s each). In a process of its own, bounded, should the alarm fail."""
+    p = _in_a_process(plugin, """
+        import time
+        import rcmbench
+        from rcmbench.registry import CONTROLLERS
+        from tests.conftest import scenario_dict
+        for n in ("Sound", "Forever", "Spin", "Stubborn"):
+            CONTROLLERS[n] = "sleepyparts:" + n
+        rcmbench.run(scenario_dict(controller="Sound", T=0.2))  # compiled or loaded: not timed
+        for n in ("Forever", "Spin", "Stubborn"):
+            t0 = time.monotonic()
+            r = rcmbench.run(scenario_dict(controller=n, T=1.0, termination={"max_wall_s": 1.0}))
+            print(n, r.termination.reason, len(r.trace), round(time.monotonic() - t0, 2))
+    """, timeout=240)
+    assert p.returncode == 0, p.stderr[-2000:]
+    lines = dict((ln.split()[0], ln.split()[1:]) for ln in p.stdout.splitlines())
+    for n, bound in (("Forever", 2.0), ("Spin", 2.0), ("Stubborn", 3.0)):
+        reason, rows, took = lines[n]
+        assert reason == "wall_time_exceeded" and rows == "1" and float(took) < bound, (n, lines[n])
+
+
+def test_the_cli_exits_1_naming_the_reason(plugin, tmp_path):
+    info = tmp_path / "sleepyparts-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: sleepyparts\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[rcmbench.controllers]\nwall_slow = sleepyparts:Slow\n")
+    text = (Path(rcmbench.__file__).parent / "data" / "scenarios" / "line_qp1_rcm2.toml").read_text()
+    f = tmp_path / "slow.toml"
+    f.write_text(text.replace('name = "qp1"', 'name = "wall_slow"') + "\n[termination]\nmax_wall_s = 1.0\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(plugin), str(ROOT / "src")])}
+    p = subprocess.run([sys.executable, "-m", "rcmbench.cli", "run", str(f), "--out", str(tmp_path / "run")],
+                       capture_output=True, text=True, timeout=600, env=env)
+    assert p.returncode == 1 and "Traceback" not in p.stderr, (p.stdout, p.stderr)
+    assert "wall_time_exceeded" in p.stdout and "max_wall_s" in " ".join(p.stdout.split()), p.stdout
+    import json
+
+    rec = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert rec["termination"]["reason"] == "wall_time_exceeded" and rec["scenario"]["termination"]["max_wall_s"] == 1.0
+
+
+def test_a_sweep_records_the_run_past_its_limit_and_finishes_the_others(plugin, tmp_path):
+    """Two local workers (forked: each run on its worker's main thread)."""
+    from rcmbench.sweep.pipeline import run_sweep
+    from rcmbench.sweep.spec import PairSpec, SweepConfig
+
+    cfg = SweepConfig(name="wall", motions=["line"], repetitions=1,
+                      pairs=[PairSpec(rcm="RCM 2", controller="wall_slow"), PairSpec(rcm="RCM 2", controller="pi1")],
+                      overrides={"T": 1.0, "termination": {"max_wall_s": 1.0}})
+    res = run_sweep(cfg, tmp_path / "sweep", workers=2, plots=False)
+    df = res["metrics"].set_index("pair")
+    assert res["complete"] and len(df) == 2
+    slow = [p for p in df.index if "wall_slow" in p][0]
+    fine = [p for p in df.index if "pi1" in p][0]
+    assert df.loc[slow, "status"] == "wall_time_exceeded" and not df.loc[slow, "completed"]
+    assert df.loc[fine, "status"] == "completed" and df.loc[fine, "completed"]
+
+
+def test_the_clock_stops_while_a_kernel_compiles_and_the_alarm_waits_for_it():
+    """Time holding numba's compiler lock (compiling, or loading from the cache) is not the run's:
+    a cold cache does not end a run that a warm one completes."""
+    from numba.core.event import trigger_event
+
+    from rcmbench.sim.wall_clock import WallClock, WallTimeExceeded
+
+    wall = WallClock(0.5)
+    wall.start()
+    try:
+        with trigger_event("numba:compiler_lock"):
+            with trigger_event("numba:compiler_lock"):  # nested, as numba's re-entrant lock is
+                time.sleep(1.2)  # rings at 0.5 s and 1.0 s: nothing raised
+        assert not wall.exceeded() and wall.deadline - time.monotonic() > 0.3
+        with pytest.raises(WallTimeExceeded):
+            time.sleep(5.0)
+        assert wall.exceeded()
+    finally:
+        wall.armed = False
+        wall.stop()
+    assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0) and signal.getsignal(signal.SIGALRM) is signal.SIG_DFL
