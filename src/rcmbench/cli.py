@@ -605,6 +605,18 @@ def _run_sweep_with_progress(total_specs, fn, already_done: int = 0, label: str 
     return res
 
 
+def _resume_survey(specs, out: Path) -> int:
+    """How many of ``specs`` a resumed sweep in ``out`` finds done; says what it does about damaged runs
+    (run again) and folders of no run of this sweep (ignored)."""
+    from rcmbench.sweep.execute import pending
+    from rcmbench.sweep.resume import survey
+
+    found = survey(specs, out)
+    for line in found.lines():
+        console.print(line, style="yellow", soft_wrap=True)
+    return len(specs) - len(pending(specs, out, found))
+
+
 def _sweep_failures(rec) -> bool:
     return rec["status"] in ("error", "worker_died")
 
@@ -626,8 +638,7 @@ def sweep_cmd(
         specs = expand(cfg, source=str(sweep_file))
     except ConfigError as e:
         _fail_config(e)
-    from rcmbench.sweep.execute import pending  # the simulation's modules: after the file is known to be valid
-    from rcmbench.sweep.pipeline import prepare_folder, rerun, run_sweep
+    from rcmbench.sweep.pipeline import prepare_folder, rerun, run_sweep  # after the file is known to be valid
 
     if rerun_id:
         r = _checked(rerun, out, rerun_id, specs)
@@ -638,7 +649,7 @@ def sweep_cmd(
     console.print(f"{cfg.name}: {_count(len(specs), 'run')} ({_count(len(cfg.motions), 'motion')} x "
                   f"{_count(len(cfg.pairs), 'pair')} x {_count(cfg.grid_size(), 'grid point')} x "
                   f"{_count(cfg.repetitions, 'repetition')})")
-    done = 0 if restart else len(specs) - len(pending(specs, out))
+    done = 0 if restart else _resume_survey(specs, out)
     res = _run_sweep_with_progress(len(specs), lambda tick: run_sweep(cfg, out, workers, scheduler, progress=tick, specs=specs,
                                                                       restart=restart), done)
     c = res["counts"]
@@ -671,9 +682,10 @@ def matrix_cmd(
     for why in CONTROLLERS.broken().values():
         console.print(f"left out (rcmbench list says why): {why}")
     _checked(prepare_folder, out, specs, restart)
+    done = 0 if restart else _resume_survey(specs, out)
     res = _run_sweep_with_progress(len(specs), lambda tick: run_matrix(out, names, workers, scheduler, progress=tick,
                                                                        specs=specs, restart=restart, config=config),
-                                   label="matrix")
+                                   done, label="matrix")
     df = res["metrics"]
     console.print(f"{len(df)} runs, {int((df['status'] != 'completed').sum())} did not complete; wrote "
                   f"{out / 'metrics.parquet'} (+ .csv, .md) and {len(res['heatmaps']) // 2} heatmaps in {out / 'heatmaps'}")
@@ -693,7 +705,6 @@ def robustness_cmd(
 ) -> None:
     """Which of the paper's claims hold over the space of its unstated parameters (a Sobol design)."""
     from rcmbench.robustness.pipeline import ALL_CASES, run_robustness, specs_for
-    from rcmbench.sweep.execute import pending
 
     _check_arm(robot)
     chosen = tuple(cases) if cases else ALL_CASES
@@ -706,7 +717,7 @@ def robustness_cmd(
         _fail_config(e)
     except ValueError as e:  # a space file that does not validate
         _fail(f"{space}: {e}")
-    done = 0 if restart else len(specs) - len(pending(specs, out))
+    done = 0 if restart else _resume_survey(specs, out)
     command = " ".join(["rcmbench robustness", f"--samples {samples}", f"--seed {seed}", f"--robot {robot}"]
                        + [f"--case {c}" for c in (cases or [])] + ([f"--space {space}"] if space else []))
     res = _run_sweep_with_progress(len(specs), lambda tick: run_robustness(

@@ -3,7 +3,7 @@
 Each finished run is written at once, by the process that started the sweep, as one atomic
 folder ``runs/<run_id>/`` (``run.json``, and ``trace.parquet`` when traces are kept; see
 :func:`rcmbench.outputs.write_folder`). Running the same command again skips every run whose
-``run.json`` is there, so an interruption (Ctrl-C, a killed process, a crashed machine) costs at
+saved folder is sound (:mod:`rcmbench.sweep.resume`: a damaged one runs again), so an interruption (Ctrl-C, a killed process, a crashed machine) costs at
 most the runs in flight. A run that raises is recorded with its error (status ``error``) and the
 sweep goes on. A worker process that dies (killed, out of memory, a crash in compiled code) costs
 only the run it held: that run is recorded as ``worker_died`` and run again on resume, and a new
@@ -30,6 +30,7 @@ import pandas as pd
 
 from rcmbench.api import json_safe
 from rcmbench.outputs import write_folder
+from rcmbench.sweep.resume import Survey, survey
 from rcmbench.sweep.spec import RunSpec
 
 RETRY_STATUSES = ("worker_died",)  # recorded, counted as failed, and run again on resume
@@ -117,8 +118,10 @@ def done_ids(out: Path) -> set[str]:
     return done
 
 
-def pending(specs: list[RunSpec], out: Path) -> list[RunSpec]:
-    done = done_ids(out)
+def pending(specs: list[RunSpec], out: Path, found: Survey | None = None) -> list[RunSpec]:
+    """The specs to run: every one without a sound saved run (:func:`rcmbench.sweep.resume.survey`:
+    missing, damaged, or of a status run again on resume); ``found``: the survey, when made already."""
+    done = (found or survey(specs, out)).done(RETRY_STATUSES)
     return [s for s in specs if s.run_id not in done]
 
 
@@ -131,15 +134,17 @@ def execute(
     max_runs: int | None = None,
     run_fn: Callable[[RunSpec], dict] = run_one,
     runner: "Runner | None" = None,
+    found: Survey | None = None,
 ) -> dict:
     """Run every pending spec; returns counts. ``max_runs`` stops after that many (for tests).
 
     ``workers``: processes of the local pool (default: all cores; 1 runs in this process).
     ``scheduler``: a Dask scheduler address (``tcp://host:8786``) or a ``dask.distributed.Client``.
     ``runner``: a :func:`runner` kept open across calls (its workers stay up between batches).
+    ``found``: the folder's :func:`~rcmbench.sweep.resume.survey`, when the caller has made it.
     """
     out = Path(out)
-    todo = pending(specs, out)
+    todo = pending(specs, out, found)
     skipped = len(specs) - len(todo)
     if max_runs is not None:
         todo = todo[:max_runs]
@@ -433,12 +438,14 @@ class DaskRunner(Runner):
 
 
 def load_records(out: Path, ids: Iterable[str] | None = None) -> list[dict]:
-    """The saved records (of ``ids`` when given), by run id; unreadable ones are left out."""
+    """The saved records (of ``ids`` when given), by run id; unreadable ones, and a record whose run id
+    is not its folder's, are left out (a sweep reads only :func:`rcmbench.sweep.resume.survey`'s sound ones)."""
     runs = Path(out) / "runs"
     names = sorted(ids) if ids is not None else sorted(d.name for d in runs.iterdir() if not d.name.startswith(".")) \
         if runs.is_dir() else []
-    recs = [read_record(runs / n / "run.json") for n in names]
-    return sorted((r for r in recs if r is not None), key=lambda r: r["run_id"])
+    recs = [(n, read_record(runs / n / "run.json")) for n in names]
+    # a record copied from another run's folder is not this folder's run (it had made a duplicate row)
+    return sorted((r for n, r in recs if r is not None and r["run_id"] == n), key=lambda r: r["run_id"])
 
 
 def metrics_table(records: Iterable[dict]) -> pd.DataFrame:

@@ -13,7 +13,8 @@ import pandas as pd
 from rcmbench.config import ConfigError, validate_scenario
 from rcmbench.motions import MOTIONS, motion_scenario
 from rcmbench.registry import CONTROLLERS
-from rcmbench.sweep.execute import connect, execute, load_records, metrics_table, run_one
+from rcmbench.sweep.execute import connect, execute, metrics_table, run_one
+from rcmbench.sweep.resume import survey
 from rcmbench.outputs import OutputError, check_output_folder, write_file, write_marker
 from rcmbench.sweep.spec import PairSpec, SweepConfig, expand, sweep_hash
 from rcmbench.sweep.summary import matrix_heatmaps, summarize, sweep_plots, write_tables
@@ -132,12 +133,13 @@ def run_sweep(cfg: SweepConfig, out: Path, workers: int | None = None, scheduler
         write_file(out / "sweep.json", json.dumps({"hash": digest, "runs": len(specs), "sweep": cfg.model_dump(mode="json")},
                                                   indent=2) + "\n")
         write_marker(out, "sweep")
+        found = survey(specs, out)  # what resuming does: damaged runs run again, foreign folders ignored
         counts = execute(specs, out, workers=workers, scheduler=scheduler, progress=progress, max_runs=max_runs,
-                         run_fn=run_fn)
-        ids = [s.run_id for s in specs]
-        records = load_records(out, ids)
+                         run_fn=run_fn, found=found)
+        saved = survey(specs, out).valid  # sound runs only: a damaged one left (max_runs) is not read
+        records = [saved[k] for k in sorted(saved)]
         df = metrics_table(records)
-        result = {"counts": counts, "metrics": df, "complete": len(records) == len(specs)}
+        result = {"counts": counts, "metrics": df, "complete": len(records) == len(specs), "resume": found}
         write_tables(df, out, "metrics")
         index = pd.DataFrame({
             "case": cfg.name, "run": df["run_id"], "path": "runs/" + df["run_id"],
