@@ -113,12 +113,17 @@ def test_the_limit_is_600_s_by_default_and_none_or_a_number_when_set():
 
 
 def test_a_law_sleeping_2_s_per_call_ends_at_the_limit_in_its_first_call(plugin):
+    from rcmbench.config import validate_scenario
+    from rcmbench.sim.simulator import Simulation
+
+    sim = Simulation(validate_scenario(scenario("wall_slow", 1.0)))
     t0 = time.monotonic()
+    sim.run()
+    took = time.monotonic() - t0  # the loop alone: the limit's clock
+    assert took < 1.9, took  # the 2 s sleep was cut short, not waited out
     r = rcmbench.run(scenario("wall_slow", 1.0))
-    took = time.monotonic() - t0
     _ended_by_the_clock(r, 1)
     assert "a call was interrupted" in r.termination.detail and r.termination.t == 0.0
-    assert took < 1.9, took  # the 2 s sleep was cut short, not waited out
 
 
 def test_off_the_main_thread_the_limit_is_checked_between_steps(plugin):
@@ -148,8 +153,9 @@ def _in_a_process(plugin, script: str, timeout: float):
 
 
 def test_a_call_that_never_returns_ends_within_a_bound(plugin):
-    """Sleeping forever, spinning forever, or swallowing the first rings: each run ends at the limit
-    plus at most the repeats (0.5 s each). In a process of its own, bounded, should the alarm fail."""
+    """Sleeping forever, spinning forever, or swallowing the first two rings: each run ends at the
+    limit (1 s) plus the repeats it swallowed (0.5 s each). In a process of its own, bounded, should
+    the alarm fail."""
     p = _in_a_process(plugin, """
         import time
         import rcmbench
@@ -165,7 +171,7 @@ def test_a_call_that_never_returns_ends_within_a_bound(plugin):
     """, timeout=240)
     assert p.returncode == 0, p.stderr[-2000:]
     lines = dict((ln.split()[0], ln.split()[1:]) for ln in p.stdout.splitlines())
-    for n, bound in (("Forever", 2.0), ("Spin", 2.0), ("Stubborn", 3.0)):
+    for n, bound in (("Forever", 3.0), ("Spin", 3.0), ("Stubborn", 4.0)):  # [s], the set-up of the run included
         reason, rows, took = lines[n]
         assert reason == "wall_time_exceeded" and rows == "1" and float(took) < bound, (n, lines[n])
 
