@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 import rcmbench
 from rcmbench.plugin_probe import ENV, resolve
 from rcmbench.registry import _TYPES, PluginError, Registry, check_class
+from tests.fake_dist import write_dist_info
 
 DEADLINE = 2.0  # [s] the import deadline these tests set (RCMBENCH_PLUGIN_IMPORT_SECONDS)
 HEADER = {
@@ -68,10 +69,7 @@ def write_plugins(folder: Path) -> None:
         groups[GROUP[kind]].append(f"{name} = hostile_{name}:C")
     (folder / "hostile_fine.py").write_text(HEADER["controller"] + "\n\nclass C(Base):\n" + GOOD["controller"])
     groups["rcmbench.controllers"].append("fine = hostile_fine:C")
-    info = folder / "hostileplug-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: hostileplug\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("".join(f"[{g}]\n" + "\n".join(eps) + "\n" for g, eps in groups.items()))
+    write_dist_info(folder, "hostileplug", groups)
 
 
 @pytest.fixture(scope="module")

@@ -15,6 +15,7 @@ import pytest
 import rcmbench
 from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS
 from tests.conftest import STATIC_4DOF, scenario_dict
+from tests.fake_dist import write_dist_info
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -204,10 +205,7 @@ def test_a_compiled_plugin_law_of_the_wrong_shape_ends_its_run_not_the_process(p
 
 def test_the_cli_reports_a_broken_plugin_run_without_a_traceback(plugin, tmp_path):
     """A scenario file naming the broken law, through an entry point: exit 1 (stopped early), the reason printed."""
-    info = tmp_path / "brokenparts-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: brokenparts\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("[rcmbench.controllers]\nbroken_none = brokenparts:Law_none\n")
+    write_dist_info(tmp_path, "brokenparts", {"rcmbench.controllers": ["broken_none = brokenparts:Law_none"]})
     text = (Path(rcmbench.__file__).parent / "data" / "scenarios" / "line_qp1_rcm2.toml").read_text()
     f = tmp_path / "uses_it.toml"
     f.write_text(text.replace('name = "qp1"', 'name = "broken_none"'))

@@ -12,6 +12,7 @@ import pytest
 import rcmbench
 from rcmbench.registry import CONTROLLERS, FEATURE_SETS
 from tests.conftest import STATIC_4DOF, scenario_dict
+from tests.fake_dist import write_dist_info
 
 PLUGIN = Path(__file__).parents[1] / "examples" / "plugin"
 DIST = "rcmbench-example-plugin"
@@ -79,11 +80,8 @@ def test_a_broken_or_misnamed_plugin_is_listed_with_why_and_refused_in_a_scenari
         "from rcmbench.control.base import Controller\n\n\n"
         "class Unlabelled(Controller):\n    law = staticmethod(lambda *a: None)\n\n\n"
         "class Impostor(Controller):\n    label = 'impostor'\n    law = staticmethod(lambda *a: None)\n")
-    info = tmp_path / "brokenplug-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: brokenplug\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("[rcmbench.controllers]\nunlabelled = brokenplug:Unlabelled\n"
-                                           "nowhere = brokenplug:Nowhere\npi1 = brokenplug:Impostor\n")
+    write_dist_info(tmp_path, "brokenplug", {"rcmbench.controllers": [
+        "unlabelled = brokenplug:Unlabelled", "nowhere = brokenplug:Nowhere", "pi1 = brokenplug:Impostor"]})
     env = {**os.environ, "PYTHONPATH": str(tmp_path), "COLUMNS": "250"}
     listed = subprocess.run([sys.executable, "-m", "rcmbench.cli", "list"], capture_output=True, text=True, env=env)
     assert listed.returncode == 0, listed.stderr

@@ -17,6 +17,7 @@ import pytest
 import rcmbench
 from rcmbench.registry import CONTROLLERS
 from tests.conftest import scenario_dict
+from tests.fake_dist import write_dist_info
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -177,10 +178,7 @@ def test_a_call_that_never_returns_ends_within_a_bound(plugin):
 
 
 def test_the_cli_exits_1_naming_the_reason(plugin, tmp_path):
-    info = tmp_path / "sleepyparts-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: sleepyparts\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("[rcmbench.controllers]\nwall_slow = sleepyparts:Slow\n")
+    write_dist_info(tmp_path, "sleepyparts", {"rcmbench.controllers": ["wall_slow = sleepyparts:Slow"]})
     text = (Path(rcmbench.__file__).parent / "data" / "scenarios" / "line_qp1_rcm2.toml").read_text()
     f = tmp_path / "slow.toml"
     f.write_text(text.replace('name = "qp1"', 'name = "wall_slow"') + "\n[termination]\nmax_wall_s = 1.0\n")
