@@ -17,6 +17,7 @@ from rcmbench.cli import app
 from rcmbench.sweep.execute import SchedulerError, run_one
 from rcmbench.sweep.pipeline import SweepFolderError, run_sweep, sweep_lock
 from rcmbench.sweep.spec import PairSpec, SweepConfig, expand, sweep_hash
+from tests.sweep.processes import all_gone
 
 runner = CliRunner()
 ROOT = Path(__file__).resolve().parents[2]
@@ -158,14 +159,6 @@ def _children(pid: int) -> list[int]:
     return out
 
 
-def _alive(pid: int) -> bool:
-    try:
-        state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"
-
-
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads process parents from /proc")
 def test_pool_workers_die_with_their_parent(tmp_path):
     script = textwrap.dedent(f"""
@@ -190,10 +183,7 @@ def test_pool_workers_die_with_their_parent(tmp_path):
         time.sleep(1.0)  # the workers are inside their minute-long runs
         parent.send_signal(signal.SIGKILL)
         parent.wait()
-        deadline = time.time() + 20
-        while time.time() < deadline and any(_alive(w) for w in workers):
-            time.sleep(0.2)
-        assert not any(_alive(w) for w in workers), "pool workers outlived their parent"
+        assert all_gone(workers, within_s=20.0, poll_s=0.2), "pool workers outlived their parent"
     finally:
         if parent.poll() is None:
             parent.kill()

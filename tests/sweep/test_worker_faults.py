@@ -18,6 +18,7 @@ import pytest
 
 from rcmbench.sweep.execute import PoolRunner, execute, load_records
 from rcmbench.sweep.spec import RunSpec
+from tests.sweep.processes import all_gone
 
 ROOT = Path(__file__).resolve().parents[2]
 BOUND_S = 240  # one command, kills included: far above its run time, a bound on a hang (not a speed figure)
@@ -152,10 +153,7 @@ def test_a_worker_that_outlives_its_killed_parent_exits_and_frees_the_folder(tmp
         assert workers, "no worker started its run"
         p.kill()
         p.wait(10)
-        deadline = time.time() + 10
-        while time.time() < deadline and any(_alive(w) for w in workers):
-            time.sleep(0.05)
-        assert not any(_alive(w) for w in workers), "a worker outlived its killed parent"
+        assert all_gone(workers, within_s=10.0), "a worker outlived its killed parent"
     finally:
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
@@ -189,12 +187,6 @@ def _holders(path: Path) -> list[int]:
             continue
     return found
 
-
-def _alive(pid: int) -> bool:
-    try:
-        return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
 
 
 # the four commands, each small: (argv after "python", the runs it makes, how to count what it saved)
