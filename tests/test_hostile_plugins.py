@@ -263,3 +263,17 @@ def test_a_sweep_file_naming_an_unusable_controller_is_refused_with_exit_2(insta
     assert res.returncode == 2 and "Traceback" not in res.stderr and res.stderr.startswith("error:"), res.stderr
     assert "controller 'exits'" in res.stderr and IMPORTS["exits"][2] in res.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_an_equality_controller_with_the_vfi_is_refused_for_that_reason_beside_broken_plugins(installed, tmp_path):
+    """With unusable controller plug-ins installed, pairing the VFI with PI 1 is refused for what it is (PI 1 takes
+    equalities only; the list of those that accept inequalities leaves the unusable out), not with a plug-in's error."""
+    text = (Path(rcmbench.__file__).parent / "data" / "scenarios" / "line_qp1_rcm2.toml").read_text()
+    text = text.replace('name = "qp1"', 'name = "pi1"').replace('model = "rcm2"\nn_rcm = 2\nclosed_loop = true',
+                                                                 'model = "vfi"\nr_max = 1.0\neta = 1.0')
+    f = tmp_path / "vfi_pi1.toml"
+    f.write_text(text)
+    res = rcmbench_cli(installed[1], "run", str(f), "--out", str(tmp_path / "out"))
+    err = " ".join(res.stderr.split())
+    assert res.returncode == 2 and "controller 'pi1' takes equalities only" in err, err
+    assert "controllers that accept inequalities: qp1, qp2, qp3" in err, err

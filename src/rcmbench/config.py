@@ -333,7 +333,8 @@ def _check_pair(model_name: str, controller_name: str) -> None:
     models, controllers = registry_module.RCM_MODELS, registry_module.CONTROLLERS
     model, ctrl = models[model_name], controllers[controller_name]
     if model.inequality and not ctrl.accepts_inequalities:
-        able = [k for k in controllers if controllers[k].accepts_inequalities]
+        unusable = controllers.broken()  # a broken plug-in is left out of the list, not raised in its place
+        able = [k for k in controllers if k not in unusable and controllers[k].accepts_inequalities]
         raise ValueError(f"rcm model '{model_name}' gives inequality rows (J_rcm u_dot <= v); controller "
                          f"'{controller_name}' takes equalities only; controllers that accept inequalities: "
                          f"{', '.join(able) or 'none'}")
