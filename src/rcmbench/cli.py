@@ -44,8 +44,7 @@ def _show(table: Table) -> None:
     for col in table.columns:
         col.no_wrap = False
         col.overflow = "fold"
-    natural = Measurement.get(console, console.options.update(max_width=100_000), table).maximum
-    if natural <= console.width or not _too_narrow(table):
+    if _natural_width(table) <= console.width or not _too_narrow(table):
         console.print(table)
         return
     cells = [list(col.cells) for col in table.columns]
@@ -57,6 +56,11 @@ def _show(table: Table) -> None:
             block.add_row(str(col.header), column_cells[i])
         console.print(block)
         console.print()
+
+
+def _natural_width(table: Table) -> int:
+    """The width ``table`` takes unwrapped [characters]."""
+    return Measurement.get(console, console.options.update(max_width=100_000), table).maximum
 
 
 def _too_narrow(table: Table) -> bool:
@@ -117,8 +121,7 @@ def _show_summary(results, title: str | None = None) -> None:
     from rcmbench.run_summary import TITLE, summary_lines, summary_table
 
     table = summary_table(results, title or TITLE)
-    natural = Measurement.get(console, console.options.update(max_width=100_000), table).maximum
-    if natural <= console.width:
+    if _natural_width(table) <= console.width:
         console.print(table)
         return
     console.print(title or TITLE, style="italic")
@@ -733,8 +736,9 @@ def robustness_cmd(
     for row in claims_rows(res["claims"]):
         table.add_row(*row)
     _show(table)
-    if too_small_note(res["claims"]):
-        console.print(too_small_note(res["claims"]), style="red")
+    note = too_small_note(res["claims"])
+    if note:
+        console.print(note, style="red")
     console.print(f"Decisive parameters: {DECISIVE_RULE}.")
     console.print(f"wrote {out / 'claims_robustness.csv'}, {out / 'samples.parquet'}, {out / 'figures'}")
 

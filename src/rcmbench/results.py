@@ -71,13 +71,13 @@ def read_info(folder: Path) -> dict:
         if not isinstance(info.get(key), kind):
             raise RunFolderError(path, f"'{key}' is missing or not an object: not a run.json this project wrote")
     try:
-        validate_scene(info["scene"])
+        scene = validate_scene(info["scene"])
     except ConfigError as e:
         raise RunFolderError(path, "its scene is invalid: " + "; ".join(f"{f}: {m}" for f, m in e.problems)) from None
     for key in ("fx", "fy", "cx", "cy", "width", "height"):
         if not isinstance(info["camera"].get(key), (int, float)):
             raise RunFolderError(path, f"camera.{key} is missing or not a number")
-    derived = PinholeCamera(validate_scene(info["scene"]).camera).intrinsics()  # what the readers draw with
+    derived = PinholeCamera(scene.camera).intrinsics()  # what the readers draw with
     off = [k for k in ("fx", "fy", "cx", "cy", "width", "height")
            if not abs(float(info["camera"][k]) - float(derived[k])) <= 1e-6 * max(1.0, abs(float(derived[k])))]
     if off:
