@@ -12,12 +12,19 @@ PLUGIN := $(VENV)/.plugin-installed
 # (tools/heartbeat.py says every 5 s that a silent step is still working, and how long it has taken)
 HEARTBEAT := $(PYTHON) tools/heartbeat.py
 
-$(STAMP): pyproject.toml constraints.txt
-	@echo "setting up $(VENV): rcmbench and its pinned dependencies (first time: about 2-4 min on 2 cores)"
+# the step engine's build requirements (pyproject.toml's [build-system]), with cmake and ninja from pip, go into
+# the venv first: the engine is then built against the venv's own pinocchio (no second copy in a build env)
+BUILD_REQS = $(shell $(PYTHON) -c "import tomllib; print(' '.join(repr(r) for r in tomllib.load(open('pyproject.toml', 'rb'))['build-system']['requires']))")
+ENGINE_SOURCES := CMakeLists.txt $(wildcard cmake/*.cmake cpp/*/*.cpp cpp/*/*.hpp cpp/*/*/*.cpp cpp/*/*/*.hpp)
+
+$(STAMP): pyproject.toml constraints.txt $(ENGINE_SOURCES)
+	@echo "setting up $(VENV): rcmbench, its C++ step engine and its pinned dependencies (first time: about 4-7 min on 2 cores)"
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(HEARTBEAT) "upgrading pip" -- $(BIN)/python -m pip install --quiet --upgrade pip
-	$(HEARTBEAT) "installing rcmbench and its dependencies" -- \
-	  $(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test,bench,dask,video,search]'
+	$(HEARTBEAT) "installing the engine's build requirements" -- \
+	  $(BIN)/python -m pip install --quiet -c constraints.txt $(BUILD_REQS) cmake ninja
+	$(HEARTBEAT) "installing rcmbench and its dependencies, compiling the step engine (C++)" -- \
+	  $(BIN)/python -m pip install --quiet -c constraints.txt --no-build-isolation -e '.[test,bench,dask,video,search]'
 	touch $(STAMP)
 
 # the example plug-in (examples/plugin): installed for the tests, which cover it like a bundled method
@@ -58,7 +65,7 @@ pictures: $(STAMP) browser
 WHEEL_VENV := .venv-wheel
 test-wheel: $(STAMP) browser
 	rm -rf build/dist $(WHEEL_VENV)
-	$(BIN)/python -m pip wheel --quiet --no-deps --wheel-dir build/dist . examples/plugin
+	$(BIN)/python -m pip wheel --quiet --no-deps --no-build-isolation --wheel-dir build/dist . examples/plugin
 	$(PYTHON) -m venv $(WHEEL_VENV)
 	$(WHEEL_VENV)/bin/python -m pip install --quiet -c constraints.txt "$$(ls build/dist/rcmbench-*.whl)[test,bench,dask,video,search]"
 	$(WHEEL_VENV)/bin/python -m pip install --quiet --no-deps build/dist/rcmbench_example_plugin-*.whl

@@ -12,6 +12,7 @@ faulty step: its time and joints). It never raises out of the loop for those.
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 
@@ -79,9 +80,13 @@ def _diag(value, n: int) -> np.ndarray:
 class Simulation:
     """Everything built once from a validated scenario; :meth:`run` executes the loop."""
 
-    def __init__(self, scenario: ScenarioConfig, compiled: bool = True, path: Trajectory | None = None):
+    def __init__(self, scenario: ScenarioConfig, compiled: bool = True, path: Trajectory | None = None,
+                 engine: str | None = None):
         """``compiled=False``: the step run by Python around the compiled parts (:class:`StepPlan`);
-        ``path``: the target's path instead of the scenario's trajectory (the playground's)."""
+        ``path``: the target's path instead of the scenario's trajectory (the playground's);
+        ``engine``: "numba" (:class:`StepPlan`) or "cpp" (the C++ engine,
+        :class:`~rcmbench.sim.engine_step.EnginePlan`; bundled parts only); default: the environment's
+        ``RCMBENCH_ENGINE``, else "numba"."""
         self.scenario = sc = scenario
         self.robot = LaparoscopeRobot(sc.scene)
         self.camera = PinholeCamera(sc.scene.camera)
@@ -144,7 +149,18 @@ class Simulation:
         self.watch = TrocarWatch(sc.termination, sc.scene.scope.L_rod)
         self.n_trace_q = nq + nb  # the trace's q columns: arm joints, then bending angles
         self._index = TraceBuffer(0, self.n_trace_q, nf).index
-        self.plan = StepPlan(self, compiled)
+        self.engine = engine or os.environ.get("RCMBENCH_ENGINE", "numba")
+        if self.engine not in ("numba", "cpp"):
+            raise ValueError(f"engine '{self.engine}' is not one of: numba, cpp")
+        if self.engine == "cpp":
+            from rcmbench.sim.engine_step import EnginePlan, engine_runs
+
+            if not engine_runs(sc):  # a plug-in part: the numba step runs it (the engine's trampolines are not wired yet)
+                self.engine = "numba"
+        if self.engine == "cpp":
+            self.plan = EnginePlan(self)
+        else:
+            self.plan = StepPlan(self, compiled)
         self.control_step = self.plan.step  # one control step (:mod:`rcmbench.sim.step`)
         self.reset()
 
@@ -194,8 +210,9 @@ class Simulation:
             if not self.plan.guard:
                 raise
             return self._plugin_end(row, u, t, k, self.plan.guard.crashed(e), lost)
-        if st.fault:
-            return self._plugin_end(row, u, t, k, self.plan.guard.fault(st.fault), lost)
+        if st.fault:  # the engine says what broke; the numba step gives a code
+            detail = st.fault if isinstance(st.fault, str) else self.plan.guard.fault(st.fault)
+            return self._plugin_end(row, u, t, k, detail, lost)
         lost_rcm = self.watch.check(st.lam_geo, row[index["d_pivot"]])
         if lost_rcm:
             return Advance(u, s_prev, lost, None, st.sigma_max, Termination("rcm_lost", t, lost_rcm), early=True)

@@ -1,0 +1,58 @@
+// The three part interfaces, subclassable from Python (trampolines, as crocoddyl and pinocchio do),
+// and the bundled parts by name.
+#include <nanobind/eigen/dense.h>
+#include <nanobind/stl/shared_ptr.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/trampoline.h>
+
+#include "bindings.hpp"
+#include "rcmbench/feature_set.hpp"
+#include "rcmbench/law.hpp"
+#include "rcmbench/rcm_model.hpp"
+
+using namespace rcmbench;
+
+namespace {
+
+struct PyRcmModel : RcmModel {
+  NB_TRAMPOLINE(RcmModel, 4);
+  RcmTerms terms(const RcmInput& in) const override { NB_OVERRIDE_PURE(terms, in); }
+  int rows() const override { NB_OVERRIDE_PURE(rows); }
+  int extra_variables() const override { NB_OVERRIDE(extra_variables); }
+  bool inequality() const override { NB_OVERRIDE(inequality); }
+};
+
+struct PyFeatureSet : FeatureSet {
+  NB_TRAMPOLINE(FeatureSet, 2);
+  FeatureValues features(const FeatureInput& in) const override { NB_OVERRIDE_PURE(features, in); }
+  int size() const override { NB_OVERRIDE_PURE(size); }
+};
+
+struct PyLaw : Law {
+  NB_TRAMPOLINE(Law, 1);
+  LawResult solve(const Problem& p) const override { NB_OVERRIDE_PURE(solve, p); }
+};
+
+}  // namespace
+
+void bind_parts(nb::module_& m) {
+  nb::class_<RcmModel, PyRcmModel>(m, "RcmModel", "An RCM formulation: rows J u_dot = v (or <= v) each step")
+      .def(nb::init<>())
+      .def("terms", &RcmModel::terms, nb::arg("inp"))
+      .def("rows", &RcmModel::rows)
+      .def("extra_variables", &RcmModel::extra_variables)
+      .def("inequality", &RcmModel::inequality);
+  nb::class_<FeatureSet, PyFeatureSet>(m, "FeatureSet", "Visual features of the target's vertices, with J_s and J_t")
+      .def(nb::init<>())
+      .def("features", &FeatureSet::features, nb::arg("inp"))
+      .def("size", &FeatureSet::size);
+  nb::class_<Law, PyLaw>(m, "Law", "A controller law: Problem -> LawResult")
+      .def(nb::init<>())
+      .def("solve", &Law::solve, nb::arg("problem"));
+  m.def("rcm_model", [](const std::string& name, const RcmOptions& o) { return std::shared_ptr<RcmModel>(make_rcm_model(name, o)); },
+        nb::arg("name"), nb::arg("options"), "A bundled RCM model by name (rcm1, rcm2, rcm3, vfi, none)");
+  m.def("feature_set", [](const std::string& name, const PolygonOptions& o) { return std::shared_ptr<FeatureSet>(make_feature_set(name, o)); },
+        nb::arg("name"), nb::arg("options"), "A bundled feature set by name (4dof, 2dof)");
+  m.def("law", [](const std::string& name) { return std::shared_ptr<Law>(make_law(name)); }, nb::arg("name"),
+        "A bundled law by controller name (pi1, pi2, qp1, qp2, qp3, ik)");
+}

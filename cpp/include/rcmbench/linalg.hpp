@@ -1,0 +1,17 @@
+// The linear algebra the laws share.
+#pragma once
+
+#include "rcmbench/types.hpp"
+
+namespace rcmbench {
+
+constexpr double PINV_RCOND = 1e-10;  // singular values below this fraction of the largest count as zero
+
+// Moore-Penrose pseudoinverse with the numerical-rank cut-off PINV_RCOND (no damping), as
+// numpy.linalg.pinv(A, rcond=PINV_RCOND); NaN for a non-finite A; (n x m) zeros for an empty A
+Mat pinv(const Mat& A);
+
+// singular values, largest first (NaN for a non-finite A; empty for an empty A)
+Vec singular_values(const Mat& A);
+
+}  // namespace rcmbench

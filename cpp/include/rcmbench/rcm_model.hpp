@@ -1,0 +1,56 @@
+// The interface every RCM formulation implements (SPEC sections 5 and 10): each step, rows over the
+// decision vector u (the arm's joints, then the model's extra variables such as lambda_3), equalities
+// J u_dot = v (RCM 1-3) or, for an inequality model, J u_dot <= v (the VFI); and where the model puts
+// the RCM point. A Python plug-in subclasses RcmModel through the bindings (a trampoline).
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "rcmbench/scope.hpp"
+#include "rcmbench/types.hpp"
+
+namespace rcmbench {
+
+// What a model reads: the shaft (SI, {s}), its extra variable lambda_3 (0 without), the trocar as the
+// controller believes it [m]
+struct RcmInput {
+  const ScopeState* scope = nullptr;
+  double lambda3 = 0.0;
+  Vec3 p_tro = Vec3::Zero();
+};
+
+// What it gives: J (N_rcm x (nq + extra)), v (N_rcm) [m/s, or the rows' units], p_rcm [m], lambda
+struct RcmTerms {
+  Mat J;
+  Vec v;
+  Vec3 p_rcm = Vec3::Zero();
+  double lambda = 0.0;
+};
+
+// The [rcm] table's fields a bundled model reads (SI: gain [1/s], r_max [m], eta [1/s])
+struct RcmOptions {
+  double gain = 0.0;
+  bool closed_loop = false;
+  int n_rcm = 2;
+  bool plane_rcm = false;
+  bool const_lambda = false;
+  double r_max = NaN;
+  double eta = 1.0;
+  double lambda_min = NaN;  // NaN: no bound
+  double lambda_max = NaN;
+};
+
+class RcmModel {
+ public:
+  virtual ~RcmModel() = default;
+  virtual RcmTerms terms(const RcmInput& in) const = 0;
+  virtual int rows() const = 0;              // N_rcm
+  virtual int extra_variables() const { return 0; }
+  virtual bool inequality() const { return false; }
+};
+
+// A bundled model by its [rcm] model name (rcm1, rcm2, rcm3, vfi, none); an unknown name throws
+std::unique_ptr<RcmModel> make_rcm_model(const std::string& name, const RcmOptions& options);
+
+}  // namespace rcmbench

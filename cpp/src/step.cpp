@@ -1,0 +1,242 @@
+#include "rcmbench/step.hpp"
+
+#include <algorithm>
+#include <stdexcept>
+
+#include "rcmbench/linalg.hpp"
+
+namespace rcmbench {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double ns_since(Clock::time_point t0) { return double(std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - t0).count()); }
+
+std::string shape(const Mat& a) { return "(" + std::to_string(a.rows()) + ", " + std::to_string(a.cols()) + ")"; }
+
+Mat insert_zero_columns(const Mat& J, int at, int k) {
+  Mat out = Mat::Zero(J.rows(), J.cols() + k);
+  out.leftCols(at) = J.leftCols(at);
+  out.rightCols(J.cols() - at) = J.rightCols(J.cols() - at);
+  return out;
+}
+
+Mat columns(const Mat& A, const std::vector<int>& idx) {
+  Mat out(A.rows(), Eigen::Index(idx.size()));
+  for (std::size_t j = 0; j < idx.size(); ++j) out.col(Eigen::Index(j)) = A.col(idx[j]);
+  return out;
+}
+
+Vec entries(const Vec& x, const std::vector<int>& idx) {
+  Vec out(Eigen::Index(idx.size()));
+  for (std::size_t j = 0; j < idx.size(); ++j) out(Eigen::Index(j)) = x(idx[j]);
+  return out;
+}
+
+void put(double* row, int at, const double* a, Eigen::Index n, double scale = 1.0) {
+  for (Eigen::Index j = 0; j < n; ++j) row[at + j] = a[j] * scale;
+}
+
+void put(double* row, int at, const Vec3& v, double scale = 1.0) { put(row, at, v.data(), 3, scale); }
+
+}  // namespace
+
+Stepper::Stepper(Arm arm, Plan plan, std::shared_ptr<const RcmModel> rcm, std::shared_ptr<const FeatureSet> features,
+                 std::shared_ptr<const Law> law)
+    : arm_(std::move(arm)),
+      plan_(std::move(plan)),
+      rcm_(std::move(rcm)),
+      features_(std::move(features)),
+      law_(std::move(law)),
+      layout_(plan_.nq + plan_.nb, features_->size()) {
+  const Plan& p = plan_;
+  if (arm_.nq() != p.nq) throw std::invalid_argument("engine: the plan's nq is not the arm's");
+  if (p.nb != 0 && p.nb != 2) throw std::invalid_argument("engine: a bending section has 2 angles");
+  if (rcm_->extra_variables() != p.nx) throw std::invalid_argument("engine: the plan's nx is not the RCM model's");
+  const Eigen::Index n_u = p.nq + p.nb + p.nx;
+  for (const Vec* v : {&p.u_min, &p.u_max, &p.udot_max, &p.W_u, &p.q_mid})
+    if (v->size() != n_u) throw std::invalid_argument("engine: a plan vector over u does not have n_u entries");
+  const int nf = features_->size();
+  for (const Vec* v : {&p.K_s, &p.W_s, &p.s_star, &p.s_step})
+    if (v->size() != nf) throw std::invalid_argument("engine: a plan vector over the features does not have n_f entries");
+  if (p.W_rcm.size() != rcm_->rows()) throw std::invalid_argument("engine: W_rcm does not have N_rcm entries");
+  if (p.corners.rows() != TRACE_VERTICES || p.corners.cols() != 3)
+    throw std::invalid_argument("engine: the target has 4 corners (4 x 3)");
+  for (int a : p.active)
+    if (a < 0 || a >= n_u) throw std::invalid_argument("engine: an active variable's index is out of range");
+  if (p.latency < 0) throw std::invalid_argument("engine: latency must be >= 0 steps");
+  line_.resize(std::size_t(p.latency) + 1);
+}
+
+void Stepper::reset() { kept_ = slot_ = 0; }
+
+std::pair<Vec, Mat> Stepper::delayed(const Vec& s, const Mat& J_s) {
+  const int size = int(line_.size());
+  line_[std::size_t(slot_)] = {s, J_s};
+  slot_ = (slot_ + 1) % size;
+  kept_ = std::min(kept_ + 1, size);
+  const int old = ((slot_ - kept_) % size + size) % size;
+  return line_[std::size_t(old)];
+}
+
+const StepResult& Stepper::step(const Vec& u, double t, const Vec3& p_tar, const Mat& noise, const Vec& s_prev,
+                                double* row, long k) {
+  const Plan& p = plan_;
+  const int nq = p.nq, nb = p.nb, nx = p.nx, n_u = nq + nb + nx, nf = features_->size();
+  StepResult& r = r_;
+  r.fault.clear();
+  r.note.clear();
+  r.status = SolveStatus::ok;
+  r.behind = r.visible = false;
+  r.finite = true;
+  r.sigma_max = r.lam_geo = NaN;
+  if (u.size() != n_u) throw std::invalid_argument("engine: the state u does not have n_u entries");
+  const auto t0 = Clock::now();
+  // kinematics: the shaft's frames, then the camera's (the bending section's tip, if any)
+  arm_.kinematics(u.head(nq), pose_);
+  rigid_scope(pose_, p.L_rod, r.scope);
+  if (nb) bent_camera(bending_pose(p.L_bend, u(nq), u(nq + 1)), r.scope);
+  r.phase_ns[0] = ns_since(t0);
+  // the RCM model's terms, over the joints and its extra variables (no bending columns)
+  RcmInput in{&r.scope, nx ? u(nq + nb) : 0.0, p.p_tro};
+  r.terms = rcm_->terms(in);
+  const int n_rcm = rcm_->rows();
+  if (r.terms.J.rows() != n_rcm || r.terms.J.cols() != nq + nx || r.terms.v.size() != n_rcm) {
+    r.fault = "the RCM model's terms returned J " + shape(r.terms.J) + " and v (" + std::to_string(r.terms.v.size()) +
+              ",); expected J (" + std::to_string(n_rcm) + ", " + std::to_string(nq + nx) + ") and v (" +
+              std::to_string(n_rcm) + ",)";
+    return r;
+  }
+  if (nb) r.terms.J = insert_zero_columns(r.terms.J, nq, nb);
+  r.phase_ns[1] = ns_since(t0);
+  // the target, the camera's view and the features
+  r.p_tar = p.path.kind == PathKind::python ? p_tar : path_position(p.path, t);
+  r.verts = p.corners.rowwise() + r.p_tar.transpose();
+  View view = look(r.verts, r.scope.p_c, r.scope.R_c, p.camera);
+  r.Xc = std::move(view.Xc);
+  r.uv = std::move(view.uv);
+  r.behind = view.behind;
+  r.visible = view.visible;
+  r.s_des = t >= p.step_time ? p.s_step : p.s_star;
+  if (r.behind) {
+    if (k > 0) record_pose(row, k, t, u);
+    return r;
+  }
+  r.uv_meas = noise.size() ? Mat(r.uv + noise) : r.uv;
+  FeatureValues fv = features_->features(FeatureInput{r.Xc, r.uv_meas, s_prev, r.scope.cJ});
+  if (fv.s.size() != nf || fv.J_s.rows() != nf || fv.J_s.cols() != 6 || fv.J_t.rows() != nf ||
+      fv.J_t.cols() != nq + nb) {
+    r.fault = "the feature set returned s (" + std::to_string(fv.s.size()) + ",), J_s " + shape(fv.J_s) + ", J_t " +
+              shape(fv.J_t) + "; expected (" + std::to_string(nf) + ",), (" + std::to_string(nf) + ", 6), (" +
+              std::to_string(nf) + ", " + std::to_string(nq + nb) + ")";
+    return r;
+  }
+  r.s = std::move(fv.s);
+  Vec s_ctrl = r.s;
+  r.J_s = std::move(fv.J_s);
+  r.J_t = std::move(fv.J_t);
+  if (p.latency) {  // the controller sees the features (and their J_s) of L steps ago
+    auto old = delayed(r.s, r.J_s);
+    s_ctrl = std::move(old.first);
+    r.J_s = std::move(old.second);
+    r.J_t = r.J_s * r.scope.cJ;
+  }
+  if (nx) r.J_t = insert_zero_columns(r.J_t, nq + nb, nx);
+  // the box: max(-udot_max, (u_min - u)/dt) <= u_dot <= min(udot_max, (u_max - u)/dt); s_dot = -K_s (s - s*)
+  r.lb.resize(n_u);
+  r.ub.resize(n_u);
+  for (int i = 0; i < n_u; ++i) {
+    const double hi = std::min(p.udot_max(i), (p.u_max(i) - u(i)) / p.dt);
+    r.lb(i) = std::min(std::max(-p.udot_max(i), (p.u_min(i) - u(i)) / p.dt), hi);
+    r.ub(i) = hi;
+  }
+  r.sdot = -(p.K_s.array() * (s_ctrl - r.s_des).array()).matrix();
+  r.phase_ns[2] = ns_since(t0);
+  // the posture task's u_pref = K_p (q_mid - q) on the arm's joints, and the law
+  r.u_pref = Vec::Zero(n_u);
+  if (p.posture_gain != 0.0)
+    for (int i = 0; i < nq; ++i) r.u_pref(i) = p.posture_gain * (p.q_mid(i) - u(i));
+  const bool all = int(p.active.size()) == n_u;
+  Problem pr{all ? r.J_t : columns(r.J_t, p.active),
+             all ? r.terms.J : columns(r.terms.J, p.active),
+             r.sdot,
+             r.terms.v,
+             all ? r.lb : entries(r.lb, p.active),
+             all ? r.ub : entries(r.ub, p.active),
+             all ? p.W_u : entries(p.W_u, p.active),
+             p.W_s,
+             p.W_rcm,
+             r.J_s,
+             r.scope.bJ,
+             p.L_rod,
+             r.terms.lambda,
+             all ? r.u_pref : entries(r.u_pref, p.active),
+             rcm_->inequality()};
+  const auto t_law = Clock::now();
+  LawResult lr = law_->solve(pr);
+  r.solve_us = ns_since(t_law) * 1e-3;
+  r.phase_ns[3] = ns_since(t0);
+  if (lr.u_dot.size() != Eigen::Index(p.active.size())) {
+    r.fault = "the law returned u_dot (" + std::to_string(lr.u_dot.size()) + ",); expected (" +
+              std::to_string(p.active.size()) + ",)";
+    return r;
+  }
+  r.status = lr.status;
+  r.note = std::move(lr.note);
+  if (all) {
+    r.u_dot = std::move(lr.u_dot);
+  } else {
+    r.u_dot = Vec::Zero(n_u);
+    for (std::size_t i = 0; i < p.active.size(); ++i) r.u_dot(p.active[i]) = lr.u_dot(Eigen::Index(i));
+  }
+  // sigma of [J_t; J_rcm] as the law saw them
+  Mat stacked(pr.J_t.rows() + pr.J_rcm.rows(), pr.J_t.cols());
+  stacked << pr.J_t, pr.J_rcm;
+  const Vec sv = singular_values(stacked);
+  r.sigma_max = sv.size() ? sv(0) : NaN;
+  r.finite = r.u_dot.allFinite() && r.s.allFinite();
+  if (k > 0) {
+    record_pose(row, k, t, u);
+    record_command(row);
+    row[layout_.sigma_min] = sv.size() ? sv(sv.size() - 1) : NaN;
+  }
+  return r;
+}
+
+void Stepper::record_pose(double* row, long k, double t, const Vec& u) {
+  const TraceLayout& L = layout_;
+  const ScopeState& s = r_.scope;
+  const Vec3& p_tro = plan_.p_tro_true;
+  row[L.k] = double(k);
+  row[L.t] = t;
+  put(row, L.q, u.data(), L.nt);
+  row[L.lam] = r_.terms.lambda;
+  put(row, L.sd, r_.s_des.data(), L.nf);
+  put(row, L.pb, s.p_b, M_TO_MM);
+  put(row, L.pe, s.p_e, M_TO_MM);
+  put(row, L.pc, s.p_c, M_TO_MM);
+  put(row, L.Rc, s.R_c.data(), 9);
+  put(row, L.ptro, p_tro, M_TO_MM);
+  put(row, L.prcm, r_.terms.p_rcm, M_TO_MM);
+  const Vec3 e = p_tro - r_.terms.p_rcm;
+  put(row, L.ercm, e, M_TO_MM);
+  put(row, L.ercm_r, Vec3(s.R.transpose() * e), M_TO_MM);
+  r_.lam_geo = shaft_lambda(p_tro, s.p_b, s.p_e);
+  row[L.d_pivot] = segment_distance(p_tro, s.p_b, s.p_e, r_.lam_geo) * M_TO_MM;
+  put(row, L.ptar, r_.p_tar, M_TO_MM);
+  put(row, L.verts, r_.verts.data(), r_.verts.size(), M_TO_MM);
+}
+
+void Stepper::record_command(double* row) {
+  const TraceLayout& L = layout_;
+  put(row, L.dq, r_.u_dot.data(), L.nt);
+  if (r_.u_dot.size() > L.nt) row[L.dlam] = r_.u_dot(L.nt);
+  put(row, L.s, r_.s.data(), L.nf);
+  put(row, L.img, r_.uv_meas.data(), r_.uv_meas.size());
+  row[L.visible] = r_.visible ? 1.0 : 0.0;
+  row[L.solver_ok] = r_.status == SolveStatus::ok ? 1.0 : 0.0;
+  row[L.solve_us] = r_.solve_us;
+}
+
+}  // namespace rcmbench

@@ -1,0 +1,207 @@
+"""The control step run by the C++ engine (``rcmbench._engine``, cpp/): the same step as
+:mod:`rcmbench.sim.step`, built from the same :class:`~rcmbench.sim.simulator.Simulation`.
+
+:class:`EnginePlan` turns a simulation into the engine's parts: the arm (pinocchio's joints and the
+connector frame {b}), the run's :class:`Plan` (SI; features in their units), the bundled RCM model,
+feature set and law by name with their options. Its :attr:`EnginePlan.step` has the signature of
+:class:`~rcmbench.sim.step.StepPlan`'s, and returns an :class:`EngineStep` that the simulator reads
+as it reads a :class:`~rcmbench.sim.step.Step`. The pixel noise and a waypoint path's position are
+made in Python, as for the numba step, so both engines see the same inputs.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from rcmbench import _engine as E
+from rcmbench.control.base import ControlProblem, ControlResult, SolveStatus
+from rcmbench.rcm.base import RcmTerms
+from rcmbench.scene.state import KinematicState
+from rcmbench.scene.target import FIGURE_EIGHT, HELIX, LINE, PYTHON_PATH, STATIC
+
+ENGINE_RCM = frozenset({"rcm1", "rcm2", "rcm3", "vfi", "none"})
+ENGINE_LAWS = frozenset({"pi1", "pi2", "qp1", "qp2", "qp3", "ik"})
+ENGINE_FEATURES = frozenset({"4dof", "2dof"})
+PATHS = {PYTHON_PATH: E.PathKind.python, STATIC: E.PathKind.stationary, LINE: E.PathKind.line, HELIX: E.PathKind.helix,
+         FIGURE_EIGHT: E.PathKind.figure_eight}
+STATUS = {E.SolveStatus.ok: SolveStatus.OK, E.SolveStatus.fallback: SolveStatus.FALLBACK,
+          E.SolveStatus.failed: SolveStatus.FAILED}
+
+
+def engine_runs(scenario) -> bool:
+    """Whether the engine has every part of ``scenario`` (the bundled ones; plug-ins not yet)."""
+    return (scenario.rcm.model in ENGINE_RCM and scenario.controller.name in ENGINE_LAWS
+            and scenario.features.set in ENGINE_FEATURES)
+
+
+def engine_arm(robot) -> E.Arm:
+    """The engine's arm from a :class:`~rcmbench.scene.robot.LaparoscopeRobot`: pinocchio's joints
+    (kind, axis, parent, placement, the base pose folded in) and the connector frame {b}."""
+    m = robot.model
+    joints = []
+    for j in range(1, m.njoints):
+        spec = E.JointSpec()
+        spec.kind = m.joints[j].shortname()
+        if "Unaligned" in spec.kind:
+            spec.axis = np.asarray(m.joints[j].extract().axis, dtype=float)
+        spec.parent = int(m.parents[j])
+        spec.placement = m.jointPlacements[j].homogeneous
+        joints.append(spec)
+    frame = m.frames[robot.fid_b]
+    return E.Arm(joints, int(frame.parentJoint), frame.placement.homogeneous)
+
+
+def engine_rcm(sim):
+    """The bundled RCM model of ``sim`` with its ``[rcm]`` options (SI)."""
+    cfg, o = sim.scenario.rcm, E.RcmOptions()
+    o.gain = float(sim.rcm.gain)
+    o.closed_loop, o.n_rcm, o.plane_rcm, o.const_lambda = bool(cfg.closed_loop), int(cfg.n_rcm), cfg.plane == "rcm", \
+        bool(cfg.const_lambda)
+    if cfg.model == "vfi":
+        o.r_max, o.eta, o.lambda_min, o.lambda_max = (float(x) for x in sim.rcm.parameters())
+    return E.rcm_model(cfg.model, o)
+
+
+def engine_features(sim):
+    """The bundled feature set of ``sim`` with its numbers (:meth:`FeatureSet.parameters`)."""
+    n, z_star, a_star, depth, scale, fx, fy, cx, cy = (float(x) for x in sim.features.parameters())
+    o = E.PolygonOptions()
+    o.z_star, o.a_star, o.depth_code, o.depth_scale = z_star, a_star, int(depth), scale
+    o.fx, o.fy, o.cx, o.cy = fx, fy, cx, cy
+    return E.feature_set(sim.scenario.features.set, o)
+
+
+def engine_plan(sim) -> E.Plan:
+    """The run's constants, as :class:`~rcmbench.sim.step.StepPlan` packs them for the numba step."""
+    p, r, c = E.Plan(), sim.robot, sim.camera
+    p.nq, p.nb, p.nx = r.nq, sim.nb, sim.rcm.extra_variables
+    p.L_rod, p.dt, p.posture_gain = r.L_rod, sim.scenario.dt, sim.posture_gain
+    p.L_bend = r.bending.L if r.bending is not None else 0.0
+    k = E.Intrinsics()
+    k.fx, k.fy, k.cx, k.cy, k.width, k.height = c.fx, c.fy, c.cx, c.cy, float(c.width), float(c.height)
+    p.camera = k
+    p.corners = sim.target.corners
+    p.u_min, p.u_max, p.udot_max = sim.u_min, sim.u_max, sim.udot_max
+    p.K_s, p.W_u, p.W_s, p.W_rcm = sim.K_s, sim.W_u, sim.W_s, sim.W_rcm
+    p.p_tro, p.p_tro_true = sim.rcm.p_tro, sim.p_tro
+    path = E.PathSpec()
+    path.kind = PATHS[sim.target.trajectory.code]
+    path.params = np.asarray(sim.target.trajectory.params, dtype=float)
+    p.path = path
+    step_time, s_step = (np.inf, sim.s_star) if sim.s_step is None else sim.s_step
+    p.step_time, p.s_star, p.s_step = float(step_time), sim.s_star, np.asarray(s_step, dtype=float)
+    p.q_mid = sim.q_mid
+    p.latency = int(sim.perturbation.latency_steps)
+    p.active = [int(i) for i in np.flatnonzero(sim.active)]
+    return p
+
+
+class EnginePlan:
+    """A run's engine step: :attr:`step` is one control step (the signature of ``StepPlan.step``)."""
+
+    guard = None  # every part is bundled: nothing of a plug-in to guard
+
+    def __init__(self, sim):
+        self.sim = sim
+        self.nq, self.nb, self.n_u, self.nf = sim.robot.nq, sim.nb, sim.n_u, sim.features.n
+        self.active = np.flatnonzero(sim.active)
+        self.stepper = E.Stepper(engine_arm(sim.robot), engine_plan(sim), engine_rcm(sim), engine_features(sim),
+                                 E.law(sim.scenario.controller.name))
+        self.step = self._step_function()
+
+    def reset(self) -> None:
+        """Empty the latency line."""
+        self.stepper.reset()
+
+    def probe(self) -> None:
+        """Nothing to probe: the bundled parts are the engine's."""
+
+    def _step_function(self):
+        sim, stepper = self.sim, self.stepper
+        sigma = sim.perturbation.image_noise_px
+        n_vertices = len(sim.target.corners)
+        no_noise = np.zeros((0, 2))
+        no_features = np.full(self.nf, np.nan)
+        python_path = sim.target.trajectory.code == PYTHON_PATH
+        no_target = np.zeros(3)
+        now = time.perf_counter_ns
+        plan = self
+
+        def control_step(u, t, s_prev, clock=None, row=None, k=0) -> EngineStep:
+            start = now() if clock is not None else 0
+            p_tar = sim.target.position(t) if python_path else no_target
+            noise = sim.pixel_noise(n_vertices) if sigma > 0.0 else no_noise
+            r = stepper.step(u, float(t), p_tar, noise, no_features if s_prev is None else s_prev, row, k)
+            st = EngineStep(plan, r, u)
+            if clock is not None:
+                ph = r.phase_ns
+                call = start
+                clock += (start, call + int(ph[0]), call + int(ph[1]))
+                if not st.behind:
+                    clock += (call + int(ph[2]), now())
+            return st
+
+        return control_step
+
+
+class EngineStep:
+    """One engine step's results, read as :class:`~rcmbench.sim.step.Step`'s."""
+
+    __slots__ = ("plan", "r", "u", "behind", "visible", "command", "result", "sigma_max", "finite", "lam_geo", "fault")
+
+    def __init__(self, plan: EnginePlan, r, u: np.ndarray):
+        self.plan, self.r, self.u = plan, r, u
+        self.behind, self.visible, self.sigma_max, self.finite = r.behind, r.visible, r.sigma_max, r.finite
+        self.lam_geo = r.lam_geo
+        self.fault = r.fault
+        self.command = self.result = None
+        if not self.behind and not self.fault:
+            self.command = r.u_dot
+            status = STATUS[r.status]
+            self.result = ControlResult(self.command, status, r.note)
+
+    @property
+    def s(self):
+        return None if self.behind else self.r.s
+
+    @property
+    def uv(self):
+        return None if self.behind else self.r.uv_meas
+
+    @property
+    def J_t(self):
+        return None if self.behind else self.r.J_t
+
+    @property
+    def p_tar(self):
+        return self.r.p_tar
+
+    @property
+    def verts(self):
+        return self.r.verts
+
+    @property
+    def Xc(self):
+        return self.r.Xc
+
+    @property
+    def kin(self) -> KinematicState:
+        s, p = self.r.scope, self.plan
+        return KinematicState(self.u[: p.nq], s.p_b, s.p_e, s.R, s.bJ, s.eJ, s.cJ, s.L_rod, s.p_c, s.R_c)
+
+    @property
+    def terms(self) -> RcmTerms:
+        t = self.r.terms
+        return RcmTerms(J=t.J, v_des=t.v, p_rcm=t.p_rcm, lam=float(t.lam))
+
+    @property
+    def problem(self) -> ControlProblem | None:
+        if self.behind:
+            return None
+        r, p = self.r, self.plan
+        sim, a = p.sim, p.active
+        return ControlProblem(r.J_t[:, a], r.sdot, r.terms.J[:, a], r.terms.v, r.lb[a], r.ub[a], sim.W_u[a], sim.W_s,
+                              sim.W_rcm, r.J_s, r.scope.bJ, sim.robot.L_rod, float(r.terms.lam), r.u_pref[a],
+                              bool(sim.rcm.inequality))
