@@ -179,6 +179,41 @@ def test_a_port_in_use_or_out_of_range_is_one_line_with_exit_2(tmp_path, command
     assert res.exit_code == 2 and "--port" in res.output
 
 
+@pytest.fixture(scope="module")
+def a_run(tmp_path_factory):
+    import rcmbench
+
+    return rcmbench.run("line_qp1_rcm2").write(tmp_path_factory.mktemp("run") / "run")
+
+
+def _serving_args(command, a_run, tmp_path):
+    return ([command] + ([str(a_run)] if command == "view" else ["--out", str(tmp_path / "rec")])
+            + ["--no-browser", "--port", "0"])
+
+
+@pytest.mark.parametrize("command", ["view", "play"])
+@pytest.mark.parametrize("host, word", [("999.1.1.1", "'999.1.1.1' is not an IP address"),
+                                        ("evil.example", "'evil.example' is not an IP address"),
+                                        ("192.0.2.1", "192.0.2.1 is not an address of this machine")])
+def test_a_bad_host_is_one_line_with_exit_2(a_run, tmp_path, command, host, word):
+    res = runner.invoke(app, _serving_args(command, a_run, tmp_path) + ["--host", host])
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert res.exit_code == 2 and len(lines) == 1 and lines[0].startswith("error: --host: ") and word in lines[0], res.output
+    assert "allowed: an IP address of this machine" in lines[0]
+
+
+@pytest.mark.parametrize("command", ["view", "play"])
+def test_no_way_to_isolate_the_viewer_is_one_line_naming_no_isolation(a_run, tmp_path, monkeypatch, command):
+    """No unshare on PATH (a machine without util-linux): refused before anything is served."""
+    (tmp_path / "bin").mkdir()
+    monkeypatch.setenv("PATH", str(tmp_path / "bin"))
+    res = runner.invoke(app, _serving_args(command, a_run, tmp_path))
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert res.exit_code == 2 and len(lines) == 1, res.output
+    assert lines[0].startswith("error: --isolation: ") and "unshare is not on PATH" in lines[0] and "--no-isolation" in lines[0]
+    assert not (tmp_path / "rec").exists()
+
+
 TINY_SWEEP = """name = "tiny"
 seed = 1
 repetitions = 1

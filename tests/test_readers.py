@@ -104,30 +104,36 @@ def test_a_folder_that_is_no_run_at_all_is_refused(tmp_path):
     assert res.exit_code == 2 and "run.json" in res.output
 
 
-def _get(port: int, host: str, **headers) -> int:
+def _get(port: int, host: str, path: str = "/", **headers) -> int:
     c = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
-    c.request("GET", "/", headers={"Host": host, **headers})
+    c.request("GET", path, headers={"Host": host, **headers})
     r = c.getresponse()
     r.read()
     return r.status
 
 
-def test_the_viewer_binds_the_loopback_address_only_and_refuses_a_foreign_host(folders):
+def test_the_viewer_binds_the_loopback_address_only_and_refuses_a_foreign_host_or_no_token(folders):
+    """In process (no namespace: see tests/viewer/test_isolation.py for the commands), the guard's checks."""
     from rcmbench.viewer.replay import Replay
 
     server = start_server(0)
     try:
         Replay(server, [folders["single"]])
         guard = guard_of(server)
-        assert server.get_host() == "127.0.0.1" and url_of(server) == f"http://127.0.0.1:{guard.port}/"
+        assert server.get_host() == "127.0.0.1" and url_of(server) == f"http://127.0.0.1:{guard.port}/?token={guard.token}"
+        assert len(guard.token) >= 40  # secrets.token_urlsafe(32)
+        with_token = f"/?token={guard.token}"
         for host in (f"127.0.0.1:{guard.port}", f"localhost:{guard.port}"):
-            assert _get(guard.port, host) == 200
+            assert _get(guard.port, host, with_token) == 200
         for host in ("evil.example", f"evil.example:{guard.port}", f"127.0.0.1:{guard.port + 1}", ""):
-            assert _get(guard.port, host) == 403  # a page that rebinds its DNS name to 127.0.0.1
+            assert _get(guard.port, host, with_token) == 403  # a page that rebinds its DNS name to 127.0.0.1
         ws = {"Connection": "Upgrade", "Upgrade": "websocket", "Sec-WebSocket-Version": "13",
               "Sec-WebSocket-Key": "dGhlIHNhbXBsZSBub25jZQ=="}
-        assert _get(guard.port, f"127.0.0.1:{guard.port}", Origin="http://evil.example", **ws) == 403  # another site's socket
-        assert len(guard.refused) == 5
+        own = f"127.0.0.1:{guard.port}"
+        assert _get(guard.port, own, with_token, Origin="http://evil.example", **ws) == 403  # another site's socket
+        assert _get(guard.port, own, "/", **ws) == 403  # no token
+        assert _get(guard.port, own, "/", Cookie=f"{guard.cookie}={guard.token}", **ws) == 101  # the page's cookie
+        assert len(guard.refused) == 6
     finally:
         stop_server(server)
 

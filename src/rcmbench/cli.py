@@ -879,14 +879,22 @@ def export_cmd(
                 progress.console.print(f"wrote {out} ({n} frames at {fps:g} fps)")
 
 
+HOST_HELP = "Address to serve on: 127.0.0.1, or another of this machine's (with a warning)."
+ISOLATION_HELP = ("Hide viser's internal port in a private network namespace (Linux user namespaces); "
+                  "--no-isolation serves without it, with a warning.")
+
+
 @app.command("view")
 def view_cmd(
     run_dirs: list[Path] = typer.Argument(..., metavar="RUN_DIR", help="Run folder(s); several are overlaid in their own colours."),
-    port: int = typer.Option(8765, min=0, max=65535, help="Port on 127.0.0.1 (0: any free port)."),
+    port: int = typer.Option(8765, min=0, max=65535, help="Port on --host (0: any free port)."),
+    host: str = typer.Option("127.0.0.1", "--host", help=HOST_HELP),
     browser: bool = typer.Option(True, "--browser/--no-browser", help="Open the default browser."),
     stride: int = typer.Option(1, min=1, help="Use every n-th step."),
     at: float = typer.Option(0.0, "--at", min=0.0, help="Open the timeline at this time [s] (viser's page cannot "
                                                            "read a #t= from its URL)."),
+    isolation: bool = typer.Option(True, "--isolation/--no-isolation", help=ISOLATION_HELP),
+    inner_fds: str = typer.Option(None, "--inner-fds", hidden=True),
 ) -> None:
     """Replay recorded runs in the browser: timeline, overlaid runs, camera image and plots (viser)."""
     from rcmbench.results import read_run
@@ -895,39 +903,82 @@ def view_cmd(
 
     for d in run_dirs:
         _checked(read_run, d)
-    _check_port(port)
-    server = start_server(port)
+    sock, link = _front_door(host, port, isolation, inner_fds, "replay", browser,
+                             ["view", "--host", host, "--stride", str(stride), "--at", repr(at), "--", *map(str, run_dirs)])
+    server = start_server(host=host, sock=sock)
     replay = Replay(server, run_dirs, stride=stride, at=at)
     try:
-        _serve(server, f"serving {len(run_dirs)} run(s) at {url_of(server)}  (Ctrl-C to stop)", browser)
+        _serve(server, f"serving {len(run_dirs)} run(s) at {url_of(server)}  (Ctrl-C to stop)", browser, link)
     finally:
         replay.close()
 
 
-def _check_port(port: int) -> None:
-    """--port can be served on 127.0.0.1, or the command stops with one line and exit code 2."""
-    from rcmbench.viewer.server import port_problem
+def _front_door(host: str, port: int, isolation: bool, inner_fds: str | None, what: str, browser: bool, argv: list[str]):
+    """The guard's listening socket and the link to the parent process (None: not isolated).
 
-    why = port_problem(port)
+    Run by the user: the socket on --host:--port (or one line and exit code 2); isolated (the default),
+    the command runs ``argv`` in a private network namespace and exits with its code here. Run as that
+    child (``--inner-fds``): the inherited socket and link."""
+    from rcmbench.viewer.isolation import inherited, run_isolated
+    from rcmbench.viewer.netns import isolation_problem
+
+    if inner_fds is not None:
+        try:
+            return inherited(inner_fds)
+        except ValueError as e:
+            _fail(f"--inner-fds: {e}; it is for rcmbench's own isolated server only")
+    sock = _listen(host, port)
+    why = isolation_problem() if isolation else None
     if why:
-        _fail(f"--port: {why}")
+        sock.close()
+        _fail(f"--isolation: viser's internal port cannot be hidden in a private network namespace: {why}; "
+              "allowed: fix that, or --no-isolation to serve without it (viser's port then answers any page on this machine)")
+    if host != "127.0.0.1":
+        _warn(f"--host {host}: anyone who can reach {host}:{sock.getsockname()[1]} and has the URL's token can drive the {what}")
+    if not isolation:
+        _warn("--no-isolation: viser's internal port on 127.0.0.1 answers any program or page on this machine, "
+              "with no Host, Origin or token check")
+        return sock, None
+    raise typer.Exit(code=run_isolated(argv, sock, browser))
 
 
-def _serve(server, line: str, browser: bool) -> None:
-    """Print ``line``, open the page if asked, and serve until Ctrl-C."""
-    import time
+def _warn(message: str) -> None:
+    err_console.print(Text.assemble(("warning:", "bold yellow"), f" {message}"), soft_wrap=True)
+
+
+def _listen(host: str, port: int):
+    """A socket listening on ``host:port``, or one line and exit code 2 naming --host or --port."""
+    import ipaddress
+
+    from rcmbench.viewer.server import listen_socket
+
+    allowed = "allowed: an IP address of this machine, e.g. 127.0.0.1 (the default), ::1 or 0.0.0.0"
+    try:
+        ipaddress.ip_address(host)
+    except ValueError:
+        _fail(f"--host: {host!r} is not an IP address; {allowed}")
+    try:
+        return listen_socket(host, port)
+    except OSError as e:
+        if e.errno == errno.EADDRNOTAVAIL:
+            _fail(f"--host: {host} is not an address of this machine; {allowed}")
+        _fail(f"--port: {host}:{port} cannot be served ({e.strerror or e}); choose another --port, or 0 for any free one")
+
+
+def _serve(server, line: str, browser: bool, link=None) -> None:
+    """Print ``line``, open the page if asked (in the isolated child: send its URL to the parent, which
+    opens it), and serve until Ctrl-C, SIGTERM or the parent's end."""
     import webbrowser
 
+    from rcmbench.viewer.isolation import serve_until_stopped
     from rcmbench.viewer.server import stop_server, url_of
 
     console.print(line)
-    if browser:
+    if link is not None:
+        link.sendall(url_of(server).encode() + b"\n")
+    elif browser:
         webbrowser.open(url_of(server))
-    try:
-        while True:
-            time.sleep(3600)
-    except KeyboardInterrupt:
-        stop_server(server)
+    serve_until_stopped(link, lambda: stop_server(server))
 
 
 def _play_scenario(scenario: str | None, robot: str | None):
@@ -953,10 +1004,13 @@ def play_cmd(
     scenario: str = typer.Argument(None, metavar="SCENARIO", help="Scenario to start from (bundled name or TOML file); default: the "
                                               "paper's line, RCM 2 with QP 1, on the calibrated paper scene."),
     robot: str = typer.Option(None, "--robot", help="Start on this bundled arm's paper scene (ur5, ur10, panda, xarm7)."),
-    port: int = typer.Option(8080, min=0, max=65535, help="Port on 127.0.0.1 (0: any free port)."),
+    port: int = typer.Option(8080, min=0, max=65535, help="Port on --host (0: any free port)."),
+    host: str = typer.Option("127.0.0.1", "--host", help=HOST_HELP),
     browser: bool = typer.Option(True, "--browser/--no-browser", help="Open the default browser."),
     out: Path = typer.Option(Path("playground"), "--out", help="Folder for saved recordings (run folders "
                                                                   "session-<UTC date-time>-<n>, or a name typed in the page)."),
+    isolation: bool = typer.Option(True, "--isolation/--no-isolation", help=ISOLATION_HELP),
+    inner_fds: str = typer.Option(None, "--inner-fds", hidden=True),
 ) -> None:
     """Drive a live simulation in the browser: drag the target, switch methods, perturb, record."""
     from rcmbench.viewer.playground import Playground
@@ -966,11 +1020,13 @@ def play_cmd(
         sc = _play_scenario(scenario, robot)
     except ConfigError as e:
         _fail_config(e)
-    _check_port(port)
+    argv = (["play", "--host", host, "--out", str(out)] + (["--robot", robot] if robot is not None else [])
+            + (["--", scenario] if scenario is not None else []))
+    sock, link = _front_door(host, port, isolation, inner_fds, "simulation", browser, argv)
     console.print("starting the simulation (the first run after an install compiles the control step, once) ...")
-    server = start_server(port)
+    server = start_server(host=host, sock=sock)
     Playground(server, sc, out=out)
-    _serve(server, f"playground at {url_of(server)}  (recordings go to {out}; Ctrl-C to stop)", browser)
+    _serve(server, f"playground at {url_of(server)}  (recordings go to {out}; Ctrl-C to stop)", browser, link)
 
 
 STORAGE_ERRNOS = {errno.ENOSPC: "the disk is full", errno.EFBIG: "a file is larger than allowed",

@@ -23,7 +23,7 @@ class Page:
     def __init__(self, server, timeout: float = 10.0):
         before = set(server.get_clients())
         g = guard_of(server)
-        self.ws = connect(f"ws://{g.host}:{g.port}/", subprotocols=[f"viser-v{viser.__version__}"], max_size=None,
+        self.ws = connect(f"ws://{g.host}:{g.port}/?token={g.token}", subprotocols=[f"viser-v{viser.__version__}"], max_size=None,
                           compression=None, open_timeout=timeout)
         self._drain = threading.Thread(target=self._read, daemon=True)  # the scene it is sent is not kept
         self._drain.start()

@@ -13,7 +13,7 @@ from rcmbench.viewer.offscreen import OffscreenScene
 from rcmbench.viewer.browser import Chromium
 from rcmbench.viewer.replay import Replay, export_html
 from rcmbench.viewer.scene import bend_segments
-from rcmbench.viewer.server import first_client, start_server, stop_server, url_of
+from rcmbench.viewer.server import first_client, guard_of, start_server, stop_server, url_of
 from tests.viewer.browsing import drawn, screenshot_when_drawn, wait_for
 
 
@@ -220,5 +220,30 @@ def test_a_nan_time_from_the_page_is_refused_in_the_page_and_play_goes_on(have_b
             while replay.t < 1.5 and time.monotonic() < end:
                 time.sleep(0.05)
             assert replay.playing and replay.t >= 1.5 and replay._thread.is_alive()
+    finally:
+        stop_server(server)
+
+
+def test_a_page_without_the_token_gets_no_websocket_and_the_token_page_gets_a_cookie(have_browser, runs):
+    """The bare URL is refused (no page, no client); the URL with the token connects, and leaves a cookie
+    with which the bare URL, and the page's WebSocket (viser's client drops the query), then work."""
+    server = start_server(0)
+    try:
+        Replay(server, runs[:1])
+        g = guard_of(server)
+        bare = f"http://127.0.0.1:{g.port}/"
+        with Chromium((1280, 800)) as b:
+            d = b.driver
+            d.get(bare)
+            assert "forbidden: no valid token" in d.execute_script("return document.body.innerText")
+            time.sleep(2.0)
+            assert not server.get_clients()
+            d.get(url_of(server))
+            first_client(server)
+            cookie = d.get_cookie(g.cookie)
+            assert cookie["value"] == g.token and cookie["httpOnly"] and cookie["sameSite"] == "Strict"
+            d.get(bare)
+            wait_for(d, "return document.body.innerText.includes('Timeline')")
+            assert "forbidden" not in d.execute_script("return document.body.innerText")
     finally:
         stop_server(server)
