@@ -51,11 +51,26 @@ def served_url(proc: subprocess.Popen, timeout: float = 120.0) -> str:
     raise AssertionError("did not serve in time")
 
 
-def stop(proc: subprocess.Popen) -> str:
-    """Ctrl-C the process; its stderr, once it and its child ended with exit code 0."""
-    proc.send_signal(signal.SIGINT)
+def gone(pid: int, timeout: float = 15.0) -> bool:
+    """Whether ``pid`` ended (reaped, or a zombie) within ``timeout`` [s]."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        try:
+            if Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z":
+                return True
+        except OSError:
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def stop(proc: subprocess.Popen, signum: int = signal.SIGINT) -> str:
+    """Ctrl-C (or ``signum``) the process; its stderr, once it and its child ended with exit code 0."""
+    pids = tree(proc.pid)
+    proc.send_signal(signum)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 0 and "Traceback" not in err, err
+    assert all(gone(p) for p in pids)
     return err
 
 
@@ -207,10 +222,7 @@ def test_the_child_stops_when_the_parent_dies(isolated, runs):
         assert child != proc.pid
         proc.kill()
         proc.wait(timeout=10)
-        end = time.monotonic() + 15
-        while Path(f"/proc/{child}").exists() and time.monotonic() < end:
-            time.sleep(0.1)
-        assert not Path(f"/proc/{child}").exists() or "Z" in Path(f"/proc/{child}/stat").read_text().rsplit(")", 1)[1][:3]
+        assert gone(child)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -226,7 +238,7 @@ def test_another_host_warns_and_asks_for_the_token_with_the_page_own_origin(isol
         assert request(port, ws, "/", upgrade=True) == 403  # a page of a rebound name has no token
         assert request(port, {**ws, "Origin": "http://evil.example"}, f"/?token={token}", upgrade=True) == 403
     finally:
-        err = stop(proc)
+        err = stop(proc, signal.SIGTERM)
     assert f"warning: --host 0.0.0.0: anyone who can reach 0.0.0.0:{port} and has the URL's token" in err
 
 

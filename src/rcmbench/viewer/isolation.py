@@ -23,7 +23,7 @@ from rcmbench.viewer.netns import UNSHARE, interfaces, loopback_up
 
 def run_isolated(argv: list[str], sock: socket.socket, browser: bool) -> int:
     """Run ``rcmbench ARGV`` (its command first) in a private network namespace, serving on ``sock``;
-    open its page in the browser when asked; the child's exit code."""
+    open its page in the browser when asked; the child's exit code (128 + N if signal N ended it, as a shell says)."""
     import webbrowser
 
     parent_end, child_end = socket.socketpair()
@@ -42,7 +42,8 @@ def run_isolated(argv: list[str], sock: socket.socket, browser: bool) -> int:
         url = _line(parent_end)
         if url and browser:
             webbrowser.open(url)
-        return proc.wait()
+        code = proc.wait()
+        return code if code >= 0 else 128 - code
     finally:
         for s, handler in before.items():
             signal.signal(s, handler)
