@@ -128,11 +128,14 @@ def test_an_edit_of_rcmbench_reaches_a_plugins_kernel_that_calls_it_in_the_next_
         "import numpy as np\nfrom rcmbench.jit import kernel\nfrom rcmbench.control.linalg import minus_weighted\n\n\n"
         "@kernel\ndef effort(x):\n    return minus_weighted(np.zeros(1), x, x)\n")
     env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT")}
-    env["PYTHONPATH"] = os.pathsep.join((str(site), str(plug)))
+    # the copy first, then this interpreter's path without the source tree; -S: no .pth files run, so the
+    # editable install's import hook (scikit-build-core's, which maps rcmbench to the source tree) stays out
+    source = str(PACKAGE.parent)
+    env["PYTHONPATH"] = os.pathsep.join([str(site), str(plug)] + [p for p in sys.path if p and p != source])
     code = "import numpy as np, my_plugin; print(my_plugin.effort(np.ones(1))[0])"
 
     def run() -> str:
-        return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+        return subprocess.run([sys.executable, "-S", "-c", code], env=env, capture_output=True, text=True,
                               check=True).stdout.strip()
 
     assert run() == "-2.0"  # f - 2 w u

@@ -2,4 +2,5 @@
 
 from rcmbench.cli import main
 
-main()
+if __name__ == "__main__":  # importing the module (the registry-wide tests do) runs nothing
+    main()
