@@ -56,6 +56,24 @@ def scenario_dict(rcm: dict | None = None, controller: str = "qp1", features: st
     return d
 
 
+def valid_pairs(controllers=None) -> list[tuple[str, str]]:
+    """Every (RCM variant label, controller name) pair a scenario accepts, over ``controllers`` (names;
+    default: every registered controller)."""
+    from rcmbench.config import ConfigError
+    from rcmbench.registry import CONTROLLERS
+    from rcmbench.variants import RCM_VARIANTS
+
+    out = []
+    for label, rcm in RCM_VARIANTS.items():
+        for name in CONTROLLERS if controllers is None else controllers:
+            try:
+                validate_scenario(scenario_dict(rcm=rcm, controller=name))
+            except ConfigError:
+                continue
+            out.append((label, name))
+    return out
+
+
 def make_sim(**kw) -> Simulation:
     return Simulation(validate_scenario(scenario_dict(**kw)))
 

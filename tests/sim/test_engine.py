@@ -5,31 +5,19 @@ step: the numba path stays until the engine reproduces every bundled pair; docs/
 import numpy as np
 import pytest
 
-from rcmbench.config import ConfigError, load_scene, resolve_scene_path, validate_scenario
+from rcmbench.config import load_scene, resolve_scene_path, validate_scenario
 from rcmbench.registry import CONTROLLERS
 from rcmbench.sim.engine_step import ENGINE_LAWS, EnginePlan, engine_runs
 from rcmbench.sim.simulator import Simulation
 from rcmbench.sim.trace import trace_columns
 from rcmbench.variants import RCM_VARIANTS
-from tests.conftest import LINE, scenario_dict
+from tests.conftest import LINE, scenario_dict, valid_pairs
 
 # Round-off between Eigen's SVD and products and LAPACK's and BLAS's, integrated over a run. Measured
 # over every case below: at most 4.4e-7 in the runs whose QPs switch active sets (the VFI with QP 2 and
 # QP 3; QP 3 on the flexible scope and on the Panda), under 1e-10 in every other. A difference past
 # 1e-6 (mm, px, rad, deg) is a different step, not round-off.
 ATOL, RTOL = 1e-6, 1e-9
-
-
-def _pairs():
-    out = []
-    for label, rcm in RCM_VARIANTS.items():
-        for name in sorted(ENGINE_LAWS & set(CONTROLLERS)):
-            try:
-                validate_scenario(scenario_dict(rcm=rcm, controller=name))
-            except ConfigError:
-                continue
-            out.append((label, name))
-    return out
 
 
 def _assert_same(d):
@@ -46,7 +34,7 @@ def _assert_same(d):
     np.testing.assert_allclose(rb.sigma_max, ra.sigma_max, rtol=1e-9)
 
 
-@pytest.mark.parametrize("label, name", _pairs())
+@pytest.mark.parametrize("label, name", valid_pairs(sorted(ENGINE_LAWS & set(CONTROLLERS))))
 def test_every_bundled_pair_gives_the_numba_steps_trace(label, name):
     _assert_same(scenario_dict(rcm=RCM_VARIANTS[label], controller=name, trajectory=LINE, T=3.0))
 

@@ -5,7 +5,7 @@ from types import FunctionType
 import numpy as np
 import pytest
 
-from rcmbench.config import ConfigError, validate_scenario
+from rcmbench.config import validate_scenario
 from rcmbench.control.fallback import deferred_form
 from rcmbench.control.laws import LAWS
 from rcmbench.control.rows import form_for
@@ -14,19 +14,7 @@ from rcmbench.rcm.kernels import TERMS
 from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS
 from rcmbench.sim.simulator import Simulation
 from rcmbench.variants import RCM_VARIANTS
-from tests.conftest import LINE, scenario_dict
-
-
-def _pairs():
-    out = []
-    for label, rcm in RCM_VARIANTS.items():
-        for name in CONTROLLERS:
-            try:
-                validate_scenario(scenario_dict(rcm=rcm, controller=name))
-            except ConfigError:
-                continue
-            out.append((label, name))
-    return out
+from tests.conftest import LINE, scenario_dict, valid_pairs
 
 
 def _runs(d):
@@ -49,7 +37,7 @@ def _assert_same(d):
     np.testing.assert_allclose(ra.sigma_max, rb.sigma_max, rtol=1e-9)
 
 
-@pytest.mark.parametrize("label, name", _pairs())
+@pytest.mark.parametrize("label, name", valid_pairs())
 def test_every_pair_gives_the_same_trace_compiled_or_not(label, name):
     _assert_same(scenario_dict(rcm=RCM_VARIANTS[label], controller=name, trajectory=LINE, T=3.0))
 
