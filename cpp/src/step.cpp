@@ -198,8 +198,7 @@ const StepResult& Stepper::step(const Vec& u, double t, const Vec3& p_tar, const
   r.finite = r.u_dot.allFinite() && r.s.allFinite();
   if (k > 0) {
     record_pose(row, k, t, u);
-    record_command(row);
-    row[layout_.sigma_min] = sv.size() ? sv(sv.size() - 1) : NaN;
+    record_command(row, sv);
   }
   return r;
 }
@@ -228,7 +227,7 @@ void Stepper::record_pose(double* row, long k, double t, const Vec& u) {
   put(row, L.verts, r_.verts.data(), r_.verts.size(), M_TO_MM);
 }
 
-void Stepper::record_command(double* row) {
+void Stepper::record_command(double* row, const Vec& sv) {
   const TraceLayout& L = layout_;
   put(row, L.dq, r_.u_dot.data(), L.nt);
   if (r_.u_dot.size() > L.nt) row[L.dlam] = r_.u_dot(L.nt);
@@ -237,6 +236,7 @@ void Stepper::record_command(double* row) {
   row[L.visible] = r_.visible ? 1.0 : 0.0;
   row[L.solver_ok] = r_.status == SolveStatus::ok ? 1.0 : 0.0;
   row[L.solve_us] = r_.solve_us;
+  row[L.sigma_min] = sv.size() ? sv(sv.size() - 1) : NaN;
 }
 
 }  // namespace rcmbench

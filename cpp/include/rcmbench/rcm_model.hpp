@@ -50,6 +50,14 @@ class RcmModel {
   virtual bool inequality() const { return false; }
 };
 
+// The trocar's projection onto the shaft axis: lambda = z_b'(p_tro - p_b) / L_rod and the point
+// p_b + lambda L_rod z_b [m] (RCM 2's RCM point, and where the models without one measure the error)
+struct ShaftPoint {
+  double lambda;
+  Vec3 p;
+};
+ShaftPoint trocar_on_shaft(const ScopeState& scope, const Vec3& p_tro);
+
 // A bundled model by its [rcm] model name (rcm1, rcm2, rcm3, vfi, none); an unknown name throws
 std::unique_ptr<RcmModel> make_rcm_model(const std::string& name, const RcmOptions& options);
 

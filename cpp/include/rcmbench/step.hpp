@@ -81,7 +81,7 @@ class Stepper {
 
  private:
   void record_pose(double* row, long k, double t, const Vec& u);
-  void record_command(double* row);
+  void record_command(double* row, const Vec& sv);  // sv: singular values of [J_t; J_rcm]
   std::pair<Vec, Mat> delayed(const Vec& s, const Mat& J_s);
 
   Arm arm_;

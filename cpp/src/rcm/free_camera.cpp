@@ -4,10 +4,10 @@ namespace rcmbench {
 
 RcmTerms FreeCamera::terms(const RcmInput& in) const {
   const ScopeState& s = *in.scope;
-  const Vec3 z_b = s.R.col(2);
+  const ShaftPoint rcm = trocar_on_shaft(s, in.p_tro);
   RcmTerms out;
-  out.lambda = z_b.dot(in.p_tro - s.p_b) / s.L_rod;
-  out.p_rcm = s.p_b + out.lambda * s.L_rod * z_b;
+  out.lambda = rcm.lambda;
+  out.p_rcm = rcm.p;
   out.J.resize(0, s.bJ.cols());
   out.v.resize(0);
   return out;

@@ -4,11 +4,11 @@ namespace rcmbench {
 
 RcmTerms ShaftProjection::terms(const RcmInput& in) const {
   const ScopeState& s = *in.scope;
-  const Vec3 z_b = s.R.col(2);
+  const ShaftPoint rcm = trocar_on_shaft(s, in.p_tro);
   RcmTerms out;
-  out.lambda = z_b.dot(in.p_tro - s.p_b) / s.L_rod;
+  out.lambda = rcm.lambda;
+  out.p_rcm = rcm.p;
   const double L_out = out.lambda * s.L_rod;
-  out.p_rcm = s.p_b + L_out * z_b;
   Eigen::Matrix<double, 3, 6, Eigen::RowMajor> A = Eigen::Matrix<double, 3, 6, Eigen::RowMajor>::Zero();
   A(0, 1) = L_out;  // [[rcm_p_b]x, I_3] with rcm_p_b = (0, 0, -L_out)
   A(1, 0) = -L_out;

@@ -105,7 +105,7 @@ class EnginePlan:
 
     def __init__(self, sim):
         self.sim = sim
-        self.nq, self.nb, self.n_u, self.nf = sim.robot.nq, sim.nb, sim.n_u, sim.features.n
+        self.nq = sim.robot.nq
         self.active = np.flatnonzero(sim.active)
         self.stepper = E.Stepper(engine_arm(sim.robot), engine_plan(sim), engine_rcm(sim), engine_features(sim),
                                  E.law(sim.scenario.controller.name))
@@ -123,7 +123,7 @@ class EnginePlan:
         sigma = sim.perturbation.image_noise_px
         n_vertices = len(sim.target.corners)
         no_noise = np.zeros((0, 2))
-        no_features = np.full(self.nf, np.nan)
+        no_features = np.full(sim.features.n, np.nan)
         python_path = sim.target.trajectory.code == PYTHON_PATH
         no_target = np.zeros(3)
         now = time.perf_counter_ns
@@ -135,12 +135,11 @@ class EnginePlan:
             noise = sim.pixel_noise(n_vertices) if sigma > 0.0 else no_noise
             r = stepper.step(u, float(t), p_tar, noise, no_features if s_prev is None else s_prev, row, k)
             st = EngineStep(plan, r, u)
-            if clock is not None:
+            if clock is not None:  # the engine's phase stamps, from the call's start
                 ph = r.phase_ns
-                call = start
-                clock += (start, call + int(ph[0]), call + int(ph[1]))
+                clock += (start, start + int(ph[0]), start + int(ph[1]))
                 if not st.behind:
-                    clock += (call + int(ph[2]), now())
+                    clock += (start + int(ph[2]), now())
             return st
 
         return control_step

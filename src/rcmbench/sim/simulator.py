@@ -155,12 +155,9 @@ class Simulation:
         if self.engine == "cpp":
             from rcmbench.sim.engine_step import EnginePlan, engine_runs
 
-            if not engine_runs(sc):  # a plug-in part: the numba step runs it (the engine's trampolines are not wired yet)
-                self.engine = "numba"
-        if self.engine == "cpp":
-            self.plan = EnginePlan(self)
-        else:
-            self.plan = StepPlan(self, compiled)
+            # a plug-in part: the numba step runs it (the engine's trampolines are not wired yet)
+            self.engine = "cpp" if engine_runs(sc) else "numba"
+        self.plan = EnginePlan(self) if self.engine == "cpp" else StepPlan(self, compiled)
         self.control_step = self.plan.step  # one control step (:mod:`rcmbench.sim.step`)
         self.reset()
 
