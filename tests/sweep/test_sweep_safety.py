@@ -17,7 +17,7 @@ from rcmbench.cli import app
 from rcmbench.sweep.execute import SchedulerError, run_one
 from rcmbench.sweep.pipeline import SweepFolderError, run_sweep, sweep_lock
 from rcmbench.sweep.spec import PairSpec, SweepConfig, expand, sweep_hash
-from tests.sweep.processes import all_gone
+from tests.processes import all_gone
 
 runner = CliRunner()
 ROOT = Path(__file__).resolve().parents[2]

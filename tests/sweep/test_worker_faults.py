@@ -18,25 +18,11 @@ import pytest
 
 from rcmbench.sweep.execute import PoolRunner, execute, load_records
 from rcmbench.sweep.spec import RunSpec
-from tests.sweep.processes import all_gone
+from tests.processes import all_gone, children
 
 ROOT = Path(__file__).resolve().parents[2]
 BOUND_S = 240  # one command, kills included: far above its run time, a bound on a hang (not a speed figure)
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="finds the workers in /proc")
-
-
-def children(pid: int) -> list[int]:
-    """The live child processes of ``pid`` (from /proc)."""
-    out = []
-    for p in Path("/proc").iterdir():
-        if p.name.isdigit():
-            try:
-                stat = (p / "stat").read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(stat[1]) == pid and stat[0] != "Z":
-                out.append(int(p.name))
-    return out
 
 
 def kill_one(pid: int, rng: random.Random) -> bool:

@@ -19,6 +19,7 @@ import viser
 from websockets.sync.client import connect
 
 from rcmbench.viewer.netns import isolation_problem
+from tests.processes import all_gone, tree
 
 ROOT = Path(__file__).parents[2]
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "src"), str(ROOT), os.environ.get("PYTHONPATH", "")])}
@@ -51,44 +52,14 @@ def served_url(proc: subprocess.Popen, timeout: float = 120.0) -> str:
     raise AssertionError("did not serve in time")
 
 
-def gone(pid: int, timeout: float = 15.0) -> bool:
-    """Whether ``pid`` ended (reaped, or a zombie) within ``timeout`` [s]."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        try:
-            if Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z":
-                return True
-        except OSError:
-            return True
-        time.sleep(0.1)
-    return False
-
-
 def stop(proc: subprocess.Popen, signum: int = signal.SIGINT) -> str:
     """Ctrl-C (or ``signum``) the process; its stderr, once it and its child ended with exit code 0."""
     pids = tree(proc.pid)
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 0 and "Traceback" not in err, err
-    assert all(gone(p) for p in pids)
+    assert all_gone(pids, within_s=15.0)
     return err
-
-
-def tree(pid: int) -> list[int]:
-    """``pid`` and its descendants."""
-    parents = {}
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                parents[int(d.name)] = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            except (OSError, IndexError, ValueError):
-                continue
-    out, todo = [], [pid]
-    while todo:
-        p = todo.pop()
-        out.append(p)
-        todo += [c for c, pp in parents.items() if pp == p]
-    return out
 
 
 def sockets(pid: int) -> set[int]:
@@ -222,7 +193,7 @@ def test_the_child_stops_when_the_parent_dies(isolated, runs):
         assert child != proc.pid
         proc.kill()
         proc.wait(timeout=10)
-        assert gone(child)
+        assert all_gone([child], within_s=15.0)
     finally:
         if proc.poll() is None:
             proc.kill()
