@@ -3,6 +3,7 @@
 #include <nanobind/eigen/dense.h>
 #include <nanobind/stl/shared_ptr.h>
 #include <nanobind/stl/string.h>
+#include <nanobind/stl/vector.h>
 #include <nanobind/trampoline.h>
 
 #include "bindings.hpp"
@@ -49,10 +50,13 @@ void bind_parts(nb::module_& m) {
   nb::class_<Law, PyLaw>(m, "Law", "A controller law: Problem -> LawResult")
       .def(nb::init<>())
       .def("solve", &Law::solve, nb::arg("problem"));
-  m.def("rcm_model", [](const std::string& name, const RcmOptions& o) { return std::shared_ptr<RcmModel>(make_rcm_model(name, o)); },
-        nb::arg("name"), nb::arg("options"), "A bundled RCM model by name (rcm1, rcm2, rcm3, vfi, none)");
-  m.def("feature_set", [](const std::string& name, const PolygonOptions& o) { return std::shared_ptr<FeatureSet>(make_feature_set(name, o)); },
-        nb::arg("name"), nb::arg("options"), "A bundled feature set by name (4dof, 2dof)");
-  m.def("law", [](const std::string& name) { return std::shared_ptr<Law>(make_law(name)); }, nb::arg("name"),
-        "A bundled law by controller name (pi1, pi2, qp1, qp2, qp3, ik)");
+  m.def("rcm_model", [](const std::string& name, const RcmOptions& o) { return std::shared_ptr<RcmModel>(rcm_models().make(name, o)); },
+        nb::arg("name"), nb::arg("options"), "A bundled RCM model by name (rcm_model_names())");
+  m.def("feature_set", [](const std::string& name, const PolygonOptions& o) { return std::shared_ptr<FeatureSet>(feature_sets().make(name, o)); },
+        nb::arg("name"), nb::arg("options"), "A bundled feature set by name (feature_set_names())");
+  m.def("law", [](const std::string& name) { return std::shared_ptr<Law>(laws().make(name)); }, nb::arg("name"),
+        "A bundled law by controller name (law_names())");
+  m.def("rcm_model_names", [] { return rcm_models().names(); });
+  m.def("feature_set_names", [] { return feature_sets().names(); });
+  m.def("law_names", [] { return laws().names(); });
 }

@@ -7,7 +7,7 @@ import pytest
 
 from rcmbench.config import load_scene, resolve_scene_path, validate_scenario
 from rcmbench.registry import CONTROLLERS
-from rcmbench.sim.engine_step import ENGINE_LAWS, EnginePlan, engine_runs
+from rcmbench.sim.engine_step import ENGINE_FEATURES, ENGINE_LAWS, ENGINE_RCM, EnginePlan, engine_runs
 from rcmbench.sim.simulator import Simulation
 from rcmbench.sim.trace import trace_columns
 from rcmbench.variants import RCM_VARIANTS
@@ -82,10 +82,19 @@ def test_the_engines_trace_columns_are_the_trace_format():
         assert _engine.trace_columns(nt, nf) == trace_columns(nt, nf)
 
 
+def test_the_engine_has_every_bundled_part_and_no_other():
+    from rcmbench.registry import FEATURE_SETS, RCM_MODELS
+
+    assert ENGINE_RCM == set(RCM_MODELS.bundled)
+    assert ENGINE_LAWS == set(CONTROLLERS.bundled)
+    assert ENGINE_FEATURES == set(FEATURE_SETS.bundled)
+
+
 @pytest.mark.parametrize("what, name", [("rcm_model", "rcm9"), ("law", "qp9"), ("feature_set", "5dof")])
 def test_an_unknown_part_is_refused_by_name(what, name):
     from rcmbench import _engine
 
     args = {"rcm_model": (name, _engine.RcmOptions()), "law": (name,), "feature_set": (name, _engine.PolygonOptions())}
-    with pytest.raises(ValueError, match=f"unknown .*'{name}'"):
+    bundled = ", ".join(getattr(_engine, f"{what}_names")())
+    with pytest.raises(ValueError, match=f"unknown .*'{name}'; bundled: {bundled}$"):
         getattr(_engine, what)(*args[what])

@@ -7,6 +7,7 @@
 #include <memory>
 #include <string>
 
+#include "rcmbench/registry.hpp"
 #include "rcmbench/types.hpp"
 
 namespace rcmbench {
@@ -42,7 +43,7 @@ struct PolygonOptions {
   double fx = 0, fy = 0, cx = 0, cy = 0;
 };
 
-// A bundled feature set by name (4dof, 2dof); an unknown name throws
-std::unique_ptr<FeatureSet> make_feature_set(const std::string& name, const PolygonOptions& options);
+// The bundled feature sets by name (4dof, 2dof)
+const Registry<FeatureSet, PolygonOptions>& feature_sets();
 
 }  // namespace rcmbench

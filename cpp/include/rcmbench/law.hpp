@@ -6,6 +6,7 @@
 #include <memory>
 #include <string>
 
+#include "rcmbench/registry.hpp"
 #include "rcmbench/types.hpp"
 
 namespace rcmbench {
@@ -39,7 +40,7 @@ class Law {
   virtual LawResult solve(const Problem& p) const = 0;
 };
 
-// A bundled law by its controller name (pi1, pi2, qp1, qp2, qp3, ik); an unknown name throws
-std::unique_ptr<Law> make_law(const std::string& name);
+// The bundled laws by their controller names (pi1, pi2, qp1, qp2, qp3, ik)
+const Registry<Law>& laws();
 
 }  // namespace rcmbench

@@ -7,6 +7,7 @@
 #include <memory>
 #include <string>
 
+#include "rcmbench/registry.hpp"
 #include "rcmbench/scope.hpp"
 #include "rcmbench/types.hpp"
 
@@ -58,7 +59,7 @@ struct ShaftPoint {
 };
 ShaftPoint trocar_on_shaft(const ScopeState& scope, const Vec3& p_tro);
 
-// A bundled model by its [rcm] model name (rcm1, rcm2, rcm3, vfi, none); an unknown name throws
-std::unique_ptr<RcmModel> make_rcm_model(const std::string& name, const RcmOptions& options);
+// The bundled models by their [rcm] model names (rcm1, rcm2, rcm3, vfi, none)
+const Registry<RcmModel, RcmOptions>& rcm_models();
 
 }  // namespace rcmbench

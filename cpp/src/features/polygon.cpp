@@ -94,13 +94,16 @@ class Polygon : public FeatureSet {
 
 }  // namespace
 
-std::unique_ptr<FeatureSet> make_feature_set(const std::string& name, const PolygonOptions& options) {
-  if (name == "4dof" || name == "2dof") {
-    PolygonOptions o = options;
-    o.n_features = name == "4dof" ? 4 : 2;
-    return std::make_unique<Polygon>(o);
-  }
-  throw std::invalid_argument("engine: unknown feature set '" + name + "'; bundled: 4dof, 2dof");
+template <int N>
+static std::unique_ptr<FeatureSet> polygon(const PolygonOptions& options) {
+  PolygonOptions o = options;
+  o.n_features = N;
+  return std::make_unique<Polygon>(o);
+}
+
+const Registry<FeatureSet, PolygonOptions>& feature_sets() {
+  static const Registry<FeatureSet, PolygonOptions> r("feature set", {{"4dof", polygon<4>}, {"2dof", polygon<2>}});
+  return r;
 }
 
 }  // namespace rcmbench

@@ -21,9 +21,10 @@ from rcmbench.rcm.base import RcmTerms
 from rcmbench.scene.state import KinematicState
 from rcmbench.scene.target import FIGURE_EIGHT, HELIX, LINE, PYTHON_PATH, STATIC
 
-ENGINE_RCM = frozenset({"rcm1", "rcm2", "rcm3", "vfi", "none"})
-ENGINE_LAWS = frozenset({"pi1", "pi2", "qp1", "qp2", "qp3", "ik"})
-ENGINE_FEATURES = frozenset({"4dof", "2dof"})
+# the parts the engine has, by the names the registries give them (its own tables)
+ENGINE_RCM = frozenset(E.rcm_model_names())
+ENGINE_LAWS = frozenset(E.law_names())
+ENGINE_FEATURES = frozenset(E.feature_set_names())
 PATHS = {PYTHON_PATH: E.PathKind.python, STATIC: E.PathKind.stationary, LINE: E.PathKind.line, HELIX: E.PathKind.helix,
          FIGURE_EIGHT: E.PathKind.figure_eight}
 STATUS = {E.SolveStatus.ok: SolveStatus.OK, E.SolveStatus.fallback: SolveStatus.FALLBACK,
