@@ -7,7 +7,8 @@ import pytest
 
 from rcmbench.config import load_scene, resolve_scene_path, validate_scenario
 from rcmbench.registry import CONTROLLERS
-from rcmbench.sim.engine_step import ENGINE_FEATURES, ENGINE_LAWS, ENGINE_RCM, EnginePlan, engine_runs
+from rcmbench.sim.engine_parts import ENGINE_FEATURES, ENGINE_LAWS, ENGINE_RCM
+from rcmbench.sim.engine_step import EnginePlan
 from rcmbench.sim.simulator import Simulation
 from rcmbench.sim.trace import trace_columns
 from rcmbench.variants import RCM_VARIANTS
@@ -22,7 +23,6 @@ ATOL, RTOL = 1e-6, 1e-9
 
 def _assert_same(d):
     sc = validate_scenario(d)
-    assert engine_runs(sc)
     a, b = Simulation(sc, engine="numba"), Simulation(sc, engine="cpp")
     assert isinstance(b.plan, EnginePlan)
     (ta, xa, ra), (tb, xb, rb) = a.run(), b.run()

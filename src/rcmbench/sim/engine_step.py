@@ -19,22 +19,13 @@ from rcmbench import _engine as E
 from rcmbench.control.base import ControlProblem, ControlResult, SolveStatus
 from rcmbench.rcm.base import RcmTerms
 from rcmbench.scene.state import KinematicState
+from rcmbench.sim.engine_parts import engine_parts
 from rcmbench.scene.target import FIGURE_EIGHT, HELIX, LINE, PYTHON_PATH, STATIC
 
-# the parts the engine has, by the names the registries give them (its own tables)
-ENGINE_RCM = frozenset(E.rcm_model_names())
-ENGINE_LAWS = frozenset(E.law_names())
-ENGINE_FEATURES = frozenset(E.feature_set_names())
 PATHS = {PYTHON_PATH: E.PathKind.python, STATIC: E.PathKind.stationary, LINE: E.PathKind.line, HELIX: E.PathKind.helix,
          FIGURE_EIGHT: E.PathKind.figure_eight}
 STATUS = {E.SolveStatus.ok: SolveStatus.OK, E.SolveStatus.fallback: SolveStatus.FALLBACK,
           E.SolveStatus.failed: SolveStatus.FAILED}
-
-
-def engine_runs(scenario) -> bool:
-    """Whether the engine has every part of ``scenario`` (the bundled ones; plug-ins not yet)."""
-    return (scenario.rcm.model in ENGINE_RCM and scenario.controller.name in ENGINE_LAWS
-            and scenario.features.set in ENGINE_FEATURES)
 
 
 def engine_arm(robot) -> E.Arm:
@@ -54,24 +45,24 @@ def engine_arm(robot) -> E.Arm:
     return E.Arm(joints, int(frame.parentJoint), frame.placement.homogeneous)
 
 
-def engine_rcm(sim):
-    """The bundled RCM model of ``sim`` with its ``[rcm]`` options (SI)."""
+def rcm_options(sim) -> E.RcmOptions:
+    """A bundled RCM model's ``[rcm]`` options (SI)."""
     cfg, o = sim.scenario.rcm, E.RcmOptions()
     o.gain = float(sim.rcm.gain)
     o.closed_loop, o.n_rcm, o.plane_rcm, o.const_lambda = bool(cfg.closed_loop), int(cfg.n_rcm), cfg.plane == "rcm", \
         bool(cfg.const_lambda)
     if cfg.model == "vfi":
         o.r_max, o.eta, o.lambda_min, o.lambda_max = (float(x) for x in sim.rcm.parameters())
-    return E.rcm_model(cfg.model, o)
+    return o
 
 
-def engine_features(sim):
-    """The bundled feature set of ``sim`` with its numbers (:meth:`FeatureSet.parameters`)."""
+def feature_options(sim) -> E.PolygonOptions:
+    """A bundled feature set's numbers (:meth:`~rcmbench.vision.features.FeatureSet.parameters`)."""
     n, z_star, a_star, depth, scale, fx, fy, cx, cy = (float(x) for x in sim.features.parameters())
     o = E.PolygonOptions()
     o.z_star, o.a_star, o.depth_code, o.depth_scale = z_star, a_star, int(depth), scale
     o.fx, o.fy, o.cx, o.cy = fx, fy, cx, cy
-    return E.feature_set(sim.scenario.features.set, o)
+    return o
 
 
 def engine_plan(sim) -> E.Plan:
@@ -102,14 +93,14 @@ def engine_plan(sim) -> E.Plan:
 class EnginePlan:
     """A run's engine step: :attr:`step` is one control step (the signature of ``StepPlan.step``)."""
 
-    guard = None  # every part is bundled: nothing of a plug-in to guard
+    guard = None  # a plug-in part checks itself at every call (:mod:`rcmbench.sim.engine_parts`)
 
     def __init__(self, sim):
         self.sim = sim
         self.nq = sim.robot.nq
         self.active = np.flatnonzero(sim.active)
-        self.stepper = E.Stepper(engine_arm(sim.robot), engine_plan(sim), engine_rcm(sim), engine_features(sim),
-                                 E.law(sim.scenario.controller.name))
+        rcm, features, law, self.contracts = engine_parts(sim, rcm_options(sim), feature_options(sim))
+        self.stepper = E.Stepper(engine_arm(sim.robot), engine_plan(sim), rcm, features, law)
         self.step = self._step_function()
 
     def reset(self) -> None:

@@ -153,11 +153,11 @@ class Simulation:
         if self.engine not in ("numba", "cpp"):
             raise ValueError(f"engine '{self.engine}' is not one of: numba, cpp")
         if self.engine == "cpp":
-            from rcmbench.sim.engine_step import EnginePlan, engine_runs
+            from rcmbench.sim.engine_step import EnginePlan
 
-            # a plug-in part: the numba step runs it (the engine's trampolines are not wired yet)
-            self.engine = "cpp" if engine_runs(sc) else "numba"
-        self.plan = EnginePlan(self) if self.engine == "cpp" else StepPlan(self, compiled)
+            self.plan = EnginePlan(self)
+        else:
+            self.plan = StepPlan(self, compiled)
         self.control_step = self.plan.step  # one control step (:mod:`rcmbench.sim.step`)
         self.reset()
 

@@ -1,0 +1,171 @@
+"""A run's parts as the engine's parts: the bundled ones by name, a Python one as a subclass of the
+engine's interface (``rcmbench._engine.RcmModel``, ``Law``, ``FeatureSet``: nanobind trampolines), so
+the one C++ step (:class:`rcmbench._engine.Stepper`) calls it as it calls its own.
+
+A Python part is its class's function in the calling convention of its interface
+(:class:`~rcmbench.rcm.base.RcmModel`'s ``terms``, :class:`~rcmbench.control.base.Controller`'s
+``law``, :class:`~rcmbench.vision.features.FeatureSet`'s ``features``). Each adapter reads the
+engine's record (``RcmInput``, ``Problem``, ``FeatureInput``), calls the function with its fields in
+the interface's order and units, and returns the engine's record (``RcmTerms``, ``LawResult``,
+``FeatureValues``). A plug-in's function is checked at every call against its
+:class:`~rcmbench.sim.plugin_guard.Contract`: one that raises, returns the wrong count, type or shape,
+or non-finite numbers raises :class:`~rcmbench.sim.plugin_guard.PluginFault` out of the engine's
+step, and the simulator ends the run as ``plugin_error`` with the part named.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rcmbench import _engine as E
+from rcmbench.control.base import SolveStatus
+from rcmbench.control.rows import form_for
+from rcmbench.sim.plugin_guard import FLOAT, INT, Contract, PluginFault, one_line
+
+ENGINE_RCM = frozenset(E.rcm_model_names())
+ENGINE_LAWS = frozenset(E.law_names())
+ENGINE_FEATURES = frozenset(E.feature_set_names())
+ENGINE_STATUS = {SolveStatus.OK: E.SolveStatus.ok, SolveStatus.FALLBACK: E.SolveStatus.fallback,
+                 SolveStatus.FAILED: E.SolveStatus.failed}
+
+
+def _array(a) -> np.ndarray:
+    """A record's field as the interface passes arrays: a writeable C-ordered float64 copy."""
+    return np.array(a, dtype=float, order="C")
+
+
+def checked(fn, contract: Contract | None):
+    """``fn`` whose every call is checked against ``contract`` (None: a bundled function, unchecked)."""
+    if contract is None:
+        return fn
+
+    def call(*args):
+        try:
+            out = fn(*args)
+        except PluginFault:
+            raise
+        except Exception as e:
+            raise PluginFault(f"{contract.owner} {contract.role} raised {one_line(e)}") from None
+        return contract.check(out)
+
+    return call
+
+
+def owner(kind: str, name: str, part) -> str:
+    """How a fault names a part: ``controller 'dls' (module.Class)``."""
+    cls = type(part)
+    return f"{kind} '{name}' ({cls.__module__}.{cls.__qualname__})"
+
+
+class PythonRcmModel(E.RcmModel):
+    """An RCM model's ``terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lambda_3, p_tro, params) -> (J_rcm,
+    v_rcm,des, p_rcm, lambda)`` (SI) as the engine's ``RcmModel``."""
+
+    def __init__(self, model, fn, n_rows: int):
+        super().__init__()
+        self.fn, self.n_rows = fn, int(n_rows)
+        self.n_extra, self.is_inequality = int(model.extra_variables), bool(model.inequality)
+        self.params = np.asarray(model.parameters(), dtype=float)
+
+    def terms(self, inp):
+        s = inp.scope
+        J, v, p_rcm, lam = self.fn(_array(s.p_b), _array(s.p_e), _array(s.R), _array(s.bJ), _array(s.eJ),
+                                   float(s.L_rod), float(inp.lambda3), _array(inp.p_tro), self.params)
+        return E.RcmTerms(_array(J), _array(v), _array(p_rcm), float(lam))
+
+    def rows(self):
+        return self.n_rows
+
+    def extra_variables(self):
+        return self.n_extra
+
+    def inequality(self):
+        return self.is_inequality
+
+
+class PythonFeatureSet(E.FeatureSet):
+    """A feature set's ``features(Xc, uv, s_prev, params, cJ_c) -> (s, J_s, J_t)`` as the engine's
+    ``FeatureSet``."""
+
+    def __init__(self, features, fn):
+        super().__init__()
+        self.fn, self.n = fn, int(features.n)
+        self.params = np.asarray(features.parameters(), dtype=float)
+
+    def features(self, inp):
+        s, J_s, J_t = self.fn(_array(inp.Xc), _array(inp.uv), _array(inp.s_prev), self.params, _array(inp.cJ))
+        return E.FeatureValues(_array(s), _array(J_s), _array(J_t))
+
+    def size(self):
+        return self.n
+
+
+class PythonLaw(E.Law):
+    """A controller's ``law(J_t, J_rcm, s_dot_des, v_rcm,des, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod,
+    lambda, u_pref, rcm_inequality) -> (u_dot, exitflag, fallback code, fallback flag)``, its codes
+    read by the controller's ``result``, as the engine's ``Law``."""
+
+    def __init__(self, controller, fn, name: str | None = None):
+        """``name``: how a fault names a plug-in controller (None: a bundled one, unchecked)."""
+        super().__init__()
+        self.controller, self.fn, self.name = controller, fn, name
+
+    def solve(self, p):
+        a = _array
+        out = self.fn(a(p.J_t), a(p.J_rcm), a(p.sdot), a(p.v_rcm), a(p.lb), a(p.ub), a(p.W_u), a(p.W_s), a(p.W_rcm),
+                      a(p.J_s), a(p.bJ), float(p.L_rod), float(p.lam), a(p.u_pref), bool(p.rcm_inequality))
+        try:
+            res = self.controller.result(*out)
+            return E.LawResult(_array(res.u_dot), ENGINE_STATUS[res.status], str(res.note))
+        except Exception as e:
+            if self.name is None:
+                raise
+            raise PluginFault(f"{self.name} result raised {one_line(e)}") from None
+
+
+def contracts(sim, plugins: set[str]) -> dict[str, Contract]:
+    """The contracts of ``sim``'s parts in ``plugins`` (roles: terms, law, features): what each must
+    return, with this run's shapes."""
+    sc = sim.scenario
+    nq, nb, nx, nf = sim.robot.nq, sim.nb, sim.rcm.extra_variables, sim.features.n
+    n_rcm, n_active = sim.W_rcm.size, int(np.count_nonzero(sim.active))
+    outputs = {
+        "terms": (("J_rcm", (n_rcm, nq + nx)), ("v_rcm,des", (n_rcm,)), ("p_rcm", (3,)), ("lambda", FLOAT)),
+        "law": (("u_dot", (n_active,)), ("exitflag", INT), ("fallback code", INT), ("fallback flag", INT)),
+        "features": (("s", (nf,)), ("J_s", (nf, 6)), ("J_t", (nf, nq + nb))),
+    }
+    owners = {"terms": owner("RCM model", sc.rcm.model, sim.rcm), "law": owner("controller", sc.controller.name,
+                                                                                sim.controller),
+              "features": owner("feature set", sc.features.set, sim.features)}
+    labels = {"features": (("s", tuple(sim.features.names)),)}
+    return {role: Contract(role, owners[role], outputs[role], labels.get(role, ())) for role in plugins}
+
+
+def engine_parts(sim, rcm_options, feature_options) -> tuple:
+    """``(rcm, features, law, contracts)``: ``sim``'s three parts as the engine's, the bundled ones by
+    name (``rcm_options``, ``feature_options``: their engine options), a plug-in's (or a bundled name's
+    subclass) through its adapter, checked at every call; ``contracts`` by role for those."""
+    sc = sim.scenario
+    python = set()
+    if not (sc.rcm.model in ENGINE_RCM and _bundled(sim.rcm)):
+        python.add("terms")
+    if not (sc.controller.name in ENGINE_LAWS and _bundled(sim.controller)):
+        python.add("law")
+    if not (sc.features.set in ENGINE_FEATURES and _bundled(sim.features)):
+        python.add("features")
+    found = contracts(sim, python)
+    rcm = (PythonRcmModel(sim.rcm, checked(type(sim.rcm).terms, found["terms"]), sim.W_rcm.size) if "terms" in python
+           else E.rcm_model(sc.rcm.model, rcm_options))
+    features = (PythonFeatureSet(sim.features, checked(type(sim.features).features, found["features"]))
+                if "features" in python else E.feature_set(sc.features.set, feature_options))
+    if "law" in python:
+        fn = form_for(type(sim.controller).law, bool(sim.rcm.inequality))
+        law = PythonLaw(sim.controller, checked(fn, found["law"]), found["law"].owner)
+    else:
+        law = E.law(sc.controller.name)
+    return rcm, features, law, found
+
+
+def _bundled(part) -> bool:
+    """Whether ``part``'s class is rcmbench's own (a plug-in may subclass a bundled class)."""
+    return type(part).__module__.split(".")[0] == "rcmbench"
