@@ -40,4 +40,10 @@ target_compile_options(rcmbench_engine PRIVATE -Wall -Wextra -Wno-unused-paramet
 file(GLOB BINDING_SOURCES CONFIGURE_DEPENDS cpp/bindings/*.cpp)
 nanobind_add_module(_engine NB_STATIC ${BINDING_SOURCES})
 target_link_libraries(_engine PRIVATE rcmbench_engine)
+# what built it, for run.json's versions (rcmbench._engine.build_info)
+string(TOUPPER "${CMAKE_BUILD_TYPE}" build_type)
+target_compile_definitions(_engine PRIVATE RCMBENCH_BUILD_TYPE="${CMAKE_BUILD_TYPE}"
+                           RCMBENCH_CXX_FLAGS="${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${build_type}}"
+                           RCMBENCH_CXX_COMPILER="${CMAKE_CXX_COMPILER_ID} ${CMAKE_CXX_COMPILER_VERSION}"
+                           RCMBENCH_DAQP_VERSION="${DAQP_VERSION}")
 install(TARGETS _engine LIBRARY DESTINATION rcmbench)

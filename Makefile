@@ -47,13 +47,10 @@ calibrate: $(STAMP)
 browser:
 	$(HEARTBEAT) "the browser tests' chromium (Debian's, once)" -- .ci/install-browser
 
-# the suite on TEST_WORKERS processes (pytest-xdist; a test file stays on one worker, its fixtures built once),
-# after every bundled pair's control step is compiled once on as many processes (cached: seconds when nothing changed)
+# the suite on TEST_WORKERS processes (pytest-xdist; a test file stays on one worker, its fixtures built once)
 TEST_WORKERS ?= 2
 
 test: $(STAMP) $(PLUGIN) browser
-	@echo "compiling every bundled pair's control step (first time: about 1.5-4 min; then seconds)"
-	$(HEARTBEAT) "compiling the control steps" -- $(BIN)/rcmbench compile --jobs $(TEST_WORKERS)
 	@echo "running the test suite on $(TEST_WORKERS) processes (about 3-6 min)"
 	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
@@ -70,7 +67,6 @@ test-wheel: $(STAMP) browser
 	$(WHEEL_VENV)/bin/python -m pip install --quiet -c constraints.txt "$$(ls build/dist/rcmbench-*.whl)[test,bench,dask,video,search]"
 	$(WHEEL_VENV)/bin/python -m pip install --quiet --no-deps build/dist/rcmbench_example_plugin-*.whl
 	$(WHEEL_VENV)/bin/python -c "import rcmbench; assert 'site-packages' in rcmbench.__file__, rcmbench.__file__; print('testing', rcmbench.__file__)"
-	$(HEARTBEAT) "compiling the control steps" -- $(WHEEL_VENV)/bin/rcmbench compile --jobs $(TEST_WORKERS)
 	$(WHEEL_VENV)/bin/python -m pytest -q -p no:cacheprovider -n $(TEST_WORKERS) --dist loadfile
 
 clean:

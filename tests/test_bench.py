@@ -57,13 +57,3 @@ def test_profile_option_prints_a_profile():
     assert "control_step" in res.output and "tottime" in res.output
     bad = CliRunner().invoke(app, ["bench", "--profile", "RCM 9/qp1"])
     assert bad.exit_code == 2
-
-
-def test_the_bench_times_the_kernel_a_run_compiled():
-    # the timed states have the run's own array types: timing compiles no second step kernel
-    _, _, d = next(p for p in pair_scenarios() if p[:2] == ("RCM 2", "qp1"))
-    sim = Simulation(validate_scenario(d))
-    states = visited_states(sim)  # runs the scenario first
-    ran = set(sim.plan.kernel.signatures)
-    time_steps(sim, states, steps=5, warmup=0)
-    assert set(sim.plan.kernel.signatures) == ran

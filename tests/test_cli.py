@@ -15,8 +15,10 @@ def test_run_writes_trace_and_json_and_prints_the_summary(tmp_path):
     assert (tmp_path / "trace.parquet").exists()
     info = json.loads((tmp_path / "run.json").read_text())
     assert info["controller"]["name"] == "qp1" and info["termination"]["reason"] == "completed"
-    v = info["versions"]  # the compiler stack and the CPU that computed the run (results differ by round-off only)
-    assert v["numba"] and v["llvmlite"] and v["compiler"]["llvm"].count(".") == 2 and v["compiler"]["numba_cpu_name"]
+    v = info["versions"]  # what built the engine and the CPU that computed the run (results differ by round-off only)
+    e = v["compiler"]["engine"]
+    assert e["build_type"] and e["cxx_compiler"] and e["pinocchio"].count(".") == 2 and e["daqp"] and e["eigen"]
+    assert "-march" not in e["cxx_flags"] and "fast-math" not in e["cxx_flags"]
     assert "blas" in v["compiler"]["scipy_blas"].lower() and v["cpu"]["machine"] and v["cpu"]["model"]
 
 

@@ -235,17 +235,15 @@ def test_any_attribute_values_are_accepted_or_refused_with_a_plugin_error(kind, 
         assert isinstance(cls.label, str) and cls.label.strip()
 
 
-def test_compile_bench_and_the_playground_plan_around_unusable_plugins(installed):
-    """``rcmbench compile`` and ``bench`` enumerate every pair, the playground every controller it
-    offers: the unusable plug-ins are left out or refused with why, the usable one (``fine``) kept."""
-    script = ("from rcmbench.bench import pair_scenarios\nfrom rcmbench.precompile import compiled_pairs\n"
+def test_bench_and_the_playground_plan_around_unusable_plugins(installed):
+    """``rcmbench bench`` enumerates every pair, the playground every controller it offers: the
+    unusable plug-ins are left out or refused with why, the usable one (``fine``) kept."""
+    script = ("from rcmbench.bench import pair_scenarios\n"
               "from rcmbench.viewer.playground import refusals\n"
-              "print('COMPILE', len(compiled_pairs()))\n"
               "print('BENCH', sorted({c for _, c, _ in pair_scenarios()}))\n"
               "for name, why in refusals('rcm2').items():\n    print('PLAY', name, ' '.join(why.split()))\n")
     res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=installed[1], timeout=300)
     assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr
-    assert "COMPILE" in res.stdout
     bench = next(line for line in res.stdout.splitlines() if line.startswith("BENCH"))
     assert "'fine'" in bench and "'qp3'" in bench
     broken = {n: v[2] for n, v in {**IMPORTS, **ATTRIBUTES}.items() if v[0] == "controller"}

@@ -1,8 +1,9 @@
 """A broken plug-in part ends its run, never the process: a controller law, an RCM model's terms or a
 feature set's features (registered from a module) that raises, returns None, an int, the wrong count,
 the wrong shape or NaN ends the run with ``plugin_error`` and a detail naming the plug-in and what it
-should have returned. A compiled plug-in law of the wrong shape ended the process with SIGABRT; it
-ends its run too, whether the Python probe or the compiled step's own check sees it."""
+should have returned. The engine calls each plug-in part through its adapter (a subclass of the
+engine's interface, rcmbench.sim.engine_parts), which checks every call: a law of the wrong shape
+(one that once ended the process with SIGABRT, compiled) ends its run too, at whichever step."""
 
 import os
 import subprocess
@@ -24,7 +25,6 @@ import numpy as np
 
 from rcmbench.control.base import Controller
 from rcmbench.control.pseudoinverse import StackedPseudoinverse
-from rcmbench.jit import kernel
 from rcmbench.rcm.shaft_projection import ShaftProjectionRcm, shaft_projection_terms
 from rcmbench.vision.features import Features4Dof, polygon_feature_set
 
@@ -71,26 +71,32 @@ for _f in FAULTS:
     globals()["Law_" + _f], globals()["Model_" + _f], globals()["Features_" + _f] = make(_f)
 
 
-@kernel
+STEPS = [0]
+
+
 def wide_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
-    """u_dot of 100 entries too many (compiled: written past the workspace, it aborted the process)."""
-    return np.zeros(W_u.size + 100), 0, -1, 0
+    """PI 1's command for 5 steps, then one of 100 entries too many (compiled, written past the
+    workspace, this aborted the process)."""
+    STEPS[0] += 1
+    out = pi1_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq)
+    return (np.zeros(W_u.size + 100),) + tuple(out[1:]) if STEPS[0] > 5 else out
 
 
 class WideLaw(Controller):
-    label = "wide (compiled)"
+    label = "wide after 5 steps"
     law = staticmethod(wide_law)
 
 
-@kernel
-def pi1_again(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
-    """PI 1's law, compiled as a plug-in's."""
-    return pi1_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq)
+def late_nan_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, params):
+    """RCM 2's terms for 3 steps, then NaN rows."""
+    STEPS[0] += 1
+    J, v, p, lam = shaft_projection_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, params)
+    return (J * np.nan if STEPS[0] > 3 else J), v, p, lam
 
 
-class Pi1Again(Controller):
-    label = "PI 1 (compiled plug-in)"
-    law = staticmethod(pi1_again)
+class LateNan(ShaftProjectionRcm):
+    label = "NaN after 3 steps"
+    terms = staticmethod(late_nan_terms)
 '''
 
 FAULTS = ("raises", "none", "int", "count", "shape", "nan")
@@ -142,8 +148,8 @@ def test_a_broken_plugin_part_ends_its_run_naming_it(plugin, part, fault):
 
 @pytest.mark.parametrize("part", ["law", "terms", "features"])
 def test_a_sound_plugin_part_runs_checked_as_the_bundled_one(plugin, part):
-    """The checks change nothing of a sound part: the bundled one, wrapped in a plug-in's module,
-    runs checked at every step by Python, to the compiled run's trace within round-off."""
+    """The checks change nothing of a sound part: the bundled one's Python form, wrapped in a
+    plug-in's module, runs checked at every step, to the engine's own part's trace within round-off."""
     import numpy as np
 
     bundled = {"law": scenario_dict(controller="pi1", T=1.0), "terms": scenario_dict(T=1.0),
@@ -158,49 +164,38 @@ def test_a_sound_plugin_part_runs_checked_as_the_bundled_one(plugin, part):
     np.testing.assert_allclose(a.to_numpy(float), b.to_numpy(float), rtol=1e-9, atol=1e-9)
 
 
-def test_the_probe_of_a_sound_compiled_plugin_part_leaves_the_trace_as_it_was(plugin, monkeypatch):
-    """The Python probe's step is not kept: the same trace as the compiled step alone, bit for bit."""
-    from rcmbench.config import validate_scenario
-    from rcmbench.sim.simulator import Simulation
-    from rcmbench.sim.step import StepPlan
-
-    CONTROLLERS["pi1_again"] = "brokenparts:Pi1Again"
-    try:
-        sc = scenario_dict(controller="pi1_again", T=1.0, perturbation={"image_noise_px": 0.5, "latency_steps": 2})
-        plan = Simulation(validate_scenario(sc)).plan
-        assert plan.guard and plan.one_kernel  # checked, and compiled as one kernel: the probe runs
-        probed = rcmbench.run(sc)
-        monkeypatch.setattr(StepPlan, "probe", lambda self: None)
-        alone = rcmbench.run(sc)
-    finally:
-        del CONTROLLERS["pi1_again"]
-    assert probed.termination == alone.termination and probed.termination.reason == "completed"
-    assert probed.trace.drop(columns=["solve_us"]).equals(alone.trace.drop(columns=["solve_us"]))
-
-
-@pytest.mark.parametrize("probe", [True, False])
-def test_a_compiled_plugin_law_of_the_wrong_shape_ends_its_run_not_the_process(plugin, tmp_path, probe):
-    """In a process of its own (an abort would end the test's). Without the Python probe, the compiled
-    step's shape check ends the run (the probe is what normally sees it first)."""
+def test_a_plugin_law_of_the_wrong_shape_mid_run_ends_its_run_not_the_process(plugin, tmp_path):
+    """In a process of its own (an abort would end the test's): the sixth step's law returns 106
+    entries; the run ends there, naming the plug-in and the shape it should have returned."""
     script = textwrap.dedent(f"""
         import sys
         sys.path[:0] = [{str(plugin)!r}, {str(ROOT)!r}]
         import rcmbench
         from rcmbench.registry import CONTROLLERS
-        from rcmbench.sim.step import StepPlan
         from tests.conftest import scenario_dict
-        if not {probe!r}:
-            StepPlan.probe = lambda self: None
         CONTROLLERS["wide"] = "brokenparts:WideLaw"
         t = rcmbench.run(scenario_dict(controller="wide", T=1.0)).termination
-        print(t.reason, "|", t.detail)
+        print(t.reason, "|", t.t, "|", t.detail)
     """)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "src"), str(ROOT)])}
     p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600, env=env)
     assert p.returncode == 0, (p.returncode, p.stderr[-2000:])
-    assert p.stdout.startswith("plugin_error | controller 'wide' (brokenparts.WideLaw) law returned "), p.stdout
-    assert "u_dot: 6 finite floats" in p.stdout, p.stdout
-    assert ("array of shape (106,)" in p.stdout) == probe, p.stdout
+    assert p.stdout.startswith("plugin_error | 0.5 | controller 'wide' (brokenparts.WideLaw) law returned "), p.stdout
+    assert "u_dot: 6 finite floats" in p.stdout and "array of shape (106,)" in p.stdout, p.stdout
+
+
+def test_a_plugin_part_that_turns_nan_mid_run_ends_as_a_plugin_error(plugin):
+    """Every call is checked, not the first one only: NaN rows at the fourth step are the plug-in's fault."""
+    import brokenparts
+
+    brokenparts.STEPS[0] = 0
+    RCM_MODELS["late_nan"] = "brokenparts:LateNan"
+    try:
+        t = rcmbench.run(scenario_dict(rcm={"model": "late_nan", "n_rcm": 2, "closed_loop": True}, T=1.0)).termination
+    finally:
+        del RCM_MODELS["late_nan"]
+    assert t.reason == "plugin_error" and t.t == pytest.approx(0.3), t
+    assert t.detail.startswith("RCM model 'late_nan' (brokenparts.LateNan) terms returned non-finite J_rcm"), t.detail
 
 
 def test_the_cli_reports_a_broken_plugin_run_without_a_traceback(plugin, tmp_path):

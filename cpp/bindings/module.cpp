@@ -1,3 +1,8 @@
+#include <Eigen/Core>
+#include <pinocchio/config.hpp>
+#include <nanobind/stl/string.h>
+#include <string>
+
 #include "bindings.hpp"
 
 NB_MODULE(_engine, m) {
@@ -5,4 +10,13 @@ NB_MODULE(_engine, m) {
   bind_records(m);
   bind_parts(m);
   bind_stepper(m);
+  nb::dict info;  // what built this module (run.json's versions)
+  info["build_type"] = RCMBENCH_BUILD_TYPE;
+  info["cxx_flags"] = RCMBENCH_CXX_FLAGS;
+  info["cxx_compiler"] = RCMBENCH_CXX_COMPILER;
+  info["eigen"] = std::to_string(EIGEN_WORLD_VERSION) + "." + std::to_string(EIGEN_MAJOR_VERSION) + "." +
+                  std::to_string(EIGEN_MINOR_VERSION);
+  info["pinocchio"] = PINOCCHIO_VERSION;
+  info["daqp"] = RCMBENCH_DAQP_VERSION;
+  m.attr("build_info") = info;
 }

@@ -2,6 +2,7 @@
 // and the bundled parts by name.
 #include <nanobind/eigen/dense.h>
 #include <nanobind/stl/shared_ptr.h>
+#include <nanobind/stl/pair.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 #include <nanobind/trampoline.h>
@@ -9,6 +10,7 @@
 #include "bindings.hpp"
 #include "rcmbench/feature_set.hpp"
 #include "rcmbench/law.hpp"
+#include "rcmbench/qp.hpp"
 #include "rcmbench/rcm_model.hpp"
 
 using namespace rcmbench;
@@ -56,6 +58,11 @@ void bind_parts(nb::module_& m) {
         nb::arg("name"), nb::arg("options"), "A bundled feature set by name (feature_set_names())");
   m.def("law", [](const std::string& name) { return std::shared_ptr<Law>(laws().make(name)); }, nb::arg("name"),
         "A bundled law by controller name (law_names())");
+  m.def("solve_qp", [](const Mat& H2, const Vec& f, const Mat& A, const Vec& upper, const Vec& lower, int m_eq) {
+        QpSolution r = solve_qp(H2, f, A, upper, lower, m_eq);
+        return std::make_pair(r.x, r.exitflag);
+      }, nb::arg("H2"), nb::arg("f"), nb::arg("A"), nb::arg("upper"), nb::arg("lower"), nb::arg("m_eq"),
+      "daqp_quadprog on min 1/2 x'H2 x + f'x (the engine's QP solve): (x, exitflag); x NaN unless optimal");
   m.def("rcm_model_names", [] { return rcm_models().names(); });
   m.def("feature_set_names", [] { return feature_sets().names(); });
   m.def("law_names", [] { return laws().names(); });

@@ -153,13 +153,13 @@ def json_safe(obj):
 
 
 def versions() -> dict:
-    """The software and machine a run was computed with: package versions, the compiler stack of the
-    control step (numba, llvmlite, LLVM and the CPU it compiles for), numpy's and scipy's BLAS, and the CPU.
+    """The software and machine a run was computed with: package versions, what built the step engine
+    (compiler, flags, Eigen, pinocchio and daqp versions), numpy's and scipy's BLAS, and the CPU.
 
     Results differ between CPUs only by round-off (docs/decisions.md, "Reference tolerances"); this
     says which CPU and kernels gave a run's."""
     out = {"python": platform.python_version()}
-    for pkg in ("rcmbench", "pin", "example-robot-data", "daqp", "numpy", "scipy", "pandas", "numba", "llvmlite"):
+    for pkg in ("rcmbench", "pin", "example-robot-data", "daqp", "numpy", "scipy", "pandas", "nanobind"):
         try:
             out[pkg] = version(pkg)
         except Exception:  # pragma: no cover - not installed as a distribution
@@ -170,19 +170,13 @@ def versions() -> dict:
 
 
 def compiler_stack() -> dict:
-    """What compiled the step: LLVM's version and the CPU name numba compiles for, the interpreter's C compiler,
-    and the BLAS numpy and scipy call (numba's linear algebra is scipy's)."""
+    """What compiled the step: the engine's build (its compiler, build type and flags, the Eigen,
+    pinocchio and daqp it was built with), the interpreter's C compiler, and the BLAS numpy and scipy call."""
     import numpy as np
 
-    out: dict = {"python_c_compiler": platform.python_compiler()}
-    try:
-        import llvmlite.binding as llvm
-        import numba
+    from rcmbench import _engine
 
-        out["llvm"] = ".".join(map(str, llvm.llvm_version_info))
-        out["numba_cpu_name"] = numba.config.CPU_NAME or llvm.get_host_cpu_name()
-    except Exception as e:  # pragma: no cover - numba missing or broken: say so, do not fail the run
-        out["llvm"] = f"unavailable ({type(e).__name__})"
+    out: dict = {"python_c_compiler": platform.python_compiler(), "engine": dict(_engine.build_info)}
     for name, module in (("numpy", np), ("scipy", None)):
         try:
             if module is None:

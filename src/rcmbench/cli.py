@@ -104,9 +104,8 @@ def _progress(unit: str = "steps") -> Progress:
 def _run_with_progress(scenario, progress: Progress, label: str):
     from rcmbench.api import run
 
-    # until the first step is done: the first run after an install (or a kernel change) compiles here; the
-    # bar's clock runs meanwhile, and the line stays short enough for 80 columns
-    task = progress.add_task(f"{label}: compiling or loading the step", total=None)
+    # until the first step is done (building the run: the arm, the engine's parts)
+    task = progress.add_task(f"{label}: starting", total=None)
 
     def tick(k: int, K: int) -> None:
         progress.update(task, completed=k, total=K, description=label)
@@ -318,7 +317,7 @@ def reproduce_cmd(
     total = sum(len(c.scenarios) for c in cases) * (arms + (1 if scope == "flexible" else 0))
     total += study_size() if robot in ("ur5", "all") else 0
     with _progress("runs") as progress:
-        task = progress.add_task("reproduce: compiling or loading the steps", total=total)
+        task = progress.add_task("reproduce: starting", total=total)
 
         def tick(name: str) -> None:  # after each run, whatever its outcome
             progress.update(task, advance=1, description=f"reproduce ({name})")
@@ -550,28 +549,6 @@ def _by_arm_and_controller(pairs: list[dict]) -> dict[tuple[str, str], list[dict
     for p in pairs:
         out.setdefault((p["robot"], p["controller"]), []).append(p)
     return out
-
-
-@app.command("compile")
-def compile_cmd(
-    jobs: int = typer.Option(max(1, os.cpu_count() or 1), min=1, max=64,
-                             help="Processes compiling at once (after the first step, compiled here)."),
-    fallbacks: bool = typer.Option(False, "--fallbacks", help="Also each QP law's step with its fallback (QP 1, "
-                                   "QP 2), which a run compiles at its first infeasible QP otherwise."),
-) -> None:
-    """Compile the control step of every bundled (RCM model, controller) pair ahead of its first run.
-
-    Each run compiles its pair's step on first use and caches it; this does all of them once, in
-    parallel, so later runs (a sweep, the matrix, the test suite) start at once. A QP law's step
-    leaves out its fallback until a step of the run needs it; --fallbacks compiles that step too."""
-    from rcmbench.precompile import compile_pairs
-
-    with _progress("steps compiled") as progress:
-        task = progress.add_task("compile", total=None)
-        t0 = time.perf_counter()
-        done = compile_pairs(jobs, progress=lambda k, K: progress.update(task, completed=k, total=K), fallbacks=fallbacks)
-    console.print(f"{len(done)} compiled steps ready in the kernel cache ({time.perf_counter() - t0:.1f} s with {jobs} "
-                  f"process(es); slowest {max((s for _, s in done), default=0.0):.1f} s)")
 
 
 def _sweep_progress(unit: str = "runs"):
@@ -1023,7 +1000,7 @@ def play_cmd(
     argv = (["play", "--host", host, "--out", str(out)] + (["--robot", robot] if robot is not None else [])
             + (["--", scenario] if scenario is not None else []))
     sock, link = _front_door(host, port, isolation, inner_fds, "simulation", browser, argv)
-    console.print("starting the simulation (the first run after an install compiles the control step, once) ...")
+    console.print("starting the simulation ...")
     server = start_server(host=host, sock=sock)
     Playground(server, sc, out=out)
     _serve(server, f"playground at {url_of(server)}  (recordings go to {out}; Ctrl-C to stop)", browser, link)

@@ -2,7 +2,8 @@
 
 Until the one step path (issue 13) the flexible scope, latency and any part without a compiled
 kernel ran through a second implementation of the step (``Simulation.object_step``). These runs
-were recorded with it, at the commit before it was removed:
+were recorded with it, at the commit before it was removed, and remade by the C++ engine when the
+numba step left (issue 32; docs/performance.md, "The C++ engine"):
     .venv/bin/python tests/data/make_path_reference.py
 ``tests/sim/test_reference.py`` checks the one step path against them within the same physical
 tolerances as the paper's cases.

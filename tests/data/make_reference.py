@@ -1,6 +1,8 @@
-"""Write tests/data/reference_traces.parquet: traces of the paper's cases before the performance work.
+"""Write tests/data/reference_traces.parquet: traces of the paper's cases, made by the C++ engine.
 
-Run once, at the commit before the control step was optimised (see docs/performance.md):
+First made before the performance work by the Python step, then by the numba step, and remade by the
+engine when the numba step left (issue 32; the engine's largest difference from the numba references,
+per column, is in docs/performance.md, "The C++ engine"):
     .venv/bin/python tests/data/make_reference.py
 The test tests/sim/test_reference.py then checks every later version against it, column by column
 within physical tolerances (1e-9 mm, 1e-9 rad, 1e-6 px, ...).

@@ -167,19 +167,22 @@ def test_target_leaving_the_view_stops_the_run_with_its_reason():
 
 
 def test_non_finite_command_stops_the_run_instead_of_raising(monkeypatch):
+    """A command that turns NaN at the fourth step (a controller's ``result``, outside its law's
+    contract) ends the run as ``non_finite``, naming the entries."""
     from rcmbench.control.pseudoinverse import StackedPseudoinverse
+    from rcmbench.registry import CONTROLLERS
 
     calls = {"n": 0}
-    original = StackedPseudoinverse.result  # both step paths turn the law's output into a result here
 
-    def poisoned(self, *law_output):
-        calls["n"] += 1
-        res = original(self, *law_output)
-        if calls["n"] == 4:
-            res.u_dot = res.u_dot * np.nan
-        return res
+    class Poisoned(StackedPseudoinverse):
+        def result(self, *law_output):
+            calls["n"] += 1
+            res = super().result(*law_output)
+            if calls["n"] == 4:
+                res.u_dot = res.u_dot * np.nan
+            return res
 
-    monkeypatch.setattr(StackedPseudoinverse, "result", poisoned)
+    monkeypatch.setitem(CONTROLLERS, "pi1", Poisoned)
     r = rcmbench.run(scenario_dict(controller="pi1", trajectory=LINE))
     assert r.termination.reason == "non_finite"
     assert r.termination.t == pytest.approx(0.3)

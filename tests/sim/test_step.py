@@ -1,172 +1,168 @@
-"""The one step path: compiled per pair, or run by Python around its parts, with the same results."""
+"""The engine's step (cpp/src/step.cpp) against the Python forms of its parts, called one by one.
 
-from types import FunctionType
+Each bundled part has a Python form (rcm/, control/, vision/, scene/: plain numpy, daqp's Python
+API for the QPs): an independent implementation of the same equations. At sampled states of every
+bundled pair, on the UR5, the Panda and the flexible scope (free and locked bending), the engine's
+kinematics, RCM terms, view, features, control problem and command equal the Python forms' within
+round-off of a different order of operations (Eigen's products and SVD against BLAS's and LAPACK's).
+"""
 
 import numpy as np
 import pytest
 
-from rcmbench.config import validate_scenario
-from rcmbench.control.fallback import deferred_form
-from rcmbench.control.laws import LAWS
-from rcmbench.control.rows import form_for
-from rcmbench.jit import Kernel, _names
-from rcmbench.rcm.kernels import TERMS
+from rcmbench.config import load_scene, resolve_scene_path, validate_scenario
+from rcmbench.control.base import ControlProblem, SolveStatus
 from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS
 from rcmbench.sim.simulator import Simulation
 from rcmbench.variants import RCM_VARIANTS
 from tests.conftest import LINE, scenario_dict, valid_pairs
 
-
-def _runs(d):
-    a = Simulation(validate_scenario(d))
-    b = Simulation(validate_scenario(d), compiled=False)
-    compiled = all(isinstance(f, Kernel) for f in (type(a.rcm).terms, type(a.controller).law, type(a.features).features))
-    assert isinstance(a.plan.kernel, FunctionType) is not compiled and isinstance(b.plan.kernel, FunctionType)
-    (ta, xa, ra), (tb, xb, rb) = a.run(), b.run()
-    return ta, xa, ra, tb, xb, rb
+# Round-off of another order of operations, in SI (m, rad, 1/s) and the features' units. A command
+# from a pseudoinverse of a near-singular stack amplifies it by the stack's condition number (up to
+# ~1e5 here): RTOL on the command scales with its size.
+ATOL, RTOL = 1e-10, 1e-7
 
 
-def _assert_same(d):
-    ta, xa, ra, tb, xb, rb = _runs(d)
-    fa, fb = ta.frame().drop(columns="solve_us"), tb.frame().drop(columns="solve_us")
-    assert list(fa.columns) == list(fb.columns) and len(fa) == len(fb)
-    # the same kernels either way: round-off at most (1e-9 in mm, rad, deg; px columns are ~1e2)
-    np.testing.assert_allclose(fa.to_numpy(dtype=float), fb.to_numpy(dtype=float), rtol=1e-11, atol=1e-9)
-    assert (xa.reason, xa.t, xa.detail) == (xb.reason, xb.t, xb.detail)
-    assert ra.fallback_steps == rb.fallback_steps
-    np.testing.assert_allclose(ra.sigma_max, rb.sigma_max, rtol=1e-9)
+def _close(a, b, what, atol=ATOL, rtol=RTOL):
+    np.testing.assert_allclose(np.asarray(a, dtype=float), np.asarray(b, dtype=float), atol=atol, rtol=rtol,
+                               err_msg=what)
 
 
-@pytest.mark.parametrize("label, name", valid_pairs())
-def test_every_pair_gives_the_same_trace_compiled_or_not(label, name):
-    _assert_same(scenario_dict(rcm=RCM_VARIANTS[label], controller=name, trajectory=LINE, T=3.0))
+def _states(sim, n=4, seed=3):
+    """(u, t): the initial state and ``n`` around it (the target stays in view)."""
+    rng = np.random.default_rng(seed)
+    out = [(sim.u0.copy(), 0.0)]
+    for i in range(n):
+        u = sim.u0.copy()
+        u[: sim.robot.nq] += rng.uniform(-0.05, 0.05, sim.robot.nq)
+        if sim.nb and sim.active[sim.robot.nq]:
+            u[sim.robot.nq : sim.robot.nq + sim.nb] = rng.uniform(-0.2, 0.2, sim.nb)
+        out.append((u, 0.3 * (i + 1)))
+    return out
+
+
+def _assert_step_is_its_parts(sim):
+    nq, nb = sim.robot.nq, sim.nb
+    for u, t in _states(sim):
+        st = sim.control_step(u, t, None)
+        kin = sim.robot.kinematics(u[:nq], u[nq : nq + nb] if nb else None)
+        for f in ("p_b", "p_e", "p_c", "R", "R_c", "bJ_b", "eJ_e", "cJ_c"):
+            _close(getattr(st.kin, f), getattr(kin, f), f"kinematics {f}")
+        terms = sim.rcm.evaluate(kin, u[nq + nb :])
+        J = terms.J if not nb else np.insert(terms.J, [nq] * nb, 0.0, axis=1)
+        _close(st.terms.J, J, "J_rcm")
+        _close(st.terms.v_des, terms.v_des, "v_rcm,des")
+        _close(st.terms.p_rcm, terms.p_rcm, "p_rcm")
+        _close(st.terms.lam, terms.lam, "lambda")
+        _close(st.p_tar, sim.target.position(t), "p_tar", atol=0.0, rtol=1e-14)
+        Xc, uv, behind, visible = sim.camera.view(sim.target.vertices(t), kin.p_c, kin.R_c)
+        assert not behind and st.visible == visible
+        _close(st.Xc, Xc, "Xc")
+        _close(st.uv, uv, "uv", atol=1e-8)
+        s, J_s, J_t = sim.features.evaluate_task(Xc, uv, None, kin.cJ_c)
+        _close(st.s, s, "s", atol=1e-8)
+        p = st.problem
+        _close(p.J_s, J_s, "J_s", atol=1e-7)
+        a = np.flatnonzero(sim.active)
+        _close(p.J_t[:, : nq + nb], J_t[:, [i for i in a if i < nq + nb]], "J_t", atol=1e-7)
+        lb, ub = sim.velocity_box(u)
+        _close(p.lb, lb[a], "lb")
+        _close(p.ub, ub[a], "ub")
+        _close(p.sdot_des, -sim.K_s * (s - sim.desired(t)), "s_dot_des", atol=1e-7)
+        res = sim.controller.solve(p)
+        assert st.result.status == res.status, (st.result.note, res.note)
+        scale = max(1.0, float(np.abs(res.u_dot).max()))
+        _close(st.result.u_dot[a], res.u_dot, "u_dot", atol=1e-7 * scale, rtol=1e-6)
+
+
+BUNDLED = sorted(CONTROLLERS.bundled)
+
+
+@pytest.mark.parametrize("label, name", valid_pairs(BUNDLED))
+def test_every_bundled_pairs_step_is_its_parts_python_forms(label, name):
+    _assert_step_is_its_parts(Simulation(validate_scenario(scenario_dict(rcm=RCM_VARIANTS[label], controller=name,
+                                                                         trajectory=LINE, T=3.0))))
 
 
 @pytest.mark.parametrize("over", [
     {"features": {"set": "2dof"}},
     {"features": {"set": "4dof", "depth": "s3"}},
     {"features": {"set": "4dof", "depth": "desired"}},
-    {"perturbation": {"image_noise_px": 0.5, "depth_bias": 1.2, "focal_error_pct": 5.0, "trocar_error_mm": 1.0}},
-    {"perturbation": {"velocity_limit_scale": 0.2}},
-])
-def test_options_and_perturbations_give_the_same_trace_compiled_or_not(over):
-    over = dict(over)
-    _assert_same(_scenario(over.pop("features", "4dof"), over))
+    {"perturbation": {"depth_bias": 1.2, "focal_error_pct": 5.0, "trocar_error_mm": 1.0}},
+    {"trajectory": {"kind": "helix", "center": [-50.0, 500.0, 5.0], "radius": 25.0, "rise": 5.0}},
+    {"trajectory": {"kind": "figure8", "center": [-50.0, 525.0, 5.0], "a": 20.0, "b": 10.0}},
+    {"trajectory": {"kind": "waypoints", "times": [0.0, 1.0, 3.0], "interpolation": "pchip",
+                    "positions": [[-50.0, 525.0, 5.0], [-20.0, 530.0, 8.0], [10.0, 520.0, 5.0]]}},
+], ids=["2dof", "depth_s3", "depth_desired", "perturbed", "helix", "figure8", "waypoints"])
+def test_options_paths_and_perturbations_step_as_their_parts(over):
+    two = over.get("features", {}).get("set") == "2dof"  # its own static target (conftest.STATIC_2DOF)
+    d = scenario_dict(T=3.0, **(over if two else {"trajectory": LINE} | over))
+    _assert_step_is_its_parts(Simulation(validate_scenario(d)))
 
 
-WAYPOINTS = {"kind": "waypoints", "times": [0.0, 1.0, 3.0], "interpolation": "pchip",
-             "positions": [[-50.0, 525.0, 5.0], [-20.0, 530.0, 8.0], [10.0, 520.0, 5.0]]}
-HELIX = {"kind": "helix", "center": [-50.0, 500.0, 5.0], "radius": 25.0, "rise": 5.0}
-EIGHT = {"kind": "figure8", "center": [-50.0, 525.0, 5.0], "a": 20.0, "b": 10.0}
+@pytest.mark.parametrize("scene, locked", [("paper_flexible", False), ("paper_flexible", True), ("paper_panda", False)])
+@pytest.mark.parametrize("controller", ["qp1", "qp3", "pi2", "ik"])
+def test_flexible_scopes_and_other_arms_step_as_their_parts(scene, locked, controller):
+    s = load_scene(resolve_scene_path(scene, None)).model_dump(mode="json")
+    s["scope"]["bending_locked"] = locked
+    d = scenario_dict(scene=s, controller=controller, trajectory=LINE, T=2.0)
+    if controller == "ik":
+        if scene == "paper_flexible":
+            pytest.skip("IK runs with a rigid scope only")
+        d["rcm"] = RCM_VARIANTS["RCM 2 (0)"]
+    _assert_step_is_its_parts(Simulation(validate_scenario(d)))
 
 
-@pytest.mark.parametrize("over", [
-    {"trajectory": WAYPOINTS},  # evaluated in Python, passed to the kernel
-    {"trajectory": HELIX},
-    {"trajectory": EIGHT},
-    {"trajectory": LINE, "features": {"set": "4dof", "step": {"time": 1.5, "desired": [330.0, 250.0, 100.0, 10.0]}}},
-])
-def test_paths_and_a_feature_step_give_the_same_trace_compiled_or_not(over):
-    over = dict(over)
-    _assert_same(scenario_dict(features=over.pop("features", "4dof"), T=3.0, **over))
-
-
-def _scenario(feats, over):
-    d = scenario_dict(features=feats, T=3.0, **over)
-    if d["features"]["set"] == "4dof":
-        d["trajectory"] = LINE
-    return d
-
-
-def test_a_target_behind_the_camera_ends_the_run_alike_compiled_or_not():
-    d = scenario_dict(trajectory={"kind": "static", "position": [-50.0, 525.0, 900.0]}, T=1.0)
-    ta, xa, _, tb, xb, _ = _runs(d)
-    assert xa.reason == xb.reason == "target_behind_camera"
-    np.testing.assert_allclose(ta.frame().drop(columns="solve_us").to_numpy(float),
-                               tb.frame().drop(columns="solve_us").to_numpy(float), rtol=1e-11, atol=1e-9)
-
-
-def test_step_objects_agree_compiled_or_not():
-    d = scenario_dict(rcm=RCM_VARIANTS["RCM 3"], controller="qp3", trajectory=LINE)
-    a, b = Simulation(validate_scenario(d)), Simulation(validate_scenario(d), compiled=False)
-    u = a.u0 + 0.01
-    sa, sb = a.control_step(u, 0.5, None), b.control_step(u, 0.5, None)
-    close = dict(rtol=1e-12, atol=1e-12)
-    for f in ("s", "uv", "J_t", "p_tar", "verts", "Xc"):
-        np.testing.assert_allclose(getattr(sa, f), getattr(sb, f), **close)
-    for f in ("p_b", "p_e", "p_c", "R", "R_c", "bJ_b", "eJ_e", "cJ_c", "J_b", "J_e", "q"):
-        np.testing.assert_allclose(getattr(sa.kin, f), getattr(sb.kin, f), **close)
-    for f in ("J", "v_des", "p_rcm", "lam"):
-        np.testing.assert_allclose(getattr(sa.terms, f), getattr(sb.terms, f), **close)
-    for f in ("J_t", "sdot_des", "J_rcm", "v_rcm_des", "lb", "ub", "J_s", "bJ_b"):
-        np.testing.assert_allclose(getattr(sa.problem, f), getattr(sb.problem, f), **close)
-    np.testing.assert_allclose(sa.result.u_dot, sb.result.u_dot, **close)
-    assert (sa.result.status, sa.result.note, sa.visible) == (sb.result.status, sb.result.note, sb.visible)
-
-
-def test_step_objects_match_the_parts_called_one_by_one():
-    """The step's kinematics, RCM terms and features are the parts' own results at that state."""
-    sim = Simulation(validate_scenario(scenario_dict(trajectory=LINE)))
-    u = sim.u0 + 0.01
-    st = sim.control_step(u, 0.5, None)
-    kin = sim.robot.kinematics(u[: sim.robot.nq])
-    terms = sim.rcm.evaluate(kin, u[sim.robot.nq :])
-    np.testing.assert_allclose(st.terms.J, terms.J, atol=1e-15)
-    np.testing.assert_allclose(st.kin.cJ_c, kin.cJ_c, atol=1e-15)
-    Xc, uv, behind, visible = sim.camera.view(sim.target.vertices(0.5), kin.p_c, kin.R_c)
-    s, J_s, J_t = sim.features.evaluate_task(Xc, uv, None, kin.cJ_c)
-    np.testing.assert_allclose(st.s, s, atol=1e-12)
-    np.testing.assert_allclose(st.problem.J_s, J_s, atol=1e-12)
-    problem = st.problem
-    assert not problem.J_t.flags.c_contiguous  # numpy's fancy indexing of the active columns
-    res = sim.controller.solve(problem)
-    np.testing.assert_allclose(st.result.u_dot, res.u_dot, atol=1e-12)
-    # solve passes the step's array types (writeable, C-ordered): the law compiled inside the step serves
-    arrays = [a for sig in sim.controller.law.dispatcher.signatures for a in sig if hasattr(a, "layout")]
-    assert arrays and all(a.layout == "C" and a.mutable for a in arrays)
-
-
-def test_every_registered_model_and_controller_has_a_compiled_kernel():
-    from rcmbench.sim.step import _part_key
-
-    assert {_part_key(RCM_MODELS[k].terms, TERMS) for k in RCM_MODELS.bundled} == set(TERMS)
-    composed = {_part_key(f, LAWS) for k in CONTROLLERS.bundled for rows in (False, True)
-                for f in (form_for(CONTROLLERS[k].law, rows), deferred_form(form_for(CONTROLLERS[k].law, rows)))}
-    assert composed == set(LAWS)
+def test_the_posture_task_is_the_parts_preferred_velocity():
+    d = scenario_dict(trajectory=LINE, T=2.0)
+    d["controller"]["posture_gain"] = 0.5
+    sim = Simulation(validate_scenario(d))
+    for u, t in _states(sim):
+        p = sim.control_step(u, t, None).problem
+        _close(p.u_pref, sim.preferred_velocity(u), "u_pref")
 
 
 @pytest.mark.parametrize("model", ["rcm2", "vfi"])
 @pytest.mark.parametrize("name", ["qp1", "qp2", "qp3"])
-def test_a_pairs_step_composes_only_the_laws_form_for_its_rows(model, name):
-    """The QPs' laws come in two forms; the step takes the one its model's rows need (the other is
-    not compiled into it), and the joined law (what ``solve`` calls) gives that form's command."""
-    from rcmbench.sim.step import step_keys, step_parts
-
+def test_a_qp_law_takes_the_form_for_its_models_rows(model, name):
     rows = RCM_MODELS[model].inequality
-    law = CONTROLLERS[name].law
-    keys = step_keys(step_parts(RCM_MODELS[model], CONTROLLERS[name], FEATURE_SETS["4dof"]))
-    assert keys[1] == f"{name}_{'inequality' if rows else 'equality'}_law"
-    other = law.forms[not rows]
-    assert other.py_func.__name__ not in _names(LAWS[keys[1]].py_func.__code__)
     d = scenario_dict(rcm=RCM_VARIANTS["RCM 4 (VFI, 1 mm)" if rows else "RCM 2"], controller=name, T=0.5)
     sim = Simulation(validate_scenario(d))
     st = sim.control_step(sim.u0.copy(), 0.1, None)
-    p = st.problem
-    assert p.rcm_inequality == rows
-    np.testing.assert_array_equal(sim.controller.solve(p).u_dot, st.result.u_dot)
+    assert st.problem.rcm_inequality == rows
+    _close(st.result.u_dot, sim.controller.solve(st.problem).u_dot, "u_dot", atol=1e-9)
 
 
-@pytest.mark.parametrize("kind", ["latency", "flexible", "flexible_locked"])
-def test_flexible_scopes_and_latency_take_the_compiled_step(kind):
-    from rcmbench.config import load_scene, resolve_scene_path
-
-    flex = load_scene(resolve_scene_path("paper_flexible", None)).model_dump(mode="json")
-    if kind == "flexible_locked":
-        flex["scope"]["bending_locked"] = True
-    d = scenario_dict(perturbation={"latency_steps": 2}, T=2.0) if kind == "latency" else scenario_dict(scene=flex, T=2.0)
+@pytest.mark.parametrize("name", ["qp1", "qp2"])
+@pytest.mark.parametrize("model", ["rcm2", "vfi"])
+def test_a_qp_that_cannot_hold_falls_back_alike_in_the_engine_and_in_python(name, model):
+    """An infeasible QP (a box too small for the RCM equalities, or VFI rows ``J u_dot <= -1``): both
+    fall back to the RCM-first hierarchy, with the same command and status."""
+    rows = RCM_MODELS[model].inequality
+    d = scenario_dict(rcm=RCM_VARIANTS["RCM 4 (VFI, 1 mm)" if rows else "RCM 2"], controller=name, T=0.5)
     sim = Simulation(validate_scenario(d))
-    assert not isinstance(sim.plan.kernel, FunctionType)
-    _assert_same(d)
+    p = sim.control_step(sim.u0 + 0.02, 0.1, None).problem
+    p.lb, p.ub = np.full(p.n_u, -1e-4), np.full(p.n_u, 1e-4)
+    if rows:
+        p.v_rcm_des = np.full_like(p.v_rcm_des, -1.0)
+    py = sim.controller.solve(p)
+    engine = _engine_solve(name, p)
+    assert py.status is SolveStatus.FALLBACK and engine.status is SolveStatus.FALLBACK
+    _close(engine.u_dot, py.u_dot, "u_dot", atol=1e-9)
+
+
+def _engine_solve(name: str, p: ControlProblem):
+    """The engine's bundled law ``name`` on ``p`` (its Problem record)."""
+    from rcmbench import _engine as E
+    from rcmbench.control.base import ControlResult
+    from rcmbench.sim.engine_step import STATUS
+
+    r = E.Problem()
+    r.J_t, r.J_rcm, r.sdot, r.v_rcm, r.lb, r.ub = p.J_t, p.J_rcm, p.sdot_des, p.v_rcm_des, p.lb, p.ub
+    r.W_u, r.W_s, r.W_rcm, r.J_s, r.bJ = p.W_u, p.W_s, p.W_rcm, p.J_s, p.bJ_b
+    r.L_rod, r.lam, r.u_pref, r.rcm_inequality = p.L_rod, p.lam, p.preferred(), p.rcm_inequality
+    out = E.law(name).solve(r)
+    return ControlResult(np.asarray(out.u_dot), STATUS[out.status], out.note)
 
 
 def _still_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
@@ -174,20 +170,20 @@ def _still_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_ro
     return np.zeros(W_u.size), 0, -1, 0
 
 
-def test_a_controller_with_a_plain_python_law_runs_through_the_same_step(monkeypatch):
+def test_a_controller_with_a_plain_python_law_runs_in_the_engines_step(monkeypatch):
+    from rcmbench.control.base import ControlResult
     from rcmbench.control.pseudoinverse import StackedPseudoinverse
+    from rcmbench.sim.engine_parts import PythonLaw
 
     class Still(StackedPseudoinverse):
         law = staticmethod(_still_law)
 
         def result(self, u, flag, code, fb_flag):
-            from rcmbench.control.base import ControlResult
-
             return ControlResult(u)
 
     monkeypatch.setitem(CONTROLLERS, "pi1", Still)
     sim = Simulation(validate_scenario(scenario_dict(controller="pi1", T=0.5)))
-    assert isinstance(sim.plan.kernel, FunctionType)
+    assert isinstance(sim.plan.parts[2], PythonLaw)
     buf, term, _ = sim.run()
     assert term.reason == "completed" and np.all(buf.frame()["dq1"] == 0.0)
     assert np.isfinite(buf.frame()["sigma_min"]).all()
@@ -199,7 +195,7 @@ def test_a_class_missing_part_of_its_interface_is_refused_at_registration(kind, 
     from rcmbench.control.pseudoinverse import StackedPseudoinverse
     from rcmbench.rcm.base import RcmModel
     from rcmbench.rcm.shaft_projection import ShaftProjectionRcm
-    from rcmbench.registry import FEATURE_SETS, PluginError
+    from rcmbench.registry import PluginError
     from rcmbench.vision.features import Features4Dof
 
     registry, base = {"controller": (CONTROLLERS, StackedPseudoinverse), "RCM model": (RCM_MODELS, ShaftProjectionRcm),
@@ -210,17 +206,3 @@ def test_a_class_missing_part_of_its_interface_is_refused_at_registration(kind, 
     assert "broken" not in registry
     with pytest.raises(PluginError, match="is not a subclass"):
         registry["broken"] = dict
-
-
-def test_the_step_is_composed_per_pair_and_an_unknown_part_is_an_error():
-    """No dispatch to fall through: each pair is its own kernel; a part not in the tables raises."""
-    from rcmbench.sim.step import _pair_kernel
-
-    a = _pair_kernel("shaft_projection_terms", "qp1_equality_law")
-    b = _pair_kernel("shaft_projection_terms", "qp3_equality_law")
-    assert a is _pair_kernel("shaft_projection_terms", "qp1_equality_law") and a is not b
-    assert a.py_func.__qualname__ == "step_into__shaft_projection_terms__qp1_equality_law"
-    with pytest.raises(KeyError):
-        _pair_kernel("no_such_terms", "qp1_equality_law")
-    with pytest.raises(KeyError):
-        _pair_kernel("shaft_projection_terms", "no_such_law")

@@ -81,7 +81,7 @@ def plugin(tmp_path_factory):
     sys.path.insert(0, str(d))
     for n in NAMES:
         CONTROLLERS[f"wall_{n.lower()}"] = f"sleepyparts:{n}"
-    # the step's compiled parts are compiled (or loaded) here once, outside any timed run
+    # the first run of the process (imports, the arm) here once, outside any timed run
     assert rcmbench.run(scenario(controller="wall_sound", max_wall_s=None)).termination.reason == "completed"
     yield d
     for n in NAMES:
@@ -164,7 +164,7 @@ def test_a_call_that_never_returns_ends_within_a_bound(plugin):
         from tests.conftest import scenario_dict
         for n in ("Sound", "Forever", "Spin", "Stubborn"):
             CONTROLLERS[n] = "sleepyparts:" + n
-        rcmbench.run(scenario_dict(controller="Sound", T=0.2))  # compiled or loaded: not timed
+        rcmbench.run(scenario_dict(controller="Sound", T=0.2))  # the first run: not timed
         for n in ("Forever", "Spin", "Stubborn"):
             t0 = time.monotonic()
             r = rcmbench.run(scenario_dict(controller=n, T=1.0, termination={"max_wall_s": 1.0}))
@@ -208,26 +208,3 @@ def test_a_sweep_records_the_run_past_its_limit_and_finishes_the_others(plugin, 
     fine = [p for p in df.index if "pi1" in p][0]
     assert df.loc[slow, "status"] == "wall_time_exceeded" and not df.loc[slow, "completed"]
     assert df.loc[fine, "status"] == "completed" and df.loc[fine, "completed"]
-
-
-def test_the_clock_stops_while_a_kernel_compiles_and_the_alarm_waits_for_it():
-    """Time holding numba's compiler lock (compiling, or loading from the cache) is not the run's:
-    a cold cache does not end a run that a warm one completes."""
-    from numba.core.event import trigger_event
-
-    from rcmbench.sim.wall_clock import WallClock, WallTimeExceeded
-
-    wall = WallClock(0.5)
-    wall.start()
-    try:
-        with trigger_event("numba:compiler_lock"):
-            with trigger_event("numba:compiler_lock"):  # nested, as numba's re-entrant lock is
-                time.sleep(1.2)  # rings at 0.5 s and 1.0 s: nothing raised
-        assert not wall.exceeded() and wall.deadline - time.monotonic() > 0.3
-        with pytest.raises(WallTimeExceeded):
-            time.sleep(5.0)
-        assert wall.exceeded()
-    finally:
-        wall.armed = False
-        wall.stop()
-    assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0) and signal.getsignal(signal.SIGALRM) is signal.SIG_DFL

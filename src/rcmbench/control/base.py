@@ -12,7 +12,6 @@ from enum import Enum
 
 import numpy as np
 
-from rcmbench.jit import kernel
 
 
 class SolveStatus(str, Enum):
@@ -61,7 +60,6 @@ class ControlResult:
     note: str = ""
 
 
-@kernel
 def velocity_bounds(u, u_min, u_max, udot_max, dt):
     """The box on u_dot, ``max(-udot_max, (u_min - u)/dt) <= u_dot <= min(udot_max, (u_max - u)/dt)``
     (lower clipped to upper): ``(lb, ub)``. (Element loops over numba's scalar ``np.maximum`` /
@@ -76,7 +74,6 @@ def velocity_bounds(u, u_min, u_max, udot_max, dt):
     return lb, ub
 
 
-@kernel
 def command_bounds(u, u_min, u_max, udot_max, dt, K_s, s, s_des):
     """:func:`velocity_bounds` and the task's desired rate ``s_dot_des = -K_s (s - s*)``."""
     lb, ub = velocity_bounds(u, u_min, u_max, udot_max, dt)

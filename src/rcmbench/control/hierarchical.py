@@ -38,12 +38,10 @@ from rcmbench.control.linalg import (
 )
 from rcmbench.control.qp_solver import daqp_rows, solve_qp, tracking_cost
 from rcmbench.control.rows import on_either_rows
-from rcmbench.jit import inline_kernel, kernel
 
 PROXIMAL = 1e-9  # relative weight of ||u_t||^2 in level 2
 
 
-@inline_kernel
 def rcm_level(J_rcm, v_rcm, W_rcm, W_u, lb, ub, u_pref):
     """daqp arrays of level 1: the cost ``||J_rcm u_dot - v||^2_{W_rcm} + (u_dot - u_pref)' W_u
     (u_dot - u_pref)`` (:func:`~rcmbench.control.qp_solver.tracking_cost`), the box."""
@@ -53,7 +51,6 @@ def rcm_level(J_rcm, v_rcm, W_rcm, W_u, lb, ub, u_pref):
     return H2, f, A, upper, lower
 
 
-@inline_kernel
 def positive_diagonal_mean(H):
     """Mean of H's positive diagonal entries (0 when none)."""
     n = H.shape[0]
@@ -66,7 +63,6 @@ def positive_diagonal_mean(H):
     return np.sum(pos[:k]) / k if k else 0.0
 
 
-@inline_kernel
 def null_space_arrays(H2, f2, N, lb, ub, u_rcm):
     """daqp arrays of level 2 for free ``u_t`` and rows ``lb - u_rcm <= N u_t <= ub - u_rcm``: what
     ``daqp_arrays(H2, f2, -inf, inf, [], [], N, lb - u_rcm, ub - u_rcm)`` gives, without its
@@ -87,7 +83,6 @@ def null_space_arrays(H2, f2, N, lb, ub, u_rcm):
     return H2, f2, A, upper, lower
 
 
-@inline_kernel
 def task_level(J_rcm, J_t, sdot, W_s, W_u, lb, ub, u_rcm, u_pref):
     """Null-space projector ``N = I - J_rcm^+ J_rcm`` and the daqp arrays of level 2 in u_t:
     ``H2 = N'(J_t'W_s J_t + W_u)N + eps I``, ``f2 = 2 N'(J_t'W_s r + W_u (u_rcm - u_pref))``, ``r = J_t u_rcm - s_dot``,
@@ -110,7 +105,6 @@ def task_level(J_rcm, J_t, sdot, W_s, W_u, lb, ub, u_rcm, u_pref):
     return N, null_space_arrays(H2, f2, N, lb, ub, u_rcm)
 
 
-@kernel
 def rcm_first_solve(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, u_pref):
     """Both levels: ``(u_dot, code, exitflag)`` with code LEVEL_OK, LEVEL1_FAILED (u_dot = 0) or
     LEVEL2_FAILED (u_dot = u_rcm, the RCM level's solution); exitflag of the failing level.
@@ -150,14 +144,12 @@ def rcm_first(p: ControlProblem) -> tuple[np.ndarray | None, str]:
     return (None if code == LEVEL1_FAILED else u), level_note(code, flag)
 
 
-@kernel
 def qp3_equality_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
     """Both levels (:func:`rcm_first_solve`), for equality RCM rows."""
     u, code, flag = rcm_first_solve(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, u_pref)
     return u, flag, code, flag
 
 
-@kernel
 def qp3_inequality_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
     """The same hierarchy for inequality RCM rows, the rows' least violation as level 1
     (:func:`rcmbench.control.inequality.inequality_rcm_first`)."""

@@ -15,10 +15,8 @@ import numpy as np
 
 from rcmbench.control.base import Controller
 from rcmbench.control.linalg import any_nonzero, pinv
-from rcmbench.jit import kernel
 
 
-@kernel
 def constrained_twist_basis(L_in):
     """M (6x4): cV_c = M [omega_z, v_x, v_y, v_z] with the RCM held at depth L_in [m]."""
     M = np.zeros((6, 4))
@@ -29,7 +27,6 @@ def constrained_twist_basis(L_in):
     return M
 
 
-@kernel
 def camera_to_connector(L_rod):
     """6x6 map bV_b = A cV_c for a rigid scope of length L_rod [m] (twists [omega; v]):
     ``A = [[I, 0], [[b_p_c]x, I]]``, ``b_p_c = [0, 0, L_rod]``."""
@@ -39,7 +36,6 @@ def camera_to_connector(L_rod):
     return A
 
 
-@kernel
 def rcm_inverse_kinematics(J_s, bJ_b, sdot, lam, L_rod, u_pref):
     """Steps 1-3 of the module docstring: ``Theta_dot`` [rad/s]; a redundant arm adds ``u_pref`` in
     the null space of its body Jacobian (a posture task)."""
@@ -53,7 +49,6 @@ def rcm_inverse_kinematics(J_s, bJ_b, sdot, lam, L_rod, u_pref):
     return u
 
 
-@kernel
 def ik_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
     return rcm_inverse_kinematics(J_s, bJ_b, sdot, lam, L_rod, u_pref), 1, -1, 1
 

@@ -22,10 +22,8 @@ from rcmbench.control.base import LEVEL1_FAILED, LEVEL2_FAILED, LEVEL_OK
 from rcmbench.control.fallback import with_fallback
 from rcmbench.control.linalg import all_finite
 from rcmbench.control.qp_solver import daqp_rows, effort_cost, solve_qp, tracking_cost
-from rcmbench.jit import inline_kernel, kernel
 
 
-@inline_kernel
 def task_rows_qp(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, u_pref):
     """daqp arrays of QP 2 (:func:`~rcmbench.control.qp_solver.tracking_cost`) with the rows
     ``J_rcm u_dot <= h`` (no equalities)."""
@@ -35,14 +33,12 @@ def task_rows_qp(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, u_pref):
     return H2, f, A, upper, lower, 0
 
 
-@kernel
 def task_qp_under_rows(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, u_pref):
     """QP 2 with the rows ``J_rcm u_dot <= h``: ``(u_dot, exitflag)`` (NaN when daqp fails)."""
     H2, f, A, upper, lower, m_eq = task_rows_qp(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, u_pref)
     return solve_qp(H2, f, A, upper, lower, m_eq)
 
 
-@kernel
 def inequality_rcm_first(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, W_rcm, u_pref):
     """The two levels (module docstring): ``(u_dot, code, exitflag)``; code LEVEL_OK,
     LEVEL1_FAILED (u_dot = 0) or LEVEL2_FAILED (u_dot = level 1's)."""
@@ -77,7 +73,6 @@ def inequality_rcm_first(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, W_rcm, u_pref):
     return u, LEVEL_OK, flag
 
 
-@inline_kernel
 def task_equality_rows_qp(J_t, J_rcm, sdot, h, lb, ub, W_u, W_s, u_pref):
     """daqp arrays of QP 1 with inequality rows: the cost of
     :func:`~rcmbench.control.qp_solver.effort_cost`, the equalities ``J_t u_dot = s_dot`` (its first

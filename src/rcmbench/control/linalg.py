@@ -8,12 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from rcmbench.jit import inline_kernel, kernel
 
 PINV_RCOND = 1e-10  # singular values below this fraction of the largest count as zero
 
 
-@kernel
 def pinv(A):
     """Moore-Penrose pseudoinverse with a numerical-rank cut-off ``PINV_RCOND`` (no damping):
     ``np.linalg.pinv(A, rcond=PINV_RCOND)``, singular values below the cut-off treated as zero
@@ -26,7 +24,6 @@ def pinv(A):
     return np.ascontiguousarray(np.linalg.pinv(np.ascontiguousarray(A), PINV_RCOND))
 
 
-@inline_kernel
 def add_diagonal(H, d):
     """``H + np.diag(d)``, written into H (a temporary of the caller's) and returned: every entry
     gets ``H_ij + D_ij``, zeros added off the diagonal as numpy does (-0.0 becomes +0.0)."""
@@ -37,7 +34,6 @@ def add_diagonal(H, d):
     return H
 
 
-@inline_kernel
 def add_identity(H, c):
     """``H + c * np.eye(n)`` for a finite c > 0 (``c * 0.0`` is +0.0, added off the diagonal),
     written into H (a temporary of the caller's) and returned."""
@@ -48,7 +44,6 @@ def add_identity(H, c):
     return H
 
 
-@inline_kernel
 def identity_minus(M):
     """``np.eye(n) - M`` for a square M, written into M (a temporary of the caller's) and returned."""
     n = M.shape[0]
@@ -58,7 +53,6 @@ def identity_minus(M):
     return M
 
 
-@inline_kernel
 def all_finite(x):
     """Every entry finite (no NaN, no inf)."""
     for v in x.ravel():
@@ -67,7 +61,6 @@ def all_finite(x):
     return True
 
 
-@inline_kernel
 def any_nonzero(x):
     """Some entry of x is not zero (a posture task is on)."""
     for v in x.ravel():
@@ -76,7 +69,6 @@ def any_nonzero(x):
     return False
 
 
-@inline_kernel
 def minus_weighted(f, w, u):
     """``f - 2 diag(w) u``, written into f (a temporary of the caller's): the linear term a
     preferred velocity adds to a cost ``(x - u)' W (x - u)``."""
@@ -85,7 +77,6 @@ def minus_weighted(f, w, u):
     return f
 
 
-@inline_kernel
 def least_squares_terms(J, b, w):
     """``||J x - b||^2_W = x'(J'WJ)x - 2 (J'Wb)'x + const``: returns ``(J'WJ, -2 J'Wb)``."""
     JW = weighted_transpose(J, w)
@@ -94,13 +85,11 @@ def least_squares_terms(J, b, w):
     return np.dot(JW, J), f
 
 
-@inline_kernel
 def weighted_transpose(J, w):
     """``J' diag(w)``, as a column-major (transposed) view (no copy)."""
     return (J * w.reshape(-1, 1)).T
 
 
-@kernel
 def singular_values(A):
     """Singular values of A, largest first (numba's ``np.linalg.svd``; NaN for a non-finite A)."""
     k = min(A.shape)

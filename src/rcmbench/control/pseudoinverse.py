@@ -17,10 +17,8 @@ import numpy as np
 
 from rcmbench.control.base import Controller
 from rcmbench.control.linalg import any_nonzero, pinv
-from rcmbench.jit import kernel
 
 
-@kernel
 def stacked_pseudoinverse(J_t, J_rcm, sdot, v_rcm, u_pref):
     """PI 1: ``J^+ [s_dot_des; v_rcm,des] + (I - J^+ J) u_pref`` with ``J = [J_t; J_rcm]``
     (``u_pref``, the preferred velocity of a posture task, in the null space of both tasks)."""
@@ -32,7 +30,6 @@ def stacked_pseudoinverse(J_t, J_rcm, sdot, v_rcm, u_pref):
     return u
 
 
-@kernel
 def null_space_pseudoinverse(J_t, J_rcm, sdot, v_rcm, u_pref):
     """PI 2: ``u_rcm = J_rcm^+ v``, ``N = I - J_rcm^+ J_rcm``, ``u_rcm + N (J_t N)^+ (s_dot - J_t u_rcm)``,
     plus ``u_pref`` projected into the null space of both tasks (a posture task, last)."""
@@ -54,12 +51,10 @@ def null_space_pseudoinverse(J_t, J_rcm, sdot, v_rcm, u_pref):
     return u
 
 
-@kernel
 def pi1_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
     return stacked_pseudoinverse(J_t, J_rcm, sdot, v_rcm, u_pref), 1, -1, 1
 
 
-@kernel
 def pi2_law(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lam, u_pref, rcm_ineq):
     return null_space_pseudoinverse(J_t, J_rcm, sdot, v_rcm, u_pref), 1, -1, 1
 

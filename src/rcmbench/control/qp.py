@@ -23,10 +23,8 @@ from rcmbench.control.hierarchical import fallback_outcome, rcm_first_solve
 from rcmbench.control.inequality import qp1_inequality_law, qp2_inequality_law
 from rcmbench.control.qp_solver import daqp_rows, effort_cost, tracking_cost
 from rcmbench.control.rows import on_either_rows
-from rcmbench.jit import inline_kernel
 
 
-@inline_kernel
 def equality_qp(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, u_pref):
     """daqp arrays of QP 1: the cost ``(u_dot - u_pref)' W_u (u_dot - u_pref)`` (:func:`effort_cost`;
     u_pref 0 without a posture task), equalities ``[J_rcm; J_t] = [v; s_dot]``: all its rows."""
@@ -35,7 +33,6 @@ def equality_qp(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, u_pref):
     return H2, f, A, upper, lower, J_rcm.shape[0] + J_t.shape[0]
 
 
-@inline_kernel
 def task_cost_qp(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, u_pref):
     """daqp arrays of QP 2: the cost ``||J_t u_dot - s_dot||^2_{W_s} + (u_dot - u_pref)' W_u (u_dot -
     u_pref)`` (:func:`tracking_cost`), ``J_rcm = v`` (its equalities)."""

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from rcmbench.config import RcmConfig
-from rcmbench.jit import kernel
 from rcmbench.scene.state import KinematicState
 
 
@@ -104,7 +103,6 @@ class RcmModel:
         return self.gain * error if self.cfg.closed_loop else np.zeros_like(error)
 
 
-@kernel
 def line_distance(p, p_b, z_b):
     """Distance [m] from p to the line through p_b along the unit z_b: ``|(p - p_b) x z_b|``."""
     a1, a2, a3 = p[0] - p_b[0], p[1] - p_b[1], p[2] - p_b[2]
@@ -113,7 +111,6 @@ def line_distance(p, p_b, z_b):
     return np.sqrt(np.dot(c, c))  # np.linalg.norm's own formula for a vector
 
 
-@kernel
 def shaft_lambda(p, p_b, p_e):
     """lambda_geo = (p_e - p_b)^T (p - p_b) / |p_e - p_b|^2: where p projects on the shaft b->e
     (0 at the connector b, 1 at the tip e), whatever the RCM model (SPEC section 5)."""
@@ -121,7 +118,6 @@ def shaft_lambda(p, p_b, p_e):
     return np.dot(a, p - p_b) / np.dot(a, a)
 
 
-@kernel
 def segment_distance(p, p_b, p_e, lam_geo):
     """Distance [m] from p to the shaft *segment* b->e, with ``lam_geo`` = :func:`shaft_lambda`:
     to the shaft line (:func:`line_distance`) while p projects between b and e, to the nearer end

@@ -8,11 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from rcmbench.jit import kernel
 from rcmbench.rcm.base import RcmModel, _refuse
 
 
-@kernel
 def free_camera_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, params):
     """No rows; ``p_rcm`` is the trocar's projection onto the shaft, ``lambda = z_b'(p_tro - p_b)/L_rod``."""
     z_b = np.ascontiguousarray(R[:, 2])

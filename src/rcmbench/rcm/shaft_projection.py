@@ -10,11 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from rcmbench.jit import kernel
 from rcmbench.rcm.base import RcmModel, _refuse
 
 
-@kernel
 def shaft_projection_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, params):
     """``(J_rcm, v_rcm,des, p_rcm, lambda_2)`` of RCM 2 (module docstring); SI units."""
     gain, closed_loop, n_rcm = params[0], params[1] != 0.0, int(params[2])

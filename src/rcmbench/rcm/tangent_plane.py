@@ -10,11 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from rcmbench.jit import kernel
 from rcmbench.rcm.base import RcmModel, _refuse
 
 
-@kernel
 def tangent_plane_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, params):
     """``(J_rcm, v_rcm,des = 0, p_rcm, lambda_1)`` of RCM 1; the plane axes ``n`` (columns) are those
     of {s} (plane "s") or of {rcm} = R (plane "rcm"); SI."""

@@ -19,14 +19,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from rcmbench.jit import kernel
 from rcmbench.rcm.base import RcmModel, _refuse
 from rcmbench.units import mm_to_m
 
 DEFAULT_ETA = 1.0  # [1/s]
 
 
-@kernel
 def vfi_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, params):
     """``(J, h, p_rcm, lambda_geo)`` of the VFI with ``J u_dot <= h`` (module docstring); params
     ``[r_max [m], eta [1/s], lambda_min, lambda_max]`` (NaN: no bound); SI units."""

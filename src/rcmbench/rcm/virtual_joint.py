@@ -11,11 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from rcmbench.jit import kernel
 from rcmbench.rcm.base import RcmModel, _refuse
 
 
-@kernel
 def virtual_joint_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam, p_tro, params):
     """``(J_rcm, v_rcm,des, p_rcm, lambda_3)`` of RCM 3 (module docstring); SI units."""
     gain, closed_loop, n_rcm, const_lambda = params[0], params[1] != 0.0, int(params[2]), params[4] != 0.0

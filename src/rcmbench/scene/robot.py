@@ -18,7 +18,6 @@ import numpy as np
 import pinocchio as pin
 
 from rcmbench.config import SceneConfig
-from rcmbench.jit import kernel
 from rcmbench.robot_files import ArmSpec
 from rcmbench.scene.scope import BendingSection
 from rcmbench.scene.state import KinematicState
@@ -39,7 +38,6 @@ def arm_model(spec: ArmSpec) -> pin.Model:
     return model
 
 
-@kernel
 def rigid_scope_terms(H, J_pin, L_rod, Ad_eb):
     """From pinocchio's pose ``H`` (4x4) and LOCAL Jacobian ``J_pin`` ([v; omega], 6xN) of {b}:
     ``R``, ``p_b``, ``p_e = p_b + L_rod z_b``, ``bJ_b`` ([omega; v]) and the distal body Jacobian
@@ -62,7 +60,6 @@ def rigid_scope_terms(H, J_pin, L_rod, Ad_eb):
     return R, p_b, p_e, bJ, np.dot(Ad_eb, bJ)
 
 
-@kernel
 def bent_camera(R, p_e, eJ_e, T_ec, J_bend):
     """The camera at the tip of a bending section whose pose in {e} is ``T_ec`` (4x4) and body
     Jacobian ``J_bend`` (6 x n_bend): ``(R_c = R eR_c, p_c = p_e + R ep_c, cJ_c = [Ad(T_ec^-1) eJ_e,

@@ -22,13 +22,11 @@ from rcmbench.config import (
     TargetConfig,
     WaypointTrajectory,
 )
-from rcmbench.jit import kernel
 from rcmbench.units import deg_to_rad, mm_to_m
 
 PYTHON_PATH, STATIC, LINE, HELIX, FIGURE_EIGHT = -1, 0, 1, 2, 3  # path codes
 
 
-@kernel
 def path_position(code, params, t):
     """p_tar(t) [m] of an analytic path: ``code`` (STATIC, LINE, HELIX, FIGURE_EIGHT) and its
     ``params`` (see each class's ``params``) at t [s]."""

@@ -100,6 +100,7 @@ class EnginePlan:
         self.nq = sim.robot.nq
         self.active = np.flatnonzero(sim.active)
         rcm, features, law, self.contracts = engine_parts(sim, rcm_options(sim), feature_options(sim))
+        self.parts = (rcm, features, law)  # the engine's parts: bundled ones, or Python adapters
         self.stepper = E.Stepper(engine_arm(sim.robot), engine_plan(sim), rcm, features, law)
         self.step = self._step_function()
 

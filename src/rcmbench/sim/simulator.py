@@ -5,14 +5,13 @@ early, with its reason and time, when the shaft leaves the trocar (``rcm_lost``,
 :mod:`rcmbench.sim.safety`), on a non-finite command, a target behind the camera, the target
 out of view for ``max_lost_steps`` consecutive steps, a solver breakdown (even the fallback
 failed), a plug-in part that raised or broke its interface (``plugin_error``,
-:mod:`rcmbench.sim.plugin_guard`), or the run's wall-clock time past ``termination.max_wall_s``
+:mod:`rcmbench.sim.engine_parts`), or the run's wall-clock time past ``termination.max_wall_s``
 (``wall_time_exceeded``, :mod:`rcmbench.sim.wall_clock`). The step that ends a run is kept in the trace (a plug-in's
 faulty step: its time and joints). It never raises out of the loop for those.
 """
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass
 
@@ -25,7 +24,7 @@ from rcmbench.scene.robot import LaparoscopeRobot
 from rcmbench.scene.target import Target, Trajectory, make_trajectory
 from rcmbench.sim.plugin_guard import PLUGIN_ERROR, PluginFault
 from rcmbench.sim.safety import TrocarWatch
-from rcmbench.sim.step import Step, StepPlan
+from rcmbench.sim.engine_step import EnginePlan, EngineStep
 from rcmbench.sim.trace import TraceBuffer
 from rcmbench.sim.wall_clock import WALL_TIME_EXCEEDED, WallClock, WallTimeExceeded
 from rcmbench.units import deg_to_rad, mm_to_m
@@ -80,13 +79,9 @@ def _diag(value, n: int) -> np.ndarray:
 class Simulation:
     """Everything built once from a validated scenario; :meth:`run` executes the loop."""
 
-    def __init__(self, scenario: ScenarioConfig, compiled: bool = True, path: Trajectory | None = None,
-                 engine: str | None = None):
-        """``compiled=False``: the step run by Python around the compiled parts (:class:`StepPlan`);
-        ``path``: the target's path instead of the scenario's trajectory (the playground's);
-        ``engine``: "numba" (:class:`StepPlan`) or "cpp" (the C++ engine,
-        :class:`~rcmbench.sim.engine_step.EnginePlan`; bundled parts only); default: the environment's
-        ``RCMBENCH_ENGINE``, else "numba"."""
+    def __init__(self, scenario: ScenarioConfig, path: Trajectory | None = None):
+        """``path``: the target's path instead of the scenario's trajectory (the playground's). The
+        step is the C++ engine's (:class:`~rcmbench.sim.engine_step.EnginePlan`)."""
         self.scenario = sc = scenario
         self.robot = LaparoscopeRobot(sc.scene)
         self.camera = PinholeCamera(sc.scene.camera)
@@ -149,16 +144,8 @@ class Simulation:
         self.watch = TrocarWatch(sc.termination, sc.scene.scope.L_rod)
         self.n_trace_q = nq + nb  # the trace's q columns: arm joints, then bending angles
         self._index = TraceBuffer(0, self.n_trace_q, nf).index
-        self.engine = engine or os.environ.get("RCMBENCH_ENGINE", "numba")
-        if self.engine not in ("numba", "cpp"):
-            raise ValueError(f"engine '{self.engine}' is not one of: numba, cpp")
-        if self.engine == "cpp":
-            from rcmbench.sim.engine_step import EnginePlan
-
-            self.plan = EnginePlan(self)
-        else:
-            self.plan = StepPlan(self, compiled)
-        self.control_step = self.plan.step  # one control step (:mod:`rcmbench.sim.step`)
+        self.plan = EnginePlan(self)
+        self.control_step = self.plan.step  # one control step (:class:`~rcmbench.sim.engine_step.EnginePlan`)
         self.reset()
 
     def reset(self) -> None:
@@ -200,16 +187,11 @@ class Simulation:
         ``row``), then the checks that end a run, in the order SPEC section 2 gives them."""
         index = self._index
         try:
-            st: Step = self.control_step(u, t, s_prev, clock, row, k)
-        except PluginFault as e:
+            st: EngineStep = self.control_step(u, t, s_prev, clock, row, k)
+        except PluginFault as e:  # a plug-in part raised or broke its contract (:mod:`rcmbench.sim.engine_parts`)
             return self._plugin_end(row, u, t, k, str(e), lost)
-        except Exception as e:  # out of a compiled step composed with plug-in parts (else a bug: raised)
-            if not self.plan.guard:
-                raise
-            return self._plugin_end(row, u, t, k, self.plan.guard.crashed(e), lost)
-        if st.fault:  # the engine says what broke; the numba step gives a code
-            detail = st.fault if isinstance(st.fault, str) else self.plan.guard.fault(st.fault)
-            return self._plugin_end(row, u, t, k, detail, lost)
+        if st.fault:  # the engine says which part returned what (a wrong shape)
+            return self._plugin_end(row, u, t, k, st.fault, lost)
         lost_rcm = self.watch.check(st.lam_geo, row[index["d_pivot"]])
         if lost_rcm:
             return Advance(u, s_prev, lost, None, st.sigma_max, Termination("rcm_lost", t, lost_rcm), early=True)
@@ -248,17 +230,6 @@ class Simulation:
         self._stopped_row(row, u, t, k)
         return Advance(u, None, lost, None, np.nan, Termination(PLUGIN_ERROR, t, detail), early=True)
 
-    def _probe(self, row: np.ndarray) -> Advance | None:
-        """The plug-in parts of a compiled step, checked in Python on the first step
-        (:meth:`~rcmbench.sim.step.StepPlan.probe`): None when they pass, else the run's end."""
-        try:
-            self.plan.probe()
-        except PluginFault as e:
-            return self._plugin_end(row, self.u0, 0.0, 1, str(e))
-        except Exception as e:  # bundled code that choked on what a plug-in part returned
-            return self._plugin_end(row, self.u0, 0.0, 1, self.plan.guard.crashed(e))
-        return None
-
     def run(self, progress=None) -> "tuple[TraceBuffer, Termination, RunStats]":
         """Run the loop; ``progress(k, K)`` is called after each step when given. The run's wall-clock
         time is bounded by ``termination.max_wall_s`` (:mod:`rcmbench.sim.wall_clock`)."""
@@ -275,14 +246,13 @@ class Simulation:
         i = 0
         try:
             wall.start()
-            probe = self._probe(D[0]) if self.plan.guard else None  # then reset: nothing of it is kept
             self.reset()
             s_prev = None
             clock: list[int] = []
             advance, FALLBACK, now, last = self.advance, SolveStatus.FALLBACK, time.monotonic, self.n_steps - 1
             for i in range(self.n_steps):
                 clock.clear()
-                a = probe if i == 0 and probe is not None else advance(u, i * dt, s_prev, D[i], i + 1, lost, clock)
+                a = advance(u, i * dt, s_prev, D[i], i + 1, lost, clock)
                 buf.rows = i + 1
                 sigma_max[i] = a.sigma_max
                 if a.early:

@@ -10,7 +10,6 @@ import numpy as np
 import pandas as pd
 
 from rcmbench.control.linalg import all_finite, singular_values
-from rcmbench.jit import kernel
 from rcmbench.rcm.base import segment_distance, shaft_lambda
 
 XYZ = ("x", "y", "z")
@@ -71,7 +70,6 @@ class TraceBuffer:
         return df
 
 
-@kernel
 def put(row, at, a):
     """``row[at : at + a.size] = a`` in C order, by an element loop: numba's slice assignment costs
     ~20x per call, and its shape check compiles an error message (~8 s of a first run)."""
@@ -79,7 +77,6 @@ def put(row, at, a):
         row[at + j] = v
 
 
-@kernel
 def record_pose(row, at, k, t, q, lam, s_des, p_b, p_e, p_c, R_c, p_tro, p_rcm, R, p_tar, verts):
     """Write the state part of a trace row (:data:`POSE_SLOTS`): positions in mm, the RCM error
     ``p_tro - p_rcm`` in {s} and in {rcm} (``R' e``), and the pivot distance to the shaft segment.
@@ -104,7 +101,6 @@ def record_pose(row, at, k, t, q, lam, s_des, p_b, p_e, p_c, R_c, p_tro, p_rcm, 
     return lam_geo
 
 
-@kernel
 def record_command(row, at, udot, nq, s, uv, visible, ok, solve_us, J_t, J_rcm):
     """Write the command part of a trace row (:data:`COMMAND_SLOTS`) with ``sigma_min`` of
     ``[J_t; J_rcm]``; returns ``(sigma_max, every command and feature finite)``."""

@@ -1,9 +1,7 @@
 """A run's wall-clock limit (``termination.max_wall_s`` [s]): a run past it ends ``wall_time_exceeded``.
 
 The clock runs on ``time.monotonic()`` from the start of :meth:`~rcmbench.sim.simulator.Simulation.run`
-(the plug-in probe included) but stops while this thread holds numba's compiler lock (compiling a
-step, or loading it from the cache: the first step of a pair, a QP law's first fallback), so whether
-a run passes its limit does not depend on the state of the kernel cache. Two checks:
+(nothing compiles at run time: the step is the C++ engine's). Two checks:
 
 - between steps, always (:meth:`WallClock.exceeded`);
 - inside a step, when the run is on its process's main thread (``rcmbench run``, a sweep's local
@@ -12,23 +10,18 @@ a run passes its limit does not depend on the state of the kernel cache. Two che
   plug-in call in plain Python that sleeps or spins forever ends too. The timer repeats every
   :data:`REPEAT_S` while the run goes on, so a part that catches the exception is interrupted again.
 
-Not bounded inside a step: compiled code that never returns (a plug-in ``@kernel`` that loops, a C
-extension blocked without returning to Python), and any run off the main thread (a Dask worker's
+Not bounded inside a step: compiled code that never returns (a C extension a plug-in calls, blocked
+without returning to Python), and any run off the main thread (a Dask worker's
 task thread, a run started from a user's thread) or while another ``ITIMER_REAL`` timer is running
 (it is not taken over); those are checked between steps only.
 """
 
 from __future__ import annotations
 
-import contextlib
 import math
 import signal
 import threading
 import time
-
-from numba.core.event import Listener, register, unregister
-
-COMPILER_LOCK = "numba:compiler_lock"  # numba's event around compiling or loading a kernel
 
 WALL_TIME_EXCEEDED = "wall_time_exceeded"  # a run's termination reason
 REPEAT_S = 0.5  # after the limit, the alarm rings again this often [s] until the run has ended
@@ -37,29 +30,6 @@ REPEAT_S = 0.5  # after the limit, the alarm rings again this often [s] until th
 class WallTimeExceeded(BaseException):
     """Raised by the alarm in the main thread. A BaseException, as KeyboardInterrupt is: a plug-in's
     ``except Exception`` (or the plug-in guard's) does not take it for the part's own error."""
-
-
-class _CompileTime(Listener):
-    """Time this thread holds numba's compiler lock (nested acquisitions counted once), added to
-    ``clock.deadline`` as each compile ends."""
-
-    def __init__(self, clock: "WallClock"):
-        self.clock = clock
-        self.thread = threading.get_ident()
-        self.depth = 0
-        self.since = 0.0
-
-    def on_start(self, event) -> None:
-        if threading.get_ident() == self.thread:
-            self.depth += 1
-            if self.depth == 1:
-                self.since = time.monotonic()
-
-    def on_end(self, event) -> None:
-        if threading.get_ident() == self.thread and self.depth:
-            self.depth -= 1
-            if not self.depth:
-                self.clock.deadline += time.monotonic() - self.since
 
 
 class WallClock:
@@ -71,14 +41,11 @@ class WallClock:
         self.armed = False  # the alarm's handler raises only while this is set
         self.alarm = False  # the timer and handler are ours (to be restored by stop)
         self._previous = None
-        self.compiling = _CompileTime(self)
 
     def start(self) -> None:
         if self.limit is None:
             return
         self.deadline = time.monotonic() + self.limit
-        self.compiling = _CompileTime(self)
-        register(COMPILER_LOCK, self.compiling)
         if not hasattr(signal, "setitimer") or threading.current_thread() is not threading.main_thread():
             return
         if signal.getitimer(signal.ITIMER_REAL) != (0.0, 0.0):  # somebody else's timer: left alone
@@ -88,12 +55,12 @@ class WallClock:
         signal.setitimer(signal.ITIMER_REAL, self.limit, REPEAT_S)
 
     def _ring(self, signum, frame) -> None:
-        """The alarm: raises once the limit has passed, not while a kernel compiles (it rings again)."""
-        if self.armed and not self.compiling.depth and self.exceeded():
+        """The alarm: raises once the limit has passed (it rings again while the run goes on)."""
+        if self.armed and self.exceeded():
             raise WallTimeExceeded(self.detail("during"))
 
     def exceeded(self) -> bool:
-        """Whether the run's time, less its compiling, has passed the limit (the loop inlines this:
+        """Whether the run's time has passed the limit (the loop inlines this:
         ``time.monotonic() > clock.deadline``)."""
         return time.monotonic() > self.deadline
 
@@ -107,9 +74,6 @@ class WallClock:
         in its own frame (an attribute store: Python runs no signal handler there), so an alarm that
         rings from then on raises nothing."""
         self.armed = False
-        if self.limit is not None:
-            with contextlib.suppress(ValueError):  # not registered: start() was never reached
-                unregister(COMPILER_LOCK, self.compiling)
         if self.alarm:
             self.alarm = False
             signal.setitimer(signal.ITIMER_REAL, 0.0)

@@ -332,7 +332,6 @@ class PoolRunner(Runner):
         self.ctx = multiprocessing.get_context("fork") if "fork" in multiprocessing.get_all_start_methods() \
             else multiprocessing.get_context()
         self.pool: list[_Worker] = []
-        self.warm = False  # a run has finished on this pool: the kernels are compiled and cached
 
     def _spawn(self) -> _Worker:
         return _Worker(self.ctx, self.pool)
@@ -344,10 +343,7 @@ class PoolRunner(Runner):
         empty_deaths = 0  # workers that died without running anything, since the last record
         try:
             while queue or any(w.spec is not None for w in self.pool):
-                # a new pool's first run goes alone, on a worker (a crash there costs that run only): it compiles
-                # the kernels once and caches them, and the other workers load them instead of compiling them each
-                size = self.workers if self.warm else 1
-                while len(self.pool) < size:
+                while len(self.pool) < self.workers:
                     self.pool.append(self._spawn())
                 for w in self.pool:
                     if w.spec is None and queue:
@@ -371,7 +367,6 @@ class PoolRunner(Runner):
                             record = failed_record(w.spec, "worker_died", WORKER_DIED)
                         w.spec = None
                         empty_deaths = 0
-                        self.warm = self.warm or record["status"] not in RETRY_STATUSES
                     if ended:  # replaced on the next pass
                         w.end(kill=True)
                         self.pool.remove(w)
@@ -395,7 +390,6 @@ class PoolRunner(Runner):
                     w.process.kill()
         for w in pool:
             w.end(kill)
-        self.warm = False
 
 
 def connect(scheduler):

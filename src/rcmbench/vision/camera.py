@@ -11,17 +11,14 @@ from __future__ import annotations
 import numpy as np
 
 from rcmbench.config import CameraConfig
-from rcmbench.jit import kernel
 from rcmbench.units import deg_to_rad
 
 
-@kernel
 def camera_points(X, p_c, R):
     """``X_c = (X - p_c) sR_c`` for points (n, 3) in {s} [m]: rows in {c} [m]."""
     return np.dot(X - p_c, R)  # BLAS, as numpy's ``@``: bitwise numpy's result
 
 
-@kernel
 def pixels(Xc, fx, fy, cx, cy):
     """``u = fx X/Z + cx``, ``v = fy Y/Z + cy`` [px] for camera-frame points (n, 3)."""
     n = Xc.shape[0]
@@ -32,7 +29,6 @@ def pixels(Xc, fx, fy, cx, cy):
     return uv
 
 
-@kernel
 def in_view(Xc, uv, width, height):
     """Every point in front of the camera (Z > 0) and inside the image ``[0, W] x [0, H]``."""
     for i in range(Xc.shape[0]):
@@ -41,7 +37,6 @@ def in_view(Xc, uv, width, height):
     return True
 
 
-@kernel
 def view(X, p_c, R, fx, fy, cx, cy, width, height):
     """The camera's whole look at points X in {s}: ``(X_c, uv, behind, visible)``; ``behind`` when
     any point has Z <= 0 (then uv is not meaningful)."""
@@ -54,7 +49,6 @@ def view(X, p_c, R, fx, fy, cx, cy, width, height):
     return Xc, uv, behind, (not behind) and in_view(Xc, uv, width, height)
 
 
-@kernel
 def pixel_interaction_rows(uv, Z, fx, fy, cx, cy):
     r"""Stacked pixel interaction matrices (2n, 6): rows ``L_u, L_v`` of each point, camera twist
     ``[omega; v]`` in {c}; with ``x = (u - cx)/fx``, ``y = (v - cy)/fy`` and depth Z [m]:

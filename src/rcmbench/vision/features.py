@@ -13,14 +13,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from rcmbench.jit import kernel
 from rcmbench.vision.camera import PinholeCamera, pixel_interaction_rows
 
 _ALPHA_SCALE = 90.0 / np.pi  # alpha [deg] = (90/pi) atan2(2 mu11, mu20 - mu02)
 DEPTHS = ("true", "desired", "s3")  # depth models for J_s, by kernel code 0, 1, 2
 
 
-@kernel
 def polygon_features(Xc, uv, n_features, z_star, a_star, depth_code, depth_scale, fx, fy, cx, cy, cJ_c):
     """Features of the projected polygon, their Jacobian ``J_s`` and ``J_t = J_s cJ_c``.
 
@@ -113,7 +111,6 @@ def desired_image_polygon(desired, width_mm: float, height_mm: float, fx: float)
     return local @ np.array([[c, s], [-s, c]]) + [u, v]
 
 
-@kernel
 def unwrap_half_turn(alpha_deg, previous_deg):
     """The representative of ``alpha`` modulo 180 deg nearest to the previous value (none: NaN)."""
     if np.isnan(previous_deg):
@@ -121,14 +118,12 @@ def unwrap_half_turn(alpha_deg, previous_deg):
     return alpha_deg + 180.0 * round((previous_deg - alpha_deg) / 180.0)
 
 
-@kernel
 def polygon_alpha(A, B, previous_deg):
     """alpha [deg] from :func:`polygon_features`' ``(A, B)``: ``(90/pi) atan2(A, B)``, unwrapped
     towards ``previous_deg`` (the last alpha, or NaN for none)."""
     return unwrap_half_turn(_ALPHA_SCALE * np.arctan2(A, B), previous_deg)
 
 
-@kernel
 def polygon_feature_set(Xc, uv, s_prev, params, cJ_c):
     """The bundled feature sets' function: :func:`polygon_features` and, for 4 features, alpha
     unwrapped against ``s_prev[3]`` (NaN: none). ``params`` = :meth:`FeatureSet.parameters`."""
