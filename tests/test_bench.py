@@ -4,11 +4,9 @@ import json
 
 from typer.testing import CliRunner
 
-from rcmbench.bench import PHASES, pair_scenarios, time_steps, visited_states
+from rcmbench.bench import NUMPY_LAW, PHASES, NumpyPi1, pair_scenarios
 from rcmbench.cli import app
-from rcmbench.config import validate_scenario
 from rcmbench.registry import CONTROLLERS
-from rcmbench.sim.simulator import Simulation
 
 
 def test_bench_runs_every_pair_and_writes_json(tmp_path):
@@ -16,9 +14,12 @@ def test_bench_runs_every_pair_and_writes_json(tmp_path):
     res = CliRunner().invoke(app, ["bench", "--steps", "20", "--warmup", "5", "--throughput-seconds", "0.2", "--json", str(out)])
     assert res.exit_code == 0, res.output
     r = json.loads(out.read_text())
-    pairs = pair_scenarios()
+    with NumpyPi1():  # the bench's plug-in law in plain numpy, beside every registered controller
+        pairs = pair_scenarios()
+        names = set(CONTROLLERS)
     assert r["robots"] == ["ur5", "panda"]
-    assert len(r["pairs"]) == 2 * len(pairs) and {p["controller"] for p in r["pairs"]} == set(CONTROLLERS)
+    assert NUMPY_LAW in names and NUMPY_LAW not in CONTROLLERS  # registered for the bench's time only
+    assert len(r["pairs"]) == 2 * len(pairs) and {p["controller"] for p in r["pairs"]} == names
     assert {p["robot"] for p in r["pairs"]} == {"ur5", "panda"}
     for p in r["pairs"]:
         assert p["steps"] == 20
@@ -26,9 +27,11 @@ def test_bench_runs_every_pair_and_writes_json(tmp_path):
         assert p["ratio_to_pink"] > 0
     assert r["pink"]["ur5"]["median_us"] > 0 and r["pink"]["panda"]["median_us"] > 0
     assert r["case1_run_ms"] > 0 and all(v > 0 for v in r["throughput_steps_per_s_per_core"].values())
-    assert {t["target"] for t in r["targets"]} >= {"QP 1 + closed-loop RCM 2 median <= 20 us (UR5)",
-                                                   "every controller median <= 100 us (every arm)",
-                                                   ">= 15000 control steps/s per core (panda)"}
+    targets = {t["target"] for t in r["targets"]}
+    assert targets >= {"QP 1 + closed-loop RCM 2 median <= 3.5 us (UR5)", "every controller median <= 100 us (every arm)",
+                       ">= 150000 control steps/s per core, the loop in the engine (panda)",
+                       "every QP controller's ratio to pink.solve_ik <= 0.1 (ur5)"}, targets
+    assert any(t.startswith("a plug-in law in plain numpy") for t in targets), targets
     assert "pink.solve_ik on the panda (one frame task, daqp): median" in res.output
     for t in r["targets"]:
         assert t["target"] in res.output and isinstance(t["met"], bool)
@@ -54,6 +57,6 @@ def test_pairs_cover_every_valid_model_controller_combination():
 def test_profile_option_prints_a_profile():
     res = CliRunner().invoke(app, ["bench", "--profile", "RCM 2/qp1", "--steps", "50"])
     assert res.exit_code == 0, res.output
-    assert "control_step" in res.output and "tottime" in res.output
+    assert "step_into" in res.output and "tottime" in res.output
     bad = CliRunner().invoke(app, ["bench", "--profile", "RCM 9/qp1"])
     assert bad.exit_code == 2

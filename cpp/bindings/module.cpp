@@ -19,4 +19,9 @@ NB_MODULE(_engine, m) {
   info["pinocchio"] = PINOCCHIO_VERSION;
   info["daqp"] = RCMBENCH_DAQP_VERSION;
   m.attr("build_info") = info;
+#ifdef NDEBUG
+  // Python's finalisation does not promise to free every object: the warnings are for debugging the
+  // bindings, in a debug build
+  nb::set_leak_warnings(false);
+#endif
 }

@@ -1,6 +1,7 @@
 // The named records the parts exchange (fields in SI units; features in theirs).
 #include <nanobind/eigen/dense.h>
 #include <nanobind/stl/string.h>
+#include <nanobind/stl/tuple.h>
 
 #include "bindings.hpp"
 #include "rcmbench/feature_set.hpp"
@@ -24,7 +25,11 @@ void bind_records(nb::module_& m) {
   nb::class_<RcmInput>(m, "RcmInput", "What an RCM model reads: the shaft, lambda_3, the believed trocar [m]")
       .def_prop_ro("scope", [](const RcmInput& in) -> const ScopeState& { return *in.scope; }, nb::rv_policy::reference_internal)
       .def_ro("lambda3", &RcmInput::lambda3)
-      .def_ro("p_tro", &RcmInput::p_tro);
+      .def_ro("p_tro", &RcmInput::p_tro)
+      .def("args", [](const RcmInput& in) {
+             const ScopeState& s = *in.scope;
+             return std::make_tuple(Vec3(s.p_b), Vec3(s.p_e), Mat3(s.R), Mat(s.bJ), Mat(s.eJ), s.L_rod, in.lambda3, Vec3(in.p_tro));
+           }, "(p_b, p_e, R, bJ_b, eJ_e, L_rod, lambda_3, p_tro): a Python terms function's arguments, as new arrays");
   nb::class_<RcmTerms>(m, "RcmTerms", "J (N_rcm x N_u), v (N_rcm) [m/s], p_rcm [m], lambda")
       .def(nb::init<>())
       .def("__init__", [](RcmTerms* t, Mat J, Vec v, Vec3 p_rcm, double lam) { new (t) RcmTerms{std::move(J), std::move(v), p_rcm, lam}; },
@@ -48,7 +53,9 @@ void bind_records(nb::module_& m) {
       .def_ro("Xc", &FeatureInput::Xc)
       .def_ro("uv", &FeatureInput::uv)
       .def_ro("s_prev", &FeatureInput::s_prev)
-      .def_ro("cJ", &FeatureInput::cJ);
+      .def_ro("cJ", &FeatureInput::cJ)
+      .def("args", [](const FeatureInput& in) { return std::make_tuple(Mat(in.Xc), Mat(in.uv), Vec(in.s_prev), Mat(in.cJ)); },
+           "(Xc, uv, s_prev, cJ_c): a Python features function's arguments (less params), as new arrays");
   nb::class_<FeatureValues>(m, "FeatureValues", "s, J_s (n_f x 6), J_t = J_s cJ_c")
       .def(nb::init<>())
       .def("__init__", [](FeatureValues* f, Vec s, Mat J_s, Mat J_t) { new (f) FeatureValues{std::move(s), std::move(J_s), std::move(J_t)}; },
@@ -82,7 +89,12 @@ void bind_records(nb::module_& m) {
       .def_rw("L_rod", &Problem::L_rod)
       .def_rw("lam", &Problem::lambda)
       .def_rw("u_pref", &Problem::u_pref)
-      .def_rw("rcm_inequality", &Problem::rcm_inequality);
+      .def_rw("rcm_inequality", &Problem::rcm_inequality)
+      .def("args", [](const Problem& p) {
+             return std::make_tuple(Mat(p.J_t), Mat(p.J_rcm), Vec(p.sdot), Vec(p.v_rcm), Vec(p.lb), Vec(p.ub), Vec(p.W_u),
+                                    Vec(p.W_s), Vec(p.W_rcm), Mat(p.J_s), Mat(p.bJ), p.L_rod, p.lambda, Vec(p.u_pref),
+                                    p.rcm_inequality);
+           }, "a Python law's 15 arguments in its order, as new arrays");
   nb::enum_<SolveStatus>(m, "SolveStatus")
       .value("ok", SolveStatus::ok)
       .value("fallback", SolveStatus::fallback)

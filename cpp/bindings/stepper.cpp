@@ -4,14 +4,26 @@
 #include <nanobind/stl/optional.h>
 #include <nanobind/stl/shared_ptr.h>
 #include <nanobind/stl/string.h>
+#include <nanobind/stl/tuple.h>
+#include <nanobind/stl/function.h>
 #include <nanobind/stl/vector.h>
 
 #include "bindings.hpp"
+#include "rcmbench/loop.hpp"
 #include "rcmbench/step.hpp"
 
 using namespace rcmbench;
 
 using Row = nb::ndarray<double, nb::numpy, nb::c_contig, nb::ndim<1>, nb::device::cpu>;
+using Rows = nb::ndarray<double, nb::numpy, nb::c_contig, nb::ndim<2>, nb::device::cpu>;
+
+namespace {
+double* row_of(const Stepper& s, Row& row) {
+  if (long(row.shape(0)) != s.trace_layout().width)
+    throw std::invalid_argument("engine: the trace row does not have the run's columns");
+  return row.data();
+}
+}  // namespace
 
 void bind_stepper(nb::module_& m) {
   nb::class_<JointSpec>(m, "JointSpec", "One joint: pinocchio's kind name, axis, parent joint, placement (4x4)")
@@ -122,10 +134,63 @@ void bind_stepper(nb::module_& m) {
            },
            nb::arg("u"), nb::arg("t"), nb::arg("p_tar"), nb::arg("noise"), nb::arg("s_prev"), nb::arg("row").none(),
            nb::arg("k"))
+      .def("step_into",
+           [](Stepper& s, const Vec& u, double t, const Vec3& p_tar, const Mat& noise, const Vec& s_prev, Row row,
+              long k) { s.step(u, t, p_tar, noise, s_prev, row_of(s, row), k); },
+           nb::arg("u"), nb::arg("t"), nb::arg("p_tar"), nb::arg("noise"), nb::arg("s_prev"), nb::arg("row"),
+           nb::arg("k"), "step() into the trace row, its record kept in the stepper (last)")
+      .def_prop_ro("last", [](const Stepper& s) { return StepResult(s.last()); }, "a copy of the last step's record")
+      .def_prop_ro("phase_ns", [](const Stepper& s) {
+             const double* ph = s.last().phase_ns;
+             return std::make_tuple(ph[0], ph[1], ph[2], ph[3]);
+           }, "the last step's phase stamps [ns from its start]: kinematics, RCM, features, law")
+      .def("advance",
+           [](Stepper& s, LoopState& st, const Vec3& p_tar, const Mat& noise, Row row, const LoopLimits& lim) {
+             return advance(s, st, p_tar, noise, row_of(s, row), lim);
+           },
+           nb::arg("state"), nb::arg("p_tar"), nb::arg("noise"), nb::arg("row"), nb::arg("limits"),
+           "one step of the loop at state into row (NaN-filled): how it ended the run, none while it goes on")
+      .def("run",
+           [](Stepper& s, LoopState& st, const Mat& noise, const Mat& p_tar, Rows trace, Row sigma_max, Row step_us,
+              const LoopLimits& lim, std::function<void(long, long)> progress) {
+             const long n = long(trace.shape(0));
+             if (long(trace.shape(1)) != s.trace_layout().width || long(sigma_max.shape(0)) != n ||
+                 long(step_us.shape(0)) != n)
+               throw std::invalid_argument("engine: the run's buffers do not have n_steps rows of the run's columns");
+             RunBuffers b{n, &noise, &p_tar, trace.data(), sigma_max.data(), step_us.data()};
+             return run(s, st, b, lim, progress);
+           },
+           nb::arg("state"), nb::arg("noise"), nb::arg("p_tar"), nb::arg("trace"), nb::arg("sigma_max"),
+           nb::arg("step_us"), nb::arg("limits"), nb::arg("progress").none(),
+           "the loop from state until the run ends or trace's rows are taken: how it ended (none: completed)")
       .def("reset", &Stepper::reset)
       .def_prop_ro("n_u", &Stepper::n_u)
       .def_prop_ro("n_rcm", &Stepper::n_rcm)
       .def_prop_ro("n_features", &Stepper::n_features)
       .def_prop_ro("row_width", [](const Stepper& s) { return s.trace_layout().width; });
   m.def("trace_columns", &trace_columns, nb::arg("n_joints"), nb::arg("n_features"));
+  nb::class_<LoopLimits>(m, "LoopLimits", "What ends a run: lost steps, lambda_geo's bounds, d_pivot [mm], wall time [s]")
+      .def(nb::init<>())
+      .def_rw("max_lost_steps", &LoopLimits::max_lost_steps)
+      .def_rw("lambda_lo", &LoopLimits::lambda_lo)
+      .def_rw("lambda_hi", &LoopLimits::lambda_hi)
+      .def_rw("max_pivot_mm", &LoopLimits::max_pivot_mm)
+      .def_rw("wall_s", &LoopLimits::wall_s);
+  nb::class_<LoopState>(m, "LoopState", "Where a run stands: u, the last features, steps taken, lost steps")
+      .def(nb::init<>())
+      .def_rw("u", &LoopState::u)
+      .def_rw("s_prev", &LoopState::s_prev)
+      .def_rw("k", &LoopState::k)
+      .def_rw("lost", &LoopState::lost)
+      .def_rw("fallback_steps", &LoopState::fallback_steps)
+      .def_ro("step_us", &LoopState::step_us);
+  nb::enum_<StepEnd>(m, "StepEnd")
+      .value("none", StepEnd::none)
+      .value("rcm_lost", StepEnd::rcm_lost)
+      .value("target_behind_camera", StepEnd::target_behind_camera)
+      .value("fault", StepEnd::fault)
+      .value("non_finite", StepEnd::non_finite)
+      .value("solver_breakdown", StepEnd::solver_breakdown)
+      .value("target_lost", StepEnd::target_lost)
+      .value("wall_time_exceeded", StepEnd::wall_time_exceeded);
 }

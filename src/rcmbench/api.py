@@ -17,7 +17,7 @@ import pandas as pd
 from rcmbench.config import ScenarioConfig, load_scenario, validate_scenario
 from rcmbench.metrics import compute_metrics
 from rcmbench.outputs import check_output_folder, write_folder
-from rcmbench.registry import FEATURE_SETS, RCM_MODELS
+from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS
 from rcmbench.sim.simulator import RunStats, Simulation, Termination
 
 
@@ -51,7 +51,13 @@ class Result:
                 "name": sc.controller.name,
                 "gains": sc.controller.gains.model_dump(mode="json"),
                 "weights": sc.controller.weights.model_dump(mode="json"),
+                # its options, defaults filled in
+                "options": {**CONTROLLERS[sc.controller.name].option_defaults, **sc.controller.options},
             },
+            # each part's class and the distribution (with its version) that ships it
+            "parts": {"rcm_model": RCM_MODELS.provenance(sc.rcm.model),
+                      "controller": CONTROLLERS.provenance(sc.controller.name),
+                      "feature_set": FEATURE_SETS.provenance(sc.features.set)},
             "features": sc.features.set,
             "feature_options": sc.features.model_dump(mode="json"),
             "dt": sc.dt,

@@ -1,11 +1,15 @@
 """``rcmbench bench``: how long one control step takes, per controller and RCM variant.
 
 A control step is everything between two commands: kinematics (pinocchio), the RCM terms, the
-features and J_t, and the controller's solve. Each (RCM variant, controller) pair is timed on
-the configurations its own Case 4 (line) run visits, cycled for ``steps`` steps after a warm-up;
-median and p99 come with the per-phase breakdown. In the same process, a reference a user might
-otherwise build on is timed the same way: ``pink.solve_ik`` with one frame task on the same UR5
-and the same QP solver (daqp). Times are wall-clock microseconds from ``perf_counter_ns``.
+features and J_t, the controller's solve and the trace row, in the C++ engine. Each (RCM variant,
+controller) pair is timed called from Python (``Stepper.step_into``, its trace row written) on the
+configurations its own Case 4 (line) run visits, cycled for ``steps`` steps after a warm-up; median
+and p99 come with the per-phase breakdown (the engine's ``steady_clock`` stamps). Beside the bundled
+laws, a plug-in law in plain numpy is timed the same way: PI 1's Python form, run through the
+engine's Python adapter (:mod:`rcmbench.sim.engine_parts`) as any plug-in's law is. In the same
+process, a reference a user might otherwise build on is timed the same way: ``pink.solve_ik`` with
+one frame task on the same arm and the same QP solver (daqp). Whole runs (the loop in the engine)
+give the throughput. Times are wall-clock microseconds from ``perf_counter_ns``.
 
 Pairs and pink are timed in interleaved rounds (``ROUNDS`` slices of ``steps / ROUNDS`` steps each,
 in turn), so a burst of machine noise lands on every pair a little instead of on one pair whole.
@@ -31,11 +35,13 @@ from rcmbench.variants import all_variants
 
 PHASES = ("kinematics", "rcm", "features", "solve")
 BENCH_ROBOTS = ("ur5", "panda")
-QP1_RCM2_TARGET_US = 20.0  # on the UR5
-FIRST_RUN_TARGET_S = 15.0  # a bundled scenario's first run with an empty kernel cache
-QP_RATIO_TARGET = 0.3
+QP1_RCM2_TARGET_US = 3.5  # on the UR5, called from Python with the trace row
+FIRST_RUN_TARGET_S = 5.0  # a bundled scenario's first run in a new process after install
+QP_RATIO_TARGET = 0.1
+NUMPY_LAW_TARGET_US = 60.0  # a plug-in law in plain numpy, per step
 CASE1_RUN_TARGET_MS = 20.0
-THROUGHPUT_TARGET = 15000.0  # control steps / s / core
+THROUGHPUT_TARGET = 150000.0  # control steps / s / core, whole runs with the loop in the engine
+NUMPY_LAW = "pi1_numpy"  # the bench's plug-in law: PI 1's Python form through the engine's adapter
 ROUNDS = 10  # interleaved timing rounds
 
 
@@ -83,10 +89,9 @@ def pair_scenarios(robot: str = "ur5") -> list[tuple[str, str, dict]]:
     return out
 
 
-def visited_states(sim: Simulation) -> list[tuple[np.ndarray, float, np.ndarray | None]]:
-    """(u, t, s_prev) along the scenario's own run: the configurations the step is timed on, as
-    writeable C-ordered arrays like the run's own (pandas gives read-only, column-ordered ones: the
-    step kernel would compile again for them)."""
+def visited_states(sim: Simulation) -> list[tuple]:
+    """(u, t, s_prev, p_tar, noise) along the scenario's own run: the configurations the step is timed
+    on, with the step's inputs made once (s_prev NaN before the first step)."""
     buf, _, _ = sim.run()
     tr = buf.frame()
     nq, nf = sim.robot.nq, sim.features.n
@@ -94,24 +99,31 @@ def visited_states(sim: Simulation) -> list[tuple[np.ndarray, float, np.ndarray 
     lam = tr["lam"].to_numpy(dtype=float)
     s = np.array(tr[[f"s{i}" for i in range(1, nf + 1)]], dtype=float, order="C")
     states = []
+    sim.reset()
     for k in range(len(tr)):
         u = np.concatenate((q[k], lam[k : k + 1])) if sim.n_u > nq else q[k].copy()
-        states.append((u, float(tr["t"].iloc[k]), s[k - 1] if k else None))
+        t = float(tr["t"].iloc[k])
+        p_tar, noise = sim.plan.inputs(t)
+        states.append((u, t, s[k - 1] if k else np.full(nf, np.nan), p_tar, noise))
     return states
 
 
 def time_steps(sim: Simulation, states, steps: int, warmup: int, start: int = 0) -> np.ndarray:
-    """(steps, 5) perf_counter_ns stamps per step (start, after each phase), cycling through
+    """(steps, 5) stamps per step [ns]: 0, after each of the engine's phases, and the call's end
+    (``perf_counter_ns`` around ``Stepper.step_into``, its trace row written), cycling through
     ``states`` from index ``start``."""
     out = np.empty((steps, 5), dtype=np.int64)
-    clock: list[int] = []
+    stepper, now = sim.plan.stepper, time.perf_counter_ns
+    row = np.full(stepper.row_width, np.nan)
     n = len(states)
     for i in range(warmup + steps):
-        u, t, s_prev = states[(start + i) % n]
-        clock.clear()
-        sim.control_step(u, t, s_prev, clock)
+        u, t, s_prev, p_tar, noise = states[(start + i) % n]
+        t0 = now()
+        stepper.step_into(u, t, p_tar, noise, s_prev, row, i + 1)
+        t1 = now()
         if i >= warmup:
-            out[i - warmup] = clock
+            a, b, c, d = stepper.phase_ns
+            out[i - warmup] = (0, a, b, c, t1 - t0)
     return out
 
 
@@ -204,23 +216,45 @@ def throughput(seconds: float = 2.0, robot: str = "ur5") -> float:
 
 
 def first_run_seconds(scenario: str = "line_qp1_rcm2") -> float:
-    """Wall time [s] of ``rcmbench run SCENARIO`` in a new process with an empty kernel cache (a
-    fresh install's first run: imports, compiling what the run uses, the run, writing it)."""
+    """Wall time [s] of ``rcmbench run SCENARIO`` in a new process (a fresh install's first run:
+    imports, building the run, the run, writing it; nothing is compiled at run time)."""
     import subprocess
     import sys
     import tempfile
 
-    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    with tempfile.TemporaryDirectory() as out:
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "rcmbench.cli", "run", scenario, "--out", f"{out}/run"], env=env,
-                       check=True, capture_output=True)
+        subprocess.run([sys.executable, "-m", "rcmbench.cli", "run", scenario, "--out", f"{out}/run"], check=True,
+                       capture_output=True)
         return time.perf_counter() - t0
+
+
+class NumpyPi1:
+    """The bench's plug-in law (:data:`NUMPY_LAW`): PI 1's Python form (plain numpy), registered for
+    the bench's time as a plug-in controller, so the engine calls it through its Python adapter."""
+
+    def __enter__(self):
+        from rcmbench.control.pseudoinverse import StackedPseudoinverse
+
+        self.added = NUMPY_LAW not in CONTROLLERS
+        if self.added:
+            CONTROLLERS[NUMPY_LAW] = type("NumpyPi1Law", (StackedPseudoinverse,), {"label": "PI 1 (numpy, plug-in)",
+                                                                                  "__module__": "rcmbench_bench"})
+        return self
+
+    def __exit__(self, *exc):
+        if self.added:
+            del CONTROLLERS[NUMPY_LAW]
 
 
 def run_bench(steps: int = 2000, warmup: int = 200, progress=None, throughput_seconds: float = 2.0,
               robots=BENCH_ROBOTS, first_run: bool = False) -> dict:
     """Every pair on every arm in ``robots``, and pink on each arm, in interleaved rounds."""
+    with NumpyPi1():
+        return _run_bench(steps, warmup, progress, throughput_seconds, robots, first_run)
+
+
+def _run_bench(steps, warmup, progress, throughput_seconds, robots, first_run) -> dict:
     setups = []  # (robot, label, name, sim, states)
     pinks = {}
     for robot in robots:
@@ -230,7 +264,7 @@ def run_bench(steps: int = 2000, warmup: int = 200, progress=None, throughput_se
             states = visited_states(sim)
             setups.append((robot, label, name, sim, states))
             first = first or (sim, states)
-        timed = pink_stepper([u[: first[0].robot.nq] for u, _, _ in first[1]], robot)
+        timed = pink_stepper([state[0][: first[0].robot.nq] for state in first[1]], robot)
         if timed is not None:
             pinks[robot] = timed
     stamps: list[list[np.ndarray]] = [[] for _ in setups]
@@ -275,6 +309,7 @@ def check_targets(r: dict) -> list[dict]:
     from rcmbench.variants import RCM_VARIANTS
 
     pairs = [p for p in r["pairs"] if p["controller"] in CONTROLLERS.bundled and p["rcm"] in RCM_VARIANTS]
+    numpy_law = [p["median_us"] for p in r["pairs"] if p["controller"] == NUMPY_LAW]
     out = []
     ur5 = [p for p in pairs if p["robot"] == "ur5"]
     if ur5:
@@ -290,13 +325,18 @@ def check_targets(r: dict) -> list[dict]:
     for robot in r["robots"]:
         if r["pink"] and robot in r["pink"]:
             worst = max(p["ratio_to_pink"] for p in pairs if p["robot"] == robot and CONTROLLERS[p["controller"]].bounded)
-            out.append({"target": f"every QP controller's ratio to pink.solve_ik <= 0.3 ({robot})", "measured": worst,
-                        "met": worst <= QP_RATIO_TARGET})
+            out.append({"target": f"every QP controller's ratio to pink.solve_ik <= {QP_RATIO_TARGET:g} ({robot})",
+                        "measured": worst, "met": worst <= QP_RATIO_TARGET})
+    if numpy_law:
+        out.append({"target": f"a plug-in law in plain numpy (PI 1's Python form) median <= {NUMPY_LAW_TARGET_US:g} us "
+                              "(slowest RCM variant, every arm)", "measured": max(numpy_law),
+                    "met": max(numpy_law) <= NUMPY_LAW_TARGET_US})
     out.append({"target": "Case 1 run (101 steps, tracing) <= 20 ms", "measured": r["case1_run_ms"], "met": r["case1_run_ms"] <= CASE1_RUN_TARGET_MS})
     for robot, tp in r["throughput_steps_per_s_per_core"].items():
-        out.append({"target": f">= 15000 control steps/s per core ({robot})", "measured": tp, "met": tp >= THROUGHPUT_TARGET})
+        out.append({"target": f">= {THROUGHPUT_TARGET:.0f} control steps/s per core, the loop in the engine ({robot})",
+                    "measured": tp, "met": tp >= THROUGHPUT_TARGET})
     if r.get("first_run_s") is not None:
-        out.append({"target": f"first run of a bundled scenario, empty kernel cache <= {FIRST_RUN_TARGET_S:g} s",
+        out.append({"target": f"first run of a bundled scenario in a new process <= {FIRST_RUN_TARGET_S:g} s",
                     "measured": r["first_run_s"], "met": r["first_run_s"] <= FIRST_RUN_TARGET_S})
     return out
 

@@ -475,8 +475,8 @@ def bench_cmd(
     throughput_seconds: float = typer.Option(2.0, min=0.1, help="How long to measure whole-run throughput [s], per arm."),
     profile: str = typer.Option(None, help="Profile one pair instead, e.g. 'RCM 2/qp1' (cProfile, by own time)."),
     robots: list[str] = typer.Option(["ur5", "panda"], "--robot", help="Arms to time (repeat the option): ur5, ur10, panda, xarm7."),
-    first_run: bool = typer.Option(False, "--first-run", help="Also time a bundled scenario's first run with an empty "
-                                                              "kernel cache (a new process; about a minute)."),
+    first_run: bool = typer.Option(False, "--first-run", help="Also time a bundled scenario's first run in a new "
+                                                              "process (a few seconds)."),
     show_all: bool = typer.Option(False, "--all", help="Print every (arm, RCM variant, controller) pair's timings, "
                                                        "not the summary per controller."),
 ) -> None:
@@ -535,7 +535,7 @@ def bench_cmd(
     console.print(f"Case 1 run (101 steps, tracing on): {r['case1_run_ms']:.2f} ms; throughput on one core: "
                   + ", ".join(f"{tp:.0f} control steps/s ({robot})" for robot, tp in r["throughput_steps_per_s_per_core"].items()))
     if r["first_run_s"] is not None:
-        console.print(f"first run of line_qp1_rcm2 in a new process with an empty kernel cache: {r['first_run_s']:.1f} s")
+        console.print(f"first run of line_qp1_rcm2 in a new process: {r['first_run_s']:.1f} s")
     for tg in r["targets"]:
         console.print(Text.assemble(("met" if tg["met"] else "not met", "green" if tg["met"] else "red"),
                                     f"  {tg['target']}: {tg['measured']:.2f}"))

@@ -305,11 +305,18 @@ class FeatureConfig(_Strict):
     z_star: Num(gt=0.0, le=1e4) = 100.0  # desired depth Z* [mm]
     depth: Literal["true", "s3", "desired"] = "true"
     step: FeatureStep | None = None  # optional step change of the desired features
+    options: dict[Name, Float] = Field(default_factory=dict, max_length=64)  # the set's own (its option_defaults)
 
     @field_validator("set")
     @classmethod
     def _known(cls, v: str) -> str:
         return _registered("FEATURE_SETS", "feature set", v)
+
+    @model_validator(mode="after")
+    def _own_options(self):
+        check_part_options("features.options", "feature set", self.set, registry_module.FEATURE_SETS[self.set],
+                           self.options)
+        return self
 
     @model_validator(mode="after")
     def _desired(self):
@@ -379,8 +386,19 @@ class RcmConfig(_Strict):
             if value not in (None, {}) and name not in model.option_fields:
                 allowed = ", ".join(sorted(model.option_fields)) or "none of them"
                 raise ValueError(f"rcm.{name} does not apply to rcm model '{self.model}' (its options: {allowed})")
+        if self.options:
+            check_part_options("rcm.options", "rcm model", self.model, model, self.options)
         model.check_options(self)
         return self
+
+
+def check_part_options(field: str, kind: str, name: str, cls, options: dict) -> None:
+    """Refuse an option ``cls`` does not read (its ``option_defaults``' keys), naming it and the allowed ones."""
+    allowed = getattr(cls, "option_defaults", {}) or {}
+    unknown = [k for k in options if k not in allowed]
+    if unknown:
+        raise ValueError(f"{field}.{unknown[0]} is not an option of {kind} '{name}' (its options: "
+                         f"{', '.join(sorted(allowed)) or 'none'})")
 
 
 OPTIONAL_RCM_FIELDS = ("r_max", "eta", "lambda_min", "lambda_max", "options")  # read only by the models naming them
@@ -421,11 +439,18 @@ class ControllerConfig(_Strict):
     gains: Gains = Gains()
     weights: Weights = Weights()
     posture_gain: Gain = 0.0  # [1/s]
+    options: dict[Name, Float] = Field(default_factory=dict, max_length=64)  # the controller's own (its option_defaults)
 
     @field_validator("name")
     @classmethod
     def _known(cls, v: str) -> str:
         return _registered("CONTROLLERS", "controller", v)
+
+    @model_validator(mode="after")
+    def _own_options(self):
+        check_part_options("controller.options", "controller", self.name, registry_module.CONTROLLERS[self.name],
+                           self.options)
+        return self
 
 
 class LimitsConfig(_Strict):

@@ -19,7 +19,7 @@ from __future__ import annotations
 import sys
 from collections.abc import MutableMapping
 from importlib import import_module
-from importlib.metadata import entry_points
+from importlib.metadata import PackageNotFoundError, entry_points, packages_distributions, version
 
 from rcmbench.plugin_probe import probe, resolve
 
@@ -85,6 +85,11 @@ def _is(what: str, test) -> tuple:
     return test, what
 
 
+# the options a part reads, with their defaults: {name: number}, names as a scenario's keys
+_OPTIONS = _is("a dict of option names to numbers", lambda v: isinstance(v, dict) and all(
+    isinstance(k, str) and k.isidentifier() and isinstance(x, (int, float)) and not isinstance(x, bool)
+    for k, x in v.items()))
+
 # attribute -> (test, what it must be), per kind; the attributes every class has (from its base)
 _TYPES = {
     "RCM model": {
@@ -98,6 +103,7 @@ _TYPES = {
         "option_fields": _is("a set of field names", lambda v: isinstance(v, (set, frozenset, tuple, list))
                              and all(isinstance(x, str) for x in v)),
         "example_options": _is("a dict", lambda v: isinstance(v, dict)),
+        "option_defaults": _OPTIONS,
     },
     "controller": {
         "label": _is("a non-empty string", lambda v: isinstance(v, str) and v.strip()),
@@ -107,6 +113,7 @@ _TYPES = {
         "serves_posture": _is("True or False", lambda v: isinstance(v, bool)),
         "enforces": _is('a tuple of "rcm" and "task"', lambda v: isinstance(v, (tuple, list))
                         and all(x in ("rcm", "task") for x in v)),
+        "option_defaults": _OPTIONS,
     },
     "feature set": {
         "names": _is("a tuple of non-empty strings", _strings),
@@ -117,6 +124,7 @@ _TYPES = {
         "labels": _is("None or a tuple of non-empty strings", lambda v: v is None or _strings(v)),
         "moving_band": _is("None or a tuple of numbers", lambda v: v is None or _numbers(v)),
         "static_band": _is("None or a tuple of numbers", lambda v: v is None or _numbers(v)),
+        "option_defaults": _OPTIONS,
     },
 }
 
@@ -148,6 +156,12 @@ def _short(value) -> str:
     except Exception:  # noqa: BLE001
         text = f"<{type(value).__name__}>"
     return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _distribution_of(module: str) -> str | None:
+    """The installed distribution whose files hold ``module``'s top-level package (None: no one's)."""
+    names = packages_distributions().get(module.partition(".")[0], [])
+    return names[0] if names else None
 
 
 class Registry(MutableMapping):
@@ -223,6 +237,21 @@ class Registry(MutableMapping):
             except PluginError as e:
                 out[name] = str(e)
         return out
+
+    def provenance(self, name: str) -> dict:
+        """Where the class behind ``name`` comes from, for run.json: its ``module:Class``, and the
+        distribution that ships it with its version (``rcmbench`` for a bundled one; by entry point,
+        else by the module's top-level package; None for a module no distribution ships)."""
+        cls = self[name]
+        if name in self.bundled:
+            dist = "rcmbench"
+        else:
+            dist = self.plugins.get(name) or _distribution_of(cls.__module__)
+        try:
+            ver = version(dist) if dist else None
+        except PackageNotFoundError:
+            ver = None
+        return {"name": name, "class": f"{cls.__module__}:{cls.__qualname__}", "distribution": dist, "version": ver}
 
     def __setitem__(self, name: str, target) -> None:
         if not isinstance(target, str):

@@ -24,7 +24,9 @@ def test_the_engines_qp_and_the_python_forms_are_daqp_solve(seed, n, m_eq, m_in,
     sense = np.concatenate((np.zeros(n, dtype=np.intc), np.full(m_eq, 5, dtype=np.intc), np.zeros(m_in, dtype=np.intc)))
     x_ref, _, flag_ref, _ = daqp.solve(*arrays, sense)
     # the Python forms call daqp.solve itself: bit for bit; the engine compiles daqp's C sources with
-    # its own (portable) flags, not the wheel's: the same iterations within round-off (measured: 1 ulp)
+    # its own (portable) flags, not the wheel's: the same iterations within round-off, which the
+    # problem's conditioning amplifies (measured: 1 ulp on well-conditioned ones, 1e-11 at cond(H) ~ 1e5)
+    tol = 1e-14 * np.linalg.cond(arrays[0]) * max(1.0, np.abs(x_ref).max())
     for x, flag, exact in ((*solve_qp(*arrays, m_eq), True), (*_engine.solve_qp(*arrays, m_eq), False)):
         assert flag == flag_ref
         if flag != 1:
@@ -32,7 +34,7 @@ def test_the_engines_qp_and_the_python_forms_are_daqp_solve(seed, n, m_eq, m_in,
         elif exact:
             np.testing.assert_array_equal(x, x_ref)
         else:
-            np.testing.assert_allclose(x, x_ref, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(x_ref).max()))
+            np.testing.assert_allclose(x, x_ref, rtol=0.0, atol=max(tol, 1e-15))
 
 
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 9), m_eq=st.integers(0, 4), m_in=st.integers(0, 4))

@@ -71,6 +71,7 @@ class Stepper {
                          long k);
   void reset();  // empty the latency line
   const Plan& plan() const { return plan_; }
+  const StepResult& last() const { return r_; }  // the last step's record (until the next step)
   const TraceLayout& trace_layout() const { return layout_; }
   int n_u() const { return plan_.nq + plan_.nb + plan_.nx; }
   int n_rcm() const { return rcm_->rows(); }

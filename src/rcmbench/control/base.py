@@ -100,7 +100,10 @@ class Controller:
     ``accepts_inequalities`` (it can run a model whose rows are ``J_rcm u_dot <= v``), ``enforces``
     (the rows it meets exactly when no bound is active, tested), ``serves_posture`` (it serves
     ``u_pref``; a posture task is refused otherwise),
-    ``check_scenario`` (refuse what it cannot run, before anything runs) and ``result``.
+    ``check_scenario`` (refuse what it cannot run, before anything runs), ``result`` and
+    ``option_defaults`` (the options it reads, with their defaults: ``[controller] options`` may set
+    those names only; a law of a controller with options gets them, defaults overlaid with the
+    scenario's, as a 16th argument ``options``, a dict).
 
     ``law(J_t, J_rcm, s_dot_des, v_rcm_des, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod, lambda,
     u_pref, rcm_inequality) -> (u_dot, exitflag, fallback_code, fallback_flag)``: rows of ``J_t`` in
@@ -124,9 +127,10 @@ class Controller:
     enforces: tuple[str, ...] = ()  # rows the law meets exactly when no bound is active: "rcm", "task"
     serves_posture = False  # the law serves u_pref (a scenario's controller.posture_gain > 0 needs it)
     law = None  # staticmethod(function) with the signature above
+    option_defaults: dict[str, float] = {}  # the options it reads ([controller] options), with their defaults
 
     def __init__(self, **options):
-        self.options = options
+        self.options = {**self.option_defaults, **options}
 
     @classmethod
     def check_scenario(cls, scenario) -> None:
@@ -138,9 +142,14 @@ class Controller:
         c = _step_array
         J_s = _NONE_2D if p.J_s is None else p.J_s
         bJ_b = _NONE_2D if p.bJ_b is None else p.bJ_b
-        return self.result(*self.law(c(p.J_t), c(p.J_rcm), c(p.sdot_des), c(p.v_rcm_des), c(p.lb), c(p.ub), c(p.W_u),
-                                     c(p.W_s), c(p.W_rcm), c(J_s), c(bJ_b), float(p.L_rod), float(p.lam),
-                                     c(p.preferred()), bool(p.rcm_inequality)))
+        args = (c(p.J_t), c(p.J_rcm), c(p.sdot_des), c(p.v_rcm_des), c(p.lb), c(p.ub), c(p.W_u), c(p.W_s), c(p.W_rcm),
+                c(J_s), c(bJ_b), float(p.L_rod), float(p.lam), c(p.preferred()), bool(p.rcm_inequality))
+        return self.result(*self.law(*args, *self.law_options()))
+
+    def law_options(self) -> tuple:
+        """What the law takes after its 15 arguments: ``(options,)`` for a controller with
+        ``option_defaults``, else nothing."""
+        return (dict(self.options),) if self.option_defaults else ()
 
     def result(self, u_dot: np.ndarray, flag: int, code: int, fallback_flag: int) -> ControlResult:
         """The law's output as a result: by default the command, applied as is."""

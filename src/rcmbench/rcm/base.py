@@ -35,7 +35,9 @@ class RcmModel:
       ``parameters()`` (the float vector its ``terms`` reads), ``controllers`` (the controller names
       it runs with; None: every controller that accepts its kind of rows), ``option_fields`` (the
       optional ``[rcm]`` fields it reads: ``r_max``, ``eta``, ``lambda_min``, ``lambda_max``, and
-      ``options``, a table of a plug-in's own numbers; any other set field is refused).
+      ``options``, a table of a plug-in's own numbers; any other set field is refused),
+      ``option_defaults`` (the names ``[rcm] options`` may give, with their defaults: :attr:`own_options`;
+      any other name is refused).
 
     ``terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lambda_3, p_tro, params) -> (J_rcm, v_rcm,des, p_rcm,
     lambda)``: SI units; ``p_b``, ``p_e`` the shaft's ends and ``R`` its orientation in {s},
@@ -51,12 +53,18 @@ class RcmModel:
     controllers: frozenset[str] | None = None  # controller names this model runs with (None: any that fits)
     option_fields: frozenset[str] = frozenset()  # the optional [rcm] fields it reads (config.OPTIONAL_RCM_FIELDS)
     example_options: dict = {}  # a valid [rcm] table's other fields, for the registry-wide tests
+    option_defaults: dict[str, float] = {}  # the names [rcm] options may set, and their defaults
     terms = None  # staticmethod(function) with the signature above
 
     def __init__(self, cfg: RcmConfig, gain: float, p_tro: np.ndarray):
         self.cfg = cfg
         self.gain = gain  # K_rcm [1/s]
         self.p_tro = np.asarray(p_tro, dtype=float)
+
+    @property
+    def own_options(self) -> dict[str, float]:
+        """``option_defaults`` overlaid with the scenario's ``[rcm] options``."""
+        return {**self.option_defaults, **self.cfg.options}
 
     # ---- validation hooks (called by the config layer, before anything runs) -------------
     @classmethod

@@ -4,9 +4,10 @@ the one C++ step (:class:`rcmbench._engine.Stepper`) calls it as it calls its ow
 
 A Python part is its class's function in the calling convention of its interface
 (:class:`~rcmbench.rcm.base.RcmModel`'s ``terms``, :class:`~rcmbench.control.base.Controller`'s
-``law``, :class:`~rcmbench.vision.features.FeatureSet`'s ``features``). Each adapter reads the
-engine's record (``RcmInput``, ``Problem``, ``FeatureInput``), calls the function with its fields in
-the interface's order and units, and returns the engine's record (``RcmTerms``, ``LawResult``,
+``law``, :class:`~rcmbench.vision.features.FeatureSet`'s ``features``). Each adapter takes the
+engine's record's fields (``RcmInput``, ``Problem``, ``FeatureInput``; ``args()``: new writeable
+C-ordered float64 arrays, in one call) in the interface's order and units, calls the function,
+and returns the engine's record (``RcmTerms``, ``LawResult``,
 ``FeatureValues``). A plug-in's function is checked at every call against its
 :class:`~rcmbench.sim.plugin_guard.Contract`: one that raises, returns the wrong count, type or shape,
 or non-finite numbers raises :class:`~rcmbench.sim.plugin_guard.PluginFault` out of the engine's
@@ -27,11 +28,6 @@ ENGINE_LAWS = frozenset(E.law_names())
 ENGINE_FEATURES = frozenset(E.feature_set_names())
 ENGINE_STATUS = {SolveStatus.OK: E.SolveStatus.ok, SolveStatus.FALLBACK: E.SolveStatus.fallback,
                  SolveStatus.FAILED: E.SolveStatus.failed}
-
-
-def _array(a) -> np.ndarray:
-    """A record's field as the interface passes arrays: a writeable C-ordered float64 copy."""
-    return np.array(a, dtype=float, order="C")
 
 
 def checked(fn, contract: Contract | None):
@@ -68,10 +64,8 @@ class PythonRcmModel(E.RcmModel):
         self.params = np.asarray(model.parameters(), dtype=float)
 
     def terms(self, inp):
-        s = inp.scope
-        J, v, p_rcm, lam = self.fn(_array(s.p_b), _array(s.p_e), _array(s.R), _array(s.bJ), _array(s.eJ),
-                                   float(s.L_rod), float(inp.lambda3), _array(inp.p_tro), self.params)
-        return E.RcmTerms(_array(J), _array(v), _array(p_rcm), float(lam))
+        J, v, p_rcm, lam = self.fn(*inp.args(), self.params)
+        return E.RcmTerms(J, v, p_rcm, lam)
 
     def rows(self):
         return self.n_rows
@@ -84,17 +78,19 @@ class PythonRcmModel(E.RcmModel):
 
 
 class PythonFeatureSet(E.FeatureSet):
-    """A feature set's ``features(Xc, uv, s_prev, params, cJ_c) -> (s, J_s, J_t)`` as the engine's
-    ``FeatureSet``."""
+    """A feature set's ``features(Xc, uv, s_prev, params, cJ_c[, options]) -> (s, J_s, J_t)`` as the
+    engine's ``FeatureSet``."""
 
     def __init__(self, features, fn):
         super().__init__()
         self.fn, self.n = fn, int(features.n)
         self.params = np.asarray(features.parameters(), dtype=float)
+        self.options = features.feature_options()  # (options,) for a set that reads options
 
     def features(self, inp):
-        s, J_s, J_t = self.fn(_array(inp.Xc), _array(inp.uv), _array(inp.s_prev), self.params, _array(inp.cJ))
-        return E.FeatureValues(_array(s), _array(J_s), _array(J_t))
+        Xc, uv, s_prev, cJ = inp.args()
+        s, J_s, J_t = self.fn(Xc, uv, s_prev, self.params, cJ, *self.options)
+        return E.FeatureValues(s, J_s, J_t)
 
     def size(self):
         return self.n
@@ -102,21 +98,20 @@ class PythonFeatureSet(E.FeatureSet):
 
 class PythonLaw(E.Law):
     """A controller's ``law(J_t, J_rcm, s_dot_des, v_rcm,des, lb, ub, W_u, W_s, W_rcm, J_s, bJ_b, L_rod,
-    lambda, u_pref, rcm_inequality) -> (u_dot, exitflag, fallback code, fallback flag)``, its codes
-    read by the controller's ``result``, as the engine's ``Law``."""
+    lambda, u_pref, rcm_inequality[, options]) -> (u_dot, exitflag, fallback code, fallback flag)``,
+    its codes read by the controller's ``result``, as the engine's ``Law``."""
 
     def __init__(self, controller, fn, name: str | None = None):
         """``name``: how a fault names a plug-in controller (None: a bundled one, unchecked)."""
         super().__init__()
         self.controller, self.fn, self.name = controller, fn, name
+        self.options = controller.law_options()  # (options,) for a controller that reads options
 
     def solve(self, p):
-        a = _array
-        out = self.fn(a(p.J_t), a(p.J_rcm), a(p.sdot), a(p.v_rcm), a(p.lb), a(p.ub), a(p.W_u), a(p.W_s), a(p.W_rcm),
-                      a(p.J_s), a(p.bJ), float(p.L_rod), float(p.lam), a(p.u_pref), bool(p.rcm_inequality))
+        out = self.fn(*p.args(), *self.options)
         try:
             res = self.controller.result(*out)
-            return E.LawResult(_array(res.u_dot), ENGINE_STATUS[res.status], str(res.note))
+            return E.LawResult(res.u_dot, ENGINE_STATUS[res.status], str(res.note))
         except Exception as e:
             if self.name is None:
                 raise

@@ -1,12 +1,14 @@
-"""The control step run by the C++ engine (``rcmbench._engine``, cpp/): the same step as
-:mod:`rcmbench.sim.step`, built from the same :class:`~rcmbench.sim.simulator.Simulation`.
+"""A run's step in the C++ engine (``rcmbench._engine``, cpp/), built from a
+:class:`~rcmbench.sim.simulator.Simulation`.
 
 :class:`EnginePlan` turns a simulation into the engine's parts: the arm (pinocchio's joints and the
-connector frame {b}), the run's :class:`Plan` (SI; features in their units), the bundled RCM model,
-feature set and law by name with their options. Its :attr:`EnginePlan.step` has the signature of
-:class:`~rcmbench.sim.step.StepPlan`'s, and returns an :class:`EngineStep` that the simulator reads
-as it reads a :class:`~rcmbench.sim.step.Step`. The pixel noise and a waypoint path's position are
-made in Python, as for the numba step, so both engines see the same inputs.
+connector frame {b}), the run's :class:`Plan` (SI; features in their units), and the RCM model,
+feature set and law (:mod:`rcmbench.sim.engine_parts`: the bundled ones by name, a Python one
+through its adapter), in one :class:`Stepper`. The simulator runs its loop there
+(``Stepper.run`` / ``Stepper.advance``). :attr:`EnginePlan.step` is one control step for a caller
+that looks inside it (tests, the bench's profile): an :class:`EngineStep` with the step's record.
+The pixel noise and a waypoint path's position are made in Python (:meth:`EnginePlan.inputs`,
+:meth:`EnginePlan.run_inputs`), from the run's streams.
 """
 
 from __future__ import annotations
@@ -66,7 +68,7 @@ def feature_options(sim) -> E.PolygonOptions:
 
 
 def engine_plan(sim) -> E.Plan:
-    """The run's constants, as :class:`~rcmbench.sim.step.StepPlan` packs them for the numba step."""
+    """The run's constants (SI; features in their units)."""
     p, r, c = E.Plan(), sim.robot, sim.camera
     p.nq, p.nb, p.nx = r.nq, sim.nb, sim.rcm.extra_variables
     p.L_rod, p.dt, p.posture_gain = r.L_rod, sim.scenario.dt, sim.posture_gain
@@ -91,7 +93,7 @@ def engine_plan(sim) -> E.Plan:
 
 
 class EnginePlan:
-    """A run's engine step: :attr:`step` is one control step (the signature of ``StepPlan.step``)."""
+    """A run's engine step: :attr:`stepper` runs the loop, :attr:`step` is one control step to look into."""
 
     guard = None  # a plug-in part checks itself at every call (:mod:`rcmbench.sim.engine_parts`)
 
@@ -102,6 +104,10 @@ class EnginePlan:
         rcm, features, law, self.contracts = engine_parts(sim, rcm_options(sim), feature_options(sim))
         self.parts = (rcm, features, law)  # the engine's parts: bundled ones, or Python adapters
         self.stepper = E.Stepper(engine_arm(sim.robot), engine_plan(sim), rcm, features, law)
+        self.sigma = float(sim.perturbation.image_noise_px)
+        self.n_vertices = len(sim.target.corners)
+        self.python_path = sim.target.trajectory.code == PYTHON_PATH
+        self._no_noise, self._no_target = np.zeros((0, 2)), np.zeros(3)
         self.step = self._step_function()
 
     def reset(self) -> None:
@@ -111,21 +117,34 @@ class EnginePlan:
     def probe(self) -> None:
         """Nothing to probe: the bundled parts are the engine's."""
 
+    def inputs(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """One step's ``(p_tar [m], pixel noise (4, 2) [px])`` made in Python: a waypoint path's position
+        (else zeros: the engine evaluates an analytic path) and the noise (else an empty array), drawn
+        from the run's stream."""
+        sim = self.sim
+        p_tar = sim.target.position(t) if self.python_path else self._no_target
+        noise = sim.pixel_noise(self.n_vertices) if self.sigma > 0.0 else self._no_noise
+        return p_tar, noise
+
+    def run_inputs(self, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`inputs` of a whole run's steps at once, in the order the steps draw them: ``(noise
+        (n_steps * 4, 2), p_tar (n_steps, 3))``, empty when the engine makes them itself."""
+        sim, dt = self.sim, self.sim.scenario.dt
+        noise = sim.pixel_noise(n_steps * self.n_vertices) if self.sigma > 0.0 else self._no_noise
+        p_tar = (np.array([sim.target.position(k * dt) for k in range(n_steps)], dtype=float) if self.python_path
+                 else np.zeros((0, 3)))
+        return noise, p_tar
+
     def _step_function(self):
-        sim, stepper = self.sim, self.stepper
-        sigma = sim.perturbation.image_noise_px
-        n_vertices = len(sim.target.corners)
-        no_noise = np.zeros((0, 2))
+        sim, stepper, inputs = self.sim, self.stepper, self.inputs
         no_features = np.full(sim.features.n, np.nan)
-        python_path = sim.target.trajectory.code == PYTHON_PATH
-        no_target = np.zeros(3)
         now = time.perf_counter_ns
         plan = self
 
         def control_step(u, t, s_prev, clock=None, row=None, k=0) -> EngineStep:
+            """One control step (its record copied: :class:`EngineStep`); ``clock`` gets the phase stamps."""
             start = now() if clock is not None else 0
-            p_tar = sim.target.position(t) if python_path else no_target
-            noise = sim.pixel_noise(n_vertices) if sigma > 0.0 else no_noise
+            p_tar, noise = inputs(t)
             r = stepper.step(u, float(t), p_tar, noise, no_features if s_prev is None else s_prev, row, k)
             st = EngineStep(plan, r, u)
             if clock is not None:  # the engine's phase stamps, from the call's start
@@ -139,7 +158,7 @@ class EnginePlan:
 
 
 class EngineStep:
-    """One engine step's results, read as :class:`~rcmbench.sim.step.Step`'s."""
+    """One engine step's record, with the Python records' names (kin, terms, problem, result)."""
 
     __slots__ = ("plan", "r", "u", "behind", "visible", "command", "result", "sigma_max", "finite", "lam_geo", "fault")
 

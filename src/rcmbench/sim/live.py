@@ -110,7 +110,7 @@ class LiveRun:
     # -- running ------------------------------------------------------------------------------
     def step(self, n: int = 1) -> int:
         """Advance up to ``n`` control steps (fewer if the run ends); returns the steps taken."""
-        done, clock = 0, []
+        done = 0
         while done < n and self.termination is None:
             if self.buf.rows == len(self.buf.data):
                 self._grow()
@@ -118,16 +118,14 @@ class LiveRun:
             row = self.buf.data[i]
             row[:] = np.nan
             self.k += 1
-            clock.clear()
             try:
-                a = self.sim.advance(self.u, self.t, self.s_prev, row, self.k, self.lost, clock)
+                a = self.sim.advance(self.u, self.t, self.s_prev, row, self.k, self.lost)
             except Exception as e:  # noqa: BLE001 - a step that raises (a plug-in, a bad value) ends the run
                 self.k -= 1  # the row it began is not kept
                 self.fail(f"the control step raised {type(e).__name__}: {e}")
                 break
             self.buf.rows += 1
-            self.extra[i] = (a.sigma_max, float(a.status is SolveStatus.FALLBACK),
-                             np.nan if a.early else (clock[-1] - clock[0]) * 1e-3)
+            self.extra[i] = (a.sigma_max, float(a.status is SolveStatus.FALLBACK), a.step_us)
             done += 1
             if a.end is not None:
                 self.termination = a.end

@@ -78,6 +78,11 @@ class Contract:
             raise self.fault(f"returned {_describe(out)}")
         checked = []
         for (name, kind), x in zip(self.outputs, out):
+            if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == kind:  # the usual case, fast
+                total = float(x.sum())  # finite entries sum to a finite number, unless they overflow
+                if total - total == 0.0 or np.isfinite(x).all():
+                    checked.append(x)
+                    continue
             if kind == INT:
                 if isinstance(x, (bool, int, np.integer, np.bool_)) or (isinstance(x, (float, np.floating))
                                                                          and float(x).is_integer()):

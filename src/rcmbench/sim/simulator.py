@@ -12,11 +12,11 @@ faulty step: its time and joints). It never raises out of the loop for those.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
+from rcmbench import _engine as E
 from rcmbench.config import ScenarioConfig
 from rcmbench.control.base import SolveStatus, velocity_bounds
 from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS
@@ -24,7 +24,7 @@ from rcmbench.scene.robot import LaparoscopeRobot
 from rcmbench.scene.target import Target, Trajectory, make_trajectory
 from rcmbench.sim.plugin_guard import PLUGIN_ERROR, PluginFault
 from rcmbench.sim.safety import TrocarWatch
-from rcmbench.sim.engine_step import EnginePlan, EngineStep
+from rcmbench.sim.engine_step import EnginePlan
 from rcmbench.sim.trace import TraceBuffer
 from rcmbench.sim.wall_clock import WALL_TIME_EXCEEDED, WallClock, WallTimeExceeded
 from rcmbench.units import deg_to_rad, mm_to_m
@@ -52,6 +52,10 @@ class Advance:
     sigma_max: float
     end: "Termination | None" = None
     early: bool = False
+    step_us: float = float("nan")  # the step's wall time [us] (NaN: ended before its command)
+
+
+EARLY = (E.StepEnd.fault, E.StepEnd.rcm_lost, E.StepEnd.target_behind_camera)  # ends before the command
 
 
 @dataclass
@@ -100,6 +104,7 @@ class Simulation:
             z_star=float(mm_to_m(fcfg.z_star)),
             depth=fcfg.depth,
             depth_scale=pert.depth_bias,
+            options=fcfg.options,
         )
         self.s_star = np.asarray(fcfg.desired_values(), dtype=float)
         self.s_step = None if fcfg.step is None else (fcfg.step.time, np.asarray(fcfg.step.desired, dtype=float))
@@ -112,7 +117,7 @@ class Simulation:
         self.p_tro_belief = self.p_tro + self.trocar_error
         gains, weights = sc.controller.gains, sc.controller.weights
         self.rcm = RCM_MODELS[sc.rcm.model](sc.rcm, gains.K_rcm, self.p_tro_belief)
-        self.controller = CONTROLLERS[sc.controller.name]()
+        self.controller = CONTROLLERS[sc.controller.name](**sc.controller.options)
         nq, nb, nx, nf = self.robot.nq, self.robot.n_bend, self.rcm.extra_variables, self.features.n
         self.nb = nb
         self.n_u = nq + nb + nx
@@ -144,7 +149,9 @@ class Simulation:
         self.watch = TrocarWatch(sc.termination, sc.scene.scope.L_rod)
         self.n_trace_q = nq + nb  # the trace's q columns: arm joints, then bending angles
         self._index = TraceBuffer(0, self.n_trace_q, nf).index
+        self._no_features = np.full(nf, np.nan)  # s_prev before the first step
         self.plan = EnginePlan(self)
+        self.limits = self._limits()  # what ends a run (the engine's loop reads them)
         self.control_step = self.plan.step  # one control step (:class:`~rcmbench.sim.engine_step.EnginePlan`)
         self.reset()
 
@@ -182,42 +189,65 @@ class Simulation:
         what = ", ".join([f"feature {n}" for n in names] + bad_u) or "the command or the features"
         return f"non-finite {what}"
 
-    def advance(self, u: np.ndarray, t: float, s_prev, row: np.ndarray, k: int, lost: int, clock: list | None = None) -> Advance:
-        """One step of the loop at state ``u``, time ``t`` [s]: the control step (trace row ``k`` into
-        ``row``), then the checks that end a run, in the order SPEC section 2 gives them."""
-        index = self._index
+    def _limits(self) -> E.LoopLimits:
+        """What ends a run, for the engine's loop: the trocar watch's bounds and the lost steps."""
+        lim, w, term = E.LoopLimits(), self.watch, self.scenario.termination
+        lim.max_lost_steps = int(term.max_lost_steps)
+        lim.lambda_lo, lim.lambda_hi, lim.max_pivot_mm = float(w.lo), float(w.hi), float(w.max_pivot)
+        return lim
+
+    def _state(self, u: np.ndarray, s_prev, k: int, lost: int) -> E.LoopState:
+        """The engine's loop state at step ``k`` (the next is ``k + 1``)."""
+        st = E.LoopState()
+        st.u = np.asarray(u, dtype=float)
+        st.s_prev = self._no_features if s_prev is None else np.asarray(s_prev, dtype=float)
+        st.k, st.lost = int(k), int(lost)
+        return st
+
+    def _termination(self, end, row: np.ndarray, t: float, lost: int) -> "Termination | None":
+        """The run's end from the engine's :class:`StepEnd` at the step of time ``t`` [s] (its row), with
+        the detail SPEC section 2 asks for; None while the run goes on."""
+        S = E.StepEnd
+        if end == S.none:
+            return None
+        if end == S.fault:  # a part returned the wrong shape: the engine says which and what (the caller
+            return Termination(PLUGIN_ERROR, t, self.plan.stepper.last.fault)  # writes the stopped row)
+        if end == S.rcm_lost:
+            return Termination("rcm_lost", t, self.watch.check(self.plan.stepper.last.lam_geo,
+                                                               row[self._index["d_pivot"]]))
+        if end == S.target_behind_camera:
+            return Termination("target_behind_camera", t, "a target vertex is behind the camera")
+        if end == S.non_finite:
+            return Termination("non_finite", t, self._non_finite(row, self.plan.stepper.last.u_dot))
+        if end == S.solver_breakdown:
+            return Termination("solver_breakdown", t, self.plan.stepper.last.note)
+        if end == S.target_lost:
+            return Termination("target_lost", t, f"target out of view for {lost} steps")
+        if end == S.wall_time_exceeded:
+            return Termination(WALL_TIME_EXCEEDED, t, self._wall.detail("after"))
+        raise ValueError(f"the engine's loop ended with {end!r}, which the simulator does not know")
+
+    def advance(self, u: np.ndarray, t: float, s_prev, row: np.ndarray, k: int, lost: int) -> Advance:
+        """One step of the loop (the engine's, :func:`rcmbench._engine.Stepper.advance`) at state ``u``,
+        time ``t`` [s]: the control step (trace row ``k`` into ``row``, NaN-filled), then the checks
+        that end a run, in the order SPEC section 2 gives them."""
+        st = self._state(u, s_prev, k - 1, lost)
+        fallbacks = st.fallback_steps
+        p_tar, noise = self.plan.inputs(t)
         try:
-            st: EngineStep = self.control_step(u, t, s_prev, clock, row, k)
+            end = self.plan.stepper.advance(st, p_tar, noise, row, self.limits)
         except PluginFault as e:  # a plug-in part raised or broke its contract (:mod:`rcmbench.sim.engine_parts`)
             return self._plugin_end(row, u, t, k, str(e), lost)
-        if st.fault:  # the engine says which part returned what (a wrong shape)
-            return self._plugin_end(row, u, t, k, st.fault, lost)
-        lost_rcm = self.watch.check(st.lam_geo, row[index["d_pivot"]])
-        if lost_rcm:
-            return Advance(u, s_prev, lost, None, st.sigma_max, Termination("rcm_lost", t, lost_rcm), early=True)
-        if st.behind:
-            row[index["visible"]] = 0.0
-            return Advance(u, s_prev, lost, None, st.sigma_max,
-                           Termination("target_behind_camera", t, "a target vertex is behind the camera"), early=True)
-        res, finite = st.result, st.finite
-        status = res.status
-        row[index["solver_ok"]] = 1.0 if status is SolveStatus.OK else 0.0
-        if res.u_dot is not st.command:  # the controller replaced the law's command (a failed step's zero)
-            nq, nf, i_dq, i_s = self.n_trace_q, self.features.n, index["dq1"], index["s1"]
-            row[i_dq : i_dq + nq] = res.u_dot[:nq]
-            if self.n_u > nq:
-                row[index["dlam"]] = res.u_dot[nq]
-            finite = bool(np.isfinite(res.u_dot).all() and np.isfinite(row[i_s : i_s + nf]).all())
-        end = None
-        if not finite:
-            end = Termination("non_finite", t, self._non_finite(row, res.u_dot))
-        elif status is SolveStatus.FAILED:
-            end = Termination("solver_breakdown", t, res.note)
-        else:
-            lost = 0 if st.visible else lost + 1
-            if lost >= self.scenario.termination.max_lost_steps:
-                end = Termination("target_lost", t, f"target out of view for {lost} steps")
-        return Advance(u + res.u_dot * self.scenario.dt, st.s, lost, status, st.sigma_max, end)
+        term = self._termination(end, row, t, st.lost)
+        if end == E.StepEnd.fault:
+            self._stopped_row(row, u, t, k)
+        early = end in EARLY
+        status = None if early else (SolveStatus.FALLBACK if st.fallback_steps > fallbacks else SolveStatus.OK)
+        sigma = self.plan.stepper.last.sigma_max
+        if term is not None:
+            return Advance(u, s_prev, lost if early else st.lost, status, sigma, term, early=early,
+                           step_us=st.step_us)
+        return Advance(np.array(st.u), np.array(st.s_prev), st.lost, status, sigma, None, step_us=st.step_us)
 
     def _stopped_row(self, row: np.ndarray, u: np.ndarray, t: float, k: int) -> None:
         """The trace row of a step ``k`` that did not finish: its number, time and joints, not visible, no solve."""
@@ -231,52 +261,44 @@ class Simulation:
         return Advance(u, None, lost, None, np.nan, Termination(PLUGIN_ERROR, t, detail), early=True)
 
     def run(self, progress=None) -> "tuple[TraceBuffer, Termination, RunStats]":
-        """Run the loop; ``progress(k, K)`` is called after each step when given. The run's wall-clock
-        time is bounded by ``termination.max_wall_s`` (:mod:`rcmbench.sim.wall_clock`)."""
-        dt = self.scenario.dt
-        buf = TraceBuffer(self.n_steps, self.n_trace_q, self.features.n)
-        D = buf.data
-        u = self.u0.copy()
-        lost = 0
-        fallbacks = 0
-        sigma_max = np.full(self.n_steps, np.nan)
-        step_us = np.full(self.n_steps, np.nan)
-        term = Termination("completed", (self.n_steps - 1) * dt)
-        wall = WallClock(self.scenario.termination.max_wall_s)
-        i = 0
+        """Run the loop in the engine (:func:`rcmbench._engine.Stepper.run`); ``progress(k, K)`` is
+        called after each step when given. The pixel noise of every step and a waypoint path's
+        positions are made here first, from the run's streams, in the order the steps use them. The
+        run's wall-clock time is bounded by ``termination.max_wall_s`` (:mod:`rcmbench.sim.wall_clock`)."""
+        dt, n = self.scenario.dt, self.n_steps
+        buf = TraceBuffer(n, self.n_trace_q, self.features.n)
+        sigma_max = np.full(n, np.nan)
+        step_us = np.full(n, np.nan)
+        self.reset()
+        noise, p_tar = self.plan.run_inputs(n)
+        st = self._state(self.u0, None, 0, 0)
+        limits = self._limits()  # with this run's wall-clock limit
+        wall = self._wall = WallClock(self.scenario.termination.max_wall_s)
+        limits.wall_s = float("inf") if wall.limit is None else float(wall.limit)
+        term = None
         try:
             wall.start()
-            self.reset()
-            s_prev = None
-            clock: list[int] = []
-            advance, FALLBACK, now, last = self.advance, SolveStatus.FALLBACK, time.monotonic, self.n_steps - 1
-            for i in range(self.n_steps):
-                clock.clear()
-                a = advance(u, i * dt, s_prev, D[i], i + 1, lost, clock)
-                buf.rows = i + 1
-                sigma_max[i] = a.sigma_max
-                if a.early:
-                    term = a.end
-                    break
-                step_us[i] = (clock[-1] - clock[0]) * 1e-3
-                if progress is not None:
-                    progress(i + 1, self.n_steps)
-                if a.status is FALLBACK:
-                    fallbacks += 1
-                if a.end is not None:
-                    term = a.end
-                    break
-                u, s_prev, lost = a.u, a.s, a.lost
-                if now() > wall.deadline and i < last:  # wall.exceeded(), inlined
-                    term = Termination(WALL_TIME_EXCEEDED, i * dt, wall.detail("after"))
-                    break
+            end = self.plan.stepper.run(st, noise, p_tar, buf.data, sigma_max, step_us, limits, progress)
+            buf.rows = st.k
+            i = st.k - 1
+            term = self._termination(end, buf.data[i], i * dt, st.lost)
+            if end == E.StepEnd.fault:
+                self._stopped_row(buf.data[i], np.asarray(st.u), i * dt, st.k)
+        except PluginFault as e:  # the step st.k raised: its row as a plug-in's faulty step's
+            i = st.k - 1
+            self._stopped_row(buf.data[i], np.asarray(st.u), i * dt, st.k)
+            buf.rows = st.k
+            term = Termination(PLUGIN_ERROR, i * dt, str(e))
         except WallTimeExceeded as e:
             wall.armed = False  # first, before any call: a second ring raises nothing now
-            if buf.rows <= i:  # step i had not returned: its row as a plug-in's faulty step's
-                self._stopped_row(D[i], u, i * dt, i + 1)
-                buf.rows = i + 1
+            i = max(st.k - 1, 0)
+            if st.k and not np.isfinite(buf.data[i, self._index["k"]]):  # the step had not written its row
+                self._stopped_row(buf.data[i], np.asarray(st.u), i * dt, st.k)
+            buf.rows = max(st.k, 1)
             term = Termination(WALL_TIME_EXCEEDED, (buf.rows - 1) * dt, str(e))
         finally:
             wall.armed = False
             wall.stop()
-        return buf, term, RunStats(fallbacks, sigma_max[: buf.rows], step_us[: buf.rows])
+        if term is None:
+            term = Termination("completed", (n - 1) * dt)
+        return buf, term, RunStats(st.fallback_steps, sigma_max[: buf.rows], step_us[: buf.rows])

@@ -144,7 +144,10 @@ class FeatureSet:
       ``features`` (the function below, as a ``staticmethod``; a compiled ``@kernel`` for speed, or
       plain numpy), and where it differs from the defaults: ``metric_names`` (the metric keys'
       names, default ``names``), ``labels`` (axis labels), ``moving_band`` / ``static_band`` (the
-      convergence bands in the features' units, SPEC section 8), ``parameters()``.
+      convergence bands in the features' units, SPEC section 8), ``parameters()``, and
+      ``option_defaults`` (the options it reads, with their defaults: ``[features] options`` may set
+      those names only; a set with options gets them, defaults overlaid with the scenario's, as a
+      6th argument ``options`` of its function, a dict).
 
     ``features(Xc, uv, s_prev, params, cJ_c) -> (s, J_s, J_t)``: the target's vertices in the
     camera frame ``Xc`` (n, 3) [m] and their pixels ``uv`` (n, 2) [px, measured: noise included];
@@ -161,11 +164,14 @@ class FeatureSet:
     moving_band: tuple[float, ...] | None = None  # per feature, in its unit (None: 2 of each unit)
     static_band: tuple[float, ...] | None = None  # (None: 1 of each unit)
     features = None  # staticmethod(function) with the signature above
+    option_defaults: dict[str, float] = {}  # the options it reads ([features] options), with their defaults
 
     def __init__(self, camera: PinholeCamera, target_area: float, z_star: float, depth: str = "true",
-                 depth_scale: float = 1.0):
+                 depth_scale: float = 1.0, options: dict | None = None):
         """target_area [m^2]; z_star [m]; depth: "true" | "s3" | "desired" (depths used in J_s);
-        depth_scale multiplies those depths (a depth-estimation bias)."""
+        depth_scale multiplies those depths (a depth-estimation bias); options: the scenario's
+        ``[features] options`` (over ``option_defaults``)."""
+        self.options = {**self.option_defaults, **(options or {})}
         self.camera = camera
         self.z_star = z_star
         self.a_star = camera.fx * camera.fy * target_area / z_star**2  # [px^2] parallel at Z*
@@ -197,6 +203,11 @@ class FeatureSet:
         return np.array([self.n, self.z_star, self.a_star, self.depth_code, self.depth_scale, c.fx, c.fy, c.cx, c.cy],
                         dtype=float)
 
+    def feature_options(self) -> tuple:
+        """What the function takes after its 5 arguments: ``(options,)`` for a set with
+        ``option_defaults``, else nothing."""
+        return (dict(self.options),) if self.option_defaults else ()
+
     def evaluate(self, Xc: np.ndarray, uv: np.ndarray, previous: np.ndarray | None = None):
         """Value ``s`` (n,) and ``J_s`` (n, 6) for vertices at camera coordinates Xc [m], pixels uv."""
         s, J_s, _ = self.evaluate_task(Xc, uv, previous, _NO_JOINTS)
@@ -206,7 +217,7 @@ class FeatureSet:
         """``(s, J_s, J_t = J_s cJ_c)``: :attr:`features` on this set's parameters."""
         prev = np.full(self.n, np.nan) if previous is None else np.asarray(previous, dtype=float)
         s, J_s, J_t = self.features(np.ascontiguousarray(Xc, dtype=float), np.ascontiguousarray(uv, dtype=float), prev,
-                                    self.parameters(), np.ascontiguousarray(cJ_c, dtype=float))
+                                    self.parameters(), np.ascontiguousarray(cJ_c, dtype=float), *self.feature_options())
         return np.asarray(s), np.asarray(J_s), np.asarray(J_t)
 
 
