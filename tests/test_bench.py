@@ -57,6 +57,6 @@ def test_pairs_cover_every_valid_model_controller_combination():
 def test_profile_option_prints_a_profile():
     res = CliRunner().invoke(app, ["bench", "--profile", "RCM 2/qp1", "--steps", "50"])
     assert res.exit_code == 0, res.output
-    assert "step_into" in res.output and "tottime" in res.output
+    assert "engine phases [us]: kinematics" in res.output and "tottime" in res.output
     bad = CliRunner().invoke(app, ["bench", "--profile", "RCM 9/qp1"])
     assert bad.exit_code == 2

@@ -26,7 +26,7 @@ def test_typo_in_a_key_names_it_and_lists_the_allowed_keys():
     d["controller"]["gian"] = {"K_s": 1.0}
     p = problems(d)
     assert "controller.gian" in p
-    assert "allowed: gains, name, posture_gain, weights" in p["controller.gian"]
+    assert "allowed: gains, name, options, posture_gain, weights" in p["controller.gian"]
 
 
 def test_typo_in_a_nested_scene_key():

@@ -342,7 +342,9 @@ def check_targets(r: dict) -> list[dict]:
 
 
 def profile_pair(rcm_label: str, controller: str, steps: int = 3000, top: int = 20) -> str:
-    """cProfile of ``steps`` control steps of one pair; the report sorted by own time."""
+    """One pair's ``steps`` control steps: the engine's phases (median [us]), then a cProfile of the
+    Python code the step calls (a plug-in's parts, their adapters), sorted by own time. (cProfile
+    does not see inside the engine: its phases are its profile.)"""
     import cProfile
     import io
     import pstats
@@ -354,8 +356,11 @@ def profile_pair(rcm_label: str, controller: str, steps: int = 3000, top: int = 
     states = visited_states(sim)
     prof = cProfile.Profile()
     prof.enable()
-    time_steps(sim, states, steps, 0)
+    stamps = time_steps(sim, states, steps, 0)
     prof.disable()
+    t = summarize(f"{rcm_label} / {controller}", rcm_label, controller, stamps)
     buf = io.StringIO()
+    buf.write(f"{t.pair}: median {t.median_us:.2f} us per step (p99 {t.p99_us:.2f}); engine phases [us]: "
+              + ", ".join(f"{ph} {getattr(t, ph + '_us'):.2f}" for ph in PHASES) + "\n\n")
     pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(top)
     return buf.getvalue()
