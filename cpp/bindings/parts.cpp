@@ -10,6 +10,7 @@
 #include "bindings.hpp"
 #include "rcmbench/feature_set.hpp"
 #include "rcmbench/law.hpp"
+#include "rcmbench/linalg.hpp"
 #include "rcmbench/qp.hpp"
 #include "rcmbench/rcm_model.hpp"
 
@@ -63,6 +64,8 @@ void bind_parts(nb::module_& m) {
         return std::make_pair(r.x, r.exitflag);
       }, nb::arg("H2"), nb::arg("f"), nb::arg("A"), nb::arg("upper"), nb::arg("lower"), nb::arg("m_eq"),
       "daqp_quadprog on min 1/2 x'H2 x + f'x (the engine's QP solve): (x, exitflag); x NaN unless optimal");
+  m.def("singular_values", &singular_values, nb::arg("A"),
+        "the engine's singular values of A, largest first (the trace's sigma_min, the runs' sigma_max)");
   m.def("rcm_model_names", [] { return rcm_models().names(); });
   m.def("feature_set_names", [] { return feature_sets().names(); });
   m.def("law_names", [] { return laws().names(); });

@@ -83,3 +83,21 @@ def test_diagonal_helpers_are_numpys_to_the_sign_of_zero(seed, n, zeros):
     np.testing.assert_array_equal(_bits(add_diagonal(H.copy(), d)), _bits(H + np.diag(d)))
     np.testing.assert_array_equal(_bits(add_identity(H.copy(), c)), _bits(H + c * np.eye(n)))
     np.testing.assert_array_equal(_bits(identity_minus(H.copy())), _bits(np.eye(n) - H))
+
+
+@given(seed=st.integers(0, 2**32 - 1), r=st.integers(1, 9), n=st.integers(1, 9), deficient=st.booleans())
+@settings(max_examples=300, deadline=None)
+def test_the_engines_singular_values_are_lapacks(seed, r, n, deficient):
+    """The engine's one-sided Jacobi (the trace's sigma_min, sigma_max) against LAPACK's SVD, on
+    matrices with rows scaled over six decades (J_t's px rows beside J_rcm's m rows) and rank-deficient
+    ones: within round-off of sigma_max."""
+    from rcmbench import _engine
+
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(r, n)) * np.exp(rng.normal(size=(r, 1)) * 3.0)
+    if deficient and min(r, n) > 1:
+        A[-1] = 2.0 * A[0]
+    s, ref = _engine.singular_values(A), np.linalg.svd(A, compute_uv=False)
+    np.testing.assert_allclose(s, ref, rtol=0.0, atol=1e-13 * ref.max())
+    assert np.all(np.diff(s) <= 0.0)
+    assert np.isnan(_engine.singular_values(np.full((2, 3), np.nan))).all() and _engine.singular_values(np.zeros((0, 3))).size == 0

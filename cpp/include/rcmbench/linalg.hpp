@@ -11,7 +11,9 @@ constexpr double PINV_RCOND = 1e-10;  // singular values below this fraction of 
 // numpy.linalg.pinv(A, rcond=PINV_RCOND); NaN for a non-finite A; (n x m) zeros for an empty A
 Mat pinv(const Mat& A);
 
-// singular values, largest first (NaN for a non-finite A; empty for an empty A)
+// singular values, largest first (NaN for a non-finite A; empty for an empty A): one-sided Jacobi
+// (Hestenes) on the shorter side's vectors, rotated pairwise until orthogonal (|a_p . a_q| <= 1e-15
+// |a_p| |a_q|), their norms the singular values; on the stack up to 16 x 16, Eigen's JacobiSVD beyond
 Vec singular_values(const Mat& A);
 
 }  // namespace rcmbench
