@@ -11,14 +11,56 @@ namespace rcmbench {
 
 namespace pin = pinocchio;
 
+// The joints an arm may have (revolute and prismatic, aligned with an axis of their frame or not):
+// pinocchio's model over this collection instead of its default one (25 kinds, composite and mimic
+// joints among them), which halves what the compiler instantiates and nothing else changes
+template <typename Scalar_, int Options_>
+struct ArmJoints {
+  typedef Scalar_ Scalar;
+  static constexpr int Options = Options_;
+  typedef pin::JointModelRevoluteTpl<Scalar, Options, 0> JointModelRX;
+  typedef pin::JointModelRevoluteTpl<Scalar, Options, 1> JointModelRY;
+  typedef pin::JointModelRevoluteTpl<Scalar, Options, 2> JointModelRZ;
+  typedef pin::JointModelRevoluteUnalignedTpl<Scalar, Options> JointModelRevoluteUnaligned;
+  typedef pin::JointModelPrismaticTpl<Scalar, Options, 0> JointModelPX;
+  typedef pin::JointModelPrismaticTpl<Scalar, Options, 1> JointModelPY;
+  typedef pin::JointModelPrismaticTpl<Scalar, Options, 2> JointModelPZ;
+  typedef pin::JointModelPrismaticUnalignedTpl<Scalar, Options> JointModelPrismaticUnaligned;
+  typedef pin::JointModelCompositeTpl<Scalar, Options, ArmJoints> JointModelComposite;  // pinocchio's model
+  typedef pin::JointModelMimicTpl<Scalar, Options, ArmJoints> JointModelMimic;  // code asks for these two
+  typedef boost::variant<JointModelRX, JointModelRY, JointModelRZ, JointModelRevoluteUnaligned, JointModelPX, JointModelPY,
+                         JointModelPZ, JointModelPrismaticUnaligned, boost::recursive_wrapper<JointModelComposite>,
+                         boost::recursive_wrapper<JointModelMimic>>
+      JointModelVariant;
+  typedef pin::JointDataRevoluteTpl<Scalar, Options, 0> JointDataRX;
+  typedef pin::JointDataRevoluteTpl<Scalar, Options, 1> JointDataRY;
+  typedef pin::JointDataRevoluteTpl<Scalar, Options, 2> JointDataRZ;
+  typedef pin::JointDataRevoluteUnalignedTpl<Scalar, Options> JointDataRevoluteUnaligned;
+  typedef pin::JointDataPrismaticTpl<Scalar, Options, 0> JointDataPX;
+  typedef pin::JointDataPrismaticTpl<Scalar, Options, 1> JointDataPY;
+  typedef pin::JointDataPrismaticTpl<Scalar, Options, 2> JointDataPZ;
+  typedef pin::JointDataPrismaticUnalignedTpl<Scalar, Options> JointDataPrismaticUnaligned;
+  typedef pin::JointDataCompositeTpl<Scalar, Options, ArmJoints> JointDataComposite;
+  typedef pin::JointDataMimicTpl<Scalar, Options, ArmJoints> JointDataMimic;
+  typedef boost::variant<JointDataRX, JointDataRY, JointDataRZ, JointDataRevoluteUnaligned, JointDataPX, JointDataPY,
+                         JointDataPZ, JointDataPrismaticUnaligned, boost::recursive_wrapper<JointDataComposite>,
+                         boost::recursive_wrapper<JointDataMimic>>
+      JointDataVariant;
+};
+
+using Model = pin::ModelTpl<double, 0, ArmJoints>;
+using Data = pin::DataTpl<double, 0, ArmJoints>;
+using JointModel = pin::JointModelTpl<double, 0, ArmJoints>;
+using Frame = pin::FrameTpl<double, 0>;
+
 struct Arm::Impl {
-  pin::Model model;
-  mutable pin::Data data;
+  Model model;
+  mutable Data data;
   pin::FrameIndex fid = 0;
   mutable Eigen::Matrix<double, 6, Eigen::Dynamic> J;
 };
 
-static pin::JointModel joint_model(const JointSpec& j) {
+static JointModel joint_model(const JointSpec& j) {
   const std::string& k = j.kind;
   if (k == "JointModelRX") return pin::JointModelRX();
   if (k == "JointModelRY") return pin::JointModelRY();
@@ -44,8 +86,8 @@ Arm::Arm(const std::vector<JointSpec>& joints, int frame_joint, const Mat4& fram
   }
   if (frame_joint < 0 || std::size_t(frame_joint) > joints.size())
     throw std::invalid_argument("engine: the connector frame's joint is not one of the arm's");
-  impl_->fid = m.addFrame(pin::Frame("scope_b", pin::JointIndex(frame_joint), se3(frame_placement), pin::OP_FRAME));
-  impl_->data = pin::Data(m);
+  impl_->fid = m.addFrame(Frame("scope_b", pin::JointIndex(frame_joint), se3(frame_placement), pin::OP_FRAME));
+  impl_->data = Data(m);
   impl_->J.setZero(6, m.nv);
 }
 
