@@ -157,22 +157,33 @@ const StepResult& Stepper::step(const Vec& u, double t, const Vec3& p_tar, const
   r.u_pref = Vec::Zero(n_u);
   if (p.posture_gain != 0.0)
     for (int i = 0; i < nq; ++i) r.u_pref(i) = p.posture_gain * (p.q_mid(i) - u(i));
+  // the law's problem, in the stepper's own record (assigned in place: no allocation once sized)
   const bool all = int(p.active.size()) == n_u;
-  Problem pr{all ? r.J_t : columns(r.J_t, p.active),
-             all ? r.terms.J : columns(r.terms.J, p.active),
-             r.sdot,
-             r.terms.v,
-             all ? r.lb : entries(r.lb, p.active),
-             all ? r.ub : entries(r.ub, p.active),
-             all ? p.W_u : entries(p.W_u, p.active),
-             p.W_s,
-             p.W_rcm,
-             r.J_s,
-             r.scope.bJ,
-             p.L_rod,
-             r.terms.lambda,
-             all ? r.u_pref : entries(r.u_pref, p.active),
-             rcm_->inequality()};
+  Problem& pr = problem_;
+  if (all) {
+    pr.J_t = r.J_t;
+    pr.J_rcm = r.terms.J;
+    pr.lb = r.lb;
+    pr.ub = r.ub;
+    pr.W_u = p.W_u;
+    pr.u_pref = r.u_pref;
+  } else {
+    pr.J_t = columns(r.J_t, p.active);
+    pr.J_rcm = columns(r.terms.J, p.active);
+    pr.lb = entries(r.lb, p.active);
+    pr.ub = entries(r.ub, p.active);
+    pr.W_u = entries(p.W_u, p.active);
+    pr.u_pref = entries(r.u_pref, p.active);
+  }
+  pr.sdot = r.sdot;
+  pr.v_rcm = r.terms.v;
+  pr.W_s = p.W_s;
+  pr.W_rcm = p.W_rcm;
+  pr.J_s = r.J_s;
+  pr.bJ = r.scope.bJ;
+  pr.L_rod = p.L_rod;
+  pr.lambda = r.terms.lambda;
+  pr.rcm_inequality = rcm_->inequality();
   const auto t_law = Clock::now();
   LawResult lr = law_->solve(pr);
   r.solve_us = ns_since(t_law) * 1e-3;
@@ -191,9 +202,9 @@ const StepResult& Stepper::step(const Vec& u, double t, const Vec3& p_tar, const
     for (std::size_t i = 0; i < p.active.size(); ++i) r.u_dot(p.active[i]) = lr.u_dot(Eigen::Index(i));
   }
   // sigma of [J_t; J_rcm] as the law saw them
-  Mat stacked(pr.J_t.rows() + pr.J_rcm.rows(), pr.J_t.cols());
-  stacked << pr.J_t, pr.J_rcm;
-  const Vec sv = singular_values(stacked);
+  stacked_.resize(pr.J_t.rows() + pr.J_rcm.rows(), pr.J_t.cols());
+  stacked_ << pr.J_t, pr.J_rcm;
+  const Vec sv = singular_values(stacked_);
   r.sigma_max = sv.size() ? sv(0) : NaN;
   r.finite = r.u_dot.allFinite() && r.s.allFinite();
   if (k > 0) {

@@ -93,6 +93,8 @@ class Stepper {
   TraceLayout layout_;
   ArmPose pose_;
   StepResult r_;
+  Problem problem_;  // the law's problem, reused step to step
+  Mat stacked_;      // [J_t; J_rcm], for the singular values
   std::vector<std::pair<Vec, Mat>> line_;  // the latency line's entries
   int kept_ = 0, slot_ = 0;
 };
