@@ -6,14 +6,15 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 PLUGIN := $(VENV)/.plugin-installed
 
-.PHONY: reproduce test test-wheel browser pictures venv calibrate clean
+.PHONY: reproduce test wheel test-wheel browser pictures venv calibrate clean
 
 # the exact versions of the reported numbers (constraints.txt); pyproject.toml declares lower bounds only
 # (tools/heartbeat.py says every 5 s that a silent step is still working, and how long it has taken)
 HEARTBEAT := $(PYTHON) tools/heartbeat.py
 
 # the step engine's build requirements (pyproject.toml's [build-system]), with cmake and ninja from pip, go into
-# the venv first: the engine is then built against the venv's own pinocchio (no second copy in a build env)
+# the venv first: the engine is then built against the venv's own pinocchio (no second copy in a build env);
+# auditwheel and patchelf (`make wheel`) come with them
 BUILD_REQS = $(shell $(PYTHON) -c "import tomllib; print(' '.join(repr(r) for r in tomllib.load(open('pyproject.toml', 'rb'))['build-system']['requires']))")
 ENGINE_SOURCES := CMakeLists.txt $(wildcard cmake/*.cmake cpp/*/*.cpp cpp/*/*.hpp cpp/*/*/*.cpp cpp/*/*/*.hpp)
 
@@ -22,7 +23,7 @@ $(STAMP): pyproject.toml constraints.txt $(ENGINE_SOURCES)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(HEARTBEAT) "upgrading pip" -- $(BIN)/python -m pip install --quiet --upgrade pip
 	$(HEARTBEAT) "installing the engine's build requirements" -- \
-	  $(BIN)/python -m pip install --quiet -c constraints.txt $(BUILD_REQS) cmake ninja
+	  $(BIN)/python -m pip install --quiet -c constraints.txt $(BUILD_REQS) cmake ninja auditwheel patchelf
 	$(HEARTBEAT) "installing rcmbench and its dependencies, compiling the step engine (C++)" -- \
 	  $(BIN)/python -m pip install --quiet -c constraints.txt --no-build-isolation -e '.[test,bench,dask,video,search]'
 	touch $(STAMP)
@@ -58,6 +59,22 @@ test: $(STAMP) $(PLUGIN) browser
 pictures: $(STAMP) browser
 	$(BIN)/python docs/make_pictures.py
 
+# the wheels, in dist/: rcmbench's with its compiled step engine, repaired by auditwheel into the manylinux wheel
+# of this machine's glibc (the policy auditwheel finds for it), and the example plug-in's (pure Python).
+# rcmbench's is built like the venv's editable install (same build requirements and build directory: only
+# what changed is compiled); the plug-in's with its own build requirements (setuptools, in pip's isolated env)
+DIST := dist
+wheel: $(STAMP)
+	rm -rf $(DIST) build/dist
+	$(HEARTBEAT) "building rcmbench's wheel (the step engine: only what changed is compiled)" -- \
+	  $(BIN)/python -m pip wheel --quiet --no-deps --no-build-isolation --wheel-dir build/dist .
+	$(HEARTBEAT) "repairing it into a manylinux wheel (auditwheel)" -- \
+	  env PATH="$(abspath $(BIN)):$$PATH" $(BIN)/auditwheel repair --plat auto --wheel-dir $(DIST) build/dist/rcmbench-*.whl
+	$(HEARTBEAT) "building the example plug-in's wheel" -- \
+	  $(BIN)/python -m pip wheel --quiet --no-deps --wheel-dir $(DIST) examples/plugin
+	$(BIN)/auditwheel show $(DIST)/rcmbench-*.whl
+	ls -l $(DIST)
+
 # the suite against a built wheel installed in its own venv (not the editable tree): what `pip install` gives
 WHEEL_VENV := .venv-wheel
 test-wheel: $(STAMP) browser
@@ -70,4 +87,4 @@ test-wheel: $(STAMP) browser
 	$(WHEEL_VENV)/bin/python -m pytest -q -p no:cacheprovider -n $(TEST_WORKERS) --dist loadfile
 
 clean:
-	rm -rf $(VENV) $(WHEEL_VENV) results .pytest_cache
+	rm -rf $(VENV) $(WHEEL_VENV) $(DIST) results .pytest_cache
