@@ -177,7 +177,7 @@ def test_a_plugin_law_of_the_wrong_shape_mid_run_ends_its_run_not_the_process(pl
         t = rcmbench.run(scenario_dict(controller="wide", T=1.0)).termination
         print(t.reason, "|", t.t, "|", t.detail)
     """)
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "src"), str(ROOT)])}
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
     p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600, env=env)
     assert p.returncode == 0, (p.returncode, p.stderr[-2000:])
     assert p.stdout.startswith("plugin_error | 0.5 | controller 'wide' (brokenparts.WideLaw) law returned "), p.stdout
@@ -204,7 +204,7 @@ def test_the_cli_reports_a_broken_plugin_run_without_a_traceback(plugin, tmp_pat
     text = (Path(rcmbench.__file__).parent / "data" / "scenarios" / "line_qp1_rcm2.toml").read_text()
     f = tmp_path / "uses_it.toml"
     f.write_text(text.replace('name = "qp1"', 'name = "broken_none"'))
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(plugin), str(ROOT / "src")])}
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(plugin)])}
     p = subprocess.run([sys.executable, "-m", "rcmbench.cli", "run", str(f), "--out", str(tmp_path / "run")],
                        capture_output=True, text=True, timeout=600, env=env)
     assert p.returncode == 1 and "Traceback" not in p.stderr, (p.stdout, p.stderr)

@@ -148,7 +148,7 @@ def test_no_limit_lets_a_slow_law_complete(plugin):
 
 
 def _in_a_process(plugin, script: str, timeout: float):
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(plugin), str(ROOT / "src"), str(ROOT)])}
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(plugin), str(ROOT)])}
     return subprocess.run([sys.executable, "-c", textwrap.dedent(script)], capture_output=True, text=True,
                           timeout=timeout, env=env)
 
@@ -182,7 +182,7 @@ def test_the_cli_exits_1_naming_the_reason(plugin, tmp_path):
     text = (Path(rcmbench.__file__).parent / "data" / "scenarios" / "line_qp1_rcm2.toml").read_text()
     f = tmp_path / "slow.toml"
     f.write_text(text.replace('name = "qp1"', 'name = "wall_slow"') + "\n[termination]\nmax_wall_s = 1.0\n")
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(plugin), str(ROOT / "src")])}
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(plugin)])}
     p = subprocess.run([sys.executable, "-m", "rcmbench.cli", "run", str(f), "--out", str(tmp_path / "run")],
                        capture_output=True, text=True, timeout=600, env=env)
     assert p.returncode == 1 and "Traceback" not in p.stderr, (p.stdout, p.stderr)

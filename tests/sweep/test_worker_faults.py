@@ -226,7 +226,7 @@ def test_each_command_ends_and_resumes_with_workers_killed_mid_run_and_while_it_
     traceback; then the same command, run again, completes every run."""
     argv, n = command(kind, tmp_path)
     out = tmp_path / "out"
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "src"), str(ROOT)])}
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
     rng = random.Random(kind)
     for attempt in ("kill mid-run", "kill while stopping"):
         p = subprocess.Popen(argv, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
