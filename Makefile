@@ -65,7 +65,7 @@ pictures: $(STAMP) browser
 # what changed is compiled); the plug-in's with its own build requirements (setuptools, in pip's isolated env)
 DIST := dist
 wheel: $(STAMP)
-	rm -rf $(DIST) build/dist
+	rm -rf build/dist $(DIST)/rcmbench-*.whl $(DIST)/rcmbench_example_plugin-*.whl
 	$(HEARTBEAT) "building rcmbench's wheel (the step engine: only what changed is compiled)" -- \
 	  $(BIN)/python -m pip wheel --quiet --no-deps --no-build-isolation --wheel-dir build/dist .
 	$(HEARTBEAT) "repairing it into a manylinux wheel (auditwheel)" -- \
@@ -75,15 +75,26 @@ wheel: $(STAMP)
 	$(BIN)/auditwheel show $(DIST)/rcmbench-*.whl
 	ls -l $(DIST)
 
-# the suite against a built wheel installed in its own venv (not the editable tree): what `pip install` gives
+# the suite against the wheels of `make wheel`, installed in a venv of their own (not the editable tree) with no
+# compiler: CC and CXX are /bin/false and every package is taken as a wheel (--only-binary :all:), so nothing can
+# be built from source; the venv then has rcmbench from site-packages and none of the engine's build tools
 WHEEL_VENV := .venv-wheel
-test-wheel: $(STAMP) browser
-	rm -rf build/dist $(WHEEL_VENV)
-	$(BIN)/python -m pip wheel --quiet --no-deps --no-build-isolation --wheel-dir build/dist . examples/plugin
+define WHEEL_VENV_CHECK
+import importlib.metadata as md, rcmbench
+assert 'site-packages' in rcmbench.__file__, rcmbench.__file__
+tools = [d for d in ('cmake', 'ninja', 'nanobind', 'scikit-build-core') if any(md.distributions(name=d))]
+assert not tools, f'build tools in the wheel venv: {tools}'
+print('testing', rcmbench.__file__)
+endef
+export WHEEL_VENV_CHECK
+test-wheel: wheel browser
+	rm -rf $(WHEEL_VENV)
 	$(PYTHON) -m venv $(WHEEL_VENV)
-	$(WHEEL_VENV)/bin/python -m pip install --quiet -c constraints.txt "$$(ls build/dist/rcmbench-*.whl)[test,bench,dask,video,search]"
-	$(WHEEL_VENV)/bin/python -m pip install --quiet --no-deps build/dist/rcmbench_example_plugin-*.whl
-	$(WHEEL_VENV)/bin/python -c "import rcmbench; assert 'site-packages' in rcmbench.__file__, rcmbench.__file__; print('testing', rcmbench.__file__)"
+	$(HEARTBEAT) "installing the wheels and their dependencies into $(WHEEL_VENV), with no compiler" -- \
+	  env CC=/bin/false CXX=/bin/false $(WHEEL_VENV)/bin/python -m pip install --quiet -c constraints.txt \
+	  --only-binary :all: "$$(ls $(DIST)/rcmbench-*.whl)[test,bench,dask,video,search]" $(DIST)/rcmbench_example_plugin-*.whl
+	$(WHEEL_VENV)/bin/python -c "$$WHEEL_VENV_CHECK"
+	@echo "running the test suite against the wheel on $(TEST_WORKERS) processes"
 	$(WHEEL_VENV)/bin/python -m pytest -q -p no:cacheprovider -n $(TEST_WORKERS) --dist loadfile
 
 clean:
