@@ -36,10 +36,14 @@ target_compile_definitions(rcmbench_engine PUBLIC BOOST_MPL_LIMIT_LIST_SIZE=30 B
                            BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS EIGEN_MPL2_ONLY)
 target_link_libraries(rcmbench_engine PUBLIC daqp_static)
 target_compile_options(rcmbench_engine PRIVATE -Wall -Wextra -Wno-unused-parameter)
+# Eigen's headers parsed once for every file (each includes them through rcmbench/types.hpp)
+target_precompile_headers(rcmbench_engine PRIVATE <Eigen/Core> <Eigen/Geometry> <Eigen/SVD> <memory> <string> <vector>)
 
 file(GLOB BINDING_SOURCES CONFIGURE_DEPENDS cpp/bindings/*.cpp)
 nanobind_add_module(_engine NB_STATIC ${BINDING_SOURCES})
 target_link_libraries(_engine PRIVATE rcmbench_engine)
+target_precompile_headers(_engine PRIVATE <nanobind/nanobind.h> <nanobind/eigen/dense.h> <nanobind/stl/string.h>
+                          <nanobind/stl/vector.h> <nanobind/stl/shared_ptr.h> <nanobind/stl/tuple.h> <Eigen/Core>)
 # what built it, for run.json's versions (rcmbench._engine.build_info)
 string(TOUPPER "${CMAKE_BUILD_TYPE}" build_type)
 target_compile_definitions(_engine PRIVATE RCMBENCH_BUILD_TYPE="${CMAKE_BUILD_TYPE}"

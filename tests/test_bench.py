@@ -33,8 +33,9 @@ def test_bench_runs_every_pair_and_writes_json(tmp_path):
                        "every QP controller's ratio to pink.solve_ik <= 0.1 (ur5)"}, targets
     assert any(t.startswith("a plug-in law in plain numpy") for t in targets), targets
     assert "pink.solve_ik on the panda (one frame task, daqp): median" in res.output
+    shown = " ".join(res.output.split())  # the terminal wraps long lines
     for t in r["targets"]:
-        assert t["target"] in res.output and isinstance(t["met"], bool)
+        assert " ".join(t["target"].split()) in shown and isinstance(t["met"], bool)
     # the summary by default: one row per (arm, controller), not one per pair
     assert "x pink" in res.output and "kinematics" not in res.output
     assert len(res.output.splitlines()) < 80, len(res.output.splitlines())
@@ -57,6 +58,7 @@ def test_pairs_cover_every_valid_model_controller_combination():
 def test_profile_option_prints_a_profile():
     res = CliRunner().invoke(app, ["bench", "--profile", "RCM 2/qp1", "--steps", "50"])
     assert res.exit_code == 0, res.output
-    assert "engine phases [us]: kinematics" in res.output and "tottime" in res.output
+    shown = " ".join(res.output.split())  # the terminal wraps long lines
+    assert "engine phases [us]: kinematics" in shown and "tottime" in shown
     bad = CliRunner().invoke(app, ["bench", "--profile", "RCM 9/qp1"])
     assert bad.exit_code == 2
