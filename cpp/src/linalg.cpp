@@ -34,6 +34,9 @@ Vec singular_values(const Mat& A) {
   double B[MAX * MAX];
   for (int i = 0; i < r; ++i)
     for (int j = 0; j < n; ++j) B[i * n + j] = rows ? A(i, j) : A(j, i);
+  double frob2 = 0.0;  // |A|_F^2: a vector below 1e-32 of it is zero to round-off (no rotation can orthogonalise it)
+  for (int i = 0; i < r * n; ++i) frob2 += B[i] * B[i];
+  const double zero = 1e-32 * frob2;
   for (int sweep = 0; sweep < 60; ++sweep) {
     bool rotated = false;
     for (int p = 0; p < r - 1; ++p)
@@ -44,7 +47,7 @@ Vec singular_values(const Mat& A) {
           b += B[q * n + j] * B[q * n + j];
           g += B[p * n + j] * B[q * n + j];
         }
-        if (g == 0.0 || std::fabs(g) <= 1e-15 * std::sqrt(a * b)) continue;
+        if (g == 0.0 || a <= zero || b <= zero || std::fabs(g) <= 1e-15 * std::sqrt(a * b)) continue;
         rotated = true;
         const double zeta = (b - a) / (2.0 * g);
         const double t = (zeta >= 0.0 ? 1.0 : -1.0) / (std::fabs(zeta) + std::sqrt(1.0 + zeta * zeta));

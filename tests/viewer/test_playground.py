@@ -229,15 +229,27 @@ def _shown(driver, want: tuple[str, str, str], timeout: float = 30.0) -> None:
         raise AssertionError(f"the page shows {driver.execute_script(SHOWN)}, not {list(want)}") from None
 
 
-def _choose(driver, label: str, option: str) -> None:
-    """Pick ``option`` in the page's dropdown ``label`` as a user does (click it, click the option)."""
-    wait_for(driver, FIND + f"return input({label!r});").click()
-    wait_for(driver, f"return [...document.querySelectorAll('[role=option]')].find(o => o.innerText.trim() == {option!r})").click()
+def _choose(driver, label: str, option: str, tries: int = 5) -> None:
+    """Pick ``option`` in the page's dropdown ``label`` as a user does (click it, click the option),
+    again when the panel was redrawn under the click (a switch redraws the dropdowns' options: the
+    element clicked is then gone or hidden, as it would be under a user's pointer)."""
+    from selenium.common.exceptions import ElementNotInteractableException, StaleElementReferenceException
+
+    for attempt in range(tries):
+        try:
+            wait_for(driver, FIND + f"return input({label!r});").click()
+            wait_for(driver, "return [...document.querySelectorAll('[role=option]')]"
+                             f".find(o => o.innerText.trim() == {option!r})").click()
+            return
+        except (ElementNotInteractableException, StaleElementReferenceException):
+            if attempt == tries - 1:
+                raise
+            time.sleep(0.2)
 
 
 def test_rapid_switches_in_the_page_show_the_running_pair_queue_the_last_and_a_refusal_goes_back(have_browser, playground):
     """The issue's case: choices made while a pair is being prepared. Its preparation is held until
-    the page has been checked (the pairs' steps are compiled, as the suite compiles them first)."""
+    the page has been checked (a pair is built in well under a second: the hold keeps it preparing)."""
     pg = playground
     gate, prepare = threading.Event(), pg.live.prepare
 

@@ -13,7 +13,8 @@ Mat pinv(const Mat& A);
 
 // singular values, largest first (NaN for a non-finite A; empty for an empty A): one-sided Jacobi
 // (Hestenes) on the shorter side's vectors, rotated pairwise until orthogonal (|a_p . a_q| <= 1e-15
-// |a_p| |a_q|), their norms the singular values; on the stack up to 16 x 16, Eigen's JacobiSVD beyond
+// |a_p| |a_q|; a vector below 1e-16 |A|_F is zero to round-off, left as it is), their norms the singular
+// values; on the stack up to 16 x 16, Eigen's JacobiSVD beyond
 Vec singular_values(const Mat& A);
 
 }  // namespace rcmbench
