@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import fcntl
 import glob
+import importlib.util
 import os
 import re
 import shutil
@@ -23,8 +24,27 @@ ROOT = Path(__file__).resolve().parents[1]
 LOG_TAIL = 60  # lines of the build log a failure shows
 
 
-class NoCompiler(RuntimeError):
-    """No C or C++ compiler on this machine: the engine cannot be built here (a reason to skip)."""
+class CannotBuildHere(RuntimeError):
+    """The engine cannot be built in this environment (a reason to skip, with why)."""
+
+
+class NoCompiler(CannotBuildHere):
+    """No C or C++ compiler on this machine."""
+
+
+class NoBuildTools(CannotBuildHere):
+    """The environment lacks the engine's build requirements (an install from the wheel has none, by
+    design: ``make test-wheel``)."""
+
+
+def _build_tools() -> None:
+    """NoBuildTools unless this interpreter's environment has what the engine's build needs: nanobind,
+    cmeel's headers (Eigen, pinocchio, Boost), cmake and ninja."""
+    missing = [m for m in ("nanobind", "cmeel") if importlib.util.find_spec(m) is None]
+    missing += [t for t in ("cmake", "ninja") if not (Path(sys.executable).parent / t).exists()]
+    if missing:
+        raise NoBuildTools(f"this environment has no {', '.join(missing)} (the engine's build requirements): an "
+                           "install from the wheel cannot build the engine again, by design")
 
 
 class BuildFailed(AssertionError):
@@ -74,8 +94,10 @@ def build_engine(flags: dict[str, str], folder: Path) -> Path:
     """Configure and build the ``_engine`` target into ``folder`` with the cmake definitions ``flags``
     (e.g. ``{"CMAKE_BUILD_TYPE": "None", "CMAKE_CXX_FLAGS": "-O0", "CMAKE_C_FLAGS": "-O0"}``); return the
     module's path. Kept between calls: cmake and ninja redo what changed only (the flags included). One
-    build at a time per folder (a lock file). Raises :class:`NoCompiler` without a compiler and
-    :class:`BuildFailed`, with the log's tail, when cmake fails."""
+    build at a time per folder (a lock file). Raises :class:`NoBuildTools` without the build
+    requirements, :class:`NoCompiler` without a compiler, and :class:`BuildFailed`, with the log's
+    tail, when cmake fails."""
+    _build_tools()
     compilers = _compilers()
     folder = Path(folder).resolve()
     folder.mkdir(parents=True, exist_ok=True)

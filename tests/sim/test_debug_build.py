@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from tests.engine_build import ROOT, NoCompiler, build_engine
+from tests.engine_build import ROOT, CannotBuildHere, build_engine
 from tests.sim.test_reference import SIGMA_RTOL, full_tolerance, tolerance, violations
 
 FOLDER = ROOT / "build" / "engine-O0"
@@ -53,7 +53,7 @@ def o0_traces(tmp_path_factory):
     """(what the child says of its engine, its traces of the paper's cases, of the path reference's runs)."""
     try:
         so = build_engine(FLAGS, FOLDER)
-    except NoCompiler as e:
+    except CannotBuildHere as e:
         pytest.skip(str(e))
     out = tmp_path_factory.mktemp("engine-O0")
     r = subprocess.run([sys.executable, "-c", CHILD.format(root=str(ROOT)), str(so), str(out)], capture_output=True,
