@@ -124,12 +124,7 @@ void bind_stepper(nb::module_& m) {
       .def("step",
            [](Stepper& s, const Vec& u, double t, const Vec3& p_tar, const Mat& noise, const Vec& s_prev,
               std::optional<Row> row, long k) -> StepResult {  // a copy: the step's own record
-             double* out = nullptr;
-             if (row) {
-               if (long(row->shape(0)) != s.trace_layout().width)
-                 throw std::invalid_argument("engine: the trace row does not have the run's columns");
-               out = row->data();
-             }
+             double* out = row ? row_of(s, *row) : nullptr;
              return s.step(u, t, p_tar, noise, s_prev, out, out ? k : 0);
            },
            nb::arg("u"), nb::arg("t"), nb::arg("p_tar"), nb::arg("noise"), nb::arg("s_prev"), nb::arg("row").none(),

@@ -30,10 +30,8 @@ ENGINE_STATUS = {SolveStatus.OK: E.SolveStatus.ok, SolveStatus.FALLBACK: E.Solve
                  SolveStatus.FAILED: E.SolveStatus.failed}
 
 
-def checked(fn, contract: Contract | None):
-    """``fn`` whose every call is checked against ``contract`` (None: a bundled function, unchecked)."""
-    if contract is None:
-        return fn
+def checked(fn, contract: Contract):
+    """``fn`` whose every call is checked against ``contract``."""
 
     def call(*args):
         try:
@@ -101,8 +99,8 @@ class PythonLaw(E.Law):
     lambda, u_pref, rcm_inequality[, options]) -> (u_dot, exitflag, fallback code, fallback flag)``,
     its codes read by the controller's ``result``, as the engine's ``Law``."""
 
-    def __init__(self, controller, fn, name: str | None = None):
-        """``name``: how a fault names a plug-in controller (None: a bundled one, unchecked)."""
+    def __init__(self, controller, fn, name: str):
+        """``name``: how a fault names the controller."""
         super().__init__()
         self.controller, self.fn, self.name = controller, fn, name
         self.options = controller.law_options()  # (options,) for a controller that reads options
@@ -113,8 +111,6 @@ class PythonLaw(E.Law):
             res = self.controller.result(*out)
             return E.LawResult(res.u_dot, ENGINE_STATUS[res.status], str(res.note))
         except Exception as e:
-            if self.name is None:
-                raise
             raise PluginFault(f"{self.name} result raised {one_line(e)}") from None
 
 
@@ -137,9 +133,9 @@ def contracts(sim, plugins: set[str]) -> dict[str, Contract]:
 
 
 def engine_parts(sim, rcm_options, feature_options) -> tuple:
-    """``(rcm, features, law, contracts)``: ``sim``'s three parts as the engine's, the bundled ones by
-    name (``rcm_options``, ``feature_options``: their engine options), a plug-in's (or a bundled name's
-    subclass) through its adapter, checked at every call; ``contracts`` by role for those."""
+    """``(rcm, features, law)``: ``sim``'s three parts as the engine's, the bundled ones by name
+    (``rcm_options``, ``feature_options``: their engine options), a plug-in's (or a bundled name's
+    subclass) through its adapter, checked at every call against its contract."""
     sc = sim.scenario
     python = set()
     if not (sc.rcm.model in ENGINE_RCM and _bundled(sim.rcm)):
@@ -158,7 +154,7 @@ def engine_parts(sim, rcm_options, feature_options) -> tuple:
         law = PythonLaw(sim.controller, checked(fn, found["law"]), found["law"].owner)
     else:
         law = E.law(sc.controller.name)
-    return rcm, features, law, found
+    return rcm, features, law
 
 
 def _bundled(part) -> bool:

@@ -13,7 +13,6 @@ The pixel noise and a waypoint path's position are made in Python (:meth:`Engine
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 
@@ -95,13 +94,11 @@ def engine_plan(sim) -> E.Plan:
 class EnginePlan:
     """A run's engine step: :attr:`stepper` runs the loop, :attr:`step` is one control step to look into."""
 
-    guard = None  # a plug-in part checks itself at every call (:mod:`rcmbench.sim.engine_parts`)
-
     def __init__(self, sim):
         self.sim = sim
         self.nq = sim.robot.nq
         self.active = np.flatnonzero(sim.active)
-        rcm, features, law, self.contracts = engine_parts(sim, rcm_options(sim), feature_options(sim))
+        rcm, features, law = engine_parts(sim, rcm_options(sim), feature_options(sim))
         self.parts = (rcm, features, law)  # the engine's parts: bundled ones, or Python adapters
         self.stepper = E.Stepper(engine_arm(sim.robot), engine_plan(sim), rcm, features, law)
         self.sigma = float(sim.perturbation.image_noise_px)
@@ -113,9 +110,6 @@ class EnginePlan:
     def reset(self) -> None:
         """Empty the latency line."""
         self.stepper.reset()
-
-    def probe(self) -> None:
-        """Nothing to probe: the bundled parts are the engine's."""
 
     def inputs(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """One step's ``(p_tar [m], pixel noise (4, 2) [px])`` made in Python: a waypoint path's position
@@ -138,21 +132,14 @@ class EnginePlan:
     def _step_function(self):
         sim, stepper, inputs = self.sim, self.stepper, self.inputs
         no_features = np.full(sim.features.n, np.nan)
-        now = time.perf_counter_ns
         plan = self
 
-        def control_step(u, t, s_prev, clock=None, row=None, k=0) -> EngineStep:
-            """One control step (its record copied: :class:`EngineStep`); ``clock`` gets the phase stamps."""
-            start = now() if clock is not None else 0
+        def control_step(u, t, s_prev) -> EngineStep:
+            """One control step at state ``u``, time ``t`` [s], with no trace row (its record copied:
+            :class:`EngineStep`)."""
             p_tar, noise = inputs(t)
-            r = stepper.step(u, float(t), p_tar, noise, no_features if s_prev is None else s_prev, row, k)
-            st = EngineStep(plan, r, u)
-            if clock is not None:  # the engine's phase stamps, from the call's start
-                ph = r.phase_ns
-                clock += (start, start + int(ph[0]), start + int(ph[1]))
-                if not st.behind:
-                    clock += (start + int(ph[2]), now())
-            return st
+            r = stepper.step(u, float(t), p_tar, noise, no_features if s_prev is None else s_prev, None, 0)
+            return EngineStep(plan, r, u)
 
         return control_step
 
@@ -160,18 +147,12 @@ class EnginePlan:
 class EngineStep:
     """One engine step's record, with the Python records' names (kin, terms, problem, result)."""
 
-    __slots__ = ("plan", "r", "u", "behind", "visible", "command", "result", "sigma_max", "finite", "lam_geo", "fault")
+    __slots__ = ("plan", "r", "u", "behind", "visible", "result")
 
     def __init__(self, plan: EnginePlan, r, u: np.ndarray):
         self.plan, self.r, self.u = plan, r, u
-        self.behind, self.visible, self.sigma_max, self.finite = r.behind, r.visible, r.sigma_max, r.finite
-        self.lam_geo = r.lam_geo
-        self.fault = r.fault
-        self.command = self.result = None
-        if not self.behind and not self.fault:
-            self.command = r.u_dot
-            status = STATUS[r.status]
-            self.result = ControlResult(self.command, status, r.note)
+        self.behind, self.visible = r.behind, r.visible
+        self.result = None if self.behind or r.fault else ControlResult(r.u_dot, STATUS[r.status], r.note)
 
     @property
     def s(self):

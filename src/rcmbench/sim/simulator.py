@@ -189,11 +189,13 @@ class Simulation:
         what = ", ".join([f"feature {n}" for n in names] + bad_u) or "the command or the features"
         return f"non-finite {what}"
 
-    def _limits(self) -> E.LoopLimits:
-        """What ends a run, for the engine's loop: the trocar watch's bounds and the lost steps."""
+    def _limits(self, wall_s: float | None = None) -> E.LoopLimits:
+        """What ends a run, for the engine's loop: the trocar watch's bounds, the lost steps and the
+        wall-clock limit [s] (None: none)."""
         lim, w, term = E.LoopLimits(), self.watch, self.scenario.termination
         lim.max_lost_steps = int(term.max_lost_steps)
         lim.lambda_lo, lim.lambda_hi, lim.max_pivot_mm = float(w.lo), float(w.hi), float(w.max_pivot)
+        lim.wall_s = float("inf") if wall_s is None else float(wall_s)
         return lim
 
     def _state(self, u: np.ndarray, s_prev, k: int, lost: int) -> E.LoopState:
@@ -204,14 +206,14 @@ class Simulation:
         st.k, st.lost = int(k), int(lost)
         return st
 
-    def _termination(self, end, row: np.ndarray, t: float, lost: int) -> "Termination | None":
-        """The run's end from the engine's :class:`StepEnd` at the step of time ``t`` [s] (its row), with
-        the detail SPEC section 2 asks for; None while the run goes on."""
+    def _termination(self, end, row: np.ndarray, u: np.ndarray, t: float, k: int, lost: int) -> "Termination | None":
+        """The run's end from the engine's :class:`StepEnd` at step ``k`` of time ``t`` [s] and state
+        ``u`` (its row), with the detail SPEC section 2 asks for; None while the run goes on."""
         S = E.StepEnd
         if end == S.none:
             return None
-        if end == S.fault:  # a part returned the wrong shape: the engine says which and what (the caller
-            return Termination(PLUGIN_ERROR, t, self.plan.stepper.last.fault)  # writes the stopped row)
+        if end == S.fault:  # a part returned the wrong shape: the engine says which and what
+            return self._stopped(row, u, t, k, self.plan.stepper.last.fault)
         if end == S.rcm_lost:
             return Termination("rcm_lost", t, self.watch.check(self.plan.stepper.last.lam_geo,
                                                                row[self._index["d_pivot"]]))
@@ -237,10 +239,8 @@ class Simulation:
         try:
             end = self.plan.stepper.advance(st, p_tar, noise, row, self.limits)
         except PluginFault as e:  # a plug-in part raised or broke its contract (:mod:`rcmbench.sim.engine_parts`)
-            return self._plugin_end(row, u, t, k, str(e), lost)
-        term = self._termination(end, row, t, st.lost)
-        if end == E.StepEnd.fault:
-            self._stopped_row(row, u, t, k)
+            return Advance(u, None, lost, None, np.nan, self._stopped(row, u, t, k, str(e)), early=True)
+        term = self._termination(end, row, u, t, k, st.lost)
         early = end in EARLY
         status = None if early else (SolveStatus.FALLBACK if st.fallback_steps > fallbacks else SolveStatus.OK)
         sigma = self.plan.stepper.last.sigma_max
@@ -255,10 +255,10 @@ class Simulation:
         row[index["k"]], row[index["t"]], row[index["visible"]], row[index["solver_ok"]] = k, t, 0.0, 0.0
         row[index["q1"] : index["q1"] + self.n_trace_q] = u[: self.n_trace_q]
 
-    def _plugin_end(self, row: np.ndarray, u: np.ndarray, t: float, k: int, detail: str, lost: int = 0) -> Advance:
+    def _stopped(self, row: np.ndarray, u: np.ndarray, t: float, k: int, detail: str) -> Termination:
         """The end of a run at a plug-in's faulty step ``k`` (its row: :meth:`_stopped_row`)."""
         self._stopped_row(row, u, t, k)
-        return Advance(u, None, lost, None, np.nan, Termination(PLUGIN_ERROR, t, detail), early=True)
+        return Termination(PLUGIN_ERROR, t, detail)
 
     def run(self, progress=None) -> "tuple[TraceBuffer, Termination, RunStats]":
         """Run the loop in the engine (:func:`rcmbench._engine.Stepper.run`); ``progress(k, K)`` is
@@ -272,23 +272,18 @@ class Simulation:
         self.reset()
         noise, p_tar = self.plan.run_inputs(n)
         st = self._state(self.u0, None, 0, 0)
-        limits = self._limits()  # with this run's wall-clock limit
         wall = self._wall = WallClock(self.scenario.termination.max_wall_s)
-        limits.wall_s = float("inf") if wall.limit is None else float(wall.limit)
+        limits = self._limits(wall.limit)
         term = None
         try:
             wall.start()
             end = self.plan.stepper.run(st, noise, p_tar, buf.data, sigma_max, step_us, limits, progress)
             buf.rows = st.k
             i = st.k - 1
-            term = self._termination(end, buf.data[i], i * dt, st.lost)
-            if end == E.StepEnd.fault:
-                self._stopped_row(buf.data[i], np.asarray(st.u), i * dt, st.k)
+            term = self._termination(end, buf.data[i], np.asarray(st.u), i * dt, st.k, st.lost)
         except PluginFault as e:  # the step st.k raised: its row as a plug-in's faulty step's
-            i = st.k - 1
-            self._stopped_row(buf.data[i], np.asarray(st.u), i * dt, st.k)
             buf.rows = st.k
-            term = Termination(PLUGIN_ERROR, i * dt, str(e))
+            term = self._stopped(buf.data[st.k - 1], np.asarray(st.u), (st.k - 1) * dt, st.k, str(e))
         except WallTimeExceeded as e:
             wall.armed = False  # first, before any call: a second ring raises nothing now
             i = max(st.k - 1, 0)
