@@ -41,7 +41,7 @@ def _build_tools() -> None:
     """NoBuildTools unless this interpreter's environment has what the engine's build needs: nanobind,
     cmeel's headers (Eigen, pinocchio, Boost), cmake and ninja."""
     missing = [m for m in ("nanobind", "cmeel") if importlib.util.find_spec(m) is None]
-    missing += [t for t in ("cmake", "ninja") if not (Path(sys.executable).parent / t).exists()]
+    missing += [t for t in ("cmake", "ninja") if not Path(_tool(t)).exists()]
     if missing:
         raise NoBuildTools(f"this environment has no {', '.join(missing)} (the engine's build requirements): an "
                            "install from the wheel cannot build the engine again, by design")
@@ -74,10 +74,8 @@ def _daqp_sdist() -> Path | None:
 
 
 def _tool(name: str) -> str:
-    path = Path(sys.executable).parent / name
-    if not path.exists():
-        raise BuildFailed(f"{path} is missing: the venv's {name} builds the engine (pip install {name})")
-    return str(path)
+    """The venv's ``name`` (cmake, ninja), there once :func:`_build_tools` has passed."""
+    return str(Path(sys.executable).parent / name)
 
 
 def _run_logged(cmd: list[str], log: Path, what: str) -> None:

@@ -16,6 +16,7 @@ unknown name raises ``KeyError`` naming what is allowed.
 
 from __future__ import annotations
 
+import functools
 import sys
 from collections.abc import MutableMapping
 from importlib import import_module
@@ -158,8 +159,11 @@ def _short(value) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+@functools.cache
 def _distribution_of(module: str) -> str | None:
-    """The installed distribution whose files hold ``module``'s top-level package (None: no one's)."""
+    """The installed distribution whose files hold ``module``'s top-level package (None: no one's);
+    once per module and process (``packages_distributions`` reads every installed distribution's
+    file list, and every run.json asks)."""
     names = packages_distributions().get(module.partition(".")[0], [])
     return names[0] if names else None
 
