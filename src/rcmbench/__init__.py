@@ -1,7 +1,7 @@
 """rcmbench: a benchmark for RCM-constrained image-based visual servoing of laparoscope holders.
 
 ``import rcmbench`` is light: the config layer only. ``rcmbench.run`` and ``rcmbench.Result``
-(the simulator, pinocchio, numba) load on first use.
+(the simulator, pinocchio, the engine) load on first use.
 """
 
 from rcmbench.config import ConfigError, load_scenario, validate_scenario

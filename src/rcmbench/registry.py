@@ -2,7 +2,7 @@
 
 Each entry is ``"module:Class"``, imported the first time its class is asked for: the config layer
 checks names and options through the registry without loading anything it does not use (and the
-model modules load light: their kernels compile on first call, :mod:`rcmbench.jit`). Adding an RCM
+model modules load light). Adding an RCM
 model, a controller or a feature set is one new module plus one line here, or, from another
 installed package, an entry point in the group ``rcmbench.rcm_models``, ``rcmbench.controllers`` or
 ``rcmbench.features`` (name = what users type, value = ``"module:Class"``). Validation, the CLI's

@@ -95,8 +95,8 @@ def _step_array(a) -> np.ndarray:
 class Controller:
     """A velocity-level controller: from the task (``J_t``, ``s_dot_des``, weights), the RCM rows and
     the box to ``u_dot`` and a status. A controller is one module: a subclass that sets ``label``,
-    ``law`` (the function below, as a ``staticmethod``; a compiled ``@kernel`` for speed, or plain
-    numpy) and, where it differs from the defaults, ``bounded`` (it honours lb/ub),
+    ``law`` (the function below, as a ``staticmethod``, in plain numpy: the engine calls it
+    through its adapter, :mod:`rcmbench.sim.engine_parts`) and, where it differs from the defaults, ``bounded`` (it honours lb/ub),
     ``accepts_inequalities`` (it can run a model whose rows are ``J_rcm u_dot <= v``), ``enforces``
     (the rows it meets exactly when no bound is active, tested), ``serves_posture`` (it serves
     ``u_pref``; a posture task is refused otherwise),

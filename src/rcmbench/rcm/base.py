@@ -27,8 +27,8 @@ class RcmTerms:
 class RcmModel:
     """An RCM formulation. A model is one module: a subclass that sets
 
-    - ``label`` (its legend), ``terms`` (the function below, as a ``staticmethod``; a compiled
-      ``@kernel`` for speed, or plain numpy), and where it differs from the defaults:
+    - ``label`` (its legend), ``terms`` (the function below, as a ``staticmethod``, in plain
+      numpy: the engine calls it through its adapter, :mod:`rcmbench.sim.engine_parts`), and where it differs from the defaults:
     - ``extra_variables`` (decision variables beyond the joints, with :meth:`initial_extra` and
       :meth:`extra_bounds`), ``inequality`` (rows are ``<=``), ``rows(cfg)`` (N_rcm),
       ``check_options(cfg)`` (refuse an invalid ``[rcm]`` table before anything runs),

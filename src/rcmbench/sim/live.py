@@ -173,10 +173,10 @@ class LiveRun:
         self.events.append(Event(self.t, kind, detail or _describe(changes)))
 
     def prepare(self, changes: dict, replace: tuple[str, ...] = ()) -> ScenarioConfig:
-        """Check ``changes`` as :meth:`change` does and compile the changed scenario's control step
-        by one step of a throw-away simulation; the run is left as it is. For a new (RCM model,
-        controller) pair this takes as long as its compile (10-60 s, once per install): call it
-        outside the lock that guards :meth:`step`, then :meth:`change` runs the pair at once."""
+        """Check ``changes`` as :meth:`change` does and build the changed scenario's engine step, taking
+        one step of a throw-away simulation (a part that cannot run fails here, not in the session);
+        the run is left as it is. Call it outside the lock that guards :meth:`step`, then
+        :meth:`change` runs the pair at once."""
         new = self._changed(changes, replace)
         sim = Simulation(new, path=self.path)
         sim.control_step(sim.u0.copy(), 0.0, None)

@@ -4,11 +4,10 @@ The owner is the live run's scenario (:class:`rcmbench.sim.live.LiveRun`); the G
 A request names one element (``rcm``, ``controller`` or ``features``) and is made on the latest pair
 wanted: the one queued, else the one being prepared, else the one running. One worker thread
 prepares one pair at a time outside the run's lock (:meth:`LiveRun.prepare`: it validates the pair
-and compiles its control step on a throw-away simulation, 10-60 s the first time a pair is used,
-while the run goes on), then makes it run under the lock (:meth:`LiveRun.change`, a few ms). A
+and builds its engine step on a throw-away simulation, well under a second, while the run goes on), then makes it run under the lock (:meth:`LiveRun.change`, a few ms). A
 request made while a pair is being prepared is queued, a later one replaces it (the last one wins),
 and it is prepared once the pending one runs or fails. A pair that fails (refused, invalid,
-failed to compile) is reported and the run goes on with the pair it had. After every transition
+failed to build) is reported and the run goes on with the pair it had. After every transition
 ``on_change`` gets the new :class:`SwitchState`; the GUI re-syncs from the running pair then.
 """
 
@@ -125,7 +124,7 @@ class PairSwitcher:
             return self._cv.wait_for(self._settled, timeout)
 
     def close(self, timeout: float = 5.0) -> None:
-        """Stop the worker once its current preparation ends (a compile cannot be interrupted)."""
+        """Stop the worker once its current preparation ends (a preparation cannot be interrupted)."""
         with self._cv:
             self._closed = True
             self._wanted = None
@@ -150,7 +149,7 @@ class PairSwitcher:
                     pair = None
                 else:
                     self._preparing = pair
-                    state = self._set("preparing", f"preparing {pair} (a pair's first use compiles its step, once) ...")
+                    state = self._set("preparing", f"preparing {pair} ...")
             self.on_change(state)
             if pair is not None:
                 last, message, error = self._switch(pair)
@@ -171,6 +170,6 @@ class PairSwitcher:
                 self.live.change("switch", changes, str(pair), replace=("rcm",))
         except (ConfigError, ValueError) as e:
             return "failed", f"not applied: {pair}: {e}", True
-        except Exception as e:  # noqa: BLE001 - a failed compile is reported; the session goes on
+        except Exception as e:  # noqa: BLE001 - a failed preparation is reported; the session goes on
             return "failed", f"not applied: {pair}: {type(e).__name__}: {e}", True
         return "running", f"switch: {pair} runs", False

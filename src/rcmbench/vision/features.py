@@ -141,8 +141,8 @@ class FeatureSet:
 
     - ``names`` and ``units`` (one each per feature: the trace's ``s1..sN`` columns, the plots and
       the summary tables follow them), ``defaults`` (the desired values when a scenario gives none),
-      ``features`` (the function below, as a ``staticmethod``; a compiled ``@kernel`` for speed, or
-      plain numpy), and where it differs from the defaults: ``metric_names`` (the metric keys'
+      ``features`` (the function below, as a ``staticmethod``, in plain numpy: the engine calls it
+      through its adapter, :mod:`rcmbench.sim.engine_parts`), and where it differs from the defaults: ``metric_names`` (the metric keys'
       names, default ``names``), ``labels`` (axis labels), ``moving_band`` / ``static_band`` (the
       convergence bands in the features' units, SPEC section 8), ``parameters()``, and
       ``option_defaults`` (the options it reads, with their defaults: ``[features] options`` may set
