@@ -38,12 +38,20 @@ target_link_libraries(rcmbench_engine PUBLIC daqp_static)
 target_compile_options(rcmbench_engine PRIVATE -Wall -Wextra -Wno-unused-parameter)
 # Eigen's headers parsed once for every file (each includes them through rcmbench/types.hpp)
 target_precompile_headers(rcmbench_engine PRIVATE <Eigen/Core> <Eigen/Geometry> <Eigen/SVD> <memory> <string> <vector>)
+# Compile time (2 cores): the small files in a few unity batches (Eigen's products instantiated once per batch,
+# not per file: a third less CPU), pinocchio's one file alone (the longest compile, beside the batches). The
+# code does not change: no -ffast-math, and baseline x86-64 has no FMA, so no batch can contract or reorder a
+# floating-point operation (tests/sim/test_debug_build.py: an -O0 build gives the same traces, bitwise).
+# A helper in an anonymous namespace must then have a name of its own across the files of a batch.
+set_target_properties(rcmbench_engine PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE BATCH UNITY_BUILD_BATCH_SIZE 8)
+set_source_files_properties(cpp/src/arm.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 
 file(GLOB BINDING_SOURCES CONFIGURE_DEPENDS cpp/bindings/*.cpp)
 nanobind_add_module(_engine NB_STATIC ${BINDING_SOURCES})
 target_link_libraries(_engine PRIVATE rcmbench_engine)
-target_precompile_headers(_engine PRIVATE <nanobind/nanobind.h> <nanobind/eigen/dense.h> <nanobind/stl/string.h>
-                          <nanobind/stl/vector.h> <nanobind/stl/shared_ptr.h> <nanobind/stl/tuple.h> <Eigen/Core>)
+# the bindings and nanobind's own sources in one unity file each (so no precompiled header: one file would use
+# it); daqp's C stays file by file: its flags allow reassociation, which inlining across its files could change
+set_target_properties(_engine nanobind-static PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE BATCH UNITY_BUILD_BATCH_SIZE 16)
 # what built it, for run.json's versions (rcmbench._engine.build_info)
 string(TOUPPER "${CMAKE_BUILD_TYPE}" build_type)
 target_compile_definitions(_engine PRIVATE RCMBENCH_BUILD_TYPE="${CMAKE_BUILD_TYPE}"
