@@ -16,6 +16,11 @@ HEARTBEAT := $(PYTHON) tools/heartbeat.py
 # the venv first: the engine is then built against the venv's own pinocchio (no second copy in a build env);
 # auditwheel and patchelf (`make wheel`) come with them
 BUILD_REQS = $(shell $(PYTHON) -c "import tomllib; print(' '.join(repr(r) for r in tomllib.load(open('pyproject.toml', 'rb'))['build-system']['requires']))")
+# rcmbench's dependencies with the extras the tests use (pyproject.toml's [project]): installed by one pip while
+# another compiles the engine (the install is one core unpacking wheels, the compile two: together they take
+# the longer of the two instead of their sum); the editable install itself then needs none (--no-deps)
+EXTRAS := test,bench,dask,video,search
+DEPS = $(shell $(PYTHON) -c "import tomllib; p = tomllib.load(open('pyproject.toml', 'rb'))['project']; print(' '.join(repr(r) for r in p['dependencies'] + [r for e in '$(EXTRAS)'.split(',') for r in p['optional-dependencies'][e]]))")
 ENGINE_SOURCES := CMakeLists.txt $(wildcard cmake/*.cmake cpp/*/*.cpp cpp/*/*.hpp cpp/*/*/*.cpp cpp/*/*/*.hpp)
 
 $(STAMP): pyproject.toml constraints.txt $(ENGINE_SOURCES)
@@ -24,8 +29,11 @@ $(STAMP): pyproject.toml constraints.txt $(ENGINE_SOURCES)
 	$(HEARTBEAT) "upgrading pip" -- $(BIN)/python -m pip install --quiet --upgrade pip
 	$(HEARTBEAT) "installing the engine's build requirements" -- \
 	  $(BIN)/python -m pip install --quiet -c constraints.txt $(BUILD_REQS) cmake ninja auditwheel patchelf
-	$(HEARTBEAT) "installing rcmbench and its dependencies, compiling the step engine (C++)" -- \
-	  $(BIN)/python -m pip install --quiet -c constraints.txt --no-build-isolation -e '.[test,bench,dask,video,search]'
+	$(HEARTBEAT) "installing rcmbench's dependencies" -- $(BIN)/python -m pip install --quiet -c constraints.txt $(DEPS) & \
+	  deps=$$!; \
+	  $(HEARTBEAT) "compiling the step engine (C++), beside that" -- \
+	    $(BIN)/python -m pip install --quiet -c constraints.txt --no-build-isolation --no-deps -e .; built=$$?; \
+	  wait $$deps; got=$$?; test $$built = 0 && test $$got = 0
 	touch $(STAMP)
 
 # the example plug-in (examples/plugin): installed for the tests, which cover it like a bundled method
@@ -92,7 +100,7 @@ test-wheel: wheel browser
 	$(PYTHON) -m venv $(WHEEL_VENV)
 	$(HEARTBEAT) "installing the wheels and their dependencies into $(WHEEL_VENV), with no compiler" -- \
 	  env CC=/bin/false CXX=/bin/false $(WHEEL_VENV)/bin/python -m pip install --quiet -c constraints.txt \
-	  --only-binary :all: "$$(ls $(DIST)/rcmbench-*.whl)[test,bench,dask,video,search]" $(DIST)/rcmbench_example_plugin-*.whl
+	  --only-binary :all: "$$(ls $(DIST)/rcmbench-*.whl)[$(EXTRAS)]" $(DIST)/rcmbench_example_plugin-*.whl
 	$(WHEEL_VENV)/bin/python -c "$$WHEEL_VENV_CHECK"
 	@echo "running the test suite against the wheel on $(TEST_WORKERS) processes"
 	$(WHEEL_VENV)/bin/python -m pytest -q -p no:cacheprovider -n $(TEST_WORKERS) --dist loadfile
