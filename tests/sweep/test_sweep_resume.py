@@ -1,5 +1,5 @@
 """A sweep's resume checks what it reads: a run.json missing the summary's fields, a deleted trace, a
-run.json copied from another run (or from another sweep's run of the same id) is run again, a folder
+trace copied from another run, a run.json copied from another run (or from another sweep's run of the same id) is run again, a folder
 of no run of this sweep is ignored, and the resume says what it did. Tiny sweeps: 2-4 runs, T = 1 s."""
 
 import json
@@ -69,6 +69,33 @@ def test_a_deleted_or_cut_trace_is_rewritten(tmp_path):
         assert pd.read_parquet(out / "runs" / i / "trace.parquet").shape[0] == 11
     assert (out / "runs" / ids[2] / "trace.parquet").read_bytes() == kept  # a sound run is not run again
     same_table(res["metrics"], before)
+
+
+def test_a_trace_copied_from_another_run_is_found_and_the_run_runs_again(tmp_path):
+    """Same shape, same columns, a whole Parquet file: only its fingerprint tells it is another run's."""
+    out, specs, before = swept(tmp_path, traces=True)
+    ids = sorted(s.run_id for s in specs)
+    own = pd.read_parquet(out / "runs" / ids[1] / "trace.parquet")
+    shutil.copy(out / "runs" / ids[0] / "trace.parquet", out / "runs" / ids[1] / "trace.parquet")
+    assert not pd.read_parquet(out / "runs" / ids[1] / "trace.parquet").equals(own)  # noise 0 vs 1 px: other rows
+    found = survey(specs, out)
+    assert found.damaged == {ids[1]: "trace.parquet is not the one this run wrote (cut short, changed or another run's)"}
+    res = run_sweep(cfg(traces=True), out, workers=1, plots=False)
+    assert (res["counts"]["finished"], res["counts"]["skipped"]) == (1, 3) and res["complete"]
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "runs" / ids[1] / "trace.parquet").drop(columns="solve_us"),
+                                  own.drop(columns="solve_us"))
+    same_table(res["metrics"], before)
+    assert not survey(specs, out).damaged
+
+
+def test_a_run_json_without_the_trace_fingerprint_runs_again(tmp_path):
+    out, specs, _ = swept(tmp_path, traces=True)
+    i = sorted(s.run_id for s in specs)[0]
+    path = out / "runs" / i / "run.json"
+    rec = json.loads(path.read_text())
+    del rec["trace_sha256"]
+    path.write_text(json.dumps(rec))
+    assert "no trace_sha256" in survey(specs, out).damaged[i]
 
 
 def test_a_run_json_copied_from_another_run_is_run_again_not_a_duplicate_row(tmp_path):

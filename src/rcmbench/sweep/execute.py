@@ -13,6 +13,7 @@ worker takes its place. Local workers exit when the process that started them is
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import signal
@@ -85,6 +86,8 @@ def failed_record(spec: RunSpec, status: str, error: str) -> dict:
 def persist(out: Path, record: dict) -> None:
     """Write one finished run as one atomic folder (its run.json marks the run done)."""
     trace = record.pop("_trace", None)
+    if trace is not None:  # the trace's fingerprint: resume knows this run's trace from any other file
+        record["trace_sha256"] = hashlib.sha256(trace).hexdigest()
 
     def fill(folder: Path) -> None:
         if trace is not None:

@@ -5,13 +5,15 @@ A saved run counts as done only when ``runs/<run_id>/run.json`` reads as a JSON 
 field the sweep's tables read (:data:`FIELDS`), its ``run_id`` is its folder's name, its seed and
 scenario are those this sweep gives that run (what :func:`~rcmbench.sweep.spec.sweep_hash` covers,
 run by run: a run.json from another sweep or another run is not this run), and, when the sweep keeps
-traces and the run produced one, ``trace.parquet`` is there and whole (Parquet's magic bytes at both
-ends). A run that fails any of these is *damaged* and runs again; a folder under ``runs/`` whose
+traces and the run produced one, ``trace.parquet`` is the file this run wrote: its SHA-256 is the
+``trace_sha256`` its run.json recorded (a trace cut short, changed, or copied from another run is not;
+a run.json without it, of a sweep saved before rcmbench recorded it, runs again). A run that fails any of these is *damaged* and runs again; a folder under ``runs/`` whose
 name is no run of this sweep is *foreign*: never read, left as it is, and said.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +21,6 @@ from pathlib import Path
 FIELDS = {"run_id": str, "status": str, "motion": str, "pair": str, "repetition": int, "seed": int, "point": dict,
           "scenario": dict}  # what metrics_table, index.csv and the robustness tables read, and its type
 NO_RESULT = ("error", "worker_died")  # statuses of a run that produced no trace
-MAGIC = b"PAR1"  # a Parquet file starts and ends with it
 
 
 @dataclass
@@ -51,15 +52,15 @@ def _listed(why: dict[str, str], shown: int = 5) -> str:
     return "; ".join(items) + (f"; and {len(why) - shown} more" if len(why) > shown else "")
 
 
-def _whole_parquet(path: Path) -> bool:
+def _trace_differs(path: Path, sha256: object) -> str:
+    """Why ``path`` is not the trace whose SHA-256 is ``sha256`` ("" when it is)."""
+    if not isinstance(sha256, str):
+        return "run.json has no trace_sha256 (a sweep saved before traces were fingerprinted)"
     try:
-        with open(path, "rb") as fh:
-            if fh.read(4) != MAGIC:
-                return False
-            fh.seek(-4, 2)
-            return fh.read(4) == MAGIC
-    except OSError:  # missing, a folder, too short to seek back 4 bytes
-        return False
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:  # missing, a folder, unreadable
+        return "trace.parquet missing"
+    return "" if digest == sha256 else "trace.parquet is not the one this run wrote (cut short, changed or another run's)"
 
 
 def read_run(folder: Path, spec) -> tuple[dict | None, str]:
@@ -84,8 +85,10 @@ def read_run(folder: Path, spec) -> tuple[dict | None, str]:
         return None, "run.json is of another scenario or seed than this sweep's run"
     if not isinstance(rec.get("metrics", {}), (dict, type(None))) or not isinstance(rec.get("error"), (str, type(None))):
         return None, "run.json has metrics or error of the wrong type"
-    if spec.traces and rec["status"] not in NO_RESULT and not _whole_parquet(folder / "trace.parquet"):
-        return None, "trace.parquet missing or cut short"
+    if spec.traces and rec["status"] not in NO_RESULT:
+        why = _trace_differs(folder / "trace.parquet", rec.get("trace_sha256"))
+        if why:
+            return None, why
     rec.setdefault("metrics", {})
     rec.setdefault("error", None)
     return rec, ""
