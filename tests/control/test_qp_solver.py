@@ -11,6 +11,23 @@ from rcmbench import _engine
 from rcmbench.control.qp_solver import daqp_arrays, daqp_rows, doubled_plus_diagonal, solve_qp
 
 
+def kkt_condition(arrays, m_eq: int, x: np.ndarray) -> float:
+    """The condition number of [[H, A_act'], [A_act, 0]]: H and the rows active at x (daqp's arrays: the
+    bounds first, then the rows, the first m_eq of them equalities); cond(H) when no row is active or
+    x is not finite."""
+    H, _, A, upper, lower = arrays
+    n = H.shape[0]
+    if not np.isfinite(x).all():
+        return float(np.linalg.cond(H))
+    rows = np.vstack((np.eye(n), A))
+    values = rows @ x
+    active = (np.abs(values - upper) <= 1e-9) | (np.abs(values - lower) <= 1e-9)
+    active[n:n + m_eq] = True
+    act = rows[active]
+    kkt = np.block([[H, act.T], [act, np.zeros((len(act), len(act)))]])
+    return float(np.linalg.cond(kkt))
+
+
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 9), m_eq=st.integers(0, 4), m_in=st.integers(0, 4),
        tight=st.booleans())
 @settings(max_examples=300, deadline=None)
@@ -25,8 +42,11 @@ def test_the_engines_qp_and_the_python_forms_are_daqp_solve(seed, n, m_eq, m_in,
     x_ref, _, flag_ref, _ = daqp.solve(*arrays, sense)
     # the Python forms call daqp.solve itself: bit for bit; the engine compiles daqp's C sources with
     # its own (portable) flags, not the wheel's: the same iterations within round-off, which the
-    # problem's conditioning amplifies (measured: 1 ulp on well-conditioned ones, 1e-11 at cond(H) ~ 1e5)
-    tol = 1e-14 * np.linalg.cond(arrays[0]) * max(1.0, np.abs(x_ref).max())
+    # problem's conditioning at the solution amplifies: the KKT system of H and the rows active there
+    # (the equalities and the bounds and rows met within 1e-9), whose condition bounds how far round-off
+    # moves x (measured: 1 ulp on well-conditioned ones, 1e-11 at cond ~ 1e5; H's own condition was not
+    # enough: 4e-12 where it allowed 2.7e-12, seed 829, n 7, four equalities, tight bounds)
+    tol = 1e-14 * kkt_condition(arrays, m_eq, x_ref) * max(1.0, np.abs(x_ref).max())
     for x, flag, exact in ((*solve_qp(*arrays, m_eq), True), (*_engine.solve_qp(*arrays, m_eq), False)):
         assert flag == flag_ref
         if flag != 1:
