@@ -1,7 +1,8 @@
-"""The linear algebra every law in rcmbench uses, compiled (callable from Python and kernels).
+"""The linear algebra the bundled laws' Python forms use (plain numpy: the engine's independent
+reference, and what a plug-in law may build on).
 
-Products go through BLAS (``np.dot``) and decompositions through numba's own ``np.linalg``
-(LAPACK), so results agree with numpy's to round-off.
+Products go through BLAS (``np.dot``) and decompositions through ``np.linalg`` (LAPACK); the helpers
+are whole-array numpy operations (they were element loops for numba, which compiled them).
 """
 
 from __future__ import annotations
@@ -21,59 +22,48 @@ def pinv(A):
         return np.zeros((n, m))
     if not all_finite(A):  # numba's SVD raises on NaN; a non-finite problem gives a non-finite command
         return np.full((n, m), np.nan)
-    return np.ascontiguousarray(np.linalg.pinv(np.ascontiguousarray(A), PINV_RCOND))
+    # np.linalg.pinv's own steps for one real matrix, without its generic-shape overhead (half its 40 us on
+    # 6 x 6): the same operations in the same order, so the same result to the bit
+    u, s, vt = np.linalg.svd(A, full_matrices=False)
+    large = s > PINV_RCOND * s.max()
+    s = np.divide(1.0, s, where=large, out=s)
+    s[~large] = 0.0
+    return np.ascontiguousarray(np.matmul(vt.T, s[:, None] * u.T))
 
 
 def add_diagonal(H, d):
     """``H + np.diag(d)``, written into H (a temporary of the caller's) and returned: every entry
     gets ``H_ij + D_ij``, zeros added off the diagonal as numpy does (-0.0 becomes +0.0)."""
-    n, m = H.shape
-    for i in range(n):
-        for j in range(m):
-            H[i, j] = H[i, j] + (d[i] if i == j else 0.0)
+    H += np.diag(d)
     return H
 
 
 def add_identity(H, c):
     """``H + c * np.eye(n)`` for a finite c > 0 (``c * 0.0`` is +0.0, added off the diagonal),
     written into H (a temporary of the caller's) and returned."""
-    n, m = H.shape
-    for i in range(n):
-        for j in range(m):
-            H[i, j] = H[i, j] + (c if i == j else 0.0)
+    H += c * np.eye(*H.shape)
     return H
 
 
 def identity_minus(M):
     """``np.eye(n) - M`` for a square M, written into M (a temporary of the caller's) and returned."""
-    n = M.shape[0]
-    for i in range(n):
-        for j in range(n):
-            M[i, j] = (1.0 if i == j else 0.0) - M[i, j]
-    return M
+    return np.subtract(np.eye(M.shape[0]), M, out=M)
 
 
 def all_finite(x):
     """Every entry finite (no NaN, no inf)."""
-    for v in x.ravel():
-        if not np.isfinite(v):
-            return False
-    return True
+    return bool(np.isfinite(x).all())
 
 
 def any_nonzero(x):
     """Some entry of x is not zero (a posture task is on)."""
-    for v in x.ravel():
-        if v != 0.0:
-            return True
-    return False
+    return bool(np.any(x))
 
 
 def minus_weighted(f, w, u):
     """``f - 2 diag(w) u``, written into f (a temporary of the caller's): the linear term a
     preferred velocity adds to a cost ``(x - u)' W (x - u)``."""
-    for i in range(f.size):
-        f[i] -= 2.0 * w[i] * u[i]
+    f -= 2.0 * w * u
     return f
 
 
@@ -91,7 +81,7 @@ def weighted_transpose(J, w):
 
 
 def singular_values(A):
-    """Singular values of A, largest first (numba's ``np.linalg.svd``; NaN for a non-finite A)."""
+    """Singular values of A, largest first (``np.linalg.svd``; NaN for a non-finite A)."""
     k = min(A.shape)
     if k == 0:
         return np.empty(0)
