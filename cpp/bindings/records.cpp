@@ -4,6 +4,7 @@
 #include <nanobind/stl/tuple.h>
 
 #include "bindings.hpp"
+#include "packed.hpp"
 #include "rcmbench/feature_set.hpp"
 #include "rcmbench/law.hpp"
 #include "rcmbench/rcm_model.hpp"
@@ -26,10 +27,14 @@ void bind_records(nb::module_& m) {
       .def_prop_ro("scope", [](const RcmInput& in) -> const ScopeState& { return *in.scope; }, nb::rv_policy::reference_internal)
       .def_ro("lambda3", &RcmInput::lambda3)
       .def_ro("p_tro", &RcmInput::p_tro)
-      .def("args", [](const RcmInput& in) {
+      .def("packed", [](const RcmInput& in) {
              const ScopeState& s = *in.scope;
-             return std::make_tuple(Vec3(s.p_b), Vec3(s.p_e), Mat3(s.R), Mat(s.bJ), Mat(s.eJ), s.L_rod, in.lambda3, Vec3(in.p_tro));
-           }, "(p_b, p_e, R, bJ_b, eJ_e, L_rod, lambda_3, p_tro): a Python terms function's arguments, as new arrays");
+             return packed({field(s.p_b), field(s.p_e), field(s.R), field(s.bJ), field(s.eJ), field(in.p_tro)});
+           }, "p_b, p_e, R, bJ_b, eJ_e, p_tro (a Python terms function's arrays) in one new array (layout())")
+      .def("layout", [](const RcmInput& in) {
+             const ScopeState& s = *in.scope;
+             return layout({field(s.p_b), field(s.p_e), field(s.R), field(s.bJ), field(s.eJ), field(in.p_tro)});
+           }, "[(offset, shape)] of packed()'s fields");
   nb::class_<RcmTerms>(m, "RcmTerms", "J (N_rcm x N_u), v (N_rcm) [m/s], p_rcm [m], lambda")
       .def(nb::init<>())
       .def("__init__", [](RcmTerms* t, Mat J, Vec v, Vec3 p_rcm, double lam) { new (t) RcmTerms{std::move(J), std::move(v), p_rcm, lam}; },
@@ -54,8 +59,10 @@ void bind_records(nb::module_& m) {
       .def_ro("uv", &FeatureInput::uv)
       .def_ro("s_prev", &FeatureInput::s_prev)
       .def_ro("cJ", &FeatureInput::cJ)
-      .def("args", [](const FeatureInput& in) { return std::make_tuple(Mat(in.Xc), Mat(in.uv), Vec(in.s_prev), Mat(in.cJ)); },
-           "(Xc, uv, s_prev, cJ_c): a Python features function's arguments (less params), as new arrays");
+      .def("packed", [](const FeatureInput& in) { return packed({field(in.Xc), field(in.uv), field(in.s_prev), field(in.cJ)}); },
+           "Xc, uv, s_prev, cJ_c (a Python features function's arrays) in one new array (layout())")
+      .def("layout", [](const FeatureInput& in) { return layout({field(in.Xc), field(in.uv), field(in.s_prev), field(in.cJ)}); },
+           "[(offset, shape)] of packed()'s fields");
   nb::class_<FeatureValues>(m, "FeatureValues", "s, J_s (n_f x 6), J_t = J_s cJ_c")
       .def(nb::init<>())
       .def("__init__", [](FeatureValues* f, Vec s, Mat J_s, Mat J_t) { new (f) FeatureValues{std::move(s), std::move(J_s), std::move(J_t)}; },
@@ -90,11 +97,14 @@ void bind_records(nb::module_& m) {
       .def_rw("lam", &Problem::lambda)
       .def_rw("u_pref", &Problem::u_pref)
       .def_rw("rcm_inequality", &Problem::rcm_inequality)
-      .def("args", [](const Problem& p) {
-             return std::make_tuple(Mat(p.J_t), Mat(p.J_rcm), Vec(p.sdot), Vec(p.v_rcm), Vec(p.lb), Vec(p.ub), Vec(p.W_u),
-                                    Vec(p.W_s), Vec(p.W_rcm), Mat(p.J_s), Mat(p.bJ), p.L_rod, p.lambda, Vec(p.u_pref),
-                                    p.rcm_inequality);
-           }, "a Python law's 15 arguments in its order, as new arrays");
+      .def("packed", [](const Problem& p) {
+             return packed({field(p.J_t), field(p.J_rcm), field(p.sdot), field(p.v_rcm), field(p.lb), field(p.ub),
+                            field(p.W_u), field(p.W_s), field(p.W_rcm), field(p.J_s), field(p.bJ), field(p.u_pref)});
+           }, "J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ, u_pref (a Python law's arrays) in one new array")
+      .def("layout", [](const Problem& p) {
+             return layout({field(p.J_t), field(p.J_rcm), field(p.sdot), field(p.v_rcm), field(p.lb), field(p.ub),
+                            field(p.W_u), field(p.W_s), field(p.W_rcm), field(p.J_s), field(p.bJ), field(p.u_pref)});
+           }, "[(offset, shape)] of packed()'s fields");
   nb::enum_<SolveStatus>(m, "SolveStatus")
       .value("ok", SolveStatus::ok)
       .value("fallback", SolveStatus::fallback)

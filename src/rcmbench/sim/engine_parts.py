@@ -5,8 +5,9 @@ the one C++ step (:class:`rcmbench._engine.Stepper`) calls it as it calls its ow
 A Python part is its class's function in the calling convention of its interface
 (:class:`~rcmbench.rcm.base.RcmModel`'s ``terms``, :class:`~rcmbench.control.base.Controller`'s
 ``law``, :class:`~rcmbench.vision.features.FeatureSet`'s ``features``). Each adapter takes the
-engine's record's fields (``RcmInput``, ``Problem``, ``FeatureInput``; ``args()``: new writeable
-C-ordered float64 arrays, in one call) in the interface's order and units, calls the function,
+engine's record's fields (``RcmInput``, ``Problem``, ``FeatureInput``: its arrays as views of one new
+float64 array per call, ``packed()``, laid out by ``layout()``; its numbers as attributes) in the
+interface's order and units, calls the function,
 and returns the engine's record (``RcmTerms``, ``LawResult``,
 ``FeatureValues``). A plug-in's function is checked at every call against its
 :class:`~rcmbench.sim.plugin_guard.Contract`: one that raises, returns the wrong count, type or shape,
@@ -45,6 +46,25 @@ def checked(fn, contract: Contract):
     return call
 
 
+class Unpacked:
+    """A record's arrays as new writeable C-ordered float64 arrays: views of its ``packed()`` array (new at
+    every call: a part that keeps or changes an argument touches only its own step's copy), by the
+    record's ``layout()``, read again whenever the packed size changes."""
+
+    __slots__ = ("size", "views")
+
+    def __init__(self):
+        self.size, self.views = -1, ()
+
+    def __call__(self, record) -> list[np.ndarray]:
+        flat = record.packed()
+        if flat.size != self.size:  # (slice, shape) per field; no shape for a vector, its slice is its view
+            self.views = tuple((slice(at, at + int(np.prod(shape))), shape if len(shape) > 1 else None)
+                               for at, shape in record.layout())
+            self.size = flat.size
+        return [flat[at] if shape is None else flat[at].reshape(shape) for at, shape in self.views]
+
+
 def owner(kind: str, name: str, part) -> str:
     """How a fault names a part: ``controller 'dls' (module.Class)``."""
     cls = type(part)
@@ -60,9 +80,11 @@ class PythonRcmModel(E.RcmModel):
         self.fn, self.n_rows = fn, int(n_rows)
         self.n_extra, self.is_inequality = int(model.extra_variables), bool(model.inequality)
         self.params = np.asarray(model.parameters(), dtype=float)
+        self.unpack = Unpacked()
 
     def terms(self, inp):
-        J, v, p_rcm, lam = self.fn(*inp.args(), self.params)
+        p_b, p_e, R, bJ, eJ, p_tro = self.unpack(inp)
+        J, v, p_rcm, lam = self.fn(p_b, p_e, R, bJ, eJ, inp.scope.L_rod, inp.lambda3, p_tro, self.params)
         return E.RcmTerms(J, v, p_rcm, lam)
 
     def rows(self):
@@ -84,9 +106,10 @@ class PythonFeatureSet(E.FeatureSet):
         self.fn, self.n = fn, int(features.n)
         self.params = np.asarray(features.parameters(), dtype=float)
         self.options = features.feature_options()  # (options,) for a set that reads options
+        self.unpack = Unpacked()
 
     def features(self, inp):
-        Xc, uv, s_prev, cJ = inp.args()
+        Xc, uv, s_prev, cJ = self.unpack(inp)
         s, J_s, J_t = self.fn(Xc, uv, s_prev, self.params, cJ, *self.options)
         return E.FeatureValues(s, J_s, J_t)
 
@@ -104,9 +127,12 @@ class PythonLaw(E.Law):
         super().__init__()
         self.controller, self.fn, self.name = controller, fn, name
         self.options = controller.law_options()  # (options,) for a controller that reads options
+        self.unpack = Unpacked()
 
     def solve(self, p):
-        out = self.fn(*p.args(), *self.options)
+        J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ, u_pref = self.unpack(p)
+        out = self.fn(J_t, J_rcm, sdot, v_rcm, lb, ub, W_u, W_s, W_rcm, J_s, bJ, p.L_rod, p.lam, u_pref,
+                      p.rcm_inequality, *self.options)
         try:
             res = self.controller.result(*out)
             return E.LawResult(res.u_dot, ENGINE_STATUS[res.status], str(res.note))

@@ -79,7 +79,8 @@ class Contract:
         checked = []
         for (name, kind), x in zip(self.outputs, out):
             if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == kind:  # the usual case, fast
-                total = float(x.sum())  # finite entries sum to a finite number, unless they overflow
+                r = x.ravel()
+                total = r.dot(r)  # finite unless an entry is not (or squares overflow: then the full check)
                 if total - total == 0.0 or np.isfinite(x).all():
                     checked.append(x)
                     continue
