@@ -62,15 +62,9 @@ class ControlResult:
 
 def velocity_bounds(u, u_min, u_max, udot_max, dt):
     """The box on u_dot, ``max(-udot_max, (u_min - u)/dt) <= u_dot <= min(udot_max, (u_max - u)/dt)``
-    (lower clipped to upper): ``(lb, ub)``. (Element loops over numba's scalar ``np.maximum`` /
-    ``np.minimum``, the kernels its array versions apply: the same results without temporaries.)"""
-    n = u.size
-    lb = np.empty(n)
-    ub = np.empty(n)
-    for i in range(n):
-        hi = np.minimum(udot_max[i], (u_max[i] - u[i]) / dt)
-        lb[i] = np.minimum(np.maximum(-udot_max[i], (u_min[i] - u[i]) / dt), hi)
-        ub[i] = hi
+    (lower clipped to upper): ``(lb, ub)``."""
+    ub = np.minimum(udot_max, (u_max - u) / dt)
+    lb = np.minimum(np.maximum(-udot_max, (u_min - u) / dt), ub)
     return lb, ub
 
 

@@ -20,7 +20,7 @@ def pinv(A):
     m, n = A.shape
     if m == 0 or n == 0:
         return np.zeros((n, m))
-    if not all_finite(A):  # numba's SVD raises on NaN; a non-finite problem gives a non-finite command
+    if not all_finite(A):  # LAPACK's SVD raises on NaN; a non-finite problem gives a non-finite command
         return np.full((n, m), np.nan)
     # np.linalg.pinv's own steps for one real matrix, without its generic-shape overhead (half its 40 us on
     # 6 x 6): the same operations in the same order, so the same result to the bit

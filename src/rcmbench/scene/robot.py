@@ -71,11 +71,9 @@ def bent_camera(R, p_e, eJ_e, T_ec, J_bend):
     S[1, 0], S[2, 0], S[2, 1] = p[2], -p[1], p[0]
     RtS = np.dot(Rt, S)
     Ad = np.zeros((6, 6))
-    for i in range(3):  # element loops: numba's slice assignment compiles a shape-error message
-        for j in range(3):
-            Ad[i, j] = Rt[i, j]
-            Ad[3 + i, 3 + j] = Rt[i, j]
-            Ad[3 + i, j] = -RtS[i, j]
+    Ad[:3, :3] = Rt
+    Ad[3:, 3:] = Rt
+    Ad[3:, :3] = -RtS
     n, nb = eJ_e.shape[1], J_bend.shape[1]
     cJ = np.empty((6, n + nb))
     AdJ = np.dot(Ad, eJ_e)

@@ -3,10 +3,10 @@
 Positions are SI inside: :meth:`Target.position` returns p_tar(t) [m] in {s}, and
 :meth:`Target.vertices` the rectangle's four corners [m] (counter-clockwise seen from +z).
 
-The analytic paths (static, line, helix, figure eight) evaluate in one compiled kernel,
-:func:`path_position`, from a code and a parameter vector: the same function serves Python callers
-and the simulator's step. Waypoint paths (scipy interpolants) stay in Python (code
-:data:`PYTHON_PATH`).
+The analytic paths (static, line, helix, figure eight) evaluate in one function,
+:func:`path_position`, from a code and a parameter vector; the engine evaluates the same paths from
+the same code and parameters (cpp/src/path.cpp). Waypoint paths (scipy interpolants) stay in Python
+(code :data:`PYTHON_PATH`): the run draws their positions before the engine's loop.
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ import numpy as np
 from rcmbench.vision.camera import PinholeCamera, pixel_interaction_rows
 
 _ALPHA_SCALE = 90.0 / np.pi  # alpha [deg] = (90/pi) atan2(2 mu11, mu20 - mu02)
-DEPTHS = ("true", "desired", "s3")  # depth models for J_s, by kernel code 0, 1, 2
+DEPTHS = ("true", "desired", "s3")  # depth models for J_s, by code 0, 1, 2
 
 
 def polygon_features(Xc, uv, n_features, z_star, a_star, depth_code, depth_scale, fx, fy, cx, cy, cJ_c):
@@ -28,7 +28,7 @@ def polygon_features(Xc, uv, n_features, z_star, a_star, depth_code, depth_scale
     - shoelace area ``S = 1/2 sum(u_n v_{n+1} - u_{n+1} v_n)`` [px^2], ``dS/du_n = (v_{n+1} - v_{n-1})/2``,
       ``dS/dv_n = (u_{n-1} - u_{n+1})/2``; ``s3 = Z* sqrt(a*/|S|)`` [mm], ``ds3 = -s3/(2|S|) sign(S) dS``;
     - ``alpha = (90/pi) atan2(A, B)`` [deg] with ``A = 2 mu11``, ``B = mu20 - mu02``;
-      ``dA = (2 dv, 2 du)``, ``dB = (2 du, -2 dv)``. The kernel returns ``(A, B)`` and leaves
+      ``dA = (2 dv, 2 du)``, ``dB = (2 du, -2 dv)``. This returns ``(A, B)`` and leaves
       ``s[3]`` to :func:`polygon_alpha`, which unwraps it against the previous step's value.
 
     ``J_s = G L`` with G (n_features, 2n) the gradient above and L the stacked pixel interaction
