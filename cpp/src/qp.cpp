@@ -1,5 +1,6 @@
 #include "rcmbench/qp.hpp"
 
+#include <algorithm>
 #include <vector>
 
 extern "C" {
@@ -10,23 +11,36 @@ namespace rcmbench {
 
 constexpr int EQUALITY = 5;  // daqp's sense flag of an equality row
 
-QpSolution solve_qp(Mat H2, Vec f, Mat A, Vec upper, Vec lower, int m_eq) {
+QpSolution solve_qp(const Mat& H2, const Vec& f, const Mat& A, Vec upper, Vec lower, int m_eq) {
   const int n = int(H2.rows()), m = int(upper.size()), mA = int(A.rows());
-  std::vector<int> sense(std::max(m, 1), 0);
+  constexpr int SMALL = 64;  // constraint counts up to this need no heap for daqp's sense flags and multipliers
+  int sense_small[SMALL];
+  double lam_small[SMALL];
+  std::vector<int> sense_big;
+  std::vector<double> lam_big;
+  int* sense = sense_small;
+  double* lam = lam_small;
+  if (m > SMALL) {
+    sense_big.assign(std::size_t(m), 0);
+    lam_big.assign(std::size_t(m), 0.0);
+    sense = sense_big.data();
+    lam = lam_big.data();
+  }
+  std::fill(sense, sense + m, 0);
   for (int i = 0; i < m_eq; ++i) sense[m - mA + i] = EQUALITY;
   QpSolution out;
   out.x.resize(n);
-  Vec lam(std::max(m, 1));
   DAQPProblem qp{};
   qp.n = n;
   qp.m = m;
   qp.ms = m - mA;
-  qp.H = H2.data();
-  qp.f = f.data();
-  qp.A = mA ? A.data() : nullptr;
+  // daqp's C API takes non-const pointers; it reads H, f and A (only its presolve writes, to the bounds)
+  qp.H = const_cast<double*>(H2.data());
+  qp.f = const_cast<double*>(f.data());
+  qp.A = mA ? const_cast<double*>(A.data()) : nullptr;
   qp.bupper = m ? upper.data() : nullptr;
   qp.blower = m ? lower.data() : nullptr;
-  qp.sense = m ? sense.data() : nullptr;
+  qp.sense = m ? sense : nullptr;
   qp.break_points = nullptr;
   qp.nh = 0;
   qp.problem_type = 0;
@@ -34,7 +48,7 @@ QpSolution solve_qp(Mat H2, Vec f, Mat A, Vec upper, Vec lower, int m_eq) {
   daqp_default_settings(&settings);
   DAQPResult res{};
   res.x = out.x.data();
-  res.lam = lam.data();
+  res.lam = lam;
   daqp_quadprog(&res, &qp, &settings);
   out.exitflag = res.exitflag;
   if (out.exitflag != 1 || !out.x.allFinite()) out.x.setConstant(NaN);

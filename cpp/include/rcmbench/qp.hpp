@@ -12,7 +12,8 @@ struct QpSolution {
   int exitflag = 0;  // daqp's
 };
 
-QpSolution solve_qp(Mat H2, Vec f, Mat A, Vec upper, Vec lower, int m_eq);
+// H2, f and A are read only; upper and lower are taken (daqp's presolve may tighten the bounds in place)
+QpSolution solve_qp(const Mat& H2, const Vec& f, const Mat& A, Vec upper, Vec lower, int m_eq);
 
 // daqp's constraint arrays for the box lb <= x <= ub and the rows l1 <= A1 x <= u1, l2 <= A2 x <= u2:
 // A = [A1; A2], upper = [ub; u1; u2], lower = [lb; l1; l2]

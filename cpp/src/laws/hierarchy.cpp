@@ -45,7 +45,7 @@ HierarchyResult rcm_first(const Problem& p) {
   const Vec upper_rows = p.ub - u_rcm, lower_rows = p.lb - u_rcm;
   QpRows rows = qp_rows(Vec::Constant(n, -Inf), Vec::Constant(n, Inf), N, lower_rows, upper_rows, no_rows(n), Vec(0),
                         Vec(0));
-  QpSolution s = solve_qp(2.0 * H2, f2, rows.A, rows.upper, rows.lower, 0);
+  QpSolution s = solve_qp(2.0 * H2, f2, rows.A, std::move(rows.upper), std::move(rows.lower), 0);
   if (!s.x.allFinite()) return {u_rcm, Level::level2_failed, s.exitflag};
   return {u_rcm + N * s.x, Level::ok, s.exitflag};
 }
@@ -57,7 +57,7 @@ static QpSolution task_qp_under_rows(const Problem& p, const Vec& h) {
   tracking_cost(p.J_t, p.sdot, p.W_s, p.W_u, p.u_pref, H2, f);
   const Eigen::Index n = p.W_u.size();
   QpRows rows = qp_rows(p.lb, p.ub, p.J_rcm, Vec::Constant(h.size(), -Inf), h, no_rows(n), Vec(0), Vec(0));
-  return solve_qp(H2, f, rows.A, rows.upper, rows.lower, 0);
+  return solve_qp(H2, f, rows.A, std::move(rows.upper), std::move(rows.lower), 0);
 }
 
 HierarchyResult rcm_first_inequality(const Problem& p) {
@@ -81,7 +81,7 @@ HierarchyResult rcm_first_inequality(const Problem& p) {
       A(j, n + j) = -1.0;
     }
     QpRows rows = qp_rows(lo, hi, A, Vec::Constant(m, -Inf), p.v_rcm, no_rows(n + m), Vec(0), Vec(0));
-    QpSolution s = solve_qp(H2, f, rows.A, rows.upper, rows.lower, 0);
+    QpSolution s = solve_qp(H2, f, rows.A, std::move(rows.upper), std::move(rows.lower), 0);
     if (!s.x.allFinite()) return {Vec::Zero(n), Level::level1_failed, s.exitflag};
     u1 = s.x.head(n);
     for (Eigen::Index j = 0; j < m; ++j) w(j) = std::max(s.x(n + j), 0.0);

@@ -13,7 +13,7 @@ LawResult TaskQp::solve(const Problem& p) const {
   else
     effort_cost(p.W_u, p.u_pref, H2, f);
   const Mat none(0, n);
-  const Vec empty(0), below = Vec::Constant(m, -Inf);
+  const Vec empty(0);
   QpRows rows;
   int m_eq;
   if (!p.rcm_inequality && !task_as_cost_) {  // [J_rcm; J_t] u = [v; s_dot]
@@ -23,13 +23,13 @@ LawResult TaskQp::solve(const Problem& p) const {
     rows = qp_rows(p.lb, p.ub, p.J_rcm, p.v_rcm, p.v_rcm, none, empty, empty);
     m_eq = int(m);
   } else if (!task_as_cost_) {  // J_t u = s_dot, then J_rcm u <= v
-    rows = qp_rows(p.lb, p.ub, p.J_t, p.sdot, p.sdot, p.J_rcm, below, p.v_rcm);
+    rows = qp_rows(p.lb, p.ub, p.J_t, p.sdot, p.sdot, p.J_rcm, Vec::Constant(m, -Inf), p.v_rcm);
     m_eq = int(p.J_t.rows());
   } else {  // J_rcm u <= v
-    rows = qp_rows(p.lb, p.ub, p.J_rcm, below, p.v_rcm, none, empty, empty);
+    rows = qp_rows(p.lb, p.ub, p.J_rcm, Vec::Constant(m, -Inf), p.v_rcm, none, empty, empty);
     m_eq = 0;
   }
-  const QpSolution s = solve_qp(H2, f, rows.A, rows.upper, rows.lower, m_eq);
+  const QpSolution s = solve_qp(H2, f, rows.A, std::move(rows.upper), std::move(rows.lower), m_eq);
   LawResult r;
   if (s.x.allFinite()) {
     r.u_dot = s.x;
