@@ -24,7 +24,7 @@ DEPS = $(shell $(PYTHON) -c "import tomllib; p = tomllib.load(open('pyproject.to
 ENGINE_SOURCES := CMakeLists.txt $(wildcard cmake/*.cmake cpp/*/*.cpp cpp/*/*.hpp cpp/*/*/*.cpp cpp/*/*/*.hpp)
 
 $(STAMP): pyproject.toml constraints.txt $(ENGINE_SOURCES)
-	@echo "setting up $(VENV): rcmbench, its C++ step engine and its pinned dependencies (first time: about 4-7 min on 2 cores)"
+	@echo "setting up $(VENV): rcmbench, its C++ step engine and its pinned dependencies (first time: about 1.5-3 min on 2 cores)"
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(HEARTBEAT) "upgrading pip" -- $(BIN)/python -m pip install --quiet --upgrade pip
 	$(HEARTBEAT) "installing the engine's build requirements" -- \
@@ -60,7 +60,7 @@ browser:
 TEST_WORKERS ?= 2
 
 test: $(STAMP) $(PLUGIN) browser
-	@echo "running the test suite on $(TEST_WORKERS) processes (about 3-6 min)"
+	@echo "running the test suite on $(TEST_WORKERS) processes (about 5-7 min)"
 	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 # the README's picture (docs/images/readme.png): a replay frame beside a report figure, both made afresh
