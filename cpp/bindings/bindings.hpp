@@ -1,5 +1,5 @@
 // The nanobind module rcmbench._engine, one part per file: records, parts (with trampolines for
-// Python subclasses), the arm, the stepper.
+// Python subclasses), the arm, the stepper, and interrupting another thread.
 #pragma once
 
 #include <nanobind/nanobind.h>
@@ -9,3 +9,4 @@ namespace nb = nanobind;
 void bind_records(nb::module_& m);
 void bind_parts(nb::module_& m);
 void bind_stepper(nb::module_& m);
+void bind_threads(nb::module_& m);

@@ -10,6 +10,7 @@ NB_MODULE(_engine, m) {
   bind_records(m);
   bind_parts(m);
   bind_stepper(m);
+  bind_threads(m);
   nb::dict info;  // what built this module (run.json's versions)
   info["build_type"] = RCMBENCH_BUILD_TYPE;
   info["cxx_flags"] = RCMBENCH_CXX_FLAGS;

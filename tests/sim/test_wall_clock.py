@@ -1,7 +1,9 @@
 """A run has a wall-clock limit (``termination.max_wall_s``): a plug-in law that sleeps ends its run
 ``wall_time_exceeded`` (trace kept, never completed), through the alarm inside a call on the main
-thread, through the between-steps check elsewhere; one that never returns ends within a bound; the
-CLI exits 1 with the reason; a sweep records such a run and finishes the others."""
+thread, through the watchdog inside a call on any other thread (when the call next runs Python code),
+through the between-steps check always; one that never returns ends within a bound (on a thread: one
+that spins in Python, or swallows the first interruptions); the watchdog raises nothing once the run
+has ended; the CLI exits 1 with the reason; a sweep records such a run and finishes the others."""
 
 import os
 import signal
@@ -47,6 +49,18 @@ def spin_law(*args):
         pass
 
 
+def stubborn_spin_law(*args):
+    """Spins, and swallows the first two interruptions; the third ends it."""
+    for _ in range(2):
+        try:
+            while True:
+                pass
+        except BaseException:
+            pass
+    while True:
+        pass
+
+
 def stubborn_law(*args):
     """Swallows the first two rings; the third ends it."""
     for _ in range(2):
@@ -69,9 +83,10 @@ Lagging = controller("Lagging", sleeping(0.3))  # 0.3 s per call
 Forever = controller("Forever", forever_law)
 Spin = controller("Spin", spin_law)
 Stubborn = controller("Stubborn", stubborn_law)
+StubbornSpin = controller("StubbornSpin", stubborn_spin_law)
 '''
 
-NAMES = ("Sound", "Slow", "Lagging", "Forever", "Spin", "Stubborn")
+NAMES = ("Sound", "Slow", "Lagging", "Forever", "Spin", "Stubborn", "StubbornSpin")
 
 
 @pytest.fixture(scope="module")
@@ -127,19 +142,45 @@ def test_a_law_sleeping_2_s_per_call_ends_at_the_limit_in_its_first_call(plugin)
     assert "a call was interrupted" in r.termination.detail and r.termination.t == 0.0
 
 
-def test_off_the_main_thread_the_limit_is_checked_between_steps(plugin):
-    """No alarm in a thread: a law of 0.3 s per call runs whole steps until the limit has passed."""
+def _on_a_thread(fn):
+    """fn() on a new thread: (its result, the seconds it took)."""
     out = {}
-    th = threading.Thread(target=lambda: out.update(r=rcmbench.run(scenario("wall_lagging", 1.0))))
+    th = threading.Thread(target=lambda: out.update(r=fn()))
     t0 = time.monotonic()
     th.start()
     th.join(60)
     assert not th.is_alive()
-    r = out["r"]
+    return out["r"], time.monotonic() - t0
+
+
+def test_off_the_main_thread_a_sleeping_call_ends_when_its_sleep_returns(plugin):
+    """No alarm in a thread: the watchdog's exception fires when the law's 0.3 s sleep returns past
+    the limit, inside that call (a blocking C call is not cut short there)."""
+    r, took = _on_a_thread(lambda: rcmbench.run(scenario("wall_lagging", 1.0)))
     steps = len(r.trace)
     _ended_by_the_clock(r, steps)
-    assert "checked between steps" in r.termination.detail and 3 <= steps <= 6, (steps, r.termination)
-    assert time.monotonic() - t0 < 3.0
+    assert "a call was interrupted" in r.termination.detail and 3 <= steps <= 6, (steps, r.termination)
+    assert took < 3.0
+
+
+@pytest.mark.parametrize("name, bound", [("wall_spin", 1.9), ("wall_stubbornspin", 2.9)])
+def test_off_the_main_thread_a_law_spinning_in_python_ends_at_the_limit(plugin, name, bound):
+    """Spinning forever, or swallowing the first two interruptions (0.5 s apart): the watchdog ends the
+    run at the limit (1 s) plus what was swallowed. Then the thread goes on undisturbed: a whole run
+    and a sleep past the watchdog's next repeat raise nothing."""
+
+    def runs():
+        t0 = time.monotonic()
+        r = rcmbench.run(scenario(name, 1.0))
+        took = time.monotonic() - t0
+        after = rcmbench.run(scenario("wall_sound", 1.0, T=0.2))
+        time.sleep(1.2)
+        return r, took, after
+
+    (r, took, after), _ = _on_a_thread(runs)
+    _ended_by_the_clock(r, 1)
+    assert "a call was interrupted" in r.termination.detail and took < bound, (took, r.termination)
+    assert after.termination.reason == "completed"
 
 
 def test_no_limit_lets_a_slow_law_complete(plugin):

@@ -290,7 +290,7 @@ class Simulation:
             if st.k and not np.isfinite(buf.data[i, self._index["k"]]):  # the step had not written its row
                 self._stopped_row(buf.data[i], np.asarray(st.u), i * dt, st.k)
             buf.rows = max(st.k, 1)
-            term = Termination(WALL_TIME_EXCEEDED, (buf.rows - 1) * dt, str(e))
+            term = Termination(WALL_TIME_EXCEEDED, (buf.rows - 1) * dt, str(e) or wall.detail("during"))
         finally:
             wall.armed = False
             wall.stop()

@@ -1,19 +1,23 @@
 """A run's wall-clock limit (``termination.max_wall_s`` [s]): a run past it ends ``wall_time_exceeded``.
 
 The clock runs on ``time.monotonic()`` from the start of :meth:`~rcmbench.sim.simulator.Simulation.run`
-(nothing compiles at run time: the step is the C++ engine's). Two checks:
+(nothing compiles at run time: the step is the C++ engine's). Three checks:
 
-- between steps, always (:meth:`WallClock.exceeded`);
+- between steps, always (the engine's loop; :meth:`WallClock.exceeded`);
 - inside a step, when the run is on its process's main thread (``rcmbench run``, a sweep's local
   workers, ``--workers 1``): a ``SIGALRM`` timer (``signal.setitimer``) set to the limit, whose
   handler raises :class:`WallTimeExceeded` in the main thread wherever Python code runs then, so a
-  plug-in call in plain Python that sleeps or spins forever ends too. The timer repeats every
-  :data:`REPEAT_S` while the run goes on, so a part that catches the exception is interrupted again.
+  plug-in call in plain Python that sleeps or spins forever ends too;
+- inside a step, anywhere else (a Dask worker's task thread, a run from a user's thread, a main thread
+  whose ``ITIMER_REAL`` timer is somebody else's): a watchdog thread raises :class:`WallTimeExceeded`
+  in the run's thread (``rcmbench._engine.raise_in_thread``: CPython's ``PyThreadState_SetAsyncExc``),
+  where it fires the next time that thread runs Python code, so a plug-in spinning in Python ends; one
+  blocked in a C call (``time.sleep``, a socket) ends when the call returns.
 
-Not bounded inside a step: compiled code that never returns (a C extension a plug-in calls, blocked
-without returning to Python), and any run off the main thread (a Dask worker's
-task thread, a run started from a user's thread) or while another ``ITIMER_REAL`` timer is running
-(it is not taken over); those are checked between steps only.
+Both raise again every :data:`REPEAT_S` while the run goes on, so a part that catches the exception is
+interrupted again. Not bounded inside a step: compiled code that never returns (a C extension a
+plug-in calls, blocked without returning to Python; on a thread, any blocking C call until it
+returns): those are checked between steps only. The playground's live session has no limit.
 """
 
 from __future__ import annotations
@@ -28,7 +32,8 @@ REPEAT_S = 0.5  # after the limit, the alarm rings again this often [s] until th
 
 
 class WallTimeExceeded(BaseException):
-    """Raised by the alarm in the main thread. A BaseException, as KeyboardInterrupt is: a plug-in's
+    """Raised by the alarm in the main thread, or by the watchdog in the run's thread (without a
+    message: the run's termination says why). A BaseException, as KeyboardInterrupt is: a plug-in's
     ``except Exception`` (or the plug-in guard's) does not take it for the part's own error."""
 
 
@@ -38,21 +43,42 @@ class WallClock:
     def __init__(self, limit_s: float | None):
         self.limit = limit_s  # [s]; None: no limit
         self.deadline = math.inf  # time.monotonic() past which the run has exceeded its limit [s]
-        self.armed = False  # the alarm's handler raises only while this is set
+        self.armed = False  # the alarm's handler and the watchdog raise only while this is set
         self.alarm = False  # the timer and handler are ours (to be restored by stop)
         self._previous = None
+        self._watchdog = None  # the watchdog thread (a run off the main thread), and what it shares:
+        self._lock = threading.Lock()  # held while it raises, and while stop() disarms
+        self._done = threading.Event()  # set by stop()
+        self._thread = 0  # the run's thread (threading.get_ident())
 
     def start(self) -> None:
         if self.limit is None:
             return
         self.deadline = time.monotonic() + self.limit
-        if not hasattr(signal, "setitimer") or threading.current_thread() is not threading.main_thread():
+        main = hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()
+        if main and signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0):  # else somebody else's timer: left alone
+            self._previous = signal.signal(signal.SIGALRM, self._ring)
+            self.alarm = self.armed = True
+            signal.setitimer(signal.ITIMER_REAL, self.limit, REPEAT_S)
             return
-        if signal.getitimer(signal.ITIMER_REAL) != (0.0, 0.0):  # somebody else's timer: left alone
-            return
-        self._previous = signal.signal(signal.SIGALRM, self._ring)
-        self.alarm = self.armed = True
-        signal.setitimer(signal.ITIMER_REAL, self.limit, REPEAT_S)
+        self._thread = threading.get_ident()
+        self.armed = True
+        self._watchdog = threading.Thread(target=self._watch, name="rcmbench-wall-clock", daemon=True)
+        self._watchdog.start()
+
+    def _watch(self) -> None:
+        """The watchdog: at the limit, and every REPEAT_S after it while the run is armed, raises
+        WallTimeExceeded in the run's thread (under the lock, so never once stop() has disarmed)."""
+        from rcmbench import _engine
+
+        wait = self.limit
+        while not self._done.wait(max(wait, 0.0)):
+            with self._lock:
+                if not self.armed:
+                    return
+                if self.exceeded():
+                    _engine.raise_in_thread(self._thread, WallTimeExceeded)
+            wait = REPEAT_S if self.exceeded() else self.deadline - time.monotonic()
 
     def _ring(self, signum, frame) -> None:
         """The alarm: raises once the limit has passed (it rings again while the run goes on)."""
@@ -70,14 +96,31 @@ class WallClock:
                 f"({'a call was interrupted' if when == 'during' else 'checked between steps'})")
 
     def stop(self) -> None:
-        """Disarm and restore the previous SIGALRM handler. The caller sets ``armed = False`` first,
-        in its own frame (an attribute store: Python runs no signal handler there), so an alarm that
-        rings from then on raises nothing."""
+        """Disarm, restore the previous SIGALRM handler, end the watchdog. The caller sets ``armed =
+        False`` first, in its own frame (an attribute store: Python runs no signal handler and no
+        pending exception there), so an alarm that rings from then on raises nothing. The watchdog
+        raises only under the lock while armed; one it raised that has not fired yet is cleared here,
+        under the lock (and one that fires in here, as the run ends, is taken and the disarming done
+        again)."""
         self.armed = False
         if self.alarm:
             self.alarm = False
             signal.setitimer(signal.ITIMER_REAL, 0.0)
             signal.signal(signal.SIGALRM, signal.SIG_DFL if self._previous is None else self._previous)
+        if self._watchdog is None:
+            return
+        from rcmbench import _engine
+
+        while True:
+            try:
+                self._done.set()
+                with self._lock:
+                    self.armed = False
+                    _engine.raise_in_thread(self._thread, None)
+                break
+            except WallTimeExceeded:
+                continue
+        self._watchdog = None
 
 
 __all__ = ["REPEAT_S", "WALL_TIME_EXCEEDED", "WallClock", "WallTimeExceeded"]
