@@ -61,6 +61,15 @@ def stubborn_spin_law(*args):
         pass
 
 
+def deaf_law(*args):
+    """What compiled code that never returns looks like to the clock: the alarm blocked, a call that
+    does not come back to Python."""
+    import signal
+
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGALRM})
+    time.sleep(1e6)
+
+
 def stubborn_law(*args):
     """Swallows the first two rings; the third ends it."""
     for _ in range(2):
@@ -84,9 +93,10 @@ Forever = controller("Forever", forever_law)
 Spin = controller("Spin", spin_law)
 Stubborn = controller("Stubborn", stubborn_law)
 StubbornSpin = controller("StubbornSpin", stubborn_spin_law)
+Deaf = controller("Deaf", deaf_law)
 '''
 
-NAMES = ("Sound", "Slow", "Lagging", "Forever", "Spin", "Stubborn", "StubbornSpin")
+NAMES = ("Sound", "Slow", "Lagging", "Forever", "Spin", "Stubborn", "StubbornSpin", "Deaf")
 
 
 @pytest.fixture(scope="module")
@@ -249,3 +259,33 @@ def test_a_sweep_records_the_run_past_its_limit_and_finishes_the_others(plugin, 
     fine = [p for p in df.index if "pi1" in p][0]
     assert df.loc[slow, "status"] == "wall_time_exceeded" and not df.loc[slow, "completed"]
     assert df.loc[fine, "status"] == "completed" and df.loc[fine, "completed"]
+
+
+def test_a_pool_worker_whose_run_its_clock_cannot_end_is_killed_and_the_run_recorded(plugin, tmp_path, monkeypatch):
+    """A law that blocks the alarm and never returns (as compiled code would): the pool kills its worker
+    KILL_GRACE_S past max_wall_s (1 s here, 30 s by default), records the run ``wall_time_exceeded``
+    without a trace, finishes the other run, and a resume neither reruns it nor calls it damaged."""
+    from rcmbench.sweep import execute
+    from rcmbench.sweep.pipeline import run_sweep
+    from rcmbench.sweep.spec import PairSpec, SweepConfig
+
+    monkeypatch.setattr(execute, "KILL_GRACE_S", 1.0)
+    cfg = SweepConfig(name="deaf", motions=["line"], repetitions=1, traces=True,
+                      pairs=[PairSpec(rcm="RCM 2", controller="wall_deaf"), PairSpec(rcm="RCM 2", controller="pi1")],
+                      overrides={"T": 1.0, "termination": {"max_wall_s": 1.0}})
+    t0 = time.monotonic()
+    res = run_sweep(cfg, tmp_path / "sweep", workers=2, plots=False)
+    assert time.monotonic() - t0 < 30.0
+    df = res["metrics"].set_index("pair")
+    deaf = [p for p in df.index if "wall_deaf" in p][0]
+    fine = [p for p in df.index if "pi1" in p][0]
+    assert res["complete"] and df.loc[deaf, "status"] == "wall_time_exceeded" and df.loc[deaf, "completed"] is not True
+    assert df.loc[fine, "status"] == "completed"
+    import json
+
+    rec = json.loads((tmp_path / "sweep" / "runs" / df.loc[deaf, "run_id"] / "run.json").read_text())
+    assert "killed" in rec["error"] and rec["no_trace"] and not (tmp_path / "sweep" / "runs" / rec["run_id"] /
+                                                                  "trace.parquet").exists()
+    again = run_sweep(cfg, tmp_path / "sweep", workers=2, plots=False)
+    assert again["counts"]["finished"] == 0 and not again["resume"].damaged and again["complete"]
+

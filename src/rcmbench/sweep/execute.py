@@ -7,13 +7,17 @@ saved folder is sound (:mod:`rcmbench.sweep.resume`: a damaged one runs again), 
 most the runs in flight. A run that raises is recorded with its error (status ``error``) and the
 sweep goes on. A worker process that dies (killed, out of memory, a crash in compiled code) costs
 only the run it held: that run is recorded as ``worker_died`` and run again on resume, and a new
-worker takes its place. Local workers exit when the process that started them is gone.
+worker takes its place. Local workers exit when the process that started them is gone. A local worker
+whose run is still going :data:`KILL_GRACE_S` past its ``termination.max_wall_s`` (its own clock could
+not end it: compiled code that never returns) is killed, and the run recorded ``wall_time_exceeded``
+without a trace (not run again on resume: it would hang again).
 """
 
 from __future__ import annotations
 
 import contextlib
 import hashlib
+import math
 import json
 import os
 import signal
@@ -41,6 +45,7 @@ STOP_S = 5.0  # a worker asked to exit, then killed, is waited for at most this 
 WAIT_S = 1.0  # the pool's wait on its workers' pipes and processes wakes at least this often [s]
 MAX_EMPTY_DEATHS = 10  # per worker: more deaths in a row before any run ends is an error, not a loss
 WORKER_DIED = "the worker process died during this run (killed or crashed); it runs again when the sweep is resumed"
+KILL_GRACE_S = 30.0  # a local worker still running this long past its run's max_wall_s is killed [s]
 
 
 class SchedulerError(RuntimeError):
@@ -81,6 +86,17 @@ def failed_record(spec: RunSpec, status: str, error: str) -> dict:
     return {"run_id": spec.run_id, "motion": spec.motion, "pair": spec.pair, "point": spec.point,
             "repetition": spec.repetition, "seed": spec.seed, "scenario": spec.scenario, "status": status,
             "error": error, "metrics": {}, "wall_s": float("nan")}
+
+
+def overdue_record(spec: RunSpec) -> dict:
+    """The record of a run whose worker was killed :data:`KILL_GRACE_S` past its max_wall_s."""
+    limit = spec.scenario["termination"]["max_wall_s"]
+    rec = failed_record(spec, "wall_time_exceeded",
+                        f"the run's worker was still running {KILL_GRACE_S:g} s past termination.max_wall_s = "
+                        f"{limit:g} s (a call its clock could not interrupt, such as compiled code that never "
+                        "returns): killed, without a trace")
+    rec["no_trace"] = True
+    return rec
 
 
 def persist(out: Path, record: dict) -> None:
@@ -295,6 +311,7 @@ class _Worker:
             child.close()
         self.conn = conn
         self.spec: RunSpec | None = None
+        self.deadline = math.inf  # time.monotonic() past which its run is killed [s]
 
     def give(self, payload: bytes, spec: RunSpec) -> bool:
         """Hand it a pickled task; False when it is gone (the spec is not started)."""
@@ -303,6 +320,8 @@ class _Worker:
         except OSError:
             return False
         self.spec = spec
+        limit = (spec.scenario.get("termination") or {}).get("max_wall_s")
+        self.deadline = time.monotonic() + limit + KILL_GRACE_S if isinstance(limit, (int, float)) else math.inf
         return True
 
     def end(self, kill: bool) -> None:
@@ -359,7 +378,8 @@ class PoolRunner(Runner):
                         if not w.give(payload, spec):
                             queue.appendleft(spec)  # not started: the worker died idle; replaced below
                 busy = [w for w in self.pool if w.spec is not None]
-                ready = set(connection.wait([w.conn for w in busy] + [w.process.sentinel for w in self.pool], WAIT_S))
+                wait = min([WAIT_S] + [max(w.deadline - time.monotonic(), 0.0) for w in busy])
+                ready = set(connection.wait([w.conn for w in busy] + [w.process.sentinel for w in self.pool], wait))
                 for w in list(self.pool):
                     ended = w.process.sentinel in ready
                     record = None
@@ -380,6 +400,12 @@ class PoolRunner(Runner):
                                                    f"({empty_deaths} in a row)")
                     if record is not None:
                         take(record)
+                for w in list(self.pool):  # a run its own clock could not end: its worker goes, the run is recorded
+                    if w.spec is not None and w.conn not in ready and time.monotonic() > w.deadline:
+                        spec, w.spec = w.spec, None
+                        w.end(kill=True)
+                        self.pool.remove(w)
+                        take(overdue_record(spec))
         except BaseException:  # interrupted (or broken): the workers go now, mid-run or idle, and are waited for
             self.close(kill=True)
             raise

@@ -85,7 +85,7 @@ def read_run(folder: Path, spec) -> tuple[dict | None, str]:
         return None, "run.json is of another scenario or seed than this sweep's run"
     if not isinstance(rec.get("metrics", {}), (dict, type(None))) or not isinstance(rec.get("error"), (str, type(None))):
         return None, "run.json has metrics or error of the wrong type"
-    if spec.traces and rec["status"] not in NO_RESULT:
+    if spec.traces and rec["status"] not in NO_RESULT and not rec.get("no_trace"):  # (a run killed past its limit)
         why = _trace_differs(folder / "trace.parquet", rec.get("trace_sha256"))
         if why:
             return None, why
