@@ -148,13 +148,16 @@ def run_cmd(
     from rcmbench.outputs import check_output_folder
 
     _checked(check_output_folder, out, "run", force=force, also_ours=is_run_folder)
-    if quiet or json_summary:
-        from rcmbench.api import run
+    from rcmbench.sim.wall_clock import process_deadline
 
-        result = run(sc)
-    else:
-        with _progress() as progress:
-            result = _run_with_progress(sc, progress, sc.name)
+    with process_deadline(sc.termination.max_wall_s, f"the run of {sc.name!r}"):
+        if quiet or json_summary:
+            from rcmbench.api import run
+
+            result = run(sc)
+        else:
+            with _progress() as progress:
+                result = _run_with_progress(sc, progress, sc.name)
     result.write(out)
     completed = result.termination.reason == "completed"
     if json_summary:

@@ -289,3 +289,28 @@ def test_a_pool_worker_whose_run_its_clock_cannot_end_is_killed_and_the_run_reco
     again = run_sweep(cfg, tmp_path / "sweep", workers=2, plots=False)
     assert again["counts"]["finished"] == 0 and not again["resume"].damaged and again["complete"]
 
+
+def test_rcmbench_run_exits_1_when_its_run_does_not_return_past_the_limit(plugin, tmp_path):
+    """The same law under ``rcmbench run``: a native timer ends the process KILL_GRACE_S past the limit
+    (1 s here, 30 s by default) with exit code 1 and the reason, writing nothing."""
+    scenario_file = _scenario_file(tmp_path / "deaf.toml", "wall_deaf")
+    p = _in_a_process(plugin, f"""
+        import sys
+        import rcmbench.sim.wall_clock as wall_clock
+        from rcmbench.registry import CONTROLLERS
+        from rcmbench.cli import main
+        wall_clock.KILL_GRACE_S = 1.0
+        CONTROLLERS["wall_deaf"] = "sleepyparts:Deaf"
+        sys.argv = ["rcmbench", "run", {str(scenario_file)!r}, "--out", {str(tmp_path / "run")!r}, "--quiet"]
+        main()
+    """, timeout=60)
+    assert p.returncode == 1, (p.returncode, p.stderr[-2000:])
+    assert "had not returned 1 s past termination.max_wall_s = 1 s" in p.stderr and "Traceback" not in p.stderr, p.stderr
+    assert not (tmp_path / "run").exists()
+
+
+def _scenario_file(path: Path, controller: str) -> Path:
+    text = (Path(rcmbench.__file__).parent / "data" / "scenarios" / "line_qp1_rcm2.toml").read_text()
+    path.write_text(text.replace('name = "qp1"', f'name = "{controller}"') + "\n[termination]\nmax_wall_s = 1.0\n")
+    return path
+

@@ -17,11 +17,14 @@ The clock runs on ``time.monotonic()`` from the start of :meth:`~rcmbench.sim.si
 Both raise again every :data:`REPEAT_S` while the run goes on, so a part that catches the exception is
 interrupted again. Not bounded inside a step: compiled code that never returns (a C extension a
 plug-in calls, blocked without returning to Python; on a thread, any blocking C call until it
-returns): those are checked between steps only. The playground's live session has no limit.
+returns): those are checked between steps only, and ended from outside the process where there is
+one to end: ``rcmbench run`` exits (:func:`process_deadline`), a sweep's pool kills the run's worker
+(:data:`KILL_GRACE_S` past the limit, both). The playground's live session has no limit.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import signal
 import threading
@@ -29,6 +32,7 @@ import time
 
 WALL_TIME_EXCEEDED = "wall_time_exceeded"  # a run's termination reason
 REPEAT_S = 0.5  # after the limit, the alarm rings again this often [s] until the run has ended
+KILL_GRACE_S = 30.0  # a process (or pool worker) whose run has not returned this long past its limit ends [s]
 
 
 class WallTimeExceeded(BaseException):
@@ -123,4 +127,26 @@ class WallClock:
         self._watchdog = None
 
 
-__all__ = ["REPEAT_S", "WALL_TIME_EXCEEDED", "WallClock", "WallTimeExceeded"]
+@contextlib.contextmanager
+def process_deadline(limit_s: float | None, what: str):
+    """For a process that runs one run (``rcmbench run``): should the run not have returned
+    :data:`KILL_GRACE_S` past ``limit_s`` [s] (its own clock could not end a call, such as compiled
+    code that never returns), the process says so on stderr and exits with code 1. A native thread
+    (``rcmbench._engine.exit_after``), since code that never returns may hold the GIL; nothing is
+    written then (the run's folder is written at its end, atomically)."""
+    if limit_s is None:
+        yield
+        return
+    from rcmbench import _engine
+
+    timer = _engine.exit_after(limit_s + KILL_GRACE_S,
+                               f"error: {what} had not returned {KILL_GRACE_S:g} s past termination.max_wall_s = "
+                               f"{limit_s:g} s (a call its clock could not interrupt, such as compiled code that "
+                               "never returns): exiting, nothing written\n")
+    try:
+        yield
+    finally:
+        timer.cancel()
+
+
+__all__ = ["KILL_GRACE_S", "REPEAT_S", "WALL_TIME_EXCEEDED", "WallClock", "WallTimeExceeded", "process_deadline"]

@@ -35,6 +35,7 @@ import pandas as pd
 
 from rcmbench.api import json_safe
 from rcmbench.outputs import write_folder
+from rcmbench.sim.wall_clock import KILL_GRACE_S
 from rcmbench.sweep.resume import Survey, survey
 from rcmbench.sweep.spec import RunSpec
 
@@ -45,7 +46,6 @@ STOP_S = 5.0  # a worker asked to exit, then killed, is waited for at most this 
 WAIT_S = 1.0  # the pool's wait on its workers' pipes and processes wakes at least this often [s]
 MAX_EMPTY_DEATHS = 10  # per worker: more deaths in a row before any run ends is an error, not a loss
 WORKER_DIED = "the worker process died during this run (killed or crashed); it runs again when the sweep is resumed"
-KILL_GRACE_S = 30.0  # a local worker still running this long past its run's max_wall_s is killed [s]
 
 
 class SchedulerError(RuntimeError):
