@@ -61,6 +61,14 @@ def stubborn_spin_law(*args):
         pass
 
 
+def busy_law(*args):
+    """2 ms of work in Python a call."""
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < 0.002:
+        pass
+    return pi1_law(*args)
+
+
 def deaf_law(*args):
     """What compiled code that never returns looks like to the clock: the alarm blocked, a call that
     does not come back to Python."""
@@ -94,9 +102,10 @@ Spin = controller("Spin", spin_law)
 Stubborn = controller("Stubborn", stubborn_law)
 StubbornSpin = controller("StubbornSpin", stubborn_spin_law)
 Deaf = controller("Deaf", deaf_law)
+Busy = controller("Busy", busy_law)
 '''
 
-NAMES = ("Sound", "Slow", "Lagging", "Forever", "Spin", "Stubborn", "StubbornSpin", "Deaf")
+NAMES = ("Sound", "Slow", "Lagging", "Forever", "Spin", "Stubborn", "StubbornSpin", "Deaf", "Busy")
 
 
 @pytest.fixture(scope="module")
@@ -191,6 +200,24 @@ def test_off_the_main_thread_a_law_spinning_in_python_ends_at_the_limit(plugin, 
     _ended_by_the_clock(r, 1)
     assert "a call was interrupted" in r.termination.detail and took < bound, (took, r.termination)
     assert after.termination.reason == "completed"
+
+
+def test_limits_that_fall_as_runs_end_never_let_the_exception_out(plugin):
+    """On a thread, 40 runs of a law busy 2 ms a call (6 calls, ~15-30 ms a run) under limits from 1 to
+    500 ms, spaced geometrically, so that the watchdog's deadline falls before, during and right at the
+    end of the runs, whatever the machine's load: each ends completed or wall_time_exceeded, none lets
+    WallTimeExceeded out, and none reaches the code after them."""
+    import numpy as np
+
+    def runs():
+        reasons = [rcmbench.run(scenario("wall_busy", float(limit), T=0.5)).termination.reason
+                   for limit in np.geomspace(0.001, 0.5, 40)]
+        time.sleep(0.7)  # past a repeat of any watchdog left behind
+        return reasons
+
+    reasons, _ = _on_a_thread(runs)
+    assert set(reasons) <= {"completed", "wall_time_exceeded"} and len(reasons) == 40, reasons
+    assert {"completed", "wall_time_exceeded"} <= set(reasons), reasons  # the limits span the runs' ends
 
 
 def test_no_limit_lets_a_slow_law_complete(plugin):

@@ -275,25 +275,37 @@ class Simulation:
         wall = self._wall = WallClock(self.scenario.termination.max_wall_s)
         limits = self._limits(wall.limit)
         term = None
+        # The clock is disarmed (a plain store: Python runs no handler and no pending exception there)
+        # as soon as the run's end is known; a ring raised before that fires at the next call, in the
+        # body or in a handler, and the outer handler takes it (an end already decided stands).
         try:
-            wall.start()
-            end = self.plan.stepper.run(st, noise, p_tar, buf.data, sigma_max, step_us, limits, progress)
-            buf.rows = st.k
-            i = st.k - 1
-            term = self._termination(end, buf.data[i], np.asarray(st.u), i * dt, st.k, st.lost)
-        except PluginFault as e:  # the step st.k raised: its row as a plug-in's faulty step's
-            buf.rows = st.k
-            term = self._stopped(buf.data[st.k - 1], np.asarray(st.u), (st.k - 1) * dt, st.k, str(e))
+            try:
+                wall.start()
+                end = self.plan.stepper.run(st, noise, p_tar, buf.data, sigma_max, step_us, limits, progress)
+                wall.armed = False
+                buf.rows = st.k
+                i = st.k - 1
+                term = self._termination(end, buf.data[i], np.asarray(st.u), i * dt, st.k, st.lost)
+            except PluginFault as e:  # the step st.k raised: its row as a plug-in's faulty step's
+                wall.armed = False
+                buf.rows = st.k
+                term = self._stopped(buf.data[st.k - 1], np.asarray(st.u), (st.k - 1) * dt, st.k, str(e))
         except WallTimeExceeded as e:
-            wall.armed = False  # first, before any call: a second ring raises nothing now
-            i = max(st.k - 1, 0)
-            if st.k and not np.isfinite(buf.data[i, self._index["k"]]):  # the step had not written its row
-                self._stopped_row(buf.data[i], np.asarray(st.u), i * dt, st.k)
-            buf.rows = max(st.k, 1)
-            term = Termination(WALL_TIME_EXCEEDED, (buf.rows - 1) * dt, str(e) or wall.detail("during"))
+            wall.armed = False  # first, before any call: nothing more is raised now
+            if term is None:
+                i = max(st.k - 1, 0)  # the step interrupted (the first, when the ring came before any began)
+                if not np.isfinite(buf.data[i, self._index["k"]]):  # the step had not written its row
+                    self._stopped_row(buf.data[i], np.asarray(st.u), i * dt, i + 1)
+                buf.rows = max(st.k, 1)
+                term = Termination(WALL_TIME_EXCEEDED, (buf.rows - 1) * dt, str(e) or wall.detail("during"))
         finally:
             wall.armed = False
-            wall.stop()
+            while True:  # in this frame: a ring raised before the disarming fires at this call, and again
+                try:
+                    wall.stop()
+                    break
+                except WallTimeExceeded:
+                    continue
         if term is None:
             term = Termination("completed", (n - 1) * dt)
         return buf, term, RunStats(st.fallback_steps, sigma_max[: buf.rows], step_us[: buf.rows])

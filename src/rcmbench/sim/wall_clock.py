@@ -65,6 +65,9 @@ class WallClock:
             self.alarm = self.armed = True
             signal.setitimer(signal.ITIMER_REAL, self.limit, REPEAT_S)
             return
+        from rcmbench import _engine
+
+        self._raise_in_thread = _engine.raise_in_thread  # looked up now: stop() then imports nothing
         self._thread = threading.get_ident()
         self.armed = True
         self._watchdog = threading.Thread(target=self._watch, name="rcmbench-wall-clock", daemon=True)
@@ -72,17 +75,18 @@ class WallClock:
 
     def _watch(self) -> None:
         """The watchdog: at the limit, and every REPEAT_S after it while the run is armed, raises
-        WallTimeExceeded in the run's thread (under the lock, so never once stop() has disarmed)."""
-        from rcmbench import _engine
-
+        WallTimeExceeded in the run's thread. Between reading ``armed`` and raising it calls no Python
+        code, so the run's thread (which clears ``armed`` with a plain store, where it runs nothing
+        either) cannot disarm in between: once ``armed`` is False, nothing more is raised."""
         wait = self.limit
         while not self._done.wait(max(wait, 0.0)):
+            late = time.monotonic() > self.deadline
             with self._lock:
                 if not self.armed:
                     return
-                if self.exceeded():
-                    _engine.raise_in_thread(self._thread, WallTimeExceeded)
-            wait = REPEAT_S if self.exceeded() else self.deadline - time.monotonic()
+                if late:
+                    self._raise_in_thread(self._thread, WallTimeExceeded)
+            wait = REPEAT_S if late else self.deadline - time.monotonic()
 
     def _ring(self, signum, frame) -> None:
         """The alarm: raises once the limit has passed (it rings again while the run goes on)."""
@@ -102,29 +106,22 @@ class WallClock:
     def stop(self) -> None:
         """Disarm, restore the previous SIGALRM handler, end the watchdog. The caller sets ``armed =
         False`` first, in its own frame (an attribute store: Python runs no signal handler and no
-        pending exception there), so an alarm that rings from then on raises nothing. The watchdog
-        raises only under the lock while armed; one it raised that has not fired yet is cleared here,
-        under the lock (and one that fires in here, as the run ends, is taken and the disarming done
-        again)."""
+        pending exception there), so an alarm or the watchdog raises nothing from then on; an
+        exception raised before it that has not fired yet fires at the next call, this one, so the
+        caller calls stop() again, in its own frame, until it returns (a helper function would take
+        the exception at its own entry, before its ``try``). The watchdog's pending exception, one
+        raised but not fired, is cleared here under its lock."""
         self.armed = False
         if self.alarm:
             self.alarm = False
             signal.setitimer(signal.ITIMER_REAL, 0.0)
             signal.signal(signal.SIGALRM, signal.SIG_DFL if self._previous is None else self._previous)
-        if self._watchdog is None:
-            return
-        from rcmbench import _engine
-
-        while True:
-            try:
-                self._done.set()
-                with self._lock:
-                    self.armed = False
-                    _engine.raise_in_thread(self._thread, None)
-                break
-            except WallTimeExceeded:
-                continue
-        self._watchdog = None
+        if self._watchdog is not None:
+            with self._lock:
+                self.armed = False
+                self._raise_in_thread(self._thread, None)
+            self._done.set()
+            self._watchdog = None
 
 
 @contextlib.contextmanager

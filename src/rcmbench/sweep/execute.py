@@ -265,6 +265,15 @@ def _serve(conn, parent: int, inherited: list, main_thread: bool) -> None:
             conn.send(failed_record(spec, "error", f"its record could not be sent back ({_one_line(e)})"))
 
 
+def _has_message(conn) -> bool:
+    """Whether something waits to be read on ``conn`` (a record that came in since the last wait: read
+    on the next pass, never killed for); a broken pipe counts, its worker's end is read there too."""
+    try:
+        return conn.poll(0)
+    except (EOFError, OSError):
+        return True
+
+
 def _one_line(e: BaseException) -> str:
     return "".join(traceback.format_exception_only(type(e), e)).strip()
 
@@ -401,7 +410,7 @@ class PoolRunner(Runner):
                     if record is not None:
                         take(record)
                 for w in list(self.pool):  # a run its own clock could not end: its worker goes, the run is recorded
-                    if w.spec is not None and w.conn not in ready and time.monotonic() > w.deadline:
+                    if w.spec is not None and time.monotonic() > w.deadline and not _has_message(w.conn):
                         spec, w.spec = w.spec, None
                         w.end(kill=True)
                         self.pool.remove(w)
