@@ -341,3 +341,30 @@ def _scenario_file(path: Path, controller: str) -> Path:
     path.write_text(text.replace('name = "qp1"', f'name = "{controller}"') + "\n[termination]\nmax_wall_s = 1.0\n")
     return path
 
+
+def test_after_runs_on_a_thread_the_interpreter_is_left_as_it_was(plugin):
+    """A run on a thread (one the watchdog ends, one that completes), then a profiled call on the main
+    thread: it returns. (Clearing an async exception a thread does not hold left CPython 3.11's eval
+    breaker set for good, and cProfile then looped at a function's entry.) In a process of its own,
+    bounded."""
+    p = _in_a_process(plugin, """
+        import cProfile, threading
+        import rcmbench
+        from rcmbench.registry import CONTROLLERS
+        from tests.conftest import scenario_dict
+        CONTROLLERS["Busy"] = "sleepyparts:Busy"
+        for limit in (0.001, 5.0):
+            th = threading.Thread(target=lambda: rcmbench.run(scenario_dict(
+                controller="Busy", T=0.3, termination={"max_wall_s": limit})))
+            th.start()
+            th.join()
+        def work():
+            return sum(i * i for i in range(20000))
+        pr = cProfile.Profile()
+        pr.enable()
+        work()
+        pr.disable()
+        print("profiled")
+    """, timeout=60)
+    assert p.returncode == 0 and "profiled" in p.stdout, (p.returncode, p.stderr[-2000:])
+

@@ -109,17 +109,19 @@ class WallClock:
         pending exception there), so an alarm or the watchdog raises nothing from then on; an
         exception raised before it that has not fired yet fires at the next call, this one, so the
         caller calls stop() again, in its own frame, until it returns (a helper function would take
-        the exception at its own entry, before its ``try``). The watchdog's pending exception, one
-        raised but not fired, is cleared here under its lock."""
+        the exception at its own entry, before its ``try``). A pending exception is let fire, never
+        cleared: clearing one with ``PyThreadState_SetAsyncExc(id, NULL)`` signals the interpreter's
+        eval breaker, which on CPython 3.11 only the thread that holds an exception resets, so with
+        none held it stays set for good (every thread then takes the slow path at each check, and a
+        profiled one loops at a function's entry: measured, ``cProfile`` hung)."""
         self.armed = False
         if self.alarm:
             self.alarm = False
             signal.setitimer(signal.ITIMER_REAL, 0.0)
             signal.signal(signal.SIGALRM, signal.SIG_DFL if self._previous is None else self._previous)
         if self._watchdog is not None:
-            with self._lock:
+            with self._lock:  # the watchdog, if it is checking now, finishes its check first
                 self.armed = False
-                self._raise_in_thread(self._thread, None)
             self._done.set()
             self._watchdog = None
 
