@@ -126,6 +126,12 @@ class WallClock:
             self._watchdog = None
 
 
+def overdue(limit_s: float) -> str:
+    """Why a run is ended from outside its process (``rcmbench run`` exits, the pool kills its worker)."""
+    return (f"had not returned {KILL_GRACE_S:g} s past termination.max_wall_s = {limit_s:g} s (a call its clock "
+            "could not interrupt, such as compiled code that never returns)")
+
+
 @contextlib.contextmanager
 def process_deadline(limit_s: float | None, what: str):
     """For a process that runs one run (``rcmbench run``): should the run not have returned
@@ -138,14 +144,12 @@ def process_deadline(limit_s: float | None, what: str):
         return
     from rcmbench import _engine
 
-    timer = _engine.exit_after(limit_s + KILL_GRACE_S,
-                               f"error: {what} had not returned {KILL_GRACE_S:g} s past termination.max_wall_s = "
-                               f"{limit_s:g} s (a call its clock could not interrupt, such as compiled code that "
-                               "never returns): exiting, nothing written\n")
+    timer = _engine.exit_after(limit_s + KILL_GRACE_S, f"error: {what} {overdue(limit_s)}: exiting, nothing written\n")
     try:
         yield
     finally:
         timer.cancel()
 
 
-__all__ = ["KILL_GRACE_S", "REPEAT_S", "WALL_TIME_EXCEEDED", "WallClock", "WallTimeExceeded", "process_deadline"]
+__all__ = ["KILL_GRACE_S", "REPEAT_S", "WALL_TIME_EXCEEDED", "WallClock", "WallTimeExceeded", "overdue",
+           "process_deadline"]

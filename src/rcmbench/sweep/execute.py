@@ -35,7 +35,7 @@ import pandas as pd
 
 from rcmbench.api import json_safe
 from rcmbench.outputs import write_folder
-from rcmbench.sim.wall_clock import KILL_GRACE_S
+from rcmbench.sim.wall_clock import KILL_GRACE_S, overdue
 from rcmbench.sweep.resume import Survey, survey
 from rcmbench.sweep.spec import RunSpec
 
@@ -90,11 +90,9 @@ def failed_record(spec: RunSpec, status: str, error: str) -> dict:
 
 def overdue_record(spec: RunSpec) -> dict:
     """The record of a run whose worker was killed :data:`KILL_GRACE_S` past its max_wall_s."""
-    limit = spec.scenario["termination"]["max_wall_s"]
     rec = failed_record(spec, "wall_time_exceeded",
-                        f"the run's worker was still running {KILL_GRACE_S:g} s past termination.max_wall_s = "
-                        f"{limit:g} s (a call its clock could not interrupt, such as compiled code that never "
-                        "returns): killed, without a trace")
+                        f"the run {overdue(spec.scenario['termination']['max_wall_s'])}: its worker was killed, "
+                        "without a trace")
     rec["no_trace"] = True
     return rec
 
