@@ -19,11 +19,13 @@ using namespace rcmbench;
 namespace {
 
 struct PyRcmModel : RcmModel {
-  NB_TRAMPOLINE(RcmModel, 4);
+  NB_TRAMPOLINE(RcmModel, 6);
   RcmTerms terms(const RcmInput& in) const override { NB_OVERRIDE_PURE(terms, in); }
   int rows() const override { NB_OVERRIDE_PURE(rows); }
   int extra_variables() const override { NB_OVERRIDE(extra_variables); }
   bool inequality() const override { NB_OVERRIDE(inequality); }
+  int corrections() const override { NB_OVERRIDE(corrections); }
+  Vec margins(const RcmInput& in) const override { NB_OVERRIDE(margins, in); }
 };
 
 struct PyFeatureSet : FeatureSet {
@@ -45,7 +47,9 @@ void bind_parts(nb::module_& m) {
       .def("terms", &RcmModel::terms, nb::arg("inp"))
       .def("rows", &RcmModel::rows)
       .def("extra_variables", &RcmModel::extra_variables)
-      .def("inequality", &RcmModel::inequality);
+      .def("inequality", &RcmModel::inequality)
+      .def("corrections", &RcmModel::corrections, "passes at most of the step's corrections (0: none)")
+      .def("margins", &RcmModel::margins, nb::arg("inp"), "an inequality model's margins m >= 0 [m] per row");
   nb::class_<FeatureSet, PyFeatureSet>(m, "FeatureSet", "Visual features of the target's vertices, with J_s and J_t")
       .def(nb::init<>())
       .def("features", &FeatureSet::features, nb::arg("inp"))

@@ -43,6 +43,9 @@ void bind_records(nb::module_& m) {
       .def_rw("v", &RcmTerms::v)
       .def_rw("p_rcm", &RcmTerms::p_rcm)
       .def_rw("lam", &RcmTerms::lambda);
+  nb::enum_<VfiForm>(m, "VfiForm", "The VFI's rows: polygon (on the lateral offset) or squared (on its square)")
+      .value("polygon", VfiForm::polygon)
+      .value("squared", VfiForm::squared);
   nb::class_<RcmOptions>(m, "RcmOptions", "The [rcm] fields a bundled model reads (SI)")
       .def(nb::init<>())
       .def_rw("gain", &RcmOptions::gain)
@@ -53,7 +56,9 @@ void bind_records(nb::module_& m) {
       .def_rw("r_max", &RcmOptions::r_max)
       .def_rw("eta", &RcmOptions::eta)
       .def_rw("lambda_min", &RcmOptions::lambda_min)
-      .def_rw("lambda_max", &RcmOptions::lambda_max);
+      .def_rw("lambda_max", &RcmOptions::lambda_max)
+      .def_rw("form", &RcmOptions::form)
+      .def_rw("sides", &RcmOptions::sides);
   nb::class_<FeatureInput>(m, "FeatureInput", "Vertices in {c} [m], their measured pixels [px], last features, cJ_c")
       .def_ro("Xc", &FeatureInput::Xc)
       .def_ro("uv", &FeatureInput::uv)

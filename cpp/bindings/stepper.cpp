@@ -112,6 +112,7 @@ void bind_stepper(nb::module_& m) {
       .def_ro("sigma_max", &StepResult::sigma_max)
       .def_ro("lam_geo", &StepResult::lam_geo)
       .def_ro("solve_us", &StepResult::solve_us)
+      .def_ro("corrections", &StepResult::corrections)
       .def_ro("fault", &StepResult::fault)
       .def_prop_ro("phase_ns", [](const StepResult& r) { return std::vector<double>(r.phase_ns, r.phase_ns + 4); });
   nb::class_<Stepper>(m, "Stepper", "One control step of a run: the arm, the plan and the three parts")

@@ -193,13 +193,12 @@ const StepResult& Stepper::step(const Vec& u, double t, const Vec3& p_tar, const
               std::to_string(p.active.size()) + ",)";
     return r;
   }
-  r.status = lr.status;
-  r.note = std::move(lr.note);
-  if (all) {
-    r.u_dot = std::move(lr.u_dot);
-  } else {
-    r.u_dot = Vec::Zero(n_u);
-    for (std::size_t i = 0; i < p.active.size(); ++i) r.u_dot(p.active[i]) = lr.u_dot(Eigen::Index(i));
+  take(std::move(lr));
+  r.corrections = 0;
+  if (rcm_->corrections() && r.u_dot.allFinite()) {
+    correct(u);
+    r.solve_us = ns_since(t_law) * 1e-3;
+    r.phase_ns[3] = ns_since(t0);
   }
   // sigma of [J_t; J_rcm] as the law saw them
   stacked_.resize(pr.J_t.rows() + pr.J_rcm.rows(), pr.J_t.cols());
@@ -212,6 +211,70 @@ const StepResult& Stepper::step(const Vec& u, double t, const Vec3& p_tar, const
     record_command(row, sv);
   }
   return r;
+}
+
+void Stepper::take(LawResult&& lr) {
+  const Plan& p = plan_;
+  StepResult& r = r_;
+  r.status = lr.status;
+  r.note = std::move(lr.note);
+  if (int(p.active.size()) == n_u()) {
+    r.u_dot = std::move(lr.u_dot);
+  } else {
+    r.u_dot = Vec::Zero(n_u());
+    for (std::size_t i = 0; i < p.active.size(); ++i) r.u_dot(p.active[i]) = lr.u_dot(Eigen::Index(i));
+  }
+}
+
+// The margins m one step on, m(u + dt u_dot), from the kinematics. Where one falls below the floor
+// min(0, m(u) - dt v) (what the rows promise, and never outside), the step solves the one-step
+// constraint m(u + dt u_dot) >= floor by sequential linearisation: the law again with
+// v' = (m(u) - floor + 1.01 min(e, 0)) / dt, e = m(u + dt u_dot) - (m(u) - dt J u_dot) the linearisation's
+// error at the last command [m] (as real-time iteration schemes do; Diehl et al. 2005), aimed 1 % of e
+// inside so that the passes end inside rather than converge onto the floor from outside. The command
+// kept is the one whose worst margin against the floor is largest; a pass whose law fails ends them.
+constexpr double CORRECTION_MARGIN = 0.01;
+
+void Stepper::correct(const Vec& u) {
+  const Plan& p = plan_;
+  StepResult& r = r_;
+  const int nq = p.nq, nb = p.nb, nx = p.nx;
+  const Vec m_now = rcm_->margins(RcmInput{&r.scope, nx ? u(nq + nb) : 0.0, p.p_tro});
+  if (m_now.size() != r.terms.v.size()) return;
+  const Vec floor = (m_now - p.dt * r.terms.v).cwiseMin(0.0);
+  auto margins_after = [&](const Vec& u_dot) {
+    const Vec u_next = u + p.dt * u_dot;
+    arm_.kinematics(u_next.head(nq), next_pose_);
+    rigid_scope(next_pose_, p.L_rod, next_scope_);
+    return rcm_->margins(RcmInput{&next_scope_, nx ? u_next(nq + nb) : 0.0, p.p_tro});
+  };
+  Vec m_next = margins_after(r.u_dot);
+  double worst = (m_next - floor).minCoeff();
+  if (worst >= 0.0) return;
+  Vec u_dot = r.u_dot;  // the command the next linearisation error is measured at
+  for (int pass = 0; pass < rcm_->corrections(); ++pass) {
+    const Vec e = m_next - (m_now - p.dt * (r.terms.J * u_dot));
+    problem_.v_rcm = (m_now - floor + (1.0 + CORRECTION_MARGIN) * e.cwiseMin(0.0)) / p.dt;
+    LawResult lr = law_->solve(problem_);
+    if (lr.status == SolveStatus::failed || lr.u_dot.size() != Eigen::Index(p.active.size()) || !lr.u_dot.allFinite())
+      return;
+    const Vec kept = r.u_dot;
+    const SolveStatus kept_status = r.status;
+    std::string kept_note = r.note;
+    take(std::move(lr));
+    u_dot = r.u_dot;
+    m_next = margins_after(u_dot);
+    const double w = (m_next - floor).minCoeff();
+    ++r.corrections;
+    if (w > worst) {
+      worst = w;
+    } else {  // no better than the best so far: keep that one
+      r.u_dot = kept;
+      r.status = kept_status;
+      r.note = std::move(kept_note);
+    }
+    if (worst >= 0.0) return;
+  }
 }
 
 void Stepper::record_pose(double* row, long k, double t, const Vec& u) {

@@ -14,6 +14,7 @@ from typing import Callable
 
 import pandas as pd
 
+from rcmbench.bounds import exceeded_bounds
 from rcmbench.config import ScenarioConfig, load_scenario, validate_scenario
 from rcmbench.metrics import compute_metrics
 from rcmbench.outputs import check_output_folder, write_folder
@@ -43,9 +44,9 @@ class Result:
                 "n_rcm": sc.rcm.n_rcm,
                 "closed_loop": sc.rcm.closed_loop,
                 "const_lambda": sc.rcm.const_lambda,
-                # the model's own options as configured (the VFI's r_max [mm], eta [1/s], lambda bounds;
-                # null: the model's default or no bound)
-                **{k: getattr(sc.rcm, k) for k in sorted(RCM_MODELS[sc.rcm.model].option_fields)},
+                # the model's own options as it reads them (the VFI's r_max [mm], eta [1/s], form, sides,
+                # lambda bounds; null: no bound)
+                **RCM_MODELS[sc.rcm.model].effective_options(sc.rcm),
             },
             "controller": {
                 "name": sc.controller.name,
@@ -70,6 +71,8 @@ class Result:
             "trocar_mm": self.info.get("trocar_mm"),
             "metrics": self.metrics,
             "termination": {"reason": self.termination.reason, "t": self.termination.t, "detail": self.termination.detail},
+            # each bound the model declares that the run went past (rcmbench.bounds); empty: none
+            "bound_exceeded": self.bound_exceeded,
             **({"events": self.info["events"]} if "events" in self.info else {}),
             "versions": versions(),
             "units": self.units(),
@@ -77,6 +80,11 @@ class Result:
             # validated: ``rcmbench.run(record["scenario"])`` runs it again
             "scenario": sc.model_dump(mode="json"),
         }
+
+    @property
+    def bound_exceeded(self) -> list[dict]:
+        """The model's declared bounds this run went past (:func:`rcmbench.bounds.exceeded_bounds`)."""
+        return exceeded_bounds(self.scenario, self.trace)
 
     def units(self) -> dict:
         """The units: the summary keys readers know, the feature columns by name, and every trace
@@ -226,8 +234,9 @@ def as_scenario(scenario) -> ScenarioConfig:
 
 
 def run_metrics(sc: ScenarioConfig, trace: pd.DataFrame, term: Termination, stats: RunStats, n_arm: int) -> dict:
-    """The metrics of a run's trace (:func:`rcmbench.metrics.compute_metrics`)."""
-    return compute_metrics(
+    """The metrics of a run's trace (:func:`rcmbench.metrics.compute_metrics`), and ``bound_exceeded``:
+    whether it went past a bound its model declares (:mod:`rcmbench.bounds`)."""
+    metrics = compute_metrics(
         trace,
         sc.features.set,
         termination=(term.reason, term.t),
@@ -237,6 +246,8 @@ def run_metrics(sc: ScenarioConfig, trace: pd.DataFrame, term: Termination, stat
         step_us=stats.step_us,
         n_arm=n_arm,
     )
+    metrics["bound_exceeded"] = bool(exceeded_bounds(sc, trace))
+    return metrics
 
 
 def run(scenario, progress=None) -> Result:

@@ -371,6 +371,8 @@ class RcmConfig(_Strict):
     eta: Num(gt=0.0, le=1e3) | None = None
     lambda_min: Num(ge=0.0, le=1.0) | None = None
     lambda_max: Num(ge=0.0, le=1.0) | None = None
+    form: Literal["polygon", "squared"] | None = None  # the VFI's rows (rcm/vfi.py; default polygon)
+    sides: Int | None = Field(default=None, ge=3, le=32)  # the VFI polygon's sides (default 16)
     options: dict[Name, Float] = Field(default_factory=dict, max_length=64)  # a plug-in model's own numbers
 
     @field_validator("model")
@@ -401,7 +403,7 @@ def check_part_options(field: str, kind: str, name: str, cls, options: dict) -> 
                          f"{', '.join(sorted(allowed)) or 'none'})")
 
 
-OPTIONAL_RCM_FIELDS = ("r_max", "eta", "lambda_min", "lambda_max", "options")  # read only by the models naming them
+OPTIONAL_RCM_FIELDS = ("r_max", "eta", "lambda_min", "lambda_max", "form", "sides", "options")  # read only by the models naming them
 
 
 Weight = Union[WeightValue, Annotated[tuple[WeightValue, ...], Field(min_length=1, max_length=64)]]
@@ -491,10 +493,23 @@ class PerturbationConfig(_Strict):
         return self
 
 
+DEFAULT_MAX_PIVOT_MM = 10.0  # [mm] a trocar port's scale (SPEC section 5; docs/decisions.md)
+
+
+def _none_word(v, allowed: str):
+    """TOML has no null: the word ``"none"`` stands for None; any other string is refused with ``allowed``."""
+    if isinstance(v, str):
+        if v == "none":
+            return None
+        raise ValueError(allowed)
+    return v
+
+
 class TerminationConfig(_Strict):
     """When a run stops early, besides the shaft leaving the trocar (always ``rcm_lost``).
 
-    ``max_pivot``: d_pivot above this [mm] ends the run (``rcm_lost``). ``min_insertion`` /
+    ``max_pivot``: d_pivot above this [mm] ends the run (``rcm_lost``); by default a trocar port's scale
+    (:data:`DEFAULT_MAX_PIVOT_MM`, docs/decisions.md), ``"none"`` (a file) or None: no bound. ``min_insertion`` /
     ``min_outside``: the shaft inside / outside the body, ``(1 - lambda_geo) L_rod`` /
     ``lambda_geo L_rod``, below this [mm] ends it too (both 0: only the shaft's ends count).
     ``max_wall_s``: the run's wall-clock time above this [s] ends it (``wall_time_exceeded``,
@@ -502,7 +517,7 @@ class TerminationConfig(_Strict):
     """
 
     max_lost_steps: Int = Field(default=10, ge=1, le=MAX_STEPS)  # consecutive steps with the target out of view
-    max_pivot: Num(gt=0.0, le=1e4) | None = None  # [mm]
+    max_pivot: Num(gt=0.0, le=1e4) | None = DEFAULT_MAX_PIVOT_MM  # [mm]; "none" (a file) or None: no bound
     min_insertion: Num(ge=0.0, le=5000.0) = 0.0  # [mm]
     min_outside: Num(ge=0.0, le=5000.0) = 0.0  # [mm]
     max_wall_s: Num(gt=0.0, le=MAX_WALL_S) | None = DEFAULT_WALL_S  # [s]
@@ -511,11 +526,12 @@ class TerminationConfig(_Strict):
     @classmethod
     def _no_wall_limit(cls, v):
         """TOML has no null: the word ``"none"`` stands for no limit (any other string is refused)."""
-        if isinstance(v, str):
-            if v == "none":
-                return None
-            raise ValueError(f'a number of seconds > 0 and <= {MAX_WALL_S:g}, or "none" for no limit')
-        return v
+        return _none_word(v, f'a number of seconds > 0 and <= {MAX_WALL_S:g}, or "none" for no limit')
+
+    @field_validator("max_pivot", mode="before")
+    @classmethod
+    def _no_pivot_bound(cls, v):
+        return _none_word(v, 'a distance in mm > 0 and <= 10000, or "none" for no bound')
 
 
 class ScenarioConfig(_Strict):
@@ -548,6 +564,7 @@ class ScenarioConfig(_Strict):
         RCM_MODELS, CONTROLLERS = registry_module.RCM_MODELS, registry_module.CONTROLLERS
         n_f = self.features.n_features
         n_rcm = RCM_MODELS[self.rcm.model].rows(self.rcm)
+        RCM_MODELS[self.rcm.model].check_period(self.rcm, self.dt)
         n_u = self.scene.robot.n_joints + self.scene.scope.n_bend + RCM_MODELS[self.rcm.model].extra_variables
         g, w = self.controller.gains, self.controller.weights
         _check_len("controller.gains.K_s", g.K_s, n_f)

@@ -107,9 +107,12 @@ def compute_metrics(
             margin = np.maximum(margin, halved)
         m["features_converged"] = bool(np.all(within)) and reason == "completed"
         m["features_convergence_margin"] = float(np.min(margin)) if reason == "completed" else -1.0
+        # the same test at the run's last step, however it ended (what a claim reads of a run that ended early)
+        m["features_converged_at_end"] = bool(np.all(within))
+        m["features_convergence_margin_at_end"] = float(np.min(margin))
     else:
-        m["features_converged"] = False
-        m["features_convergence_margin"] = -1.0
+        m["features_converged"] = m["features_converged_at_end"] = False
+        m["features_convergence_margin"] = m["features_convergence_margin_at_end"] = -1.0
     m["convergence_time_s"] = convergence_time(valid["t"].to_numpy(), err, band) if len(err) else float("nan")
 
     q = trace[[c for c in trace.columns if c.startswith("q") and c[1:].isdigit()]].to_numpy()

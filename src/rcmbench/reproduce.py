@@ -21,7 +21,8 @@ from rcmbench.api import Result, run
 from rcmbench.calibrate import initial_conditions, plausible
 from rcmbench.case_runs import run_cases, write_index
 from rcmbench.cases import Case, arm_cases, base_case_id, bundled_cases
-from rcmbench.config import validate_scenario
+from rcmbench.bounds import exceeded_text
+from rcmbench.config import DEFAULT_MAX_PIVOT_MM, validate_scenario
 from rcmbench.metrics import feature_error_text
 from rcmbench.report import figures as F
 from rcmbench.report.claims import Claim, RunView, evaluate_claims
@@ -133,7 +134,10 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
     doc.add(Heading("Claims"))
     doc.add(Paragraph("Margin: how far the measured numbers are from the criterion's thresholds, relative to each "
                       "threshold (the smallest over an \"and\", the largest over an \"or\", a yes/no condition "
-                      "counting +/-100 %); a claim holds exactly when its margin is not negative."))
+                      "counting +/-100 %); a claim holds exactly when its margin is not negative. The runs keep "
+                      f"every safety bound, the lateral one included (`termination.max_pivot`, {DEFAULT_MAX_PIVOT_MM:g} mm "
+                      "by default): a claim that reads a run's final feature errors judges a run that ended early "
+                      "(`rcm_lost`) at its last step, and its measurement says where and why the run ended."))
     doc.add(Table(["id", "claim", "paper", "measured", "criterion", "margin [%]", "pass"],
                   [[c.id, c.claim, c.paper, c.measured, c.criterion, f"{100 * c.margin:+.1f}", "PASS" if c.passed else "FAIL"]
                    for c in rep.claims],
@@ -174,28 +178,44 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
         doc.add(Table(["arm", "run", "posture gain [1/s]", "termination", "peak d_pivot [mm]", "final feature errors",
                        "DeltaTheta'DeltaTheta [rad^2]", "distance to mid-range at T [rad]"], rep.posture))
     if rep.vfi is not None:
-        from rcmbench.vfi_study import DT_STUDY, HEADER, effects, table_rows
+        from rcmbench.vfi_study import DT_STUDY, HEADER, START_ERROR_PX, effects, table_rows, worst_over_r_max
 
+        v = rep.vfi
         doc.add(Heading("Beyond the paper: RCM 4, the vector-field inequality"))
         doc.add(Paragraph(
-            "The VFI (`rcm.model = \"vfi\"`, Marinho et al. 2019) replaces the RCM equalities by one inequality on the "
-            "squared trocar-to-shaft distance D, `J_D u_dot <= eta (r_max^2 - D)` (scaled by 1/(2 r_max) to read in m/s), "
-            "so the shaft may move within r_max of the trocar. Runs of `cases/vfi.toml` (QP 2, eta = 1/s; QP 1 and QP 3 "
-            "at 1 mm on the line) beside closed-loop RCM 2 with the same controller, gains and scene, by this same "
-            "command; RMS errors over the whole run. Run folders: `vfi/<run>`."))
-        doc.add(Table(HEADER, table_rows(rep.vfi.rows)))
-        doc.add(Paragraph("What the freedom buys against RCM 2 (QP 2): " + "; ".join(effects(rep.vfi)) + "."))
-        worst = max(r["peak_over_r_max"] for r in rep.vfi.rows if r["model"] == "VFI")
-        dts = ", ".join(f"{r['peak_d_pivot_mm']:.2f} mm at dt = {r['dt_s']:g} s" for r in rep.vfi.dt_rows)
+            "The VFI (`rcm.model = \"vfi\"`) replaces the RCM equalities by inequalities, so the shaft may move within "
+            "r_max of the trocar instead of through its point. It has two forms. **Polygon** (the default): the trocar's "
+            "lateral offset from the shaft in {b}, `delta = [x_b'; y_b'] (p_tro - p_b)`, stays inside the regular 16-gon "
+            "inscribed in the r_max disc, `n_k' J_delta u_dot <= eta (r_max cos(pi/16) - n_k' delta)`: rows linear in "
+            "delta, valid at delta = 0, a discrete-time barrier for eta dt <= 1 (Agrawal and Sreenath 2017); the step "
+            "then checks each command against the kinematics one step on and solves again with the rows tightened by "
+            "what the linearisation missed (up to 8 passes, rcm/vfi.py, sim/corrections.py). **Squared** "
+            "(`rcm.form = \"squared\"`, Marinho et al. 2019): one row on the squared trocar-to-shaft distance D, "
+            "`J_D u_dot <= eta (r_max^2 - D)` (scaled by 1/(2 r_max) to read in m/s), a continuous-time bound. Runs "
+            "of `cases/vfi.toml` (QP 2, eta = 1/s; QP 1 and QP 3 at 1 mm on the line) in both forms, beside "
+            "closed-loop RCM 2 with the same controller, gains and scene, by this same command; RMS errors over the "
+            "whole run. Run folders: `vfi/<run>` (`_sq`: the squared form)."))
+        doc.add(Table(HEADER, table_rows(v.rows)))
+        doc.add(Paragraph("What the freedom buys against RCM 2 (QP 2, the polygon form): " + "; ".join(effects(v)) + "."))
         doc.add(Paragraph(
-            f"**The bound does not hold at the paper's control period** (peak d_pivot up to {worst:.1f} x r_max). The VFI "
-            "constrains the *rate* of D to first order: at the start the trocar lies on the shaft, D = 0, where the "
-            "gradient of the squared distance vanishes (J_D = 0), so the row allows any motion; the first steps move "
-            "the shaft off the trocar by what one period's commanded motion adds at second order, whatever r_max, and "
-            "eta then pulls it back at its rate. The overshoot shrinks with the control period (the line at 1 mm, "
-            f"QP 2: {dts}; dt values {', '.join(f'{d:g}' for d in DT_STUDY)} s), as a first-order constraint's "
-            "should. Every step's linearised row holds (tests/rcm/test_vfi.py)."))
-        doc.add(Table(HEADER, table_rows(rep.vfi.dt_rows)))
+            f"From a start with a large feature error (the static target at the line's start, desired features moved "
+            f"by {START_ERROR_PX[0]:+g} px, {START_ERROR_PX[1]:+g} px, from the shaft exactly through the trocar, QP 2):"))
+        doc.add(Table(HEADER, table_rows(v.start_rows)))
+        dts = ", ".join(f"{r['peak_d_pivot_mm']:.3f} mm ({r['form']}) at dt = {r['dt_s']:g} s" for r in v.dt_rows)
+        poly = max(worst_over_r_max(rows, "polygon") for rows in (v.rows, v.start_rows, v.dt_rows))
+        doc.add(Paragraph(
+            f"**The squared form does not keep its bound at the paper's control period**: peak d_pivot up to "
+            f"{worst_over_r_max(v.rows, 'squared'):.1f} x r_max on the paper's motions and "
+            f"{worst_over_r_max(v.start_rows, 'squared'):.1f} x r_max from the large-error start. At the start the "
+            "trocar lies on the shaft, D = 0, where the gradient of the squared distance vanishes (J_D = 0): the row "
+            "allows any motion, and the first steps carry the shaft off the trocar by what one period's commanded "
+            "motion adds; eta then pulls it back at its rate. Its overshoot shrinks with the control period, as a "
+            "continuous-time bound's should. **The polygon form keeps it** in every run of this study: peak d_pivot "
+            f"at most {poly:.6f} x r_max (the line at 1 mm, QP 2: {dts}; dt values "
+            f"{', '.join(f'{d:g}' for d in DT_STUDY)} s). A run past the r_max its model declares says so "
+            "(`bound_exceeded` in run.json and the summary; listed below). Every step's linearised rows hold "
+            "(tests/rcm/test_vfi.py)."))
+        doc.add(Table(HEADER, table_rows(v.dt_rows)))
     doc.add(Heading("How runs end", 3))
     ended = [(k, r.termination) for k, r in rep.results.items() if r.termination.reason != "completed"]
     doc.add(Paragraph(
@@ -205,6 +225,14 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
         "of view for 1 s, or when a command is not finite or the solver breaks down. Runs of this reproduction that "
         "did not complete: " + ("; ".join(f"{cid}/{name}: {t.reason} at {t.t:.1f} s ({t.detail})" for (cid, name), t in ended)
                                 or "none") + "."))
+    past = [f"{cid}/{name}: {exceeded_text(r.bound_exceeded)}" for (cid, name), r in rep.results.items() if r.bound_exceeded]
+    past += [f"vfi/{row['run']}: {row['bound_exceeded']}" for row in (rep.vfi.rows + rep.vfi.start_rows + rep.vfi.dt_rows
+                                                                        if rep.vfi is not None else []) if row["bound_exceeded"]]
+    doc.add(Paragraph(
+        f"A run also ends `rcm_lost` when d_pivot exceeds `termination.max_pivot` (by default {DEFAULT_MAX_PIVOT_MM:g} mm, "
+        "a trocar port's scale). A run that goes past a bound its RCM model declares (the VFI's r_max, its insertion "
+        "bounds) is not a clean success whatever its termination: it carries `bound_exceeded` (the bound, the peak, "
+        "the time past it). Runs of this reproduction past a declared bound: " + ("; ".join(past) or "none") + "."))
 
     doc.add(Heading("Calibrated scene"))
     first = next(iter(cases[0].scenarios.values()))

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from rich.table import Table
 
+from rcmbench.bounds import exceeded_text
 from rcmbench.metrics import feature_error_text, final_feature_errors
 
 AXES = ("x", "y", "z")
@@ -21,7 +22,9 @@ def rcm_text(metrics: dict, when: str) -> str:
 
 
 def termination_text(result) -> str:
-    return f"{result.termination.reason} at {result.termination.t:.1f} s"
+    """``completed at 10.0 s``, and ``, past rcm.r_max`` for each declared bound the run went past."""
+    past = "".join(f", past {b['bound']}" for b in result.bound_exceeded)
+    return f"{result.termination.reason} at {result.termination.t:.1f} s{past}"
 
 
 def summary_lines(result) -> list[str]:
@@ -32,7 +35,7 @@ def summary_lines(result) -> list[str]:
         f"  peak RCM error [mm]:  {rcm_text(m, 'peak')}; peak d_pivot {m['peak_d_pivot_mm']:.4f}",
         f"  final RCM error [mm]: {rcm_text(m, 'final')}",
         f"  final feature error:  {feature_error_text(m)}",
-    ]
+    ] + [f"  bound exceeded:       {exceeded_text([b])}" for b in result.bound_exceeded]
 
 
 TABLE_COLUMNS = [  # (header, metric key or None for a text cell)
@@ -73,6 +76,7 @@ def summary_record(result, folder=None) -> dict:
         "run": result.scenario.name,
         "termination": {"reason": result.termination.reason, "t_s": result.termination.t,
                         "detail": result.termination.detail},
+        "bound_exceeded": result.bound_exceeded,
         "final_feature_error": [{"feature": n, "value": v, "unit": u} for n, v, u in final_feature_errors(result.metrics)],
         "metrics": result.metrics,
     }

@@ -37,7 +37,9 @@ def _paper() -> dict:
 def scenarios() -> dict[str, dict]:
     """The runs: a flexible scope under every RCM model family and a QP, PI and QP 3; locked bending;
     latency with and without pixel noise."""
-    base = {"T": 4.0, "trajectory": LINE, "limits": {"joint_velocity": 30.0}}
+    # recorded with no lateral bound (termination.max_pivot had none then): pinned, so that the check of the
+    # numbers stays one of the numbers
+    base = {"T": 4.0, "trajectory": LINE, "limits": {"joint_velocity": 30.0}, "termination": {"max_pivot": None}}
     out = {}
     for label, ctrl in (("RCM 2", "qp1"), ("RCM 1 (s-plane)", "pi1"), ("RCM 3", "qp3"), ("RCM 2 (N_rcm=3)", "qp2")):
         out[f"flexible/{label}/{ctrl}"] = {**base, "scene": _flex(), "rcm": RCM_VARIANTS[label], "controller": {"name": ctrl}}

@@ -30,8 +30,9 @@ COLUMNS = (
 # the scene and shared settings the reference was recorded with (the paper scene and data/cases/common.toml
 # of that time), pinned so that a later choice of paper scene leaves the check against the reference intact
 SCENE = Path(__file__).with_name("reference_scene.toml")
+# (recorded with no lateral bound: termination.max_pivot had none then)
 SETTINGS = {"controller": {"gains": {"K_s": 2.0, "K_rcm": 5.0}, "weights": {"W_u": 1e-3, "W_s": 1.0, "W_rcm": 1e4}},
-            "limits": {"joint_velocity": 30.0}}
+            "limits": {"joint_velocity": 30.0}, "termination": {"max_pivot": None}}
 
 
 def scenario(cid: str, name: str) -> dict:

@@ -18,7 +18,7 @@ def _document() -> Document:
     long = "features converged at T (each error <= half its initial value or within 2 px, 2 px, 1 mm, 3 deg) " * 2
     claims = Table(["id", "claim", "measured", "margin [%]", "pass"],
                    [[cid, long, long, "+1517.6", "PASS"] for cid in IDS], nowrap=(0, 3, 4))
-    vfi = Table(HEADER, [[f"line_vfi_1p0_dt0.00{i}", "VFI", "1", "qp2", "0.001", "completed at 10.0 s", "12.393",
+    vfi = Table(HEADER, [[f"line_vfi_1p0_dt0.00{i}", "VFI (squared)", "1", "qp2", "0.001", "completed at 10.0 s", "12.393",
                           "12.39", "97", "17.35", "11.85", "11.13", "2.41", "0.9571", "0"] for i in range(3)])
     return Document("t").add(claims, vfi)
 

@@ -72,3 +72,30 @@ def test_summaries_and_heatmaps_count_rcm_lost_as_a_failure(tmp_path):
     s = summarize(df)
     assert s.set_index("pair").loc["RCM 2 / qp1", "failure_rate"] == 1.0
     assert matrix_heatmaps(df, tmp_path, ["line"])
+
+
+def test_a_shaft_levered_past_a_trocar_ports_scale_ends_rcm_lost_by_default():
+    """SPEC section 5: termination.max_pivot defaults to 10 mm. The helix under RCM 1 (rcm-plane) and PI 1,
+    on the matrix's scene, levers the shaft 47 mm sideways; with no bound ("none") it completes so."""
+    from rcmbench.config import DEFAULT_MAX_PIVOT_MM
+    from rcmbench.motions import motion_scenario
+    from rcmbench.variants import RCM_VARIANTS
+
+    rcm = RCM_VARIANTS["RCM 1 (rcm-plane)"]
+    r = rcmbench.run(motion_scenario("helix", rcm, "pi1"))
+    assert DEFAULT_MAX_PIVOT_MM == 10.0
+    assert r.termination.reason == "rcm_lost" and "termination.max_pivot 10 mm" in r.termination.detail
+    assert r.trace["d_pivot"].iloc[-1] > 10.0 >= r.trace["d_pivot"].iloc[:-1].max()
+    assert r.run_record()["scenario"]["termination"]["max_pivot"] == 10.0
+    unbounded = rcmbench.run(motion_scenario("helix", rcm, "pi1", overrides={"termination": {"max_pivot": "none"}}))
+    assert unbounded.termination.reason == "completed" and unbounded.metrics["peak_d_pivot_mm"] > 40.0
+
+
+@pytest.mark.parametrize("value, ok", [("none", True), (None, True), (5.0, True), ("off", False), (0.0, False)])
+def test_max_pivot_takes_a_distance_or_none(value, ok):
+    d = scenario_dict(termination={"max_pivot": value})
+    if ok:
+        assert rcmbench.validate_scenario(d).termination.max_pivot == (None if value in ("none", None) else value)
+    else:
+        with pytest.raises(rcmbench.ConfigError, match="termination.max_pivot"):
+            rcmbench.validate_scenario(d)

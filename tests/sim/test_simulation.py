@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 import rcmbench
-from rcmbench.config import validate_scenario
+from rcmbench.config import DEFAULT_MAX_PIVOT_MM, validate_scenario
 from rcmbench.metrics import shaft_lambda_rows
 from rcmbench.registry import CONTROLLERS, RCM_MODELS
 from rcmbench.sim.trace import trace_columns
@@ -66,10 +66,12 @@ def test_every_valid_pair_runs_the_line_and_records_its_outcome(label, controlle
     assert len(r.trace) == r.metrics["steps"] >= 1
     assert np.isfinite(r.trace["d_pivot"]).all()
     lam_geo, _ = shaft_lambda_rows(r.trace)
-    if r.termination.reason == "rcm_lost":  # the step that lost it is the trace's last
-        assert not 0.0 < lam_geo[-1] < 1.0 and ((lam_geo[:-1] > 0.0) & (lam_geo[:-1] < 1.0)).all()
-    else:  # never a run with the trocar off the shaft
-        assert ((lam_geo > 0.0) & (lam_geo < 1.0)).all()
+    d, bound = r.trace["d_pivot"].to_numpy(), DEFAULT_MAX_PIVOT_MM
+    inside = (lam_geo > 0.0) & (lam_geo < 1.0) & (d <= bound)
+    if r.termination.reason == "rcm_lost":  # the step that lost it (off the shaft, or levered past 10 mm) is the last
+        assert not inside[-1] and inside[:-1].all()
+    else:  # never a run with the trocar off the shaft or the shaft levered past the bound
+        assert inside.all()
 
 
 def test_free_camera_baseline_loses_the_pivot_that_rcm2_keeps():
@@ -159,7 +161,8 @@ def test_same_scenario_twice_gives_identical_traces():
 
 def test_target_leaving_the_view_stops_the_run_with_its_reason():
     outside = {"kind": "static", "position": [300.0, 525.0, 5.0]}  # in front of the camera, off the image
-    r = rcmbench.run(scenario_dict(trajectory=outside, T=10.0, termination={"max_lost_steps": 3}))
+    # (no lateral bound: chasing a target off the image levers the shaft past 10 mm within 0.2 s)
+    r = rcmbench.run(scenario_dict(trajectory=outside, T=10.0, termination={"max_lost_steps": 3, "max_pivot": "none"}))
     assert r.termination.reason == "target_lost"
     assert r.termination.t == pytest.approx(0.2)
     assert r.metrics["completed"] is False

@@ -3,7 +3,8 @@
 Each bundled part has a Python form (rcm/, control/, vision/, scene/: plain numpy, daqp's Python
 API for the QPs): an independent implementation of the same equations. At sampled states of every
 bundled pair, on the UR5, the Panda and the flexible scope (free and locked bending), the engine's
-kinematics, RCM terms, view, features, control problem and command equal the Python forms' within
+kinematics, RCM terms, view, features, control problem and command (with the step's corrections for a
+model with margins, :mod:`rcmbench.sim.corrections`) equal the Python forms' within
 round-off of a different order of operations (Eigen's products and SVD against BLAS's and LAPACK's).
 """
 
@@ -13,6 +14,7 @@ import pytest
 from rcmbench.config import load_scene, resolve_scene_path, validate_scenario
 from rcmbench.control.base import ControlProblem, SolveStatus
 from rcmbench.registry import CONTROLLERS, FEATURE_SETS, RCM_MODELS
+from rcmbench.sim.corrections import corrected
 from rcmbench.sim.simulator import Simulation
 from rcmbench.variants import RCM_VARIANTS
 from tests.conftest import LINE, scenario_dict, valid_pairs
@@ -69,7 +71,8 @@ def _assert_step_is_its_parts(sim):
         _close(p.lb, lb[a], "lb")
         _close(p.ub, ub[a], "ub")
         _close(p.sdot_des, -sim.K_s * (s - sim.desired(t)), "s_dot_des", atol=1e-7)
-        res = sim.controller.solve(p)
+        res, passes = corrected(sim, u, p, sim.controller.solve(p), sim.controller.solve)
+        assert st.r.corrections == passes
         assert st.result.status == res.status, (st.result.note, res.note)
         scale = max(1.0, float(np.abs(res.u_dot).max()))
         _close(st.result.u_dot[a], res.u_dot, "u_dot", atol=1e-7 * scale, rtol=1e-6)
@@ -206,3 +209,25 @@ def test_a_class_missing_part_of_its_interface_is_refused_at_registration(kind, 
     assert "broken" not in registry
     with pytest.raises(PluginError, match="is not a subclass"):
         registry["broken"] = dict
+
+
+@pytest.mark.parametrize("controller", ["qp1", "qp2", "qp3"])
+def test_the_steps_corrections_are_their_python_form(controller):
+    """Along a run whose second-order motion would carry the shaft out of the VFI's polygon (a 30 px
+    error from d = 0), the engine corrects its commands as rcmbench.sim.corrections does, pass for pass."""
+    d = scenario_dict(rcm={"model": "vfi", "r_max": 0.5}, controller=controller,
+                      features={"set": "4dof", "desired": [158.0, 98.0, 100.0, 70.0]},
+                      trajectory={"kind": "static", "position": [-50.0, 525.0, 5.0]}, T=1.0,
+                      scene=load_scene(resolve_scene_path("paper", None)).model_dump(mode="json"))
+    sim = Simulation(validate_scenario(d))
+    u, s_prev, dt, passes_seen = sim.u0.copy(), None, sim.scenario.dt, 0
+    for i in range(8):
+        st = sim.control_step(u, i * dt, s_prev)
+        p = st.problem
+        res, passes = corrected(sim, u, p, sim.controller.solve(p), sim.controller.solve)
+        assert st.r.corrections == passes, i
+        _close(st.result.u_dot, res.u_dot, f"u_dot at step {i}", atol=1e-7 * max(1.0, float(np.abs(res.u_dot).max())),
+               rtol=1e-6)
+        passes_seen += passes
+        u, s_prev = u + st.result.u_dot * dt, st.s
+    assert passes_seen > 0  # the corrections ran

@@ -35,6 +35,8 @@ def have_browser():
 def runs(tmp_path_factory):
     """Two 3 s runs of the line (RCM 1 in the s-plane and in the rcm-plane), written to folders."""
     out = tmp_path_factory.mktemp("runs")
-    a = rcmbench.run(scenario_dict(rcm=RCM_VARIANTS["RCM 1 (s-plane)"], trajectory=LINE, T=3.0, name="s_plane"))
+    # (no lateral bound: the s-plane's drift, the replay's contrast, passes 10 mm at 1.6 s on this scene)
+    a = rcmbench.run(scenario_dict(rcm=RCM_VARIANTS["RCM 1 (s-plane)"], trajectory=LINE, T=3.0, name="s_plane",
+                                   termination={"max_pivot": "none"}))
     b = rcmbench.run(scenario_dict(rcm=RCM_VARIANTS["RCM 1 (rcm-plane)"], trajectory=LINE, T=3.0, name="rcm_plane"))
     return [a.write(out / "s_plane"), b.write(out / "rcm_plane")]

@@ -29,6 +29,10 @@ struct RcmTerms {
   double lambda = 0.0;
 };
 
+// The VFI's two forms (rcm.form): rows on the lateral offset inside a polygon (safe in discrete time), or
+// today's first-order rate bound on the squared distance (Marinho et al. 2019)
+enum class VfiForm { polygon, squared };
+
 // The [rcm] table's fields a bundled model reads (SI: gain [1/s], r_max [m], eta [1/s])
 struct RcmOptions {
   double gain = 0.0;
@@ -40,6 +44,8 @@ struct RcmOptions {
   double eta = 1.0;
   double lambda_min = NaN;  // NaN: no bound
   double lambda_max = NaN;
+  VfiForm form = VfiForm::polygon;
+  int sides = 16;  // the polygon's sides (VfiForm::polygon)
 };
 
 class RcmModel {
@@ -49,6 +55,12 @@ class RcmModel {
   virtual int rows() const = 0;              // N_rcm
   virtual int extra_variables() const { return 0; }
   virtual bool inequality() const { return false; }
+  // An inequality model that keeps margins m(u) >= 0 [m] with rows J u_dot <= v (to first order
+  // m(u + dt u_dot) >= m(u) - dt v) may have the step check each command against the kinematics one
+  // step on: up to corrections() passes, each tightening v by what the linearisation missed
+  // (Stepper::step). margins(): m per row (empty: the model has none to check).
+  virtual int corrections() const { return 0; }
+  virtual Vec margins(const RcmInput& in) const { return Vec(); }
 };
 
 // The trocar's projection onto the shaft axis: lambda = z_b'(p_tro - p_b) / L_rod and the point

@@ -54,6 +54,7 @@ struct StepResult {
   SolveStatus status = SolveStatus::ok;
   std::string note;
   double sigma_max = NaN, lam_geo = NaN, solve_us = 0.0;
+  int corrections = 0;  // the law solved again for an inequality model's margins (RcmModel::corrections)
   std::string fault;  // a part broke its interface (wrong shape): which and how; the step stopped there
   // phase stamps [ns since the step began]: kinematics, RCM, features, law
   double phase_ns[4] = {0, 0, 0, 0};
@@ -84,6 +85,8 @@ class Stepper {
   void record_pose(double* row, long k, double t, const Vec& u);
   void record_command(double* row, const Vec& sv);  // sv: singular values of [J_t; J_rcm]
   std::pair<Vec, Mat> delayed(const Vec& s, const Mat& J_s);
+  void correct(const Vec& u);
+  void take(LawResult&& lr);
 
   Arm arm_;
   Plan plan_;
@@ -92,6 +95,8 @@ class Stepper {
   std::shared_ptr<const Law> law_;
   TraceLayout layout_;
   ArmPose pose_;
+  ArmPose next_pose_;      // the arm one step on (correct)
+  ScopeState next_scope_;
   StepResult r_;
   Problem problem_;  // the law's problem, reused step to step
   Mat stacked_;      // [J_t; J_rcm], for the singular values

@@ -1,11 +1,43 @@
 #include <cmath>
+#include <stdexcept>
 
 #include "rcmbench/rcm_models.hpp"
 
 namespace rcmbench {
 
+VectorFieldInequality::VectorFieldInequality(const RcmOptions& o) : o_(o) {
+  if (o_.form == VfiForm::polygon) {
+    if (o_.sides < 3) throw std::invalid_argument("engine: the VFI polygon needs at least 3 sides");
+    normals_.resize(o_.sides, 2);
+    for (int k = 0; k < o_.sides; ++k) {
+      const double th = 2.0 * M_PI * k / o_.sides;
+      normals_(k, 0) = std::cos(th);
+      normals_(k, 1) = std::sin(th);
+    }
+    apothem_ = o_.r_max * std::cos(M_PI / o_.sides);
+  }
+}
+
 int VectorFieldInequality::rows() const {
-  return 1 + (std::isnan(o_.lambda_min) ? 0 : 1) + (std::isnan(o_.lambda_max) ? 0 : 1);
+  return distance_rows() + (std::isnan(o_.lambda_min) ? 0 : 1) + (std::isnan(o_.lambda_max) ? 0 : 1);
+}
+
+Vec VectorFieldInequality::margins(const RcmInput& in) const {
+  const ScopeState& s = *in.scope;
+  const Vec3 w = in.p_tro - s.p_b;
+  Vec m(rows());
+  if (o_.form == VfiForm::polygon) {
+    const Vec3 bw = s.R.transpose() * w;
+    m.head(o_.sides) = (apothem_ - (normals_ * bw.head<2>()).array()).matrix();
+  } else {
+    const Vec3 z = s.R.col(2), d = w - z.dot(w) * z;
+    m(0) = (o_.r_max * o_.r_max - d.dot(d)) / (2.0 * o_.r_max);
+  }
+  const double L_lam = s.R.col(2).dot(w);  // L_rod lambda_geo [m]
+  int k = distance_rows();
+  if (!std::isnan(o_.lambda_min)) m(k++) = L_lam - s.L_rod * o_.lambda_min;
+  if (!std::isnan(o_.lambda_max)) m(k) = s.L_rod * o_.lambda_max - L_lam;
+  return m;
 }
 
 RcmTerms VectorFieldInequality::terms(const RcmInput& in) const {
@@ -14,21 +46,29 @@ RcmTerms VectorFieldInequality::terms(const RcmInput& in) const {
   const Vec3 z = s.R.col(2);
   const Vec3 w = in.p_tro - s.p_b;
   const double a = z.dot(w);
-  const Vec3 d = w - a * z;
-  const double D = d.dot(d);
-  const Vec3 zxw = z.cross(w);
   const Mat J_p = s.R * s.bJ.bottomRows(3);
   const Mat J_w = s.R * s.bJ.topRows(3);
-  const int m = rows();
+  const Vec3 zxw = z.cross(w);
+  const int m = rows(), n_d = distance_rows();
   RcmTerms out;
   out.J.resize(m, J_p.cols());
   out.v.resize(m);
   const Eigen::RowVectorXd zJw = zxw.transpose() * J_w;
-  out.J.row(0) = (-2.0 * (d.transpose() * J_p) - 2.0 * a * zJw) / (2.0 * r);
-  out.v(0) = eta * (r * r - D) / (2.0 * r);
+  if (o_.form == VfiForm::polygon) {
+    const Vec3 bw = s.R.transpose() * w;  // the trocar in {b}: delta = its x, y [m]
+    Mat3 skew;
+    skew << 0.0, -bw.z(), bw.y(), bw.z(), 0.0, -bw.x(), -bw.y(), bw.x(), 0.0;
+    const Mat J_delta = (skew * s.bJ.topRows(3) - s.bJ.bottomRows(3)).topRows(2);  // d(b_w)/dt = b_w x b_omega - b_v
+    out.J.topRows(n_d) = normals_ * J_delta;
+    out.v.head(n_d) = eta * (apothem_ - (normals_ * bw.head<2>()).array()).matrix();
+  } else {
+    const Vec3 d = w - a * z;
+    out.J.row(0) = (-2.0 * (d.transpose() * J_p) - 2.0 * a * zJw) / (2.0 * r);
+    out.v(0) = eta * (r * r - d.dot(d)) / (2.0 * r);
+  }
   out.lambda = a / s.L_rod;
   const Eigen::RowVectorXd dlam = zJw - z.transpose() * J_p;  // L_rod lambda_dot per unit u_dot [m/s]
-  int k = 1;
+  int k = n_d;
   if (!std::isnan(o_.lambda_min)) {
     out.J.row(k) = -dlam;
     out.v(k) = eta * s.L_rod * (out.lambda - o_.lambda_min);

@@ -24,6 +24,19 @@ class RcmTerms:
     lam: float  # the model's lambda = L_out / L_rod
 
 
+@dataclass(frozen=True)
+class DeclaredBound:
+    """A bound a model declares on one of the trace's columns (SPEC section 5): the run is watched for it and
+    a run that exceeds it says so (``bound_exceeded``), whatever its termination. ``limit`` is in the
+    column's unit (``unit``, as the trace: mm for d_pivot); ``upper``: the column must stay at or below it."""
+
+    name: str  # the [rcm] field that sets it, e.g. "rcm.r_max"
+    column: str  # the trace column it bounds, e.g. "d_pivot"
+    limit: float
+    unit: str
+    upper: bool = True
+
+
 class RcmModel:
     """An RCM formulation. A model is one module: a subclass that sets
 
@@ -37,7 +50,10 @@ class RcmModel:
       optional ``[rcm]`` fields it reads: ``r_max``, ``eta``, ``lambda_min``, ``lambda_max``, and
       ``options``, a table of a plug-in's own numbers; any other set field is refused),
       ``option_defaults`` (the names ``[rcm] options`` may give, with their defaults: :attr:`own_options`;
-      any other name is refused).
+      any other name is refused), ``effective_options(cfg)`` (those fields as the model reads them,
+      defaults filled in: run.json records them), ``check_period(cfg, dt)`` (refuse a table that
+      does not suit the control period dt [s]), ``declared_bounds(cfg)`` (the bounds the model
+      promises to keep, :class:`DeclaredBound`: a run that exceeds one says so).
 
     ``terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lambda_3, p_tro, params) -> (J_rcm, v_rcm,des, p_rcm,
     lambda)``: SI units; ``p_b``, ``p_e`` the shaft's ends and ``R`` its orientation in {s},
@@ -72,6 +88,20 @@ class RcmModel:
         """Raise ValueError naming the option when ``cfg`` is not a valid variant of this model."""
 
     @classmethod
+    def check_period(cls, cfg: RcmConfig, dt: float) -> None:
+        """Raise ValueError naming the option when ``cfg`` does not suit the control period ``dt`` [s]."""
+
+    @classmethod
+    def effective_options(cls, cfg: RcmConfig) -> dict:
+        """The optional ``[rcm]`` fields this model reads, as it reads them (None: not set, or no bound)."""
+        return {k: getattr(cfg, k) for k in sorted(cls.option_fields)}
+
+    @classmethod
+    def declared_bounds(cls, cfg: RcmConfig) -> tuple[DeclaredBound, ...]:
+        """The bounds this model declares (none by default)."""
+        return ()
+
+    @classmethod
     def rows(cls, cfg: RcmConfig) -> int:
         """N_rcm, the number of constraint rows."""
         return cfg.n_rcm
@@ -95,6 +125,11 @@ class RcmModel:
         J, v, p_rcm, lam = self.terms(kin.p_b, kin.p_e, kin.R, kin.bJ_b, kin.eJ_e, kin.L_rod, lam3, self.p_tro,
                                       self.parameters())
         return RcmTerms(J=np.asarray(J), v_des=np.asarray(v), p_rcm=np.asarray(p_rcm), lam=float(lam))
+
+    def margins(self, kin: KinematicState) -> np.ndarray | None:
+        """An inequality model's margins m(u) >= 0 [m] (rows ``J u_dot <= eta m``) for the step's
+        corrections (:mod:`rcmbench.sim.corrections`), or None: nothing to correct (the default)."""
+        return None
 
     def row_function(self, kin0: KinematicState, terms0: RcmTerms):
         """``f(kin, extra)``: the quantity whose rate the rows are, ``J_rcm u_dot = d f/dt`` at the state

@@ -1,52 +1,83 @@
-"""RCM 4, the vector-field inequality (VFI; Marinho, Adorno, Harada and Mitsuishi 2019, as in DQ
-Robotics): the shaft may move within a safe radius of the trocar instead of through its point.
+"""RCM 4, the vector-field inequality (VFI): the shaft may move within a safe radius r_max of the trocar
+instead of through its point (Marinho, Adorno, Harada and Mitsuishi 2019, as in DQ Robotics), in two forms.
 
-With ``w = p_tro - p_b``, the shaft axis ``z = z_b``, ``a = z'w`` and ``d = w - a z`` (the trocar's
-offset from the shaft line), the squared distance ``D = |d|^2`` has the rate
-``D_dot = J_D u_dot``, ``J_D = -2 d' J_pb - 2 a (z x w)' J_w``, with ``J_pb = R bJ_b[v]`` and
-``J_w = R bJ_b[omega]`` the velocities of p_b in {s}. The VFI keeps ``D <= r_max^2``:
-``D_dot <= eta (r_max^2 - D)`` (the boundary is approached at most exponentially, never crossed
-in continuous time). The row is scaled by ``1/(2 r_max)`` so it reads in m/s (near the boundary,
-the rate of the distance itself). Optional insertion bounds on ``lambda_geo = a / L_rod`` the same
-way, in m/s along the shaft: ``-L lambda_dot <= eta L (lambda - lambda_min)``, ``L lambda_dot <=
-eta L (lambda_max - lambda)``, ``lambda_dot = ((z x w)' J_w - z' J_pb) / L``.
+**form = "polygon"** (the default; safe at the benchmark's time step). The trocar's lateral offset from the
+shaft, in {b}: ``delta = [x_b'; y_b'] (p_tro - p_b)`` [m] (its length is d_pivot while the trocar lies
+between b and e). With ``b_w = R'(p_tro - p_b)``, ``d(b_w)/dt = b_w x b_omega - b_v``, so
+``J_delta = ([b_w]x, -I) bJ_b`` (rows x, y). The rows keep delta inside the regular polygon of N = ``sides``
+sides inscribed in the r_max disc (apothem ``r_c = r_max cos(pi/N)``, normals ``n_k = (cos 2 pi k/N,
+sin 2 pi k/N)``): ``n_k' J_delta u_dot <= eta (r_c - n_k' delta)`` [m/s]. Each row is linear in delta,
+so a step of dt lands inside by ``n_k' delta_next - r_c = (1 - eta dt)(n_k' delta - r_c) <= 0`` to first
+order whenever ``eta dt <= 1`` (refused otherwise), from any start, d = 0 included: the discrete-time
+control barrier function of Agrawal and Sreenath (RSS 2017) on a polyhedral inner approximation of
+the disc (Ben-Tal and Nemirovski 2001). What is left is second order in one step's motion.
 
-``p_rcm`` is the trocar's projection onto the shaft (as RCM 2), ``lambda = lambda_geo``. The rows
-are inequalities: the model runs with the controllers that accept them (QP 1, QP 2, QP 3).
+**form = "squared"** (Marinho et al.'s rows, kept to show the difference). With ``z = z_b``,
+``w = p_tro - p_b``, ``a = z'w`` and ``d = w - a z``, the squared distance ``D = |d|^2`` has the rate
+``D_dot = J_D u_dot``, ``J_D = -2 d' J_pb - 2 a (z x w)' J_w`` (``J_pb = R bJ_b[v]``,
+``J_w = R bJ_b[omega]``); the row ``J_D u_dot <= eta (r_max^2 - D)``, scaled by ``1/(2 r_max)`` to read
+in m/s. It holds in continuous time only: ``J_D = 0`` at ``d = 0``, so the row is empty exactly where a
+run starts, and a step may carry the shaft far past r_max (the report's VFI study measures it).
+
+Either form takes optional insertion bounds on ``lambda_geo = a / L_rod``, in m/s along the shaft:
+``-L lambda_dot <= eta L (lambda - lambda_min)``, ``L lambda_dot <= eta L (lambda_max - lambda)``,
+``lambda_dot = ((z x w)' J_w - z' J_pb) / L``. ``p_rcm`` is the trocar's projection onto the shaft
+(as RCM 2), ``lambda = lambda_geo``. The rows are inequalities: the model runs with the controllers
+that accept them (QP 1, QP 2, QP 3). It declares r_max and the insertion bounds
+(:meth:`VectorFieldInequality.declared_bounds`): a run that exceeds one says so (``bound_exceeded``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from rcmbench.rcm.base import RcmModel, _refuse
+from rcmbench.rcm.base import DeclaredBound, RcmModel, _refuse
 from rcmbench.units import mm_to_m
 
 DEFAULT_ETA = 1.0  # [1/s]
+DEFAULT_FORM = "polygon"
+DEFAULT_SIDES = 16  # apothem r_max cos(pi/16) = 0.981 r_max
+FORMS = ("polygon", "squared")
+
+
+def _skew(v):
+    return np.array(((0.0, -v[2], v[1]), (v[2], 0.0, -v[0]), (-v[1], v[0], 0.0)))
+
+
+def polygon_normals(sides: int) -> np.ndarray:
+    """The polygon's outward unit normals in the x, y plane of {b}: ``(cos 2 pi k/N, sin 2 pi k/N)``."""
+    th = 2.0 * np.pi * np.arange(sides) / sides
+    return np.column_stack((np.cos(th), np.sin(th)))
 
 
 def vfi_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, params):
     """``(J, h, p_rcm, lambda_geo)`` of the VFI with ``J u_dot <= h`` (module docstring); params
-    ``[r_max [m], eta [1/s], lambda_min, lambda_max]`` (NaN: no bound); SI units."""
-    r, eta, lo, hi = params[0], params[1], params[2], params[3]
+    ``[r_max [m], eta [1/s], lambda_min, lambda_max, form (1 polygon, 0 squared), sides]`` (NaN: no
+    bound); SI units."""
+    r, eta, lo, hi, polygon, sides = params[0], params[1], params[2], params[3], bool(params[4]), int(params[5])
     z = np.ascontiguousarray(R[:, 2])
     w = p_tro - p_b
     a = np.dot(z, w)
-    d = w - a * z
-    D = np.dot(d, d)
-    zxw = np.array((z[1] * w[2] - z[2] * w[1], z[2] * w[0] - z[0] * w[2], z[0] * w[1] - z[1] * w[0]))
+    zxw = np.cross(z, w)
     J_p = np.dot(R, np.ascontiguousarray(bJ_b[3:]))
     J_w = np.dot(R, np.ascontiguousarray(bJ_b[:3]))
-    rows = 1 + (0 if np.isnan(lo) else 1) + (0 if np.isnan(hi) else 1)
-    n = J_p.shape[1]
-    J = np.empty((rows, n))
+    n_d = sides if polygon else 1
+    rows = n_d + (0 if np.isnan(lo) else 1) + (0 if np.isnan(hi) else 1)
+    J = np.empty((rows, J_p.shape[1]))
     h = np.empty(rows)
-    J_D = -2.0 * np.dot(d, J_p) - 2.0 * a * np.dot(zxw, J_w)
-    J[0] = J_D / (2.0 * r)
-    h[0] = eta * (r * r - D) / (2.0 * r)
+    if polygon:
+        bw = R.T @ w  # the trocar in {b}: delta = bw[:2]
+        J_delta = (_skew(bw) @ bJ_b[:3] - bJ_b[3:])[:2]
+        nrm = polygon_normals(sides)
+        J[:n_d] = nrm @ J_delta
+        h[:n_d] = eta * (r * np.cos(np.pi / sides) - nrm @ bw[:2])
+    else:
+        d = w - a * z
+        J[0] = (-2.0 * np.dot(d, J_p) - 2.0 * a * np.dot(zxw, J_w)) / (2.0 * r)
+        h[0] = eta * (r * r - np.dot(d, d)) / (2.0 * r)
     lam = a / L_rod
     dlam = np.dot(zxw, J_w) - np.dot(z, J_p)  # L_rod lambda_dot [m/s per unit u_dot]
-    k = 1
+    k = n_d
     if not np.isnan(lo):
         J[k] = -dlam
         h[k] = eta * L_rod * (lam - lo)
@@ -58,11 +89,11 @@ def vfi_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, params):
 
 
 class VectorFieldInequality(RcmModel):
-    """The VFI: the shaft within r_max of the trocar (inequality rows; QP 1-3)."""
+    """The VFI: the shaft within r_max of the trocar (inequality rows; QP 1-3), polygon or squared form."""
 
     label = "RCM 4 (VFI)"
     inequality = True
-    option_fields = frozenset({"r_max", "eta", "lambda_min", "lambda_max"})
+    option_fields = frozenset({"r_max", "eta", "lambda_min", "lambda_max", "form", "sides"})
     example_options = {"r_max": 1.0}
     terms = staticmethod(vfi_terms)
 
@@ -73,23 +104,56 @@ class VectorFieldInequality(RcmModel):
         _refuse(cfg.closed_loop or cfg.const_lambda, "rcm.closed_loop and rcm.const_lambda do not apply to vfi "
                 "(its rows pull the shaft back inside r_max at the rate eta)")
         _refuse(cfg.n_rcm != 2, "rcm.n_rcm does not apply to vfi (its rows: the distance, and one per insertion bound)")
+        _refuse(cfg.sides is not None and cfg.form == "squared",
+                "rcm.sides applies to form = \"polygon\" only (the squared form has one distance row)")
         lo, hi = cfg.lambda_min, cfg.lambda_max
         _refuse(lo is not None and hi is not None and not lo < hi,
                 f"rcm.lambda_min ({lo}) must be below rcm.lambda_max ({hi})")
 
     @classmethod
+    def check_period(cls, cfg, dt: float) -> None:
+        """The polygon form's guarantee needs ``eta dt <= 1`` (module docstring)."""
+        eta = DEFAULT_ETA if cfg.eta is None else cfg.eta
+        _refuse(cls.effective_options(cfg)["form"] == "polygon" and eta * dt > 1.0 + 1e-12,
+                f"rcm.eta ({eta:g} /s) times dt ({dt:g} s) must be <= 1 for the VFI's polygon form (a step "
+                f"must not cross the bound: eta <= {1.0 / dt:g} /s), or set rcm.form = \"squared\"")
+
+    @classmethod
+    def effective_options(cls, cfg) -> dict:
+        return {"r_max": cfg.r_max, "eta": DEFAULT_ETA if cfg.eta is None else cfg.eta,
+                "lambda_min": cfg.lambda_min, "lambda_max": cfg.lambda_max,
+                "form": cfg.form or DEFAULT_FORM,
+                "sides": (cfg.sides or DEFAULT_SIDES) if (cfg.form or DEFAULT_FORM) == "polygon" else None}
+
+    @classmethod
     def rows(cls, cfg):
-        return 1 + (cfg.lambda_min is not None) + (cfg.lambda_max is not None)
+        o = cls.effective_options(cfg)
+        return (o["sides"] if o["form"] == "polygon" else 1) + (cfg.lambda_min is not None) + (cfg.lambda_max is not None)
+
+    @classmethod
+    def declared_bounds(cls, cfg) -> tuple[DeclaredBound, ...]:
+        """r_max on d_pivot [mm], and each insertion bound on lambda_geo (the trace's ``lam``)."""
+        out = [DeclaredBound("rcm.r_max", "d_pivot", float(cfg.r_max), "mm", upper=True)]
+        if cfg.lambda_min is not None:
+            out.append(DeclaredBound("rcm.lambda_min", "lam", float(cfg.lambda_min), "1", upper=False))
+        if cfg.lambda_max is not None:
+            out.append(DeclaredBound("rcm.lambda_max", "lam", float(cfg.lambda_max), "1", upper=True))
+        return tuple(out)
 
     def row_function(self, kin0, terms0):
-        """``[D / (2 r_max), then L_rod lambda_geo for each insertion bound (negated for the lower)]``."""
+        """``[n_k' delta for each side (polygon) or D / (2 r_max) (squared), then L_rod lambda_geo for each
+        insertion bound (negated for the lower)]``."""
         c, r = self.cfg, float(mm_to_m(self.cfg.r_max))
+        o = self.effective_options(c)
 
         def f(k, extra):
             w = self.p_tro - k.p_b
             a = k.z_b @ w
-            d = w - a * k.z_b
-            out = [d @ d / (2.0 * r)]
+            if o["form"] == "polygon":
+                out = list(polygon_normals(o["sides"]) @ (k.R.T @ w)[:2])
+            else:
+                d = w - a * k.z_b
+                out = [d @ d / (2.0 * r)]
             if c.lambda_min is not None:
                 out.append(-a)
             if c.lambda_max is not None:
@@ -98,8 +162,30 @@ class VectorFieldInequality(RcmModel):
 
         return f
 
+    @property
+    def corrections(self) -> int:
+        """The step's passes at most (cpp: VectorFieldInequality::CORRECTIONS); 0 for the squared form."""
+        return 8 if self.effective_options(self.cfg)["form"] == "polygon" else 0
+
+    def margins(self, kin) -> np.ndarray | None:
+        """The polygon form's margins [m], ``m_k = r_c - n_k' delta``, then ``L (lambda - lambda_min)`` and
+        ``L (lambda_max - lambda)``: the rows are ``J u_dot <= eta m``; None for the squared form (the step
+        corrects a command only against margins, :mod:`rcmbench.sim.corrections`)."""
+        o = self.effective_options(self.cfg)
+        if o["form"] != "polygon":
+            return None
+        w = self.p_tro - kin.p_b
+        out = list(float(mm_to_m(o["r_max"])) * np.cos(np.pi / o["sides"]) - polygon_normals(o["sides"]) @ (kin.R.T @ w)[:2])
+        L_lam = kin.z_b @ w
+        if o["lambda_min"] is not None:
+            out.append(L_lam - kin.L_rod * o["lambda_min"])
+        if o["lambda_max"] is not None:
+            out.append(kin.L_rod * o["lambda_max"] - L_lam)
+        return np.array(out)
+
     def parameters(self) -> np.ndarray:
-        c = self.cfg
-        return np.array([float(mm_to_m(c.r_max)), DEFAULT_ETA if c.eta is None else c.eta,
-                         np.nan if c.lambda_min is None else c.lambda_min,
-                         np.nan if c.lambda_max is None else c.lambda_max])
+        o = self.effective_options(self.cfg)
+        return np.array([float(mm_to_m(o["r_max"])), o["eta"],
+                         np.nan if o["lambda_min"] is None else o["lambda_min"],
+                         np.nan if o["lambda_max"] is None else o["lambda_max"],
+                         float(o["form"] == "polygon"), float(o["sides"] or 0)])

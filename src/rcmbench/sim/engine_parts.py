@@ -23,6 +23,7 @@ from rcmbench import _engine as E
 from rcmbench.control.base import SolveStatus
 from rcmbench.control.rows import form_for
 from rcmbench.sim.plugin_guard import FLOAT, INT, Contract, PluginFault, one_line
+from rcmbench.scene.state import KinematicState
 
 ENGINE_RCM = frozenset(E.rcm_model_names())
 ENGINE_LAWS = frozenset(E.law_names())
@@ -77,10 +78,12 @@ class PythonRcmModel(E.RcmModel):
 
     def __init__(self, model, fn, n_rows: int):
         super().__init__()
-        self.fn, self.n_rows = fn, int(n_rows)
+        self.model, self.fn, self.n_rows = model, fn, int(n_rows)
         self.n_extra, self.is_inequality = int(model.extra_variables), bool(model.inequality)
         self.params = np.asarray(model.parameters(), dtype=float)
         self.unpack = Unpacked()
+        # the step's corrections (RcmModel.margins, rcmbench.sim.corrections): for a model with margins only
+        self.n_corrections = int(getattr(model, "corrections", 0) or 0) if model.inequality else 0
 
     def terms(self, inp):
         p_b, p_e, R, bJ, eJ, p_tro = self.unpack(inp)
@@ -95,6 +98,24 @@ class PythonRcmModel(E.RcmModel):
 
     def inequality(self):
         return self.is_inequality
+
+    def corrections(self):
+        return self.n_corrections
+
+    def margins(self, inp):
+        """The model's ``margins(kin)`` [m] at the engine's state (one per row, finite), else a PluginFault."""
+        p_b, p_e, R, bJ, eJ, _ = self.unpack(inp)
+        kin = KinematicState(None, p_b, p_e, R, bJ, eJ, None, inp.scope.L_rod, p_e, R)
+        name = type(self.model).__name__
+        try:
+            m = self.model.margins(kin)
+        except Exception as e:  # a plug-in's error ends the run, naming it
+            raise PluginFault(f"RCM model {name}.margins raised {one_line(e)}") from e
+        m = np.asarray(m if m is not None else np.zeros(0), dtype=float)
+        if m.shape != (self.n_rows,) or not np.all(np.isfinite(m)):
+            raise PluginFault(f"RCM model {name}.margins returned {m.shape} {'non-finite ' if m.size and not np.all(np.isfinite(m)) else ''}"
+                              f"values; expected ({self.n_rows},) finite margins [m] (or corrections = 0)")
+        return m
 
 
 class PythonFeatureSet(E.FeatureSet):

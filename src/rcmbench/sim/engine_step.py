@@ -53,7 +53,9 @@ def rcm_options(sim) -> E.RcmOptions:
     o.closed_loop, o.n_rcm, o.plane_rcm, o.const_lambda = bool(cfg.closed_loop), int(cfg.n_rcm), cfg.plane == "rcm", \
         bool(cfg.const_lambda)
     if cfg.model == "vfi":
-        o.r_max, o.eta, o.lambda_min, o.lambda_max = (float(x) for x in sim.rcm.parameters())
+        r_max, o.eta, o.lambda_min, o.lambda_max, polygon, sides = (float(x) for x in sim.rcm.parameters())
+        o.r_max, o.sides = r_max, int(sides)
+        o.form = E.VfiForm.polygon if polygon else E.VfiForm.squared
     return o
 
 
