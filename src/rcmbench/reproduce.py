@@ -499,7 +499,7 @@ def add_robustness(doc: Document, rob: dict, paper_passed: int | None = None) ->
     doc.add(Paragraph(
         f"Made by `{meta.get('command') or 'rcmbench robustness'}`: a scrambled Sobol design of {meta['samples']} set-ups "
         f"(seed {meta['seed']}, arm {meta['robot']}, cases {', '.join(meta['cases'])}) over the space of "
-        f"{meta['space']}, each calibrated to the paper's stated initial conditions and scored with the claims above "
+        f"{meta['space']} ({meta.get('space_ranges', 'ranges not recorded: an older robustness folder')}), each calibrated to the paper's stated initial conditions and scored with the claims above "
         f"(samples by outcome: {statuses}; {'complete' if meta.get('complete') else 'INCOMPLETE: resume the command'}). "
         "Hold fractions with 95 % Wilson intervals. S is a parameter's first-order index (the pass rate's variance "
         f"explained by the parameter alone); {DECISIVE_RULE}."))
@@ -527,14 +527,16 @@ def add_best_setup(doc: Document, info: dict, paper_passed: int | None) -> None:
            if best["claims_passed"] > paper_passed else "no set-up found reproduces more."))
     doc.add(Paragraph(
         f"Made by `{info.get('command') or 'rcmbench best-setup'}` ({info['trials']} trials, TPE seed {info['seed']}, "
-        f"{'complete' if info.get('complete') else 'INCOMPLETE: resume the command'}): the most claims first, then the "
+        f"{'complete' if info.get('complete') else 'INCOMPLETE: resume the command'}; drawn from "
+        f"{info.get('space_ranges', 'a space not recorded: an older search')}): the most claims first, then the "
         f"widest mean margin. Best: trial {best['trial']}, {best['claims_passed']} of {len(best['claims'])} claims "
         f"(failing: {', '.join(best['failing']) or 'none'}), with {params}.{versus}"))
     if info.get("conflicts"):
         doc.add(Paragraph(
             f"Each claim the best set-up fails, with the claims it holds with least often over "
             f"{info.get('conflicts_over', 'the')} scored set-ups (the design and the trials), and the parameter that "
-            "separates them most (its mean where each claim holds)."))
+            "separates them most (its mean where each claim holds): a conflict holds over the space the trials "
+            "were drawn from, not beyond it."))
         doc.add(Table(["claim", "with", "together [%]", "parameter", "mean where the claim holds",
                        "mean where the other holds"],
                       [[r["claim"], r["other"], f"{100 * r['together_fraction']:.0f}", r["parameter"],

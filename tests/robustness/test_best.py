@@ -16,7 +16,7 @@ from rcmbench.config import load_scene
 from rcmbench.report.claims import CLAIM_IDS
 from rcmbench.robustness.best import RETRIES, conflicts, run_search, score_of, start_points
 from rcmbench.robustness.sample import run_sample
-from rcmbench.robustness.space import load_space
+from rcmbench.robustness.space import PARAMETERS, load_space, space_text
 from rcmbench.sweep.pipeline import SweepFolderError
 
 CASES = ("case1",)
@@ -64,7 +64,9 @@ def test_a_search_writes_its_best_set_up_calibrated(search):
     scene = load_scene(out / "best_scene.toml")
     assert all(c.ok for c in initial_conditions(scene)["checks"])  # the best trial's scene, calibrated again
     assert (out / "figures" / "search_progress.png").stat().st_size > 5000
-    assert list(pd.read_csv(out / "conflicts.csv").columns)[:2] == ["claim", "other"]
+    table = pd.read_csv(out / "conflicts.csv")
+    assert list(table.columns)[:2] == ["claim", "other"] and list(table.columns)[-1] == "space"
+    assert info["space_ranges"] == space_text(space) and (table["space"] == space_text(space)).all()  # over what
 
 
 def test_the_trials_do_not_depend_on_workers_or_on_an_interruption(search, tmp_path):
@@ -130,9 +132,7 @@ def test_another_seed_asks_other_trials_and_needs_restart_in_the_same_folder(sea
 
 def test_the_warm_start_takes_the_best_samples_inside_the_space(tmp_path):
     space = load_space()
-    cols = {k: f"{k} [{u}]" for k, u in {"base_x": "mm", "base_y": "mm", "base_z": "mm", "base_yaw": "deg",
-                                          "mount_offset": "mm", "mount_tilt": "deg", "L_rod": "mm", "ik_branch": "-",
-                                          "K_s": "1/s", "K_rcm": "1/s", "log10_W_u": "-", "joint_velocity": "deg/s"}.items()}
+    cols = {k: f"{k} [{PARAMETERS[k]}]" for k in space.parameters}
     mid = {c: float(np.mean(space.parameters[k])) for k, c in cols.items()}
     rows = []
     for i, (status, n_pass, bx) in enumerate([("scored", 3, -300.0), ("scored", 5, -200.0), ("no_branch", 0, -250.0),
@@ -187,6 +187,7 @@ def test_the_report_says_what_the_search_found(search, tmp_path):
     b = res["best"]
     assert f"Best: trial {b['trial']}, {b['claims_passed']} of {len(b['claims'])} claims" in md
     assert f"({TRIALS} trials, TPE seed 3" in md
+    assert f"drawn from {space_text(load_space())})" in md  # the space it was searched over, named
 
 
 def test_without_optuna_the_command_says_which_extra_to_install(tmp_path, monkeypatch):

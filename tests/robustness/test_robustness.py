@@ -7,11 +7,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from rcmbench.config import load_scene, resolve_scene_path
+
 from rcmbench.report.claims import CLAIM_IDS
 from rcmbench.robustness import sample as sample_module
 from rcmbench.robustness.pipeline import run_robustness, specs_for
 from rcmbench.robustness.sample import run_sample
-from rcmbench.robustness.space import design, load_space
+from rcmbench.robustness.space import apply, design, load_space, space_text
 from rcmbench.robustness.summary import first_order, wilson
 
 CASES = ("case1", "case2")
@@ -130,6 +132,8 @@ def test_the_report_adds_the_robustness_section(local, tmp_path):
     assert "Robustness: the claims over the space of unstated set-ups" in md
     assert f"a scrambled Sobol design of {N} set-ups (seed 7" in md and "| C1.3 |" in md
     assert "The design is too small to name decisive parameters" in md and "(S = " not in md  # 8 < MIN_SCORED
+    assert f"over the space of paper_space (bundled) ({space_text(load_space())})" in md  # the ranges, named
+    assert "mount_tilt_y -30..30 deg" in md and "base_y 0..1100 mm" in md
     assert (tmp_path / "rep" / "figures" / "robustness_hold_fraction.png").is_file()
     assert rep.robustness is not None
 
@@ -141,3 +145,37 @@ def test_restart_discards_the_samples_of_another_design(tmp_path):
     assert again["counts"]["finished"] == 2  # nothing of seed 7 is taken for seed 8's samples
     want = design(load_space(), 2, seed=8)
     np.testing.assert_allclose(_table(out)["base_x [mm]"], want["base_x"])
+
+
+def test_the_widened_space_covers_where_laparoscope_holders_stand():
+    """Issue 33: either side of the port and beside it, any yaw, from below the table to the port's
+    height, the mount tilted about both flange axes, bariatric scopes."""
+    p = load_space().parameters
+    assert p["base_y"][0] <= 0.0 and p["base_y"][1] >= 1100.0 and p["base_x"] == (-500.0, 500.0)
+    assert p["base_yaw"] == (-180.0, 180.0) and p["base_z"][0] < 0.0 and p["base_z"][1] >= 297.0  # the trocar's z
+    assert p["mount_tilt"] == p["mount_tilt_y"] == (-30.0, 30.0) and p["L_rod"][1] >= 550.0
+
+
+@pytest.mark.parametrize("robot", ["ur5", "ur10", "panda", "xarm7"])
+def test_the_widened_space_is_sampled_and_calibrated_on_every_bundled_arm(robot):
+    """Samples of the widened space, each arm's design scene: the mount tilts about both axes as sampled,
+    and the near side of the port (base y below the trocar's) calibrates to the stated initial conditions."""
+    from rcmbench.robustness.pipeline import design_name
+    from rcmbench.robustness.sample import calibrated
+
+    space = load_space()
+    name = design_name(space, robot)
+    pts = design(space, 16, seed=3)
+    scene, _ = apply(load_scene(resolve_scene_path(name, None)), pts.iloc[0].to_dict())
+    assert scene.scope.mount.rpy[0] == pytest.approx(pts["mount_tilt"].iloc[0])
+    assert scene.scope.mount.rpy[1] == pytest.approx(pts["mount_tilt_y"].iloc[0])
+    near = {"base_x": -300.0, "base_y": 300.0, "base_z": 0.0, "base_yaw": 0.0, "mount_offset": 20.0,
+            "mount_tilt": 0.0, "mount_tilt_y": 10.0, "L_rod": 500.0, "ik_branch": 0}
+    found = []
+    for yaw in (0.0, 90.0, 180.0, -90.0):  # the heading that lets this arm reach the port from the near side
+        status, scene, _, res = calibrated(name, {**near, "base_yaw": yaw})
+        found.append(status)
+        if status == "scored":
+            break
+    assert "scored" in found, (robot, found)
+    assert scene.robot.base.xyz[1] == 300.0 and scene.scope.L_rod == 500.0

@@ -33,7 +33,7 @@ from rcmbench.outputs import write_file, write_marker, write_with
 from rcmbench.report.claims import CLAIM_IDS
 from rcmbench.robustness.pipeline import ALL_CASES, design_name
 from rcmbench.robustness.sample import calibrated, run_sample, sample_id, sample_spec
-from rcmbench.robustness.space import INTEGER, PARAMETERS, load_space
+from rcmbench.robustness.space import INTEGER, PARAMETERS, Space, load_space, space_text
 from rcmbench.robustness.summary import parameter_columns, samples_table
 from rcmbench.sweep.execute import RETRY_STATUSES, done_ids, execute, load_records, open_runner
 from rcmbench.sweep.pipeline import enter_folder, prepare_folder, sweep_lock
@@ -143,6 +143,7 @@ def run_search(out: Path, trials: int = 200, seed: int = 0, batch: int = 8, spac
         enter_folder(out, [], restart, digest)
         write_file(out / "sweep.json", json.dumps({"hash": digest, "runs": trials, "best_setup": {
             **{k: v for k, v in ident.items() if k != "space"}, "trials": trials, "space": str(space_path or "paper_space (bundled)"),
+            "space_ranges": space_text(space),
             "start_from": str(start_from) if starts else None, "command": command}}, indent=2) + "\n")
         write_marker(out, "best-setup")
         counts = {"total": trials, "skipped": 0, "finished": 0}
@@ -200,7 +201,9 @@ def summarize(out: Path, trials: int, name: str, ident: dict, command: str, coun
             "cases": ident["cases"],
             "complete": len(records) == trials and not any(r["status"] in RETRY_STATUSES for r in records),
             "statuses": {k: int(v) for k, v in df["status"].value_counts().sort_index().items()},
-            "stopped_at": list(lost)}
+            "stopped_at": list(lost),
+            # the space the trials (and so the best set-up and the conflicts) were drawn from, with its ranges
+            "space_ranges": space_text(Space.model_validate(ident["space"]))}
     if best is not None and best["status"] == "scored":
         info["best"] = {"trial": best["run_id"], "score": record_score(best), "parameters": best["point"],
                         "claims_passed": sum(bool(c["pass"]) for c in best["claims"].values()),
@@ -209,7 +212,8 @@ def summarize(out: Path, trials: int, name: str, ident: dict, command: str, coun
         info["best"]["overrides"] = overrides
         write_file(out / "best_scene.toml", _scene_text(scene, info, overrides))
     both = df if design is None else pd.concat([df, pd.read_parquet(Path(design) / "samples.parquet")], ignore_index=True)
-    info["conflicts"] = conflicts(both, info.get("best", {}).get("failing", [])).to_dict("records")
+    info["conflicts"] = conflicts(both, info.get("best", {}).get("failing", [])).assign(
+        space=info["space_ranges"]).to_dict("records")
     info["conflicts_over"] = int((both["status"] == "scored").sum())
     write_file(out / "conflicts.csv", pd.DataFrame(info["conflicts"], columns=CONFLICT_COLUMNS).to_csv(index=False))
     write_file(out / "best.json", json.dumps(info, indent=2, default=float) + "\n")
@@ -231,7 +235,7 @@ def _scene_text(scene, info: dict, overrides: dict) -> str:
 
 
 CONFLICT_COLUMNS = ["claim", "other", "claim_holds", "other_holds", "both_hold", "together_fraction", "parameter",
-                    "claim_mean", "other_mean", "separation_d"]
+                    "claim_mean", "other_mean", "separation_d", "space"]  # space: the ranges the trials were drawn from
 
 
 def conflicts(df: pd.DataFrame, failing: list[str]) -> pd.DataFrame:
@@ -255,7 +259,7 @@ def conflicts(df: pd.DataFrame, failing: list[str]) -> pd.DataFrame:
             rows.append({"claim": a, "other": b, "claim_holds": na, "other_holds": nb, "both_hold": both,
                          "together_fraction": both / min(na, nb), "parameter": p, "claim_mean": scored.loc[ya, p].mean(),
                          "other_mean": scored.loc[yb, p].mean(), "separation_d": d[p]})
-    res = pd.DataFrame(rows, columns=CONFLICT_COLUMNS)
+    res = pd.DataFrame(rows, columns=CONFLICT_COLUMNS[:-1])
     return res.sort_values(["claim", "together_fraction", "other"]).groupby("claim").head(3).reset_index(drop=True)
 
 

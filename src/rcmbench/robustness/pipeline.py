@@ -15,7 +15,7 @@ from pathlib import Path
 
 from rcmbench.outputs import write_file, write_marker, write_with
 from rcmbench.robustness.sample import run_sample, sample_spec
-from rcmbench.robustness.space import INTEGER, design, load_space
+from rcmbench.robustness.space import INTEGER, design, load_space, space_text
 from rcmbench.robustness.summary import claims_table, figures, samples_table, status_counts
 from rcmbench.sweep.execute import execute, load_records
 from rcmbench.sweep.pipeline import enter_folder, prepare_folder, sweep_lock
@@ -46,7 +46,8 @@ def run_robustness(out: Path, samples: int = 2000, seed: int = 0, space_path=Non
         enter_folder(out, specs, restart, digest)
         meta = {"hash": sweep_hash(specs), "runs": len(specs), "robustness": {
             "samples": samples, "seed": seed, "robot": robot, "cases": list(cases),
-            "space": str(space_path or "paper_space (bundled)"), "command": command}}
+            "space": str(space_path or "paper_space (bundled)"), "space_ranges": space_text(load_space(space_path)),
+            "command": command}}
         write_file(out / "sweep.json", json.dumps(meta, indent=2) + "\n")
         write_marker(out, "robustness")
         counts = execute(specs, out, workers=workers, scheduler=scheduler, progress=progress, max_runs=max_runs,

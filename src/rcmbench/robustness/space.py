@@ -19,7 +19,7 @@ from rcmbench.config import SceneConfig, _read_toml, bundled_dir, load_scene, re
 
 PARAMETERS = {  # name -> unit (the space file's keys)
     "base_x": "mm", "base_y": "mm", "base_z": "mm", "base_yaw": "deg", "mount_offset": "mm", "mount_tilt": "deg",
-    "L_rod": "mm", "ik_branch": "-", "K_s": "1/s", "K_rcm": "1/s", "log10_W_u": "-", "joint_velocity": "deg/s",
+    "mount_tilt_y": "deg", "L_rod": "mm", "ik_branch": "-", "K_s": "1/s", "K_rcm": "1/s", "log10_W_u": "-", "joint_velocity": "deg/s",
 }
 INTEGER = ("ik_branch",)
 
@@ -45,6 +45,12 @@ class Space(BaseModel):
 
     def design_scene(self) -> SceneConfig:
         return load_scene(resolve_scene_path(self.design, None))
+
+
+def space_text(space: "Space") -> str:
+    """The space's ranges in one line, with units: ``base_x -500..500 mm, ..., ik_branch 0..7``."""
+    return ", ".join(f"{k} {lo:g}..{hi:g}" + ("" if PARAMETERS[k] == "-" else f" {PARAMETERS[k]}")
+                     for k, (lo, hi) in space.parameters.items())
 
 
 def bundled_space(name: str = "paper_space") -> Path:
@@ -92,8 +98,10 @@ def apply(design_scene: SceneConfig, sample: dict) -> tuple[SceneConfig, dict]:
     mxyz, mrpy = list(mount["xyz"]), list(mount["rpy"])
     if "mount_offset" in sample:
         mxyz[2] = float(sample["mount_offset"])
-    if "mount_tilt" in sample:
+    if "mount_tilt" in sample:  # about the flange's x
         mrpy[0] = float(sample["mount_tilt"])
+    if "mount_tilt_y" in sample:  # about the flange's y
+        mrpy[1] = float(sample["mount_tilt_y"])
     d["scope"]["mount"] = {"xyz": tuple(mxyz), "rpy": tuple(mrpy)}
     if "L_rod" in sample:
         d["scope"]["L_rod"] = float(sample["L_rod"])

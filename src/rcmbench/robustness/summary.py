@@ -42,6 +42,7 @@ MIN_SCORED = 2 * PER_BIN  # scored samples a claim needs before any parameter ca
 BOOT = 400  # bootstrap resamples of each claim's S_i
 DECISIVE_RULE = (f"a parameter is decisive when the claim was scored on at least {MIN_SCORED} samples, held in some "
                  "and failed in others, and the lower end of the 95 % bootstrap interval of its first-order index S "
+                 "(percentiles, shifted back by the bootstrap's bias) "
                  "exceeds chi2_0.95(B - 1) / n, what a parameter without effect reaches (B bins, n samples); at most "
                  "two are named, largest S first")
 
@@ -134,7 +135,10 @@ def sensitivity(df: pd.DataFrame, y: pd.Series, params: list[str], seed: int = 0
         codes = _bins(df.loc[ok, p]).to_numpy() if n >= 2 else np.zeros(n, dtype=int)
         S[p] = float(_index(codes[None, :], yv[None, :])[0]) if n >= 2 else 0.0
         boot = _index(codes[idx], yv[idx]) if n >= 2 else np.zeros(BOOT)
-        low[p], high[p] = (float(v) for v in np.percentile(boot, [2.5, 97.5]))
+        # the binned S is biased upwards (about (B - 1) / n without effect) and a resample more so: the
+        # percentile interval is shifted back by the bootstrap's own bias, so it brackets S
+        shift = float(boot.mean()) - S[p]
+        low[p], high[p] = (max(0.0, float(v) - shift) for v in np.percentile(boot, [2.5, 97.5]))
     if n < MIN_SCORED:
         verdict = too_small(n)
     elif yv.min() == yv.max():
