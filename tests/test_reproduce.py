@@ -15,8 +15,8 @@ from rcmbench.report.claims import CLAIM_IDS
 # Claims this reproduction measures as not holding, each with the measured reason (see the report).
 # xfail(strict=True): if one starts to hold, the suite says so and this list must be updated.
 KNOWN_FAILING = {
-    "C5.2": "the paper scene's base pose slides the scope inward (lambda 0.66 -> 0.60); base at the origin retracts",
-    "C5.4": "same mechanism as C5.2 for RCM 3",
+    "C4.4": "QP 1 ends the helix early near the singularity it crosses in the paper scene (the best set-up of the "
+            "widened space, 15 of 16 claims: C4.4 conflicts with C4.1 over it)",
 }
 
 RUN_METRICS = [
@@ -169,7 +169,16 @@ def test_reproduce_on_every_arm_writes_the_cross_robot_table(tmp_path):
         assert (tmp_path / "all" / f"case5_{arm}" / "rcm2_n2" / "trace.parquet").exists()
     panda = reproduce(tmp_path / "panda", cases=cases, replays=False, robot="panda")
     assert panda.robot == "panda" and "on the Franka Emika Panda" in (tmp_path / "panda" / "report.md").read_text()
-    assert [c.passed for c in panda.claims] == [r["pass"] for r in rows if r["robot"] == "panda"]
+    assert [c.passed for c in panda.claims] == [r["pass"] for r in rows if r["robot"] == "panda" and r["set_up"] == "ur5"]
+    # each other arm at its own best set-up too (data/robustness/best_setups.toml), in the column beside it
+    from rcmbench.cases import best_setups
+
+    adopted = [a for a in ("ur10", "panda", "xarm7") if a in best_setups()]
+    assert adopted == ["ur10", "panda", "xarm7"]
+    assert list(rep.by_robot_best) == adopted and {r["robot"] for r in rows if r["set_up"] == "own best"} == set(adopted)
+    assert "its best set-up" in report and "Claims reproduced at its own best set-up:" in report
+    for arm in adopted:
+        assert (tmp_path / "all" / f"case5_{arm}_best" / "rcm2_n2" / "trace.parquet").exists()
 
 
 def test_the_flexible_scope_is_refused_on_an_arm_without_its_scene(tmp_path):

@@ -1,3 +1,4 @@
+#include <cmath>
 #include "rcmbench/step.hpp"
 
 #include <algorithm>
@@ -232,8 +233,10 @@ void Stepper::take(LawResult&& lr) {
 // v' = (m(u) - floor + 1.01 min(e, 0)) / dt, e = m(u + dt u_dot) - (m(u) - dt J u_dot) the linearisation's
 // error at the last command [m] (as real-time iteration schemes do; Diehl et al. 2005), aimed 1 % of e
 // inside so that the passes end inside rather than converge onto the floor from outside. The command
-// kept is the one whose worst margin against the floor is largest; a pass whose law fails ends them.
+// kept is the one whose worst margin against the floor is largest; a pass whose law fails ends them. If it
+// still falls short, it is scaled back by halving (at most 10 times) until the margins one step on hold.
 constexpr double CORRECTION_MARGIN = 0.01;
+constexpr int BACKTRACKS = 10;  // halvings of the command at most, after the passes
 
 void Stepper::correct(const Vec& u) {
   const Plan& p = plan_;
@@ -274,6 +277,18 @@ void Stepper::correct(const Vec& u) {
       r.note = std::move(kept_note);
     }
     if (worst >= 0.0) return;
+  }
+  // still short after the passes (the law could not meet the tightened rows): the best command scaled back,
+  // alpha = 1/2, 1/4, ... (alpha u_dot keeps the box and the rows; the motion's second order shrinks as alpha^2)
+  const Vec best = r.u_dot;
+  for (int j = 1; j <= BACKTRACKS; ++j) {
+    const double alpha = std::ldexp(1.0, -j);
+    if ((margins_after(alpha * best) - floor).minCoeff() >= 0.0) {
+      r.u_dot = alpha * best;
+      r.note += (r.note.empty() ? "" : "; ") + std::string("command scaled by ") + std::to_string(alpha) +
+                " to keep the RCM model's bound one step on";
+      return;
+    }
   }
 }
 

@@ -144,6 +144,31 @@ def arm_cases(cases: list[Case], arm: str) -> list[Case]:
     return cases_on_scene(cases, f"paper_{arm}", arm, title=f" - {BUNDLED_ARMS[arm].label}")[0]
 
 
+BEST_SETUPS = "best_setups.toml"  # data/robustness/: each arm's best set-up (tools/adopt_best_setups.py writes it)
+
+
+def best_setups() -> dict[str, dict]:
+    """Each arm's best set-up as adopted: ``{arm: {"scene", "overrides", "command", ...}}`` (none: {})."""
+    from rcmbench.config import _read_toml, bundled_dir
+
+    path = bundled_dir("cases").parent / "robustness" / BEST_SETUPS
+    return _read_toml(path) if path.is_file() else {}
+
+
+def best_cases(cases: list[Case], arm: str) -> list[Case]:
+    """The same cases on ``arm``'s own best set-up (:func:`best_setups`: its calibrated scene and the gains,
+    weights and limits it was found with; ids ``<case>_<arm>_best``), or [] when none is adopted."""
+    from rcmbench.robot_files import BUNDLED_ARMS
+
+    best = best_setups().get(arm)
+    if best is None:
+        return []
+    out, _ = cases_on_scene(cases, best["scene"], f"{arm}_best", title=f" - {BUNDLED_ARMS[arm].label}, its best set-up")
+    over = best.get("overrides", {})
+    return [Case(c.spec, {n: validate_scenario(deep_merge(sc.model_dump(), over), source=f"{c.source} ({best['scene']})")
+                          for n, sc in c.scenarios.items()}, c.source) for c in out]
+
+
 def base_case_id(case_id: str) -> str:
     """``case4b`` for ``case4b``, ``case4b_flexible``, ``case4b_panda``."""
     return case_id.split("_", 1)[0]

@@ -20,8 +20,8 @@ import pandas as pd
 from rcmbench.api import Result, run
 from rcmbench.calibrate import initial_conditions, plausible
 from rcmbench.case_runs import run_cases, write_index
-from rcmbench.cases import Case, arm_cases, base_case_id, bundled_cases
 from rcmbench.bounds import exceeded_text
+from rcmbench.cases import Case, arm_cases, base_case_id, best_cases, best_setups, bundled_cases
 from rcmbench.config import DEFAULT_MAX_PIVOT_MM, validate_scenario
 from rcmbench.metrics import feature_error_text
 from rcmbench.report import figures as F
@@ -42,6 +42,7 @@ class Reproduction:
     flexible: dict = field(default_factory=dict)
     robot: str = "ur5"  # the arm of the main cases
     by_robot: dict = field(default_factory=dict)  # arm -> its claims (``--robot all``)
+    by_robot_best: dict = field(default_factory=dict)  # arm -> its claims at its own best set-up, when adopted
     posture: list = field(default_factory=list)  # rows of :func:`posture_study` (redundant arms)
     vfi: object = None  # :class:`rcmbench.vfi_study.VfiStudy` (UR5 only)
     robustness: dict | None = None  # :func:`read_robustness` of a robustness folder, when one was given
@@ -142,7 +143,7 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
                   [[c.id, c.claim, c.paper, c.measured, c.criterion, f"{100 * c.margin:+.1f}", "PASS" if c.passed else "FAIL"]
                    for c in rep.claims],
                   ["pass" if c.passed else "fail" for c in rep.claims], nowrap=(0, 5, 6)))
-    why = explanations(rep.sensitivity)
+    why = explanations(rep.sensitivity, rep.results)
     for c in rep.claims:
         if not c.passed:
             doc.add(Paragraph(f"**{c.id} does not reproduce.** {why.get(c.id, 'See the measurements above.')}"))
@@ -159,6 +160,8 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
 
         doc.add(Heading("Across arms"))
         counts = ", ".join(f"{BUNDLED_ARMS[a].label}: {sum(c.passed for c in cl)}/{len(cl)}" for a, cl in rep.by_robot.items())
+        best = "; ".join(f"{BUNDLED_ARMS[a].label} {sum(c.passed for c in cl)}/{len(cl)} ({best_setups()[a]['command']})"
+                         for a, cl in rep.by_robot_best.items())
         doc.add(Paragraph(
             "The same cases on every bundled arm, each calibrated so that the camera, the trocar and the target are "
             "exactly where the UR5 paper scene has them (same initial features, same lambda0; `rcmbench calibrate "
@@ -167,6 +170,12 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
             "minimum-norm joint velocity of their pseudoinverses, QP 1 the W_u-weighted minimum norm, QP 2 and QP 3 "
             "the W_u regularisation of their costs (no posture task: `controller.posture_gain` is 0 in every case; "
             "the section below measures one)."))
+        if best:
+            doc.add(Paragraph(
+                "The UR5's set-up is not the other arms' best. Each arm's own best set-up, searched by `rcmbench "
+                "best-setup --robot NAME` over the same space (its base, mount, scope, gains, weights and limits; "
+                "calibrated to the same initial conditions; data/robustness/best_setups.toml), in the column beside "
+                "it. Claims reproduced at its own best set-up: " + best + "."))
         doc.add(Table(*robots_table(rep), nowrap=(0,)))
     if rep.posture:
         doc.add(Heading("A posture task on the redundant arms", 3))
@@ -403,8 +412,8 @@ def sensitivity(cases: list[Case]) -> list[SensitivityRow]:
     return rows
 
 
-def explanations(sens: list[SensitivityRow]) -> dict[str, str]:
-    """Why a claim does not reproduce, in the measured numbers of :func:`sensitivity`."""
+def explanations(sens: list[SensitivityRow], results: dict | None = None) -> dict[str, str]:
+    """Why a claim does not reproduce, in the measured numbers of :func:`sensitivity` and of the case runs."""
     drift = {(r.run, r.values["K_s"]): r.values for r in sens if r.question.startswith("gain K_s")}
     slide = {(r.run, r.values["scene"]): r.values["rise"] for r in sens if r.question.startswith("axial")}
 
@@ -439,7 +448,20 @@ def explanations(sens: list[SensitivityRow]) -> dict[str, str]:
                 "base at the origin; the paper scene's base (chosen by `rcmbench best-setup`) slides the scope inward.",
         "C5.4": "Same mechanism as C5.2 for the free virtual joint. Measured lambda change for RCM 3: "
                 f"{slide_text('case5/rcm3_free')}.",
+        **({"C4.4": helix_text(results[("case4b", "qp1")])} if results and ("case4b", "qp1") in results else {}),
     }
+
+
+def helix_text(r) -> str:
+    """Why QP 1 does not hold the helix (C4.4), in its run's numbers."""
+    tr, m = r.trace, r.metrics
+    k = int(tr["sigma_min"].idxmin())
+    return (f"The helix rises towards the trocar and, in this set-up, carries the arm close to a singularity: the "
+            f"smallest singular value of [J_t; J_rcm] falls to {tr['sigma_min'].iloc[k]:.2g} at t = {tr['t'].iloc[k]:.1f} s, "
+            f"and QP 1 leans on its RCM-first fallback ({m['fallback_steps']} steps) until the run ends "
+            f"{r.termination.reason} at {r.termination.t:.1f} s ({r.termination.detail}). Over the space of unstated "
+            "set-ups C4.4 holds in few of them and rarely with C4.1 (the robustness section's conflicts: where the "
+            "base stands decides both).")
 
 
 class RobustnessFolderError(ValueError):
@@ -609,6 +631,13 @@ def _reproduce_into(out: Path, progress, cases: list[Case], replays: bool, scope
         errors.update(a_errors)
         rows += a_rows
         rep.by_robot[arm] = evaluate_claims(_views(a_results, a_errors, other))
+        own = best_cases(cases, arm)  # and at its own best set-up, when one is adopted (data/robustness/best_setups.toml)
+        if own:
+            b_results, b_errors, b_rows = run_cases(own, out, progress)
+            results.update(b_results)
+            errors.update(b_errors)
+            rows += b_rows
+            rep.by_robot_best[arm] = evaluate_claims(_views(b_results, b_errors, own))
     flex, dropped = (flexible_cases(main) if scope == "flexible" else ([], []))
     if flex:
         f_results, f_errors, f_rows = run_cases(flex, out, progress)
@@ -619,7 +648,9 @@ def _reproduce_into(out: Path, progress, cases: list[Case], replays: bool, scope
     (out / "claims.json").write_text(json.dumps([c.as_json() for c in claims], indent=2) + "\n")
     if len(rep.by_robot) > 1:
         (out / "claims_by_robot.json").write_text(json.dumps(
-            [{"robot": arm, **c.as_json()} for arm, cl in rep.by_robot.items() for c in cl], indent=2) + "\n")
+            [{"robot": arm, "set_up": "ur5", **c.as_json()} for arm, cl in rep.by_robot.items() for c in cl]
+            + [{"robot": arm, "set_up": "own best", **c.as_json()} for arm, cl in rep.by_robot_best.items() for c in cl],
+            indent=2) + "\n")
     if arms[0] == "ur5":
         stage("sensitivity runs")
     rep.sensitivity = sensitivity(main) if arms[0] == "ur5" else []
@@ -688,10 +719,13 @@ def robots_table(rep: Reproduction) -> tuple[list[str], list[list[str]]]:
     from rcmbench.robot_files import BUNDLED_ARMS
 
     arms = list(rep.by_robot)
-    header = ["id", "claim"] + [f"{BUNDLED_ARMS[a].label} ({a})" for a in arms]
+    cols = [(a, rep.by_robot[a], f"{BUNDLED_ARMS[a].label} ({a})") for a in arms]
+    for a, cl in rep.by_robot_best.items():  # beside each arm at the UR5's set-up, at its own best
+        cols.insert([c[0] for c in cols].index(a) + 1, (a, cl, f"{BUNDLED_ARMS[a].label} ({a}), its best set-up"))
+    header = ["id", "claim"] + [label for _, _, label in cols]
     rows = []
     for i, c in enumerate(rep.by_robot[arms[0]]):
-        cells = [f"{'PASS' if rep.by_robot[a][i].passed else 'FAIL'}: {rep.by_robot[a][i].measured}" for a in arms]
+        cells = [f"{'PASS' if cl[i].passed else 'FAIL'}: {cl[i].measured}" for _, cl, _ in cols]
         rows.append([c.id, c.claim] + cells)
     return header, rows
 

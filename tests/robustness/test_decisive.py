@@ -146,3 +146,11 @@ def test_claim_names_from_the_tables_are_drawn_as_typed(tmp_path, monkeypatch):
     paths = figures(df, claims, tmp_path)
     assert len(paths) == 6 and all(p.stat().st_size for p in paths)
     assert all(showing.values()) and len(showing) == 3, showing
+
+
+def test_the_figures_of_a_design_with_one_scored_sample_are_drawn(tmp_path):
+    """A design with a single scored sample (a worker-fault test's four samples, three unscored) drew no figure:
+    its equal-count bins had one edge; it crashed `rcmbench robustness` after all its runs."""
+    df = _samples(1)
+    paths = figures(df, claims_table(df), tmp_path)
+    assert paths and all(p.stat().st_size > 0 for p in paths)

@@ -179,3 +179,16 @@ def test_the_widened_space_is_sampled_and_calibrated_on_every_bundled_arm(robot)
             break
     assert "scored" in found, (robot, found)
     assert scene.robot.base.xyz[1] == 300.0 and scene.scope.L_rod == 500.0
+
+
+def test_an_ik_branch_outside_the_joint_limits_is_counted_implausible_not_an_error():
+    """On the xArm 7 a straight-down branch may lie outside the joint limits: before, validating its q0 raised
+    and the sample was recorded as an error (97 of 200 trials of a best-setup search); it is implausible."""
+    from rcmbench.robustness.sample import calibrated, run_sample, sample_spec
+
+    point = {"base_x": 266.3, "base_y": 131.3, "base_z": 206.7, "base_yaw": -150.66, "mount_offset": 61.65,
+             "mount_tilt": 10.58, "mount_tilt_y": 18.03, "L_rod": 301.9, "ik_branch": 3, "K_s": 0.937, "K_rcm": 9.6,
+             "log10_W_u": -1.63, "joint_velocity": 58.1}
+    assert calibrated("paper_design_xarm7", point)[0] == "implausible"
+    rec = run_sample(sample_spec(0, point, 0, "paper_design_xarm7", ("case1",)))
+    assert rec["status"] == "implausible" and rec["error"] is None

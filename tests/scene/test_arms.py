@@ -94,17 +94,21 @@ STATIC_2DOF = {"kind": "static", "position": [-150.0, 625.0, 5.0]}
 
 @pytest.mark.parametrize("arm", ARMS)
 def test_every_valid_pair_servos_a_static_target_on_every_arm(arm):
-    """On the arm's paper scene, a target held still: every valid pair converges within 10 s
+    """On the arm's own best set-up (the UR5's paper scene; best_NAME for the others: the UR5's set-up is not
+    theirs, and on it the xArm 7's PI 1 leaves 2.8 px), a target held still: every valid pair converges within 10 s
     (1 px, 1 px, 1 mm, 0.5 deg), and the closed-loop models hold the pivot. RCM 2 with N_rcm = 3 holds
     the insertion, and so does RCM 3 with constant lambda: they servo the 2-DoF features (as in the
     paper's Case 5): the 4-DoF task's s3 needs the scope to slide, and no controller converges it there."""
-    scene = paper_scene(arm).model_dump()
+    scene = (paper_scene(arm) if arm == "ur5" else load_scene(resolve_scene_path(f"best_{arm}", None))).model_dump()
     ran = 0
     for label, rcm, name in _pairs():
         fixed_insertion = (rcm["model"] == "rcm2" and rcm["n_rcm"] == 3) or rcm.get("const_lambda", False)
         d = {"name": f"{arm}:{label}:{name}", "scene": scene, "T": 10.0, "trajectory": STATIC_2DOF if fixed_insertion else STATIC,
              "features": {"set": "2dof" if fixed_insertion else "4dof"}, "rcm": rcm,
-             "controller": {"name": name, "gains": {"K_s": 1.0, "K_rcm": 5.0}}}
+             "controller": {"name": name, "gains": {"K_s": 1.0, "K_rcm": 5.0}},
+             # no lateral bound: the open-loop s-plane's drift (C1.2's subject, measured there) passes 10 mm on
+             # the xArm 7 at 2.9 s; the convergence is what this test checks
+             "termination": {"max_pivot": "none"}}
         try:
             sc = validate_scenario(d)
         except ConfigError:
@@ -167,3 +171,20 @@ def test_calibrate_robot_reproduces_the_committed_scene(arm):
     np.testing.assert_allclose(scene.robot.q0, committed.robot.q0, atol=1e-4)
     assert scene.robot.base == committed.robot.base and scene.scope == committed.scope
     assert scene.trocar == committed.trocar and scene.camera == committed.camera and scene.target == committed.target
+
+
+@pytest.mark.parametrize("arm", ["ur10", "panda", "xarm7"])
+def test_each_arms_adopted_best_set_up_meets_the_stated_initial_conditions(arm):
+    """data/robustness/best_setups.toml names each arm's own best set-up (scenes/best_NAME.toml, calibrated):
+    the stated initial features and lambda0 hold on it, the pose is plausible, and its settings validate."""
+    from rcmbench.cases import best_cases, best_setups, bundled_cases
+
+    best = best_setups()[arm]
+    scene = load_scene(resolve_scene_path(best["scene"], None))
+    assert scene.robot.model == arm
+    ic = initial_conditions(scene)
+    assert all(c.ok for c in ic["checks"]) and plausible(ic), [(c.name, c.residual) for c in ic["checks"]]
+    (case,) = best_cases([c for c in bundled_cases() if c.id == "case1"], arm)
+    sc = next(iter(case.scenarios.values()))
+    gains = best["overrides"]["controller"]["gains"]
+    assert sc.controller.gains.K_s == gains["K_s"] and sc.scene.robot.model == arm

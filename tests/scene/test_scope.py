@@ -68,13 +68,18 @@ def test_locked_bending_reproduces_the_rigid_traces(label, controller):
     flex_scene = FLEX.model_dump()
     flex_scene["scope"]["bending_locked"] = True
     flex = {**rigid, "scene": flex_scene}
-    a, b = rcmbench.run(rigid).trace, rcmbench.run(flex).trace
+    ra = rcmbench.run(rigid)
+    a, b = ra.trace, rcmbench.run(flex).trace
     assert (b["q7"].abs().max(), b["q8"].abs().max()) == (0.0, 0.0)
+    # the two orders of operations differ by round-off, which a pseudoinverse amplifies by the stack's condition
+    # number: 1e-16 x cond x 1e3 steps' accumulation, floored at 1e-9 (a run near a singularity, as PI 2 with
+    # N_rcm = 3 meets on the paper scene's line, reaches cond 5.8e6 before it levers the shaft out)
+    tol = max(1e-9, 1e-13 * ra.metrics["max_condition_number"])
     # lam is a fraction of a different L_rod and pe_* a different shaft end: both differ by definition
     cols = [c for c in a.columns if c not in ("solve_us", "lam", "dlam") and not c.startswith("pe_")]
     x, y = a[cols].to_numpy(dtype=float), b[cols].to_numpy(dtype=float)
     scale = np.maximum(1.0, np.abs(np.nan_to_num(x)).max(axis=0))
-    assert np.nanmax(np.abs(x - y) / scale) <= 1e-9
+    assert np.nanmax(np.abs(x - y) / scale) <= tol
 
 
 FLEX_PAIRS = [(lbl, c, f) for lbl, c, f in PAPER_PAIRS if c != "ik"]

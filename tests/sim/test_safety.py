@@ -76,7 +76,7 @@ def test_summaries_and_heatmaps_count_rcm_lost_as_a_failure(tmp_path):
 
 def test_a_shaft_levered_past_a_trocar_ports_scale_ends_rcm_lost_by_default():
     """SPEC section 5: termination.max_pivot defaults to 10 mm. The helix under RCM 1 (rcm-plane) and PI 1,
-    on the matrix's scene, levers the shaft 47 mm sideways; with no bound ("none") it completes so."""
+    on the matrix's scene, levers the shaft past 10 mm; with no bound ("none") it goes on past it."""
     from rcmbench.config import DEFAULT_MAX_PIVOT_MM
     from rcmbench.motions import motion_scenario
     from rcmbench.variants import RCM_VARIANTS
@@ -88,7 +88,8 @@ def test_a_shaft_levered_past_a_trocar_ports_scale_ends_rcm_lost_by_default():
     assert r.trace["d_pivot"].iloc[-1] > 10.0 >= r.trace["d_pivot"].iloc[:-1].max()
     assert r.run_record()["scenario"]["termination"]["max_pivot"] == 10.0
     unbounded = rcmbench.run(motion_scenario("helix", rcm, "pi1", overrides={"termination": {"max_pivot": "none"}}))
-    assert unbounded.termination.reason == "completed" and unbounded.metrics["peak_d_pivot_mm"] > 40.0
+    assert "max_pivot" not in unbounded.termination.detail and unbounded.metrics["peak_d_pivot_mm"] > 10.0
+    assert unbounded.termination.t > r.termination.t  # it goes on past the bound (until the target is lost)
 
 
 @pytest.mark.parametrize("value, ok", [("none", True), (None, True), (5.0, True), ("off", False), (0.0, False)])

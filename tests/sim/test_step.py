@@ -8,6 +8,8 @@ model with margins, :mod:`rcmbench.sim.corrections`) equal the Python forms' wit
 round-off of a different order of operations (Eigen's products and SVD against BLAS's and LAPACK's).
 """
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -215,10 +217,11 @@ def test_a_class_missing_part_of_its_interface_is_refused_at_registration(kind, 
 def test_the_steps_corrections_are_their_python_form(controller):
     """Along a run whose second-order motion would carry the shaft out of the VFI's polygon (a 30 px
     error from d = 0), the engine corrects its commands as rcmbench.sim.corrections does, pass for pass."""
-    d = scenario_dict(rcm={"model": "vfi", "r_max": 0.5}, controller=controller,
+    # the reference traces' pinned scene (so that a new paper scene leaves this test as it is)
+    scene = load_scene(Path(__file__).parents[1] / "data" / "reference_scene.toml").model_dump(mode="json")
+    d = scenario_dict(rcm={"model": "vfi", "r_max": 0.3}, controller=controller,
                       features={"set": "4dof", "desired": [158.0, 98.0, 100.0, 70.0]},
-                      trajectory={"kind": "static", "position": [-50.0, 525.0, 5.0]}, T=1.0,
-                      scene=load_scene(resolve_scene_path("paper", None)).model_dump(mode="json"))
+                      trajectory={"kind": "static", "position": [-50.0, 525.0, 5.0]}, T=1.0, scene=scene)
     sim = Simulation(validate_scenario(d))
     u, s_prev, dt, passes_seen = sim.u0.copy(), None, sim.scenario.dt, 0
     for i in range(8):

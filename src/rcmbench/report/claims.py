@@ -108,6 +108,12 @@ def _conv(m: dict) -> str:
     return text
 
 
+def _end(m: dict) -> str:
+    """`` (the run ended rcm_lost at 1.3 s)`` for a run that did not complete, else nothing."""
+    return "" if m["termination_reason"] == "completed" else (
+        f" (the run ended {m['termination_reason']} at {m['termination_t_s']:.1f} s)")
+
+
 def converged_by_end(m: dict) -> tuple[bool, float]:
     """(passed, margin) of "the features converge" for a claim: at T for a run that completed; for one that
     ended early (e.g. ``rcm_lost`` at termination.max_pivot), the same test at its last step, since the run
@@ -270,8 +276,9 @@ def _c5_2(r: Runs) -> Claim:
     m = r[("case5", "rcm2_n2")].metrics
     rise = m["lambda_final"] - m["lambda_initial"]
     return Claim("C5.2", "RCM 2 N_rcm = 2: lambda rises 0.66 -> 0.78 (retraction).", "0.66 -> 0.78",
-                 f"lambda {m['lambda_initial']:.3f} -> {m['lambda_final']:.3f} (change {rise:+.3f})",
-                 "lambda rises >= 0.05", rise >= 0.05, at_least(rise, 0.05))
+                 f"lambda {m['lambda_initial']:.3f} -> {m['lambda_final']:.3f} (change {rise:+.3f}){_end(m)}",
+                 "lambda rises >= 0.05, the shaft kept in the trocar (the run completes)", rise >= 0.05 and m["completed"],
+                 every(at_least(rise, 0.05), flag(m["completed"])))
 
 
 def _c5_3(r: Runs) -> Claim:
@@ -286,9 +293,11 @@ def _c5_4(r: Runs) -> Claim:
     a, b = r[("case5", "rcm3_free")].metrics, r[("case5", "rcm3_const")].metrics
     rise = a["lambda_final"] - a["lambda_initial"]
     return Claim("C5.4", "RCM 3 free lambda: lambda rises like C5.2; constant lambda holds it.", "similar increase; constant",
-                 f"free: {a['lambda_initial']:.3f} -> {a['lambda_final']:.3f} ({rise:+.3f}); constant: range {b['lambda_range']:.4f}",
-                 "free lambda rises >= 0.05; constant lambda range <= 0.005", rise >= 0.05 and b["lambda_range"] <= 0.005,
-                 every(at_least(rise, 0.05), at_most(b["lambda_range"], 0.005)))
+                 f"free: {a['lambda_initial']:.3f} -> {a['lambda_final']:.3f} ({rise:+.3f}){_end(a)}; constant: range "
+                 f"{b['lambda_range']:.4f}",
+                 "free lambda rises >= 0.05, the shaft kept in the trocar (the run completes); constant lambda range <= 0.005",
+                 rise >= 0.05 and a["completed"] and b["lambda_range"] <= 0.005,
+                 every(at_least(rise, 0.05), flag(a["completed"]), at_most(b["lambda_range"], 0.005)))
 
 
 CLAIMS: list[Callable[[Runs], Claim]] = [

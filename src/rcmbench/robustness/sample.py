@@ -5,7 +5,8 @@ so the stated initial features and lambda0 hold), from the inverse-kinematics br
 names as the first guess. A sample ends early, and is counted as such, when its arm has no branch
 holding the camera straight down at the stated pose (``no_branch``), when the fit misses a stated
 initial condition (``not_calibrated``), or when the fitted pose is outside the joint limits or
-puts a link or the scope under the table (``implausible``). Scored samples carry each claim's
+puts a link or the scope under the table, or the branch itself lies outside the joint limits
+(``implausible``). Scored samples carry each claim's
 pass and measured text, from the report's own claim code (:mod:`rcmbench.report.claims`).
 """
 
@@ -13,6 +14,8 @@ from __future__ import annotations
 
 import time
 import traceback
+
+from pydantic import ValidationError
 
 from rcmbench.calibrate import calibrate, initial_conditions, plausible, score_scene, straight_down_branches
 from rcmbench.robustness.space import apply
@@ -52,7 +55,11 @@ def calibrated(design_name: str, point: dict):
     q = branches[int(point.get("ik_branch", 0)) % len(branches)]
     d = scene.model_dump()
     d["robot"]["q0"] = tuple(float(v) for v in rad_to_deg(q))
-    scene, fit = calibrate(type(scene).model_validate(d))
+    try:
+        start = type(scene).model_validate(d)
+    except ValidationError:  # the branch lies outside the arm's joint limits (a 7-DoF arm's often does)
+        return "implausible", None, overrides, {}
+    scene, fit = calibrate(start)
     ic = initial_conditions(scene)
     residuals = {c.name: c.residual for c in ic["checks"]} | {"fit_cost": fit["cost"]}
     if not all(c.ok for c in ic["checks"]):

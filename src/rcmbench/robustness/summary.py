@@ -48,6 +48,10 @@ DECISIVE_RULE = (f"a parameter is decisive when the claim was scored on at least
 
 
 def _bins(x: pd.Series) -> pd.Series:
+    """Equal-count bins of ``x`` (by rank): B = clip(n // PER_BIN, 2, BINS) of them; one bin for n < 2
+    (a design with a single scored sample: qcut has no two edges to cut between)."""
+    if len(x) < 2:
+        return pd.Series(np.zeros(len(x), dtype=int), index=x.index)
     return pd.qcut(x.rank(method="first"), max(2, min(BINS, len(x) // PER_BIN)), labels=False)
 
 

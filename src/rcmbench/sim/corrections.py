@@ -9,6 +9,8 @@ prediction ``m(u) - dt J u_dot`` by ``e`` (second order in the motion). Where a 
 linearisation of the one-step constraint ``m(u + dt u_dot) >= floor`` (as real-time iteration schemes
 do, Diehl et al. 2005), aimed 1 % of ``e`` inside. The command kept is the one whose worst margin
 against the floor is largest, after at most ``model.corrections`` passes; a pass whose law fails ends them.
+If it still falls short, it is scaled back by halving (at most 10 times) until the margins one step on hold:
+``alpha u_dot`` keeps the box and the rows, and the motion's second order shrinks as ``alpha^2``.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import dataclasses
 import numpy as np
 
 MARGIN = 0.01  # the passes aim this fraction of the linearisation's error inside the floor
+BACKTRACKS = 10  # halvings of the command at most, when the passes fall short
 
 
 def corrected(sim, u: np.ndarray, problem, result, solve):
@@ -58,4 +61,10 @@ def corrected(sim, u: np.ndarray, problem, result, solve):
             best, worst = again, w
         if worst >= 0.0:
             break
+    if worst < 0.0:  # still short: the best command scaled back by halving (alpha u_dot keeps the box and rows)
+        for j in range(1, BACKTRACKS + 1):
+            alpha = 2.0 ** -j
+            if float(np.min(after(alpha * np.asarray(best.u_dot, dtype=float)) - floor)) >= 0.0:
+                best = dataclasses.replace(best, u_dot=alpha * np.asarray(best.u_dot, dtype=float))
+                break
     return best, passes
