@@ -13,6 +13,7 @@
 #include "rcmbench/linalg.hpp"
 #include "rcmbench/qp.hpp"
 #include "rcmbench/rcm_model.hpp"
+#include "rcmbench/rcm_models.hpp"
 
 using namespace rcmbench;
 
@@ -70,6 +71,7 @@ void bind_parts(nb::module_& m) {
       "daqp_quadprog on min 1/2 x'H2 x + f'x (the engine's QP solve): (x, exitflag); x NaN unless optimal");
   m.def("singular_values", &singular_values, nb::arg("A"),
         "the engine's singular values of A, largest first (the trace's sigma_min, the runs' sigma_max)");
+  m.attr("VFI_CORRECTIONS") = VectorFieldInequality::CORRECTIONS;  // the polygon VFI's passes at most per step
   m.def("rcm_model_names", [] { return rcm_models().names(); });
   m.def("feature_set_names", [] { return feature_sets().names(); });
   m.def("law_names", [] { return laws().names(); });

@@ -26,6 +26,9 @@ double* row_of(const Stepper& s, Row& row) {
 }  // namespace
 
 void bind_stepper(nb::module_& m) {
+  // the step's corrections (Stepper::correct), for their Python form (rcmbench.sim.corrections)
+  m.attr("CORRECTION_MARGIN") = CORRECTION_MARGIN;
+  m.attr("CORRECTION_BACKTRACKS") = CORRECTION_BACKTRACKS;
   nb::class_<JointSpec>(m, "JointSpec", "One joint: pinocchio's kind name, axis, parent joint, placement (4x4)")
       .def(nb::init<>())
       .def_rw("kind", &JointSpec::kind)

@@ -1,7 +1,7 @@
-#include <cmath>
 #include "rcmbench/step.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 #include "rcmbench/linalg.hpp"
@@ -235,9 +235,6 @@ void Stepper::take(LawResult&& lr) {
 // inside so that the passes end inside rather than converge onto the floor from outside. The command
 // kept is the one whose worst margin against the floor is largest; a pass whose law fails ends them. If it
 // still falls short, it is scaled back by halving (at most 10 times) until the margins one step on hold.
-constexpr double CORRECTION_MARGIN = 0.01;
-constexpr int BACKTRACKS = 10;  // halvings of the command at most, after the passes
-
 void Stepper::correct(const Vec& u) {
   const Plan& p = plan_;
   StepResult& r = r_;
@@ -281,7 +278,7 @@ void Stepper::correct(const Vec& u) {
   // still short after the passes (the law could not meet the tightened rows): the best command scaled back,
   // alpha = 1/2, 1/4, ... (alpha u_dot keeps the box and the rows; the motion's second order shrinks as alpha^2)
   const Vec best = r.u_dot;
-  for (int j = 1; j <= BACKTRACKS; ++j) {
+  for (int j = 1; j <= CORRECTION_BACKTRACKS; ++j) {
     const double alpha = std::ldexp(1.0, -j);
     if ((margins_after(alpha * best) - floor).minCoeff() >= 0.0) {
       r.u_dot = alpha * best;

@@ -8,6 +8,7 @@ import os
 import platform
 import re
 from dataclasses import dataclass, field
+from functools import cached_property
 from importlib.metadata import version
 from pathlib import Path
 from typing import Callable
@@ -81,7 +82,7 @@ class Result:
             "scenario": sc.model_dump(mode="json"),
         }
 
-    @property
+    @cached_property
     def bound_exceeded(self) -> list[dict]:
         """The model's declared bounds this run went past (:func:`rcmbench.bounds.exceeded_bounds`)."""
         return exceeded_bounds(self.scenario, self.trace)

@@ -103,10 +103,11 @@ def bundled_cases() -> list[Case]:
 
 
 def cases_on_scene(cases: list[Case], scene: str, suffix: str, drop_ik: bool = False,
-                   title: str = "") -> tuple[list[Case], list[str]]:
+                   title: str = "", overrides: dict | None = None) -> tuple[list[Case], list[str]]:
     """The same cases on another bundled scene: case ids suffixed ``_<suffix>``, titles extended by
-    ``title``, IK runs dropped when ``drop_ik`` (IK assumes a rigid scope). Returns the cases and the
-    names of the dropped runs."""
+    ``title``, IK runs dropped when ``drop_ik`` (IK assumes a rigid scope), ``overrides`` (a partial
+    scenario: gains, weights, limits) merged into every run. Returns the cases and the names of the
+    dropped runs."""
     from rcmbench.config import load_scene, resolve_scene_path
 
     other = load_scene(resolve_scene_path(scene, None)).model_dump()
@@ -118,7 +119,7 @@ def cases_on_scene(cases: list[Case], scene: str, suffix: str, drop_ik: bool = F
             if drop_ik and sc.controller.name == "ik":
                 dropped.append(f"{case.id}/{name}")
                 continue
-            d = sc.model_dump()
+            d = deep_merge(sc.model_dump(), overrides) if overrides else sc.model_dump()
             d["scene"] = other
             d["case"] = cid
             scenarios[name] = validate_scenario(d, source=f"{case.source} ({scene}) [run {name}]")
@@ -163,10 +164,8 @@ def best_cases(cases: list[Case], arm: str) -> list[Case]:
     best = best_setups().get(arm)
     if best is None:
         return []
-    out, _ = cases_on_scene(cases, best["scene"], f"{arm}_best", title=f" - {BUNDLED_ARMS[arm].label}, its best set-up")
-    over = best.get("overrides", {})
-    return [Case(c.spec, {n: validate_scenario(deep_merge(sc.model_dump(), over), source=f"{c.source} ({best['scene']})")
-                          for n, sc in c.scenarios.items()}, c.source) for c in out]
+    return cases_on_scene(cases, best["scene"], f"{arm}_best", title=f" - {BUNDLED_ARMS[arm].label}, its best set-up",
+                          overrides=best.get("overrides"))[0]
 
 
 def base_case_id(case_id: str) -> str:

@@ -160,7 +160,8 @@ def build_report(rep: Reproduction, cases: list[Case], figs: dict, ic: dict) -> 
 
         doc.add(Heading("Across arms"))
         counts = ", ".join(f"{BUNDLED_ARMS[a].label}: {sum(c.passed for c in cl)}/{len(cl)}" for a, cl in rep.by_robot.items())
-        best = "; ".join(f"{BUNDLED_ARMS[a].label} {sum(c.passed for c in cl)}/{len(cl)} ({best_setups()[a]['command']})"
+        adopted = best_setups()
+        best = "; ".join(f"{BUNDLED_ARMS[a].label} {sum(c.passed for c in cl)}/{len(cl)} ({adopted[a]['command']})"
                          for a, cl in rep.by_robot_best.items())
         doc.add(Paragraph(
             "The same cases on every bundled arm, each calibrated so that the camera, the trocar and the target are "

@@ -23,11 +23,11 @@ from rcmbench.bounds import exceeded_text
 from rcmbench.case_runs import run_cases
 from rcmbench.cases import Case, load_case
 from rcmbench.config import bundled_dir, validate_scenario
+from rcmbench.rcm.vfi import FORMS
 
 DT_STUDY = (0.1, 0.01, 0.001)  # [s] control periods of the discretisation study (line, QP 2, r_max = 1 mm)
 START_ERROR_PX = (30.0, -30.0)  # the large-error start's feature error (u, v) [px]
 START_R_MAX = (0.5, 1.0)  # [mm]
-FORMS = ("polygon", "squared")
 FEATURES = (("u_c", "px"), ("v_c", "px"), ("s3", "mm"), ("alpha", "deg"))
 
 

@@ -58,7 +58,7 @@ class RcmModel {
   // An inequality model that keeps margins m(u) >= 0 [m] with rows J u_dot <= v (to first order
   // m(u + dt u_dot) >= m(u) - dt v) may have the step check each command against the kinematics one
   // step on: up to corrections() passes, each tightening v by what the linearisation missed
-  // (Stepper::step). margins(): m per row (empty: the model has none to check).
+  // (Stepper::correct). margins(): m per row (empty: the model has none to check).
   virtual int corrections() const { return 0; }
   virtual Vec margins(const RcmInput& in) const { return Vec(); }
 };

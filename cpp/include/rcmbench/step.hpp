@@ -41,6 +41,11 @@ struct Plan {
   std::vector<int> active;      // the decision variables the law moves (locked bending left out)
 };
 
+// The step's corrections of an inequality model's command (Stepper::correct): the passes aim this fraction of
+// the linearisation's error inside the floor, and a command still short is halved at most this many times
+constexpr double CORRECTION_MARGIN = 0.01;
+constexpr int CORRECTION_BACKTRACKS = 10;
+
 // What a step leaves: every intermediate the caller may look at, and how it went
 struct StepResult {
   ScopeState scope;

@@ -22,6 +22,8 @@ int VectorFieldInequality::rows() const {
   return distance_rows() + (std::isnan(o_.lambda_min) ? 0 : 1) + (std::isnan(o_.lambda_max) ? 0 : 1);
 }
 
+// m per row [m]: r_c - n_k' delta (polygon) or (r_max^2 - D) / (2 r_max) (squared), then L_rod (lambda - lambda_min)
+// and L_rod (lambda_max - lambda); the rows are J u_dot <= eta m
 Vec VectorFieldInequality::margins(const RcmInput& in) const {
   const ScopeState& s = *in.scope;
   const Vec3 w = in.p_tro - s.p_b;
@@ -42,17 +44,17 @@ Vec VectorFieldInequality::margins(const RcmInput& in) const {
 
 RcmTerms VectorFieldInequality::terms(const RcmInput& in) const {
   const ScopeState& s = *in.scope;
-  const double r = o_.r_max, eta = o_.eta;
+  const double r = o_.r_max;
   const Vec3 z = s.R.col(2);
   const Vec3 w = in.p_tro - s.p_b;
   const double a = z.dot(w);
   const Mat J_p = s.R * s.bJ.bottomRows(3);
   const Mat J_w = s.R * s.bJ.topRows(3);
   const Vec3 zxw = z.cross(w);
-  const int m = rows(), n_d = distance_rows();
+  const int n_d = distance_rows();
   RcmTerms out;
-  out.J.resize(m, J_p.cols());
-  out.v.resize(m);
+  out.J.resize(rows(), J_p.cols());
+  out.v = o_.eta * margins(in);  // every row: J u_dot <= eta m
   const Eigen::RowVectorXd zJw = zxw.transpose() * J_w;
   if (o_.form == VfiForm::polygon) {
     const Vec3 bw = s.R.transpose() * w;  // the trocar in {b}: delta = its x, y [m]
@@ -60,24 +62,15 @@ RcmTerms VectorFieldInequality::terms(const RcmInput& in) const {
     skew << 0.0, -bw.z(), bw.y(), bw.z(), 0.0, -bw.x(), -bw.y(), bw.x(), 0.0;
     const Mat J_delta = (skew * s.bJ.topRows(3) - s.bJ.bottomRows(3)).topRows(2);  // d(b_w)/dt = b_w x b_omega - b_v
     out.J.topRows(n_d) = normals_ * J_delta;
-    out.v.head(n_d) = eta * (apothem_ - (normals_ * bw.head<2>()).array()).matrix();
   } else {
     const Vec3 d = w - a * z;
     out.J.row(0) = (-2.0 * (d.transpose() * J_p) - 2.0 * a * zJw) / (2.0 * r);
-    out.v(0) = eta * (r * r - d.dot(d)) / (2.0 * r);
   }
   out.lambda = a / s.L_rod;
   const Eigen::RowVectorXd dlam = zJw - z.transpose() * J_p;  // L_rod lambda_dot per unit u_dot [m/s]
   int k = n_d;
-  if (!std::isnan(o_.lambda_min)) {
-    out.J.row(k) = -dlam;
-    out.v(k) = eta * s.L_rod * (out.lambda - o_.lambda_min);
-    ++k;
-  }
-  if (!std::isnan(o_.lambda_max)) {
-    out.J.row(k) = dlam;
-    out.v(k) = eta * s.L_rod * (o_.lambda_max - out.lambda);
-  }
+  if (!std::isnan(o_.lambda_min)) out.J.row(k++) = -dlam;
+  if (!std::isnan(o_.lambda_max)) out.J.row(k) = dlam;
   out.p_rcm = s.p_b + a * z;
   return out;
 }

@@ -37,7 +37,7 @@ from rcmbench.units import mm_to_m
 DEFAULT_ETA = 1.0  # [1/s]
 DEFAULT_FORM = "polygon"
 DEFAULT_SIDES = 16  # apothem r_max cos(pi/16) = 0.981 r_max
-FORMS = ("polygon", "squared")
+FORMS = ("polygon", "squared")  # rcm.form (the config's Literal names the same two)
 
 
 def _skew(v):
@@ -50,10 +50,30 @@ def polygon_normals(sides: int) -> np.ndarray:
     return np.column_stack((np.cos(th), np.sin(th)))
 
 
+def vfi_margins(p_b, R, L_rod, p_tro, params) -> np.ndarray:
+    """The margins m [m] the rows keep non-negative, ``J u_dot <= eta m``: ``r_c - n_k' delta`` per side
+    (polygon) or ``(r_max^2 - D) / (2 r_max)`` (squared), then ``L_rod (lambda - lambda_min)`` and
+    ``L_rod (lambda_max - lambda)``; params as :func:`vfi_terms`'s, SI units."""
+    r, lo, hi, polygon, sides = params[0], params[2], params[3], bool(params[4]), int(params[5])
+    w = p_tro - p_b
+    z = R[:, 2]
+    if polygon:
+        out = list(r * np.cos(np.pi / sides) - polygon_normals(sides) @ (R.T @ w)[:2])
+    else:
+        d = w - np.dot(z, w) * z
+        out = [(r * r - np.dot(d, d)) / (2.0 * r)]
+    L_lam = np.dot(z, w)  # L_rod lambda_geo [m]
+    if not np.isnan(lo):
+        out.append(L_lam - L_rod * lo)
+    if not np.isnan(hi):
+        out.append(L_rod * hi - L_lam)
+    return np.array(out)
+
+
 def vfi_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, params):
-    """``(J, h, p_rcm, lambda_geo)`` of the VFI with ``J u_dot <= h`` (module docstring); params
-    ``[r_max [m], eta [1/s], lambda_min, lambda_max, form (1 polygon, 0 squared), sides]`` (NaN: no
-    bound); SI units."""
+    """``(J, h, p_rcm, lambda_geo)`` of the VFI with ``J u_dot <= h = eta m`` (module docstring,
+    :func:`vfi_margins`); params ``[r_max [m], eta [1/s], lambda_min, lambda_max, form (1 polygon, 0
+    squared), sides]`` (NaN: no bound); SI units."""
     r, eta, lo, hi, polygon, sides = params[0], params[1], params[2], params[3], bool(params[4]), int(params[5])
     z = np.ascontiguousarray(R[:, 2])
     w = p_tro - p_b
@@ -61,31 +81,23 @@ def vfi_terms(p_b, p_e, R, bJ_b, eJ_e, L_rod, lam3, p_tro, params):
     zxw = np.cross(z, w)
     J_p = np.dot(R, np.ascontiguousarray(bJ_b[3:]))
     J_w = np.dot(R, np.ascontiguousarray(bJ_b[:3]))
+    h = eta * vfi_margins(p_b, R, L_rod, p_tro, params)
     n_d = sides if polygon else 1
-    rows = n_d + (0 if np.isnan(lo) else 1) + (0 if np.isnan(hi) else 1)
-    J = np.empty((rows, J_p.shape[1]))
-    h = np.empty(rows)
+    J = np.empty((len(h), J_p.shape[1]))
     if polygon:
         bw = R.T @ w  # the trocar in {b}: delta = bw[:2]
-        J_delta = (_skew(bw) @ bJ_b[:3] - bJ_b[3:])[:2]
-        nrm = polygon_normals(sides)
-        J[:n_d] = nrm @ J_delta
-        h[:n_d] = eta * (r * np.cos(np.pi / sides) - nrm @ bw[:2])
+        J[:n_d] = polygon_normals(sides) @ (_skew(bw) @ bJ_b[:3] - bJ_b[3:])[:2]  # n_k' J_delta
     else:
         d = w - a * z
         J[0] = (-2.0 * np.dot(d, J_p) - 2.0 * a * np.dot(zxw, J_w)) / (2.0 * r)
-        h[0] = eta * (r * r - np.dot(d, d)) / (2.0 * r)
-    lam = a / L_rod
     dlam = np.dot(zxw, J_w) - np.dot(z, J_p)  # L_rod lambda_dot [m/s per unit u_dot]
     k = n_d
     if not np.isnan(lo):
         J[k] = -dlam
-        h[k] = eta * L_rod * (lam - lo)
         k += 1
     if not np.isnan(hi):
         J[k] = dlam
-        h[k] = eta * L_rod * (hi - lam)
-    return J, h, p_b + a * z, lam
+    return J, h, p_b + a * z, a / L_rod
 
 
 class VectorFieldInequality(RcmModel):
@@ -113,17 +125,18 @@ class VectorFieldInequality(RcmModel):
     @classmethod
     def check_period(cls, cfg, dt: float) -> None:
         """The polygon form's guarantee needs ``eta dt <= 1`` (module docstring)."""
-        eta = DEFAULT_ETA if cfg.eta is None else cfg.eta
-        _refuse(cls.effective_options(cfg)["form"] == "polygon" and eta * dt > 1.0 + 1e-12,
+        o = cls.effective_options(cfg)
+        eta = o["eta"]
+        _refuse(o["form"] == "polygon" and eta * dt > 1.0 + 1e-12,
                 f"rcm.eta ({eta:g} /s) times dt ({dt:g} s) must be <= 1 for the VFI's polygon form (a step "
                 f"must not cross the bound: eta <= {1.0 / dt:g} /s), or set rcm.form = \"squared\"")
 
     @classmethod
     def effective_options(cls, cfg) -> dict:
+        form = cfg.form or DEFAULT_FORM
         return {"r_max": cfg.r_max, "eta": DEFAULT_ETA if cfg.eta is None else cfg.eta,
-                "lambda_min": cfg.lambda_min, "lambda_max": cfg.lambda_max,
-                "form": cfg.form or DEFAULT_FORM,
-                "sides": (cfg.sides or DEFAULT_SIDES) if (cfg.form or DEFAULT_FORM) == "polygon" else None}
+                "lambda_min": cfg.lambda_min, "lambda_max": cfg.lambda_max, "form": form,
+                "sides": (cfg.sides or DEFAULT_SIDES) if form == "polygon" else None}
 
     @classmethod
     def rows(cls, cfg):
@@ -164,24 +177,16 @@ class VectorFieldInequality(RcmModel):
 
     @property
     def corrections(self) -> int:
-        """The step's passes at most (cpp: VectorFieldInequality::CORRECTIONS); 0 for the squared form."""
-        return 8 if self.effective_options(self.cfg)["form"] == "polygon" else 0
+        """The step's passes at most (the engine's VectorFieldInequality::CORRECTIONS); 0 for the squared form."""
+        from rcmbench import _engine
+
+        return _engine.VFI_CORRECTIONS if self.effective_options(self.cfg)["form"] == "polygon" else 0
 
     def margins(self, kin) -> np.ndarray | None:
-        """The polygon form's margins [m], ``m_k = r_c - n_k' delta``, then ``L (lambda - lambda_min)`` and
-        ``L (lambda_max - lambda)``: the rows are ``J u_dot <= eta m``; None for the squared form (the step
-        corrects a command only against margins, :mod:`rcmbench.sim.corrections`)."""
-        o = self.effective_options(self.cfg)
-        if o["form"] != "polygon":
-            return None
-        w = self.p_tro - kin.p_b
-        out = list(float(mm_to_m(o["r_max"])) * np.cos(np.pi / o["sides"]) - polygon_normals(o["sides"]) @ (kin.R.T @ w)[:2])
-        L_lam = kin.z_b @ w
-        if o["lambda_min"] is not None:
-            out.append(L_lam - kin.L_rod * o["lambda_min"])
-        if o["lambda_max"] is not None:
-            out.append(kin.L_rod * o["lambda_max"] - L_lam)
-        return np.array(out)
+        """The polygon form's margins [m] (:func:`vfi_margins`): the rows are ``J u_dot <= eta m``; None for
+        the squared form (the step corrects a command only against margins, :mod:`rcmbench.sim.corrections`)."""
+        params = self.parameters()
+        return vfi_margins(kin.p_b, kin.R, kin.L_rod, self.p_tro, params) if params[4] else None
 
     def parameters(self) -> np.ndarray:
         o = self.effective_options(self.cfg)

@@ -102,16 +102,13 @@ def converged(m: dict) -> float:
 def _conv(m: dict) -> str:
     """The final feature errors; for a run that ended early, where and why (the errors are that step's)."""
     keys = [k for k in m if k.startswith("final_abs_feature_error_")]
-    text = ", ".join(f"{k.rsplit('_', 2)[1]} {m[k]:.3g} {k.rsplit('_', 1)[1]}" for k in keys)
-    if m["termination_reason"] != "completed":
-        text += f" (the run ended {m['termination_reason']} at {m['termination_t_s']:.1f} s: its last step's errors)"
-    return text
+    return ", ".join(f"{k.rsplit('_', 2)[1]} {m[k]:.3g} {k.rsplit('_', 1)[1]}" for k in keys) + _end(m, ": its last step's errors")
 
 
-def _end(m: dict) -> str:
-    """`` (the run ended rcm_lost at 1.3 s)`` for a run that did not complete, else nothing."""
+def _end(m: dict, what: str = "") -> str:
+    """`` (the run ended rcm_lost at 1.3 s<what>)`` for a run that did not complete, else nothing."""
     return "" if m["termination_reason"] == "completed" else (
-        f" (the run ended {m['termination_reason']} at {m['termination_t_s']:.1f} s)")
+        f" (the run ended {m['termination_reason']} at {m['termination_t_s']:.1f} s{what})")
 
 
 def converged_by_end(m: dict) -> tuple[bool, float]:

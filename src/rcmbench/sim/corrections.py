@@ -19,8 +19,11 @@ import dataclasses
 
 import numpy as np
 
-MARGIN = 0.01  # the passes aim this fraction of the linearisation's error inside the floor
-BACKTRACKS = 10  # halvings of the command at most, when the passes fall short
+from rcmbench import _engine as E
+from rcmbench.control.base import SolveStatus
+
+MARGIN = E.CORRECTION_MARGIN  # the passes aim this fraction of the linearisation's error inside the floor
+BACKTRACKS = E.CORRECTION_BACKTRACKS  # halvings of the command at most, when the passes fall short
 
 
 def corrected(sim, u: np.ndarray, problem, result, solve):
@@ -51,7 +54,7 @@ def corrected(sim, u: np.ndarray, problem, result, solve):
     for _ in range(rcm.corrections):
         e = m_next - (m_now - dt * (problem.J_rcm @ u_dot))
         again = solve(dataclasses.replace(problem, v_rcm_des=(m_now - floor + (1.0 + MARGIN) * np.minimum(e, 0.0)) / dt))
-        if again.status.name == "FAILED" or not np.all(np.isfinite(again.u_dot)):
+        if again.status == SolveStatus.FAILED or not np.all(np.isfinite(again.u_dot)):
             break
         u_dot = np.asarray(again.u_dot, dtype=float)
         m_next = after(u_dot)
